@@ -1,0 +1,183 @@
+//! Adaptive sliding-mode velocity controller (paper eq. 65-76; MODEL.md §6).
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{require_positive, DdmrError, Result};
+use crate::params::RobotParams;
+
+/// Sign of the adaptive law (MODEL.md §6 switch).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum AdaptationSign {
+    /// γ̂̇ = Proj(+a s1 φ1): the sign the Lyapunov argument of eq. 88 needs.
+    #[default]
+    Lyapunov,
+    /// γ̂̇ = Proj(−a s1 φ1) as printed in eq. 73 and 90.
+    Printed,
+}
+
+/// ASMC constants (Table 1 and MODEL.md §6). Also used by SMC with adaptation off.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AsmcConfig {
+    /// PI sliding surface coefficient β [1/s] (Table 1: 5).
+    pub beta: f64,
+    /// Feedback gains K1, K2 [1/s] (Table 1: 0.171).
+    pub k1: f64,
+    pub k2: f64,
+    /// Boundary-layer width ε of tanh(s/ε) (Table 1: 0.05).
+    pub eps: f64,
+    /// Adaptation rates a, b (Table 1: 0.5).
+    pub a: f64,
+    pub b: f64,
+    /// Robustness gains η1 [m/s²], η2 [rad/s²] (not given by the paper: 4).
+    pub eta1: f64,
+    pub eta2: f64,
+    /// Projection bounds on m0 [kg]; γ ∈ m0_bounds · R (simulation section: 17.51-37.51).
+    pub m0_bounds: [f64; 2],
+    /// Projection bounds on I0 [kg m²]; α ∈ I0_bounds · R / L (0.57-4.57).
+    pub i0_bounds: [f64; 2],
+    /// The controller's model of the robot: γ̂(0) = m0 R, α̂(0) = I0 R / L. Paper's by
+    /// default, whatever the scenario's true parameters are.
+    pub nominal: RobotParams,
+    pub adaptation_sign: AdaptationSign,
+}
+
+impl Default for AsmcConfig {
+    fn default() -> Self {
+        AsmcConfig {
+            beta: 5.0,
+            k1: 0.171,
+            k2: 0.171,
+            eps: 0.05,
+            a: 0.5,
+            b: 0.5,
+            eta1: 4.0,
+            eta2: 4.0,
+            m0_bounds: [17.51, 37.51],
+            i0_bounds: [0.57, 4.57],
+            nominal: RobotParams::default(),
+            adaptation_sign: AdaptationSign::Lyapunov,
+        }
+    }
+}
+
+/// Bounds on the adaptive estimates, precomputed once per episode.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AdaptBounds {
+    pub gamma: [f64; 2],
+    pub alpha: [f64; 2],
+}
+
+impl AsmcConfig {
+    pub fn validate(&self) -> Result<()> {
+        require_positive("asmc.beta", self.beta)?;
+        require_positive("asmc.k1", self.k1)?;
+        require_positive("asmc.k2", self.k2)?;
+        require_positive("asmc.eps", self.eps)?;
+        require_positive("asmc.a", self.a)?;
+        require_positive("asmc.b", self.b)?;
+        require_positive("asmc.eta1", self.eta1)?;
+        require_positive("asmc.eta2", self.eta2)?;
+        for (name, b) in [
+            ("asmc.m0_bounds", self.m0_bounds),
+            ("asmc.i0_bounds", self.i0_bounds),
+        ] {
+            if !(b[0] > 0.0 && b[1] >= b[0] && b[1].is_finite()) {
+                return Err(DdmrError::config(
+                    name,
+                    format!("{b:?}"),
+                    "must be [lo, hi] with 0 < lo <= hi",
+                ));
+            }
+        }
+        self.nominal.validate().map_err(|e| match e {
+            DdmrError::InvalidConfig {
+                field,
+                value,
+                reason,
+            } => DdmrError::InvalidConfig {
+                field: format!("asmc.nominal.{}", field.trim_start_matches("params.")),
+                value,
+                reason,
+            },
+            other => other,
+        })
+    }
+
+    /// Projection bounds in γ, α units (eq. 75 with the simulation section's ranges).
+    pub fn bounds(&self) -> AdaptBounds {
+        let p = &self.nominal;
+        AdaptBounds {
+            gamma: [self.m0_bounds[0] * p.r, self.m0_bounds[1] * p.r],
+            alpha: [self.i0_bounds[0] * p.r / p.l, self.i0_bounds[1] * p.r / p.l],
+        }
+    }
+
+    /// Initial estimates γ̂(0) = m0 R, α̂(0) = I0 R / L of the nominal model (MODEL.md §2).
+    pub fn initial_estimates(&self) -> (f64, f64) {
+        let p = &self.nominal;
+        (p.m0() * p.r, p.i0() * p.r / p.l)
+    }
+}
+
+/// The sliding variables of one evaluation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Surfaces {
+    pub s1: f64,
+    pub s2: f64,
+    pub phi1: f64,
+    pub phi2: f64,
+}
+
+/// s = e + β ∫e (eq. 65); φ1 = v̇_c + β e_v, φ2 = ẇ_c + β e_w (eq. 69).
+#[inline]
+pub fn surfaces(cfg: &AsmcConfig, e: [f64; 2], ie: [f64; 2], vc_dot: f64, wc_dot: f64) -> Surfaces {
+    Surfaces {
+        s1: e[0] + cfg.beta * ie[0],
+        s2: e[1] + cfg.beta * ie[1],
+        phi1: vc_dot + cfg.beta * e[0],
+        phi2: wc_dot + cfg.beta * e[1],
+    }
+}
+
+/// Eq. 76: u1 = γ̂ (φ1 + K1 s1 + η1 tanh(s1/ε)), u2 = α̂ (φ2 + K2 s2 + η2 tanh(s2/ε)),
+/// with γ̂, α̂ clamped into their bounds.
+#[inline]
+pub fn law(cfg: &AsmcConfig, b: &AdaptBounds, s: &Surfaces, gamma: f64, alpha: f64) -> [f64; 2] {
+    let g = gamma.clamp(b.gamma[0], b.gamma[1]);
+    let a = alpha.clamp(b.alpha[0], b.alpha[1]);
+    [
+        g * (s.phi1 + cfg.k1 * s.s1 + cfg.eta1 * (s.s1 / cfg.eps).tanh()),
+        a * (s.phi2 + cfg.k2 * s.s2 + cfg.eta2 * (s.s2 / cfg.eps).tanh()),
+    ]
+}
+
+/// Eq. 74: Proj(r) = 0 at the upper bound with r > 0 or at the lower bound with r < 0.
+#[inline]
+pub fn proj(est: f64, lo: f64, hi: f64, r: f64) -> f64 {
+    if (est >= hi && r > 0.0) || (est <= lo && r < 0.0) {
+        0.0
+    } else {
+        r
+    }
+}
+
+/// Eq. 73 with the sign of MODEL.md §6: (γ̂̇, α̂̇).
+#[inline]
+pub fn adaptation(
+    cfg: &AsmcConfig,
+    b: &AdaptBounds,
+    s: &Surfaces,
+    gamma: f64,
+    alpha: f64,
+) -> [f64; 2] {
+    let sign = match cfg.adaptation_sign {
+        AdaptationSign::Lyapunov => 1.0,
+        AdaptationSign::Printed => -1.0,
+    };
+    [
+        proj(gamma, b.gamma[0], b.gamma[1], sign * cfg.a * s.s1 * s.phi1),
+        proj(alpha, b.alpha[0], b.alpha[1], sign * cfg.b * s.s2 * s.phi2),
+    ]
+}

@@ -1,0 +1,34 @@
+//! The paper's control stack: the kinematic backstepping controller (eq. 45-46),
+//! the velocity loops (ASMC eq. 65-76, SMC, PID eq. 77) and the NN gain tuner
+//! (eq. 47-63).
+
+pub mod asmc;
+pub mod kinematic;
+pub mod nn_tuner;
+pub mod pid;
+pub mod smc;
+
+use serde::{Deserialize, Serialize};
+
+/// Which velocity loop sits under the kinematic controller (MODEL.md §6).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum InnerController {
+    /// Adaptive sliding mode (eq. 65-76).
+    #[default]
+    Asmc,
+    /// The same law with γ̂, α̂ frozen at their initial values.
+    Smc,
+    /// Two parallel-form PIDs with filtered derivative (eq. 77, Table 2).
+    Pid,
+}
+
+impl InnerController {
+    pub fn name(&self) -> &'static str {
+        match self {
+            InnerController::Asmc => "asmc",
+            InnerController::Smc => "smc",
+            InnerController::Pid => "pid",
+        }
+    }
+}

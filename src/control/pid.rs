@@ -1,0 +1,64 @@
+//! PID velocity controller (paper eq. 77, Table 2; MODEL.md §6): MATLAB's parallel
+//! form with a filtered derivative, one loop per channel.
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{require_finite, require_positive, Result};
+
+/// One channel: u = Kp e + Ki ∫e + Kd N (e − x_f), ẋ_f = N (e − x_f).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PidGains {
+    pub kp: f64,
+    pub ki: f64,
+    pub kd: f64,
+    /// Derivative filter coefficient N [1/s].
+    pub n: f64,
+}
+
+/// Both channels: 1 on e_v → u1, 2 on e_w → u2.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PidConfig {
+    pub linear: PidGains,
+    pub angular: PidGains,
+}
+
+impl Default for PidConfig {
+    /// Table 2.
+    fn default() -> Self {
+        PidConfig {
+            linear: PidGains {
+                kp: 77.18,
+                ki: 35.64,
+                kd: -0.01,
+                n: 54.8,
+            },
+            angular: PidGains {
+                kp: 5.32,
+                ki: 21.86,
+                kd: -0.06,
+                n: 77.51,
+            },
+        }
+    }
+}
+
+impl PidConfig {
+    pub fn validate(&self) -> Result<()> {
+        for (ch, g) in [("pid.linear", &self.linear), ("pid.angular", &self.angular)] {
+            require_finite(&format!("{ch}.kp"), g.kp)?;
+            require_finite(&format!("{ch}.ki"), g.ki)?;
+            require_finite(&format!("{ch}.kd"), g.kd)?;
+            require_positive(&format!("{ch}.n"), g.n)?;
+        }
+        Ok(())
+    }
+}
+
+/// Output and filter-state derivative of one channel.
+#[inline]
+pub fn channel(g: &PidGains, e: f64, integral: f64, xf: f64) -> (f64, f64) {
+    let d = g.n * (e - xf);
+    (g.kp * e + g.ki * integral + g.kd * d, d)
+}

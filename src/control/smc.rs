@@ -1,0 +1,16 @@
+//! Sliding-mode velocity controller without adaptation (MODEL.md §6, "SMC"):
+//! eq. 76 with γ̂ = γ̂(0), α̂ = α̂(0) frozen. It shares every constant with the ASMC.
+
+use super::asmc::{law, AdaptBounds, AsmcConfig, Surfaces};
+
+/// Eq. 76 with the nominal model's fixed γ = m0 R, α = I0 R / L.
+#[inline]
+pub fn smc_law(
+    cfg: &AsmcConfig,
+    b: &AdaptBounds,
+    s: &Surfaces,
+    gamma0: f64,
+    alpha0: f64,
+) -> [f64; 2] {
+    law(cfg, b, s, gamma0, alpha0)
+}

@@ -1,0 +1,100 @@
+//! The crate's one error type. The Python bindings map it to exceptions in one place
+//! (`src/python/errors.rs`), so every message here is written for a user to read.
+
+use thiserror::Error;
+
+/// Everything that can go wrong when configuring or driving a simulation.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum DdmrError {
+    /// A configuration field has a value that is not allowed.
+    #[error("invalid configuration: `{field}` = {value}: {reason}")]
+    InvalidConfig {
+        field: String,
+        value: String,
+        reason: String,
+    },
+    /// An action handed to `step` is unusable (wrong length, NaN, infinite).
+    #[error("invalid action: {0}")]
+    InvalidAction(String),
+    /// A scenario (JSON or preset name) could not be understood.
+    #[error("invalid scenario: {0}")]
+    InvalidScenario(String),
+    /// `step` was called before `reset`.
+    #[error("the simulation must be reset before it is stepped")]
+    NotReset,
+}
+
+impl DdmrError {
+    /// Shorthand for [`DdmrError::InvalidConfig`].
+    pub fn config(field: &str, value: impl std::fmt::Display, reason: impl Into<String>) -> Self {
+        DdmrError::InvalidConfig {
+            field: field.to_string(),
+            value: value.to_string(),
+            reason: reason.into(),
+        }
+    }
+}
+
+pub type Result<T> = std::result::Result<T, DdmrError>;
+
+/// Fails with a [`DdmrError::InvalidConfig`] unless `value` is finite and > 0.
+pub(crate) fn require_positive(field: &str, value: f64) -> Result<()> {
+    if value.is_finite() && value > 0.0 {
+        Ok(())
+    } else {
+        Err(DdmrError::config(
+            field,
+            value,
+            "must be a finite number > 0",
+        ))
+    }
+}
+
+/// Fails unless `value` is finite and >= 0.
+pub(crate) fn require_non_negative(field: &str, value: f64) -> Result<()> {
+    if value.is_finite() && value >= 0.0 {
+        Ok(())
+    } else {
+        Err(DdmrError::config(
+            field,
+            value,
+            "must be a finite number >= 0",
+        ))
+    }
+}
+
+/// Fails unless `value` is finite.
+pub(crate) fn require_finite(field: &str, value: f64) -> Result<()> {
+    if value.is_finite() {
+        Ok(())
+    } else {
+        Err(DdmrError::config(field, value, "must be finite"))
+    }
+}
+
+/// Fails unless `lo <= value <= hi`.
+pub(crate) fn require_range(field: &str, value: f64, lo: f64, hi: f64) -> Result<()> {
+    if value.is_finite() && value >= lo && value <= hi {
+        Ok(())
+    } else {
+        Err(DdmrError::config(
+            field,
+            value,
+            format!("must lie in [{lo}, {hi}]"),
+        ))
+    }
+}
+
+/// `period / dt` as an integer, or an error naming `field` if `dt` does not divide it.
+pub(crate) fn steps_per(field: &str, period: f64, dt: f64) -> Result<usize> {
+    let ratio = period / dt;
+    let n = ratio.round();
+    if n < 1.0 || (ratio - n).abs() > 1e-6 * n.max(1.0) {
+        return Err(DdmrError::config(
+            field,
+            period,
+            format!("must be a positive whole multiple of the physics step {dt} s"),
+        ));
+    }
+    Ok(n as usize)
+}

@@ -1,0 +1,110 @@
+//! The plant: kinematics with the paper's fault (eq. 11-12), the actuator chain
+//! (torque limit, torque faults, disturbance) and the dynamic model (eq. 37, 44).
+//! Pure functions of their arguments: no state, no randomness.
+
+use serde::{Deserialize, Serialize};
+
+use crate::fault::FaultEffect;
+use crate::params::RobotParams;
+
+/// How u2 enters the angular dynamics (MODEL.md §7 switch).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum U2Gain {
+    /// ẇ = ((L/R) u2 − m_c d w v) / I0: torque arm L, consistent with eq. 68 and 75.
+    #[default]
+    LOverR,
+    /// ẇ = (u2/R − m_c d w v) / I0 as eq. 44 prints it.
+    Printed,
+}
+
+/// Precomputed constants of eq. 44 for one robot.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlantConsts {
+    pub r: f64,
+    pub l: f64,
+    pub m0: f64,
+    pub i0: f64,
+    /// m_c d, the coupling coefficient.
+    pub mcd: f64,
+    /// Gain on u2 in ẇ: L/R or 1/R.
+    pub u2_gain: f64,
+}
+
+impl PlantConsts {
+    pub fn new(p: &RobotParams, u2: U2Gain) -> PlantConsts {
+        PlantConsts {
+            r: p.r,
+            l: p.l,
+            m0: p.m0(),
+            i0: p.i0(),
+            mcd: p.mc * p.d,
+            u2_gain: match u2 {
+                U2Gain::LOverR => p.l / p.r,
+                U2Gain::Printed => 1.0 / p.r,
+            },
+        }
+    }
+}
+
+/// Pose rates (ẋ, ẏ, θ̇) of point A under the kinematic LOE (eq. 11-12):
+/// φ̇_R,L = (v ± L w)/R, v_k = (R/2)(k_R φ̇_R + k_L φ̇_L), w_k = (R/2L)(k_R φ̇_R − k_L φ̇_L).
+#[inline]
+pub fn kinematics(c: &PlantConsts, theta: f64, v: f64, w: f64, kin: [f64; 2]) -> [f64; 3] {
+    let phi_r = (v + c.l * w) / c.r;
+    let phi_l = (v - c.l * w) / c.r;
+    let a = kin[0] * phi_r;
+    let b = kin[1] * phi_l;
+    let vk = 0.5 * c.r * (a + b);
+    let wk = 0.5 * c.r / c.l * (a - b);
+    let (s, co) = theta.sin_cos();
+    [vk * co, vk * s, wk]
+}
+
+/// Splits (u1, u2) into wheel torques: τ_R = (u1 + u2)/2, τ_L = (u1 − u2)/2 (eq. 37).
+#[inline]
+pub fn wheel_torques(u: [f64; 2]) -> [f64; 2] {
+    [0.5 * (u[0] + u[1]), 0.5 * (u[0] - u[1])]
+}
+
+/// Inverse of [`wheel_torques`]: u1 = τ_R + τ_L, u2 = τ_R − τ_L (eq. 37).
+#[inline]
+pub fn generalized_inputs(tau: [f64; 2]) -> [f64; 2] {
+    [tau[0] + tau[1], tau[0] - tau[1]]
+}
+
+/// The actuator chain from commanded wheel torques to the applied (u1a, u2a):
+/// saturation at ±limit (if any), then the torque fault (gain, bias), then the
+/// additive disturbance Δ on (u1, u2). Returns (u_applied, τ_applied), where τ_applied
+/// are the wheel torques of u_applied (disturbance included, as MODEL.md §7 defines them).
+#[inline]
+pub fn actuate(
+    tau_cmd: [f64; 2],
+    limit: f64,
+    f: &FaultEffect,
+    dist: [f64; 2],
+) -> ([f64; 2], [f64; 2]) {
+    let mut tau = [0.0; 2];
+    for i in 0..2 {
+        tau[i] = tau_cmd[i].clamp(-limit, limit) * f.torque_gain[i] + f.torque_bias[i];
+    }
+    let u0 = generalized_inputs(tau);
+    let ua = [u0[0] + dist[0], u0[1] + dist[1]];
+    (ua, wheel_torques(ua))
+}
+
+/// Dynamic model (eq. 44 with MODEL.md §7's L/R): (v̇, ẇ).
+/// v̇ = (u1a/R + m_c d w²)/m0, ẇ = (g2 u2a − m_c d w v)/I0.
+#[inline]
+pub fn dynamics(c: &PlantConsts, v: f64, w: f64, ua: [f64; 2]) -> [f64; 2] {
+    [
+        (ua[0] / c.r + c.mcd * w * w) / c.m0,
+        (c.u2_gain * ua[1] - c.mcd * w * v) / c.i0,
+    ]
+}
+
+/// Kinetic energy ½ m0 v² + ½ I0 w², conserved with zero input.
+#[inline]
+pub fn kinetic_energy(c: &PlantConsts, v: f64, w: f64) -> f64 {
+    0.5 * c.m0 * v * v + 0.5 * c.i0 * w * w
+}

@@ -1,0 +1,894 @@
+//! One closed loop (MODEL.md, ENV.md): plant + faults + disturbances + the paper's
+//! control stack, stepped at the agent's control period with RK4 underneath.
+//!
+//! The hot path (`physics_step`) allocates nothing and dispatches on plain enums.
+
+use serde::{Deserialize, Serialize};
+
+use crate::control::asmc::{self, AdaptBounds, AsmcConfig};
+use crate::control::kinematic::{command, command_rate, tracking_error, Gains, TrackingError};
+use crate::control::nn_tuner::{NnTuner, NnTunerConfig};
+use crate::control::pid::{self, PidConfig};
+use crate::control::smc::smc_law;
+use crate::control::InnerController;
+use crate::disturbance::Disturbance;
+use crate::error::{require_non_negative, require_positive, steps_per, DdmrError, Result};
+use crate::fault::FaultEffect;
+use crate::integrate::rk4_step;
+use crate::metrics::{EpisodeMetrics, MetricsAcc};
+use crate::plant::{actuate, dynamics, kinematics, wheel_torques, PlantConsts, U2Gain};
+use crate::reference::{RefPoint, Reference};
+use crate::rng::{normal, stream, STREAM_NN, STREAM_NOISE, STREAM_SCENARIO};
+use crate::scenario::{InitialStateOverride, Scenario, ScenarioSource};
+use rand_chacha::ChaCha8Rng;
+
+/// What the agent's action sets (ENV.md "Actions").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum ActionMode {
+    /// a ∈ [−1, 1]³, K = K0 ⊙ 10^a.
+    #[default]
+    Gains,
+    /// a ∈ [−1, 1]², (τ_R, τ_L) = a · max_torque; no velocity controller.
+    Torques,
+}
+
+/// Where the kinematic gains come from (ENV.md `gain_source`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum GainSource {
+    /// From the action.
+    #[default]
+    Agent,
+    /// K0 always; the action is validated and ignored.
+    Fixed,
+    /// The paper's NN tuner; the action is validated and ignored.
+    NnTuner,
+}
+
+/// Reward weights (ENV.md "Reward").
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RewardConfig {
+    /// Weight of the heading term (1 − cos θ_e) (0.1).
+    pub w_theta: f64,
+    /// Weight of the torque term (τ_R² + τ_L²)/(2 τ_ref²) (0.01).
+    pub w_tau: f64,
+    /// Torque scale τ_ref [N m] (10).
+    pub tau_ref: f64,
+    /// Weight of the action-change term ‖a_t − a_{t−1}‖² (0.01).
+    pub w_delta: f64,
+}
+
+impl Default for RewardConfig {
+    fn default() -> Self {
+        RewardConfig {
+            w_theta: 0.1,
+            w_tau: 0.01,
+            tau_ref: 10.0,
+            w_delta: 0.01,
+        }
+    }
+}
+
+/// Everything about the loop that is not the scenario. JSON field names are the
+/// env's kwargs.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SimConfig {
+    pub action_mode: ActionMode,
+    pub inner_controller: InnerController,
+    pub gain_source: GainSource,
+    /// RK4 step [s] (0.001).
+    pub physics_dt: f64,
+    /// Seconds between agent actions (0.05); a whole multiple of `physics_dt`.
+    pub control_period: f64,
+    /// Horizon [s] (20).
+    pub episode_seconds: f64,
+    /// Nominal kinematic gains K0 = (Kx, Ky, Kθ) (Table 1: 2, 150, 5).
+    pub k0: [f64; 3],
+    pub asmc: AsmcConfig,
+    pub pid: PidConfig,
+    pub nn_tuner: NnTunerConfig,
+    /// How u2 enters ẇ (MODEL.md §7 switch).
+    pub u2_gain: U2Gain,
+    /// Torques-mode action scale τ_max [N m] (10).
+    pub max_torque: f64,
+    pub reward: RewardConfig,
+    /// Position error [m] beyond which the episode terminates as diverged (5).
+    pub divergence_bound: f64,
+    /// Metric sample period [s] (0.01, Table 3's sampling).
+    pub metric_period: f64,
+    /// Recovery band [m] of the recovery-time metric (0.1).
+    pub recovery_band: f64,
+}
+
+impl Default for SimConfig {
+    fn default() -> Self {
+        SimConfig {
+            action_mode: ActionMode::Gains,
+            inner_controller: InnerController::Asmc,
+            gain_source: GainSource::Agent,
+            physics_dt: 0.001,
+            control_period: 0.05,
+            episode_seconds: 20.0,
+            k0: Gains::PAPER.as_array(),
+            asmc: AsmcConfig::default(),
+            pid: PidConfig::default(),
+            nn_tuner: NnTunerConfig::default(),
+            u2_gain: U2Gain::LOverR,
+            max_torque: 10.0,
+            reward: RewardConfig::default(),
+            divergence_bound: 5.0,
+            metric_period: 0.01,
+            recovery_band: 0.1,
+        }
+    }
+}
+
+/// Step counts derived from a validated [`SimConfig`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Periods {
+    per_control: usize,
+    per_metric: usize,
+    per_nn: usize,
+    control_steps: u64,
+}
+
+impl SimConfig {
+    /// Checks every field; the error names the first bad one.
+    pub fn validate(&self) -> Result<()> {
+        self.periods().map(|_| ())
+    }
+
+    fn periods(&self) -> Result<Periods> {
+        require_positive("physics_dt", self.physics_dt)?;
+        require_positive("control_period", self.control_period)?;
+        require_positive("episode_seconds", self.episode_seconds)?;
+        let per_control = steps_per("control_period", self.control_period, self.physics_dt)?;
+        let per_metric = steps_per("metric_period", self.metric_period, self.physics_dt)?;
+        let per_nn = steps_per(
+            "nn_tuner.sample_time",
+            self.nn_tuner.sample_time,
+            self.physics_dt,
+        )?;
+        let control_steps =
+            steps_per("episode_seconds", self.episode_seconds, self.control_period)? as u64;
+        for (i, k) in self.k0.iter().enumerate() {
+            require_positive(&format!("k0[{i}]"), *k)?;
+        }
+        self.asmc.validate()?;
+        self.pid.validate()?;
+        self.nn_tuner.validate()?;
+        require_positive("max_torque", self.max_torque)?;
+        require_non_negative("reward.w_theta", self.reward.w_theta)?;
+        require_non_negative("reward.w_tau", self.reward.w_tau)?;
+        require_positive("reward.tau_ref", self.reward.tau_ref)?;
+        require_non_negative("reward.w_delta", self.reward.w_delta)?;
+        require_positive("divergence_bound", self.divergence_bound)?;
+        require_non_negative("recovery_band", self.recovery_band)?;
+        Ok(Periods {
+            per_control,
+            per_metric,
+            per_nn,
+            control_steps,
+        })
+    }
+
+    /// Action length: 3 in gains mode, 2 in torques mode.
+    pub fn action_dim(&self) -> usize {
+        match self.action_mode {
+            ActionMode::Gains => 3,
+            ActionMode::Torques => 2,
+        }
+    }
+
+    /// Whether the paper's controllers close the loop (else the agent's torques do).
+    pub fn classical(&self) -> bool {
+        self.action_mode == ActionMode::Gains || self.gain_source != GainSource::Agent
+    }
+}
+
+// Indices of the continuous state (MODEL.md §2). ∫e_v, ∫e_w serve both the ASMC's
+// PI surface and the PID's integrators: the same integral.
+pub const X: usize = 0;
+pub const Y: usize = 1;
+pub const TH: usize = 2;
+pub const V: usize = 3;
+pub const W: usize = 4;
+pub const IEV: usize = 5;
+pub const IEW: usize = 6;
+pub const GAM: usize = 7;
+pub const ALP: usize = 8;
+pub const XF1: usize = 9;
+pub const XF2: usize = 10;
+/// Length of the continuous state.
+pub const N: usize = 11;
+
+/// Exogenous signals at one instant (cached: RK4 needs three distinct times per step,
+/// and the end of one step is the start of the next).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+struct Exo {
+    r: RefPoint,
+    d: [f64; 2],
+}
+
+/// What is held constant over one physics step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Held {
+    k: Gains,
+    fault: FaultEffect,
+    tau_agent: [f64; 2],
+    /// Measurement noise on (x, y, θ, v, w).
+    noise: [f64; 5],
+}
+
+/// Algebraic outputs of the loop at one evaluation.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct LoopOutputs {
+    /// Applied wheel torques (τ_R, τ_L) [N m], disturbance included.
+    pub tau: [f64; 2],
+    /// Kinematic command (v_c, w_c).
+    pub vc: f64,
+    pub wc: f64,
+}
+
+/// The constant part of the loop for one episode.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Loop {
+    plant: PlantConsts,
+    inner: InnerController,
+    classical: bool,
+    asmc: AsmcConfig,
+    bounds: AdaptBounds,
+    gamma0: f64,
+    alpha0: f64,
+    pid: PidConfig,
+    limit: f64,
+}
+
+impl Loop {
+    /// The closed loop's right-hand side (MODEL.md §4-7).
+    #[inline(always)]
+    fn rhs(&self, exo: &Exo, y: &[f64; N], h: &Held) -> ([f64; N], LoopOutputs) {
+        let mut dy = [0.0; N];
+        // Faulty kinematics of the true state (eq. 11-12).
+        let pose_dot = kinematics(&self.plant, y[TH], y[V], y[W], h.fault.kin);
+        dy[X] = pose_dot[0];
+        dy[Y] = pose_dot[1];
+        dy[TH] = pose_dot[2];
+        let mut out = LoopOutputs::default();
+        let tau_cmd = if self.classical {
+            let xm = y[X] + h.noise[0];
+            let ym = y[Y] + h.noise[1];
+            let thm = y[TH] + h.noise[2];
+            let vm = y[V] + h.noise[3];
+            let wm = y[W] + h.noise[4];
+            let e = tracking_error(xm, ym, thm, &exo.r);
+            let (vc, wc) = command(&e, &exo.r, &h.k); // eq. 46
+            out.vc = vc;
+            out.wc = wc;
+            let ev = vc - vm; // eq. 64
+            let ew = wc - wm;
+            dy[IEV] = ev;
+            dy[IEW] = ew;
+            let u = match self.inner {
+                InnerController::Asmc | InnerController::Smc => {
+                    let (vcd, wcd) = command_rate(&e, &exo.r, &h.k, pose_dot);
+                    let s = asmc::surfaces(&self.asmc, [ev, ew], [y[IEV], y[IEW]], vcd, wcd);
+                    if self.inner == InnerController::Asmc {
+                        let a = asmc::adaptation(&self.asmc, &self.bounds, &s, y[GAM], y[ALP]);
+                        dy[GAM] = a[0];
+                        dy[ALP] = a[1];
+                        asmc::law(&self.asmc, &self.bounds, &s, y[GAM], y[ALP]) // eq. 76
+                    } else {
+                        smc_law(&self.asmc, &self.bounds, &s, self.gamma0, self.alpha0)
+                    }
+                }
+                InnerController::Pid => {
+                    let (u1, d1) = pid::channel(&self.pid.linear, ev, y[IEV], y[XF1]);
+                    let (u2, d2) = pid::channel(&self.pid.angular, ew, y[IEW], y[XF2]);
+                    dy[XF1] = d1;
+                    dy[XF2] = d2;
+                    [u1, u2]
+                }
+            };
+            wheel_torques(u) // eq. 37
+        } else {
+            h.tau_agent
+        };
+        let (ua, tau) = actuate(tau_cmd, self.limit, &h.fault, exo.d);
+        let acc = dynamics(&self.plant, y[V], y[W], ua); // eq. 44
+        dy[V] = acc[0];
+        dy[W] = acc[1];
+        out.tau = tau;
+        (dy, out)
+    }
+}
+
+/// The reward of one control step, by term; `total` is their sum in this order.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct RewardTerms {
+    /// −mean[(x_r − x)² + (y_r − y)²]
+    pub position: f64,
+    /// −w_θ mean[1 − cos θ_e]
+    pub heading: f64,
+    /// −w_τ mean[(τ_R² + τ_L²) / (2 τ_ref²)]
+    pub torque: f64,
+    /// −w_Δ ‖a_t − a_{t−1}‖² (0 when the action is ignored)
+    pub smoothness: f64,
+    /// −(remaining steps) × (bound² + 2 w_θ) on divergence, else 0.
+    pub divergence: f64,
+}
+
+impl RewardTerms {
+    pub fn total(&self) -> f64 {
+        self.position + self.heading + self.torque + self.smoothness + self.divergence
+    }
+}
+
+/// Result of one control step.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct StepOut {
+    pub reward: f64,
+    pub terms: RewardTerms,
+    /// Diverged (position error beyond the bound, or a non-finite state).
+    pub terminated: bool,
+    /// The horizon was reached.
+    pub truncated: bool,
+}
+
+/// Observation layout in gains mode (ENV.md "Observations").
+pub const OBS_NAMES_GAINS: [&str; 20] = [
+    "x_e",
+    "y_e",
+    "sin_theta_e",
+    "cos_theta_e",
+    "v",
+    "w",
+    "v_r",
+    "w_r",
+    "e_v",
+    "e_w",
+    "gain_x",
+    "gain_y",
+    "gain_theta",
+    "preview_x_0.25s",
+    "preview_y_0.25s",
+    "preview_x_0.5s",
+    "preview_y_0.5s",
+    "preview_x_1s",
+    "preview_y_1s",
+    "time_fraction",
+];
+/// Observation layout in torques mode.
+pub const OBS_NAMES_TORQUES: [&str; 19] = [
+    "x_e",
+    "y_e",
+    "sin_theta_e",
+    "cos_theta_e",
+    "v",
+    "w",
+    "v_r",
+    "w_r",
+    "e_v",
+    "e_w",
+    "tau_R",
+    "tau_L",
+    "preview_x_0.25s",
+    "preview_y_0.25s",
+    "preview_x_0.5s",
+    "preview_y_0.5s",
+    "preview_x_1s",
+    "preview_y_1s",
+    "time_fraction",
+];
+/// Reference preview horizons [s].
+pub const PREVIEW: [f64; 3] = [0.25, 0.5, 1.0];
+/// Observations are clipped into ±OBS_CLIP.
+pub const OBS_CLIP: f32 = 10.0;
+/// Scales: positions [m], speeds [m/s], angular speeds [rad/s], preview [m].
+const POS_SCALE: f64 = 1.0;
+const V_SCALE: f64 = 1.0;
+const W_SCALE: f64 = 2.0;
+const PREVIEW_SCALE: f64 = 2.0;
+
+/// One closed loop. `reset` then `step` repeatedly.
+#[derive(Debug, Clone)]
+pub struct Sim {
+    cfg: SimConfig,
+    periods: Periods,
+    k0: Gains,
+    scenario: Scenario,
+    lp: Loop,
+    y: [f64; N],
+    /// Physics steps taken this episode.
+    n: u64,
+    /// Control steps taken this episode.
+    ctrl: u64,
+    k: Gains,
+    nn: Option<NnTuner>,
+    noise_rng: ChaCha8Rng,
+    noise: [f64; 5],
+    exo: Exo,
+    out: LoopOutputs,
+    last_action: [f64; 3],
+    tau_agent: [f64; 2],
+    fault_active: bool,
+    diverged: bool,
+    ready: bool,
+    metrics: MetricsAcc,
+}
+
+impl Sim {
+    /// A simulation with a validated configuration (not yet reset).
+    pub fn new(cfg: SimConfig) -> Result<Sim> {
+        let periods = cfg.periods()?;
+        let scenario = Scenario::paper();
+        let k0 = Gains::from_array(cfg.k0);
+        let lp = Self::make_loop(&cfg, &scenario);
+        Ok(Sim {
+            cfg,
+            periods,
+            k0,
+            scenario,
+            lp,
+            y: [0.0; N],
+            n: 0,
+            ctrl: 0,
+            k: k0,
+            nn: None,
+            noise_rng: stream(0, STREAM_NOISE),
+            noise: [0.0; 5],
+            exo: Exo::default(),
+            out: LoopOutputs::default(),
+            last_action: [0.0; 3],
+            tau_agent: [0.0; 2],
+            fault_active: false,
+            diverged: false,
+            ready: false,
+            metrics: MetricsAcc::default(),
+        })
+    }
+
+    fn make_loop(cfg: &SimConfig, sc: &Scenario) -> Loop {
+        let (gamma0, alpha0) = cfg.asmc.initial_estimates();
+        Loop {
+            plant: PlantConsts::new(&sc.params, cfg.u2_gain),
+            inner: cfg.inner_controller,
+            classical: cfg.classical(),
+            asmc: cfg.asmc,
+            bounds: cfg.asmc.bounds(),
+            gamma0,
+            alpha0,
+            pid: cfg.pid,
+            limit: sc.torque_limit.unwrap_or(f64::INFINITY),
+        }
+    }
+
+    pub fn config(&self) -> &SimConfig {
+        &self.cfg
+    }
+
+    /// Starts an episode: the scenario is `source` drawn with `seed` (stream 0), the NN
+    /// tuner's weights come from stream 1, sensor noise from stream 2.
+    pub fn reset(
+        &mut self,
+        seed: u64,
+        source: &ScenarioSource,
+        init: Option<&InitialStateOverride>,
+    ) -> Result<()> {
+        let mut sc = source.draw(&mut stream(seed, STREAM_SCENARIO));
+        if let Some(o) = init {
+            o.apply(&mut sc.initial_state);
+        }
+        sc.validate()?;
+        self.scenario = sc;
+        self.lp = Self::make_loop(&self.cfg, &sc);
+        let (g0, a0) = self.cfg.asmc.initial_estimates();
+        let s = &sc.initial_state;
+        self.y = [0.0; N];
+        self.y[X] = s.x;
+        self.y[Y] = s.y;
+        self.y[TH] = s.theta;
+        self.y[V] = s.v;
+        self.y[W] = s.w;
+        self.y[GAM] = g0;
+        self.y[ALP] = a0;
+        self.n = 0;
+        self.ctrl = 0;
+        self.k = self.k0;
+        self.nn = match self.cfg.gain_source {
+            GainSource::NnTuner if self.cfg.classical() => Some(NnTuner::new(
+                &self.cfg.nn_tuner,
+                &mut stream(seed, STREAM_NN),
+            )),
+            _ => None,
+        };
+        self.noise_rng = stream(seed, STREAM_NOISE);
+        self.draw_noise();
+        self.exo = self.exo_at(0.0);
+        self.last_action = [0.0; 3];
+        self.tau_agent = [0.0; 2];
+        self.fault_active = false;
+        self.diverged = false;
+        self.metrics = MetricsAcc::default();
+        // Outputs at t = 0 (for info and the first observation).
+        let held = self.held();
+        self.out = self.lp.rhs(&self.exo, &self.y, &held).1;
+        self.sample_metrics();
+        self.ready = true;
+        Ok(())
+    }
+
+    #[inline]
+    fn exo_at(&self, t: f64) -> Exo {
+        Exo {
+            r: self.scenario.reference.eval(t),
+            d: self
+                .scenario
+                .disturbance
+                .as_ref()
+                .map_or([0.0; 2], |d: &Disturbance| d.at(t)),
+        }
+    }
+
+    #[inline]
+    fn draw_noise(&mut self) {
+        match &self.scenario.sensor_noise {
+            Some(s) if !s.is_zero() => {
+                let sd = [
+                    s.position,
+                    s.position,
+                    s.heading,
+                    s.velocity,
+                    s.angular_velocity,
+                ];
+                for i in 0..5 {
+                    self.noise[i] = sd[i] * normal(&mut self.noise_rng);
+                }
+            }
+            _ => self.noise = [0.0; 5],
+        }
+    }
+
+    #[inline]
+    fn held(&self) -> Held {
+        Held {
+            k: self.k,
+            fault: FaultEffect::of(self.scenario.fault.as_ref(), self.fault_active),
+            tau_agent: self.tau_agent,
+            noise: self.noise,
+        }
+    }
+
+    /// Current time [s].
+    #[inline]
+    pub fn time(&self) -> f64 {
+        self.n as f64 * self.cfg.physics_dt
+    }
+
+    fn onset(&self) -> Option<f64> {
+        self.scenario.fault.as_ref().map(|f| f.onset)
+    }
+
+    #[inline]
+    fn sample_metrics(&mut self) {
+        let r = &self.exo.r;
+        let ex = r.x - self.y[X];
+        let ey = r.y - self.y[Y];
+        let the = crate::control::kinematic::wrap_angle(r.theta - self.y[TH]);
+        let onset = self.onset();
+        self.metrics
+            .sample(self.time(), ex, ey, the, onset, self.cfg.recovery_band);
+    }
+
+    /// Measured tracking error and pose (what the controllers see).
+    #[inline]
+    fn measured_error(&self) -> (TrackingError, [f64; 3]) {
+        let pose = [
+            self.y[X] + self.noise[0],
+            self.y[Y] + self.noise[1],
+            self.y[TH] + self.noise[2],
+        ];
+        (tracking_error(pose[0], pose[1], pose[2], &self.exo.r), pose)
+    }
+
+    /// One RK4 step. Returns false if the state went non-finite (then left unchanged).
+    #[inline]
+    fn physics_step(&mut self) -> bool {
+        let dt = self.cfg.physics_dt;
+        let t0 = self.time();
+        self.fault_active = matches!(self.onset(), Some(t) if t0 >= t);
+        if let Some(nn) = self.nn.as_mut() {
+            if self.n % self.periods.per_nn as u64 == 0 {
+                let pose = [
+                    self.y[X] + self.noise[0],
+                    self.y[Y] + self.noise[1],
+                    self.y[TH] + self.noise[2],
+                ];
+                let e = tracking_error(pose[0], pose[1], pose[2], &self.exo.r);
+                let (vc, wc) = command(&e, &self.exo.r, &self.k);
+                self.k = nn.update(
+                    &self.cfg.nn_tuner,
+                    &self.k,
+                    &self.k0,
+                    vc,
+                    wc,
+                    pose,
+                    &e,
+                    self.exo.r.v,
+                );
+            }
+        }
+        let held = self.held();
+        let t1 = (self.n + 1) as f64 * dt;
+        let e0 = self.exo;
+        let eh = self.exo_at(t0 + 0.5 * dt);
+        let e1 = self.exo_at(t1);
+        let lp = &self.lp;
+        let mut out0 = LoopOutputs::default();
+        let y1 = rk4_step(
+            |stage, _t, y| {
+                let ex = match stage {
+                    0 => &e0,
+                    1 | 2 => &eh,
+                    _ => &e1,
+                };
+                let (d, o) = lp.rhs(ex, y, &held);
+                if stage == 0 {
+                    out0 = o;
+                }
+                d
+            },
+            t0,
+            &self.y,
+            dt,
+        );
+        self.out = out0;
+        self.metrics.torque(out0.tau, dt);
+        if !y1.iter().all(|v| v.is_finite()) {
+            return false;
+        }
+        self.y = y1;
+        // Keep the estimates inside their projection bounds (MODEL.md §6).
+        let b = &self.lp.bounds;
+        self.y[GAM] = self.y[GAM].clamp(b.gamma[0], b.gamma[1]);
+        self.y[ALP] = self.y[ALP].clamp(b.alpha[0], b.alpha[1]);
+        self.n += 1;
+        self.exo = e1;
+        self.draw_noise();
+        if self.n % self.periods.per_metric as u64 == 0 {
+            self.sample_metrics();
+        }
+        true
+    }
+
+    /// Advances one control period under `action` (length [`SimConfig::action_dim`],
+    /// finite; clipped into [−1, 1]).
+    pub fn step(&mut self, action: &[f64]) -> Result<StepOut> {
+        if !self.ready {
+            return Err(DdmrError::NotReset);
+        }
+        let dim = self.cfg.action_dim();
+        if action.len() != dim {
+            return Err(DdmrError::InvalidAction(format!(
+                "expected {dim} values for action_mode={:?}, got {}",
+                self.cfg.action_mode,
+                action.len()
+            )));
+        }
+        if let Some(i) = action.iter().position(|a| !a.is_finite()) {
+            return Err(DdmrError::InvalidAction(format!(
+                "action[{i}] = {} is not finite",
+                action[i]
+            )));
+        }
+        let mut a = [0.0; 3];
+        for i in 0..dim {
+            a[i] = action[i].clamp(-1.0, 1.0);
+        }
+        let rw = self.cfg.reward;
+        let mut terms = RewardTerms::default();
+        if self.cfg.gain_source == GainSource::Agent {
+            match self.cfg.action_mode {
+                ActionMode::Gains => self.k = Gains::from_action(&self.k0, a),
+                ActionMode::Torques => {
+                    self.tau_agent = [a[0] * self.cfg.max_torque, a[1] * self.cfg.max_torque]
+                }
+            }
+            let mut d2 = 0.0;
+            for i in 0..dim {
+                let d = a[i] - self.last_action[i];
+                d2 += d * d;
+            }
+            terms.smoothness = -rw.w_delta * d2;
+            self.last_action = a;
+        }
+        let (mut sp, mut sh, mut st) = (0.0, 0.0, 0.0);
+        let mut steps = 0usize;
+        let mut diverged = false;
+        let inv_tau2 = 1.0 / (2.0 * rw.tau_ref * rw.tau_ref);
+        for _ in 0..self.periods.per_control {
+            if !self.physics_step() {
+                diverged = true;
+                break;
+            }
+            steps += 1;
+            let r = &self.exo.r;
+            let ex = r.x - self.y[X];
+            let ey = r.y - self.y[Y];
+            let pos2 = ex * ex + ey * ey;
+            let the = r.theta - self.y[TH];
+            sp += pos2;
+            sh += 1.0 - the.cos();
+            st +=
+                (self.out.tau[0] * self.out.tau[0] + self.out.tau[1] * self.out.tau[1]) * inv_tau2;
+            if pos2 > self.cfg.divergence_bound * self.cfg.divergence_bound {
+                diverged = true;
+                break;
+            }
+        }
+        self.ctrl += 1;
+        if steps > 0 {
+            let n = steps as f64;
+            terms.position = -sp / n;
+            terms.heading = -rw.w_theta * sh / n;
+            terms.torque = -rw.w_tau * st / n;
+        }
+        if diverged {
+            self.diverged = true;
+            let remaining = self.periods.control_steps.saturating_sub(self.ctrl) as f64;
+            let bound = self.cfg.divergence_bound;
+            terms.divergence = -remaining * (bound * bound + 2.0 * rw.w_theta);
+        }
+        let reward = terms.total();
+        self.metrics.ret += reward;
+        Ok(StepOut {
+            reward,
+            terms,
+            terminated: diverged,
+            truncated: !diverged && self.ctrl >= self.periods.control_steps,
+        })
+    }
+
+    /// Runs a whole episode from the current state with a constant action and returns
+    /// its metrics (the baselines' use: the action is ignored unless gain_source = agent).
+    pub fn run_episode(&mut self, action: &[f64]) -> Result<EpisodeMetrics> {
+        loop {
+            let o = self.step(action)?;
+            if o.terminated || o.truncated {
+                return Ok(self.metrics());
+            }
+        }
+    }
+
+    /// Metrics of the episode so far.
+    pub fn metrics(&self) -> EpisodeMetrics {
+        self.metrics.finish(
+            self.time(),
+            self.onset().filter(|t| *t <= self.time()),
+            self.diverged,
+        )
+    }
+
+    pub fn observation_dim(&self) -> usize {
+        match self.cfg.action_mode {
+            ActionMode::Gains => OBS_NAMES_GAINS.len(),
+            ActionMode::Torques => OBS_NAMES_TORQUES.len(),
+        }
+    }
+
+    pub fn observation_names(&self) -> &'static [&'static str] {
+        match self.cfg.action_mode {
+            ActionMode::Gains => &OBS_NAMES_GAINS,
+            ActionMode::Torques => &OBS_NAMES_TORQUES,
+        }
+    }
+
+    /// Writes the observation (layout [`OBS_NAMES_GAINS`] / [`OBS_NAMES_TORQUES`]) into
+    /// `out`, which must have length [`Sim::observation_dim`].
+    pub fn observe(&self, out: &mut [f32]) {
+        let (e, pose) = self.measured_error();
+        let r = &self.exo.r;
+        let vm = self.y[V] + self.noise[3];
+        let wm = self.y[W] + self.noise[4];
+        let k = if self.lp.classical { self.k } else { self.k0 };
+        let (vc, wc) = command(&e, r, &k);
+        let mut o = [0.0f64; 20];
+        o[0] = e.xe / POS_SCALE;
+        o[1] = e.ye / POS_SCALE;
+        o[2] = e.sin_the;
+        o[3] = e.cos_the;
+        o[4] = vm / V_SCALE;
+        o[5] = wm / W_SCALE;
+        o[6] = r.v / V_SCALE;
+        o[7] = r.w / W_SCALE;
+        o[8] = (vc - vm) / V_SCALE;
+        o[9] = (wc - wm) / W_SCALE;
+        let mut j;
+        match self.cfg.action_mode {
+            ActionMode::Gains => {
+                let a = self.k.to_action(&self.k0);
+                o[10..13].copy_from_slice(&a);
+                j = 13;
+            }
+            ActionMode::Torques => {
+                o[10] = self.out.tau[0] / self.cfg.max_torque;
+                o[11] = self.out.tau[1] / self.cfg.max_torque;
+                j = 12;
+            }
+        }
+        let t = self.time();
+        for tau in PREVIEW {
+            let p = self.scenario.reference.eval(t + tau);
+            let dx = p.x - pose[0];
+            let dy = p.y - pose[1];
+            o[j] = (e.c * dx + e.s * dy) / PREVIEW_SCALE;
+            o[j + 1] = (-e.s * dx + e.c * dy) / PREVIEW_SCALE;
+            j += 2;
+        }
+        o[j] = t / self.cfg.episode_seconds;
+        j += 1;
+        debug_assert_eq!(j, out.len());
+        for i in 0..j {
+            out[i] = (o[i] as f32).clamp(-OBS_CLIP, OBS_CLIP);
+        }
+    }
+
+    // --- read access for info dicts, metrics and tests -------------------------------
+
+    pub fn scenario(&self) -> &Scenario {
+        &self.scenario
+    }
+    /// The full continuous state (indices X, Y, TH, V, W, IEV, IEW, GAM, ALP, XF1, XF2).
+    pub fn state(&self) -> &[f64; N] {
+        &self.y
+    }
+    pub fn pose(&self) -> [f64; 3] {
+        [self.y[X], self.y[Y], self.y[TH]]
+    }
+    pub fn velocity(&self) -> [f64; 2] {
+        [self.y[V], self.y[W]]
+    }
+    pub fn reference_point(&self) -> RefPoint {
+        self.exo.r
+    }
+    pub fn reference(&self) -> &Reference {
+        &self.scenario.reference
+    }
+    /// True (noise-free) tracking error (x_e, y_e, θ_e) of eq. 45.
+    pub fn errors(&self) -> [f64; 3] {
+        let e = tracking_error(self.y[X], self.y[Y], self.y[TH], &self.exo.r);
+        [e.xe, e.ye, e.the]
+    }
+    pub fn gains(&self) -> Gains {
+        self.k
+    }
+    /// Applied wheel torques at the start of the last physics step.
+    pub fn torques(&self) -> [f64; 2] {
+        self.out.tau
+    }
+    pub fn outputs(&self) -> LoopOutputs {
+        self.out
+    }
+    pub fn fault_active(&self) -> bool {
+        self.fault_active
+    }
+    pub fn diverged(&self) -> bool {
+        self.diverged
+    }
+    pub fn control_steps_taken(&self) -> u64 {
+        self.ctrl
+    }
+    pub fn control_steps_per_episode(&self) -> u64 {
+        self.periods.control_steps
+    }
+    pub fn physics_steps_per_control(&self) -> usize {
+        self.periods.per_control
+    }
+    /// Kinetic energy ½ m0 v² + ½ I0 w² of the true robot.
+    pub fn kinetic_energy(&self) -> f64 {
+        crate::plant::kinetic_energy(&self.lp.plant, self.y[V], self.y[W])
+    }
+}
