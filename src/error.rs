@@ -85,15 +85,16 @@ pub(crate) fn require_range(field: &str, value: f64, lo: f64, hi: f64) -> Result
     }
 }
 
-/// `period / dt` as an integer, or an error naming `field` if `dt` does not divide it.
-pub(crate) fn steps_per(field: &str, period: f64, dt: f64) -> Result<usize> {
+/// `period / dt` as an integer, or an error naming `field` if `dt` (named `dt_name`)
+/// does not divide it.
+pub(crate) fn steps_per(field: &str, period: f64, dt_name: &str, dt: f64) -> Result<usize> {
     let ratio = period / dt;
     let n = ratio.round();
     if n < 1.0 || (ratio - n).abs() > 1e-6 * n.max(1.0) {
         return Err(DdmrError::config(
             field,
             period,
-            format!("must be a positive whole multiple of the physics step {dt} s"),
+            format!("must be a positive whole multiple of {dt_name} = {dt} s"),
         ));
     }
     Ok(n as usize)

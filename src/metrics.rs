@@ -34,7 +34,7 @@ pub struct EpisodeMetrics {
 }
 
 /// Running sums behind [`EpisodeMetrics`].
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct MetricsAcc {
     n: u64,
     sx: f64,

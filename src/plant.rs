@@ -19,7 +19,7 @@ pub enum U2Gain {
 }
 
 /// Precomputed constants of eq. 44 for one robot.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct PlantConsts {
     pub r: f64,
     pub l: f64,
@@ -29,6 +29,11 @@ pub struct PlantConsts {
     pub mcd: f64,
     /// Gain on u2 in ẇ: L/R or 1/R.
     pub u2_gain: f64,
+    /// 1/R, 1/m0, 1/I0, R/(2L): divisions hoisted out of the hot path.
+    pub inv_r: f64,
+    pub inv_m0: f64,
+    pub inv_i0: f64,
+    pub r_over_2l: f64,
 }
 
 impl PlantConsts {
@@ -43,21 +48,25 @@ impl PlantConsts {
                 U2Gain::LOverR => p.l / p.r,
                 U2Gain::Printed => 1.0 / p.r,
             },
+            inv_r: 1.0 / p.r,
+            inv_m0: 1.0 / p.m0(),
+            inv_i0: 1.0 / p.i0(),
+            r_over_2l: 0.5 * p.r / p.l,
         }
     }
 }
 
 /// Pose rates (ẋ, ẏ, θ̇) of point A under the kinematic LOE (eq. 11-12):
 /// φ̇_R,L = (v ± L w)/R, v_k = (R/2)(k_R φ̇_R + k_L φ̇_L), w_k = (R/2L)(k_R φ̇_R − k_L φ̇_L).
+/// `s`, `co` are sin θ, cos θ.
 #[inline]
-pub fn kinematics(c: &PlantConsts, theta: f64, v: f64, w: f64, kin: [f64; 2]) -> [f64; 3] {
-    let phi_r = (v + c.l * w) / c.r;
-    let phi_l = (v - c.l * w) / c.r;
+pub fn kinematics(c: &PlantConsts, s: f64, co: f64, v: f64, w: f64, kin: [f64; 2]) -> [f64; 3] {
+    let phi_r = (v + c.l * w) * c.inv_r;
+    let phi_l = (v - c.l * w) * c.inv_r;
     let a = kin[0] * phi_r;
     let b = kin[1] * phi_l;
     let vk = 0.5 * c.r * (a + b);
-    let wk = 0.5 * c.r / c.l * (a - b);
-    let (s, co) = theta.sin_cos();
+    let wk = c.r_over_2l * (a - b);
     [vk * co, vk * s, wk]
 }
 
@@ -98,8 +107,8 @@ pub fn actuate(
 #[inline]
 pub fn dynamics(c: &PlantConsts, v: f64, w: f64, ua: [f64; 2]) -> [f64; 2] {
     [
-        (ua[0] / c.r + c.mcd * w * w) / c.m0,
-        (c.u2_gain * ua[1] - c.mcd * w * v) / c.i0,
+        (ua[0] * c.inv_r + c.mcd * w * w) * c.inv_m0,
+        (c.u2_gain * ua[1] - c.mcd * w * v) * c.inv_i0,
     ]
 }
 

@@ -11,12 +11,15 @@ use serde::{Deserialize, Serialize};
 use crate::error::{require_finite, require_positive, DdmrError, Result};
 
 /// The reference at one instant: pose and the feed-forward the controllers use.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct RefPoint {
     pub x: f64,
     pub y: f64,
     /// Heading θ_r [rad] (continuous along the path where the path allows).
     pub theta: f64,
+    /// cos θ_r and sin θ_r, kept so that the control loop needs no trigonometry of θ_r.
+    pub cos_theta: f64,
+    pub sin_theta: f64,
     /// Linear speed v_r [m/s].
     pub v: f64,
     /// Angular speed w_r [rad/s].
@@ -43,6 +46,8 @@ impl RefPoint {
             x: p[0],
             y: p[1],
             theta: d1[1].atan2(d1[0]),
+            cos_theta: d1[0] / v,
+            sin_theta: d1[1] / v,
             v,
             w: cross / v2,
             v_dot: dot / v,
@@ -191,6 +196,8 @@ impl Reference {
                         x,
                         y,
                         theta: 0.0,
+                        cos_theta: 1.0,
+                        sin_theta: 0.0,
                         v: 0.06,
                         w: 0.0,
                         v_dot: 0.0,
@@ -218,6 +225,8 @@ impl Reference {
                     x: r * (s - s0),
                     y: r * (c0 - c),
                     theta: ang,
+                    cos_theta: c,
+                    sin_theta: s,
                     v: speed,
                     w: om,
                     v_dot: 0.0,
@@ -311,10 +320,13 @@ fn rounded_square(side: f64, r: f64, speed: f64, s: f64) -> RefPoint {
     };
     let rot = i as f64 * FRAC_PI_2;
     let (sr, cr) = rot.sin_cos();
+    let (sh, ch) = (heading + rot).sin_cos();
     RefPoint {
         x: cr * lx - sr * ly,
         y: h + sr * lx + cr * ly,
         theta: heading + rot + laps * 2.0 * PI,
+        cos_theta: ch,
+        sin_theta: sh,
         v: speed,
         w: speed * kappa,
         v_dot: 0.0,
@@ -333,6 +345,10 @@ mod tests {
         let (pm, pp) = (r.eval(t - h), r.eval(t + h));
         let xd = (pp.x - pm.x) / (2.0 * h);
         let yd = (pp.y - pm.y) / (2.0 * h);
+        assert!(
+            (p.cos_theta - p.theta.cos()).abs() < 1e-12
+                && (p.sin_theta - p.theta.sin()).abs() < 1e-12
+        );
         assert!((xd - p.v * p.theta.cos()).abs() < 1e-5, "{r:?} ẋ at {t}");
         assert!((yd - p.v * p.theta.sin()).abs() < 1e-5, "{r:?} ẏ at {t}");
         let mut dth = pp.theta - pm.theta;

@@ -6,7 +6,9 @@
 use serde::{Deserialize, Serialize};
 
 use crate::control::asmc::{self, AdaptBounds, AsmcConfig};
-use crate::control::kinematic::{command, command_rate, tracking_error, Gains, TrackingError};
+use crate::control::kinematic::{
+    command, command_rate, tracking_error, tracking_error_sc, Gains, TrackingError,
+};
 use crate::control::nn_tuner::{NnTuner, NnTunerConfig};
 use crate::control::pid::{self, PidConfig};
 use crate::control::smc::smc_law;
@@ -127,7 +129,7 @@ impl Default for SimConfig {
 }
 
 /// Step counts derived from a validated [`SimConfig`].
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 struct Periods {
     per_control: usize,
     per_metric: usize,
@@ -145,15 +147,21 @@ impl SimConfig {
         require_positive("physics_dt", self.physics_dt)?;
         require_positive("control_period", self.control_period)?;
         require_positive("episode_seconds", self.episode_seconds)?;
-        let per_control = steps_per("control_period", self.control_period, self.physics_dt)?;
-        let per_metric = steps_per("metric_period", self.metric_period, self.physics_dt)?;
+        let dt = self.physics_dt;
+        let per_control = steps_per("control_period", self.control_period, "physics_dt", dt)?;
+        let per_metric = steps_per("metric_period", self.metric_period, "physics_dt", dt)?;
         let per_nn = steps_per(
             "nn_tuner.sample_time",
             self.nn_tuner.sample_time,
-            self.physics_dt,
+            "physics_dt",
+            dt,
         )?;
-        let control_steps =
-            steps_per("episode_seconds", self.episode_seconds, self.control_period)? as u64;
+        let control_steps = steps_per(
+            "episode_seconds",
+            self.episode_seconds,
+            "control_period",
+            self.control_period,
+        )? as u64;
         for (i, k) in self.k0.iter().enumerate() {
             require_positive(&format!("k0[{i}]"), *k)?;
         }
@@ -207,7 +215,7 @@ pub const N: usize = 11;
 
 /// Exogenous signals at one instant (cached: RK4 needs three distinct times per step,
 /// and the end of one step is the start of the next).
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 struct Exo {
     r: RefPoint,
     d: [f64; 2],
@@ -224,7 +232,7 @@ struct Held {
 }
 
 /// Algebraic outputs of the loop at one evaluation.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct LoopOutputs {
     /// Applied wheel torques (τ_R, τ_L) [N m], disturbance included.
     pub tau: [f64; 2],
@@ -234,7 +242,7 @@ pub struct LoopOutputs {
 }
 
 /// The constant part of the loop for one episode.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 struct Loop {
     plant: PlantConsts,
     inner: InnerController,
@@ -252,8 +260,9 @@ impl Loop {
     #[inline(always)]
     fn rhs(&self, exo: &Exo, y: &[f64; N], h: &Held) -> ([f64; N], LoopOutputs) {
         let mut dy = [0.0; N];
+        let (s, c) = y[TH].sin_cos();
         // Faulty kinematics of the true state (eq. 11-12).
-        let pose_dot = kinematics(&self.plant, y[TH], y[V], y[W], h.fault.kin);
+        let pose_dot = kinematics(&self.plant, s, c, y[V], y[W], h.fault.kin);
         dy[X] = pose_dot[0];
         dy[Y] = pose_dot[1];
         dy[TH] = pose_dot[2];
@@ -261,10 +270,13 @@ impl Loop {
         let tau_cmd = if self.classical {
             let xm = y[X] + h.noise[0];
             let ym = y[Y] + h.noise[1];
-            let thm = y[TH] + h.noise[2];
             let vm = y[V] + h.noise[3];
             let wm = y[W] + h.noise[4];
-            let e = tracking_error(xm, ym, thm, &exo.r);
+            let e = if h.noise[2] == 0.0 {
+                tracking_error_sc(xm, ym, s, c, &exo.r)
+            } else {
+                tracking_error(xm, ym, y[TH] + h.noise[2], &exo.r)
+            };
             let (vc, wc) = command(&e, &exo.r, &h.k); // eq. 46
             out.vc = vc;
             out.wc = wc;
@@ -394,7 +406,7 @@ const W_SCALE: f64 = 2.0;
 const PREVIEW_SCALE: f64 = 2.0;
 
 /// One closed loop. `reset` then `step` repeatedly.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Sim {
     cfg: SimConfig,
     periods: Periods,
@@ -462,7 +474,8 @@ impl Sim {
             gamma0,
             alpha0,
             pid: cfg.pid,
-            limit: sc.torque_limit.unwrap_or(f64::INFINITY),
+            // f64::MAX, not infinity: the state must serialise to JSON (pickling).
+            limit: sc.torque_limit.unwrap_or(f64::MAX),
         }
     }
 
@@ -482,6 +495,8 @@ impl Sim {
         if let Some(o) = init {
             o.apply(&mut sc.initial_state);
         }
+        // A rejected reset leaves no usable episode behind.
+        self.ready = false;
         sc.validate()?;
         self.scenario = sc;
         self.lp = Self::make_loop(&self.cfg, &sc);
@@ -645,11 +660,12 @@ impl Sim {
             &self.y,
             dt,
         );
-        self.out = out0;
-        self.metrics.torque(out0.tau, dt);
         if !y1.iter().all(|v| v.is_finite()) {
+            // The step is discarded: state, outputs and metrics stay at the last finite step.
             return false;
         }
+        self.out = out0;
+        self.metrics.torque(out0.tau, dt);
         self.y = y1;
         // Keep the estimates inside their projection bounds (MODEL.md §6).
         let b = &self.lp.bounds;
@@ -860,7 +876,7 @@ impl Sim {
     /// True (noise-free) tracking error (x_e, y_e, θ_e) of eq. 45.
     pub fn errors(&self) -> [f64; 3] {
         let e = tracking_error(self.y[X], self.y[Y], self.y[TH], &self.exo.r);
-        [e.xe, e.ye, e.the]
+        [e.xe, e.ye, e.the()]
     }
     pub fn gains(&self) -> Gains {
         self.k
@@ -887,6 +903,17 @@ impl Sim {
     pub fn physics_steps_per_control(&self) -> usize {
         self.periods.per_control
     }
+    /// The whole simulation state as JSON (bitwise round trip): pickling.
+    pub fn to_json(&self) -> String {
+        serde_json::to_string(self).expect("a Sim always serialises")
+    }
+
+    /// Restores a simulation saved by [`Sim::to_json`].
+    pub fn from_json(s: &str) -> Result<Sim> {
+        serde_json::from_str(s)
+            .map_err(|e| DdmrError::InvalidScenario(format!("bad saved state: {e}")))
+    }
+
     /// Kinetic energy ½ m0 v² + ½ I0 w² of the true robot.
     pub fn kinetic_energy(&self) -> f64 {
         crate::plant::kinetic_energy(&self.lp.plant, self.y[V], self.y[W])

@@ -69,8 +69,7 @@ pub fn wrap_angle(a: f64) -> f64 {
 pub struct TrackingError {
     pub xe: f64,
     pub ye: f64,
-    /// θ_e = wrap(θ_r − θ) in (−π, π].
-    pub the: f64,
+    /// sin θ_e and cos θ_e of θ_e = θ_r − θ (no angle needed in the loop; see [`TrackingError::the`]).
     pub sin_the: f64,
     pub cos_the: f64,
     /// sin θ, cos θ of the measured heading.
@@ -78,20 +77,31 @@ pub struct TrackingError {
     pub c: f64,
 }
 
+impl TrackingError {
+    /// θ_e wrapped into (−π, π] (up to the sign of an exact ±π).
+    #[inline]
+    pub fn the(&self) -> f64 {
+        self.sin_the.atan2(self.cos_the)
+    }
+}
+
 /// Eq. 45: e_p = Rot(θ) (q_r − q).
 #[inline]
 pub fn tracking_error(x: f64, y: f64, theta: f64, r: &RefPoint) -> TrackingError {
     let (s, c) = theta.sin_cos();
+    tracking_error_sc(x, y, s, c, r)
+}
+
+/// Eq. 45 with sin θ, cos θ given; sin θ_e, cos θ_e by the angle-difference identities.
+#[inline]
+pub fn tracking_error_sc(x: f64, y: f64, s: f64, c: f64, r: &RefPoint) -> TrackingError {
     let dx = r.x - x;
     let dy = r.y - y;
-    let the = wrap_angle(r.theta - theta);
-    let (sin_the, cos_the) = the.sin_cos();
     TrackingError {
         xe: c * dx + s * dy,
         ye: -s * dx + c * dy,
-        the,
-        sin_the,
-        cos_the,
+        sin_the: r.sin_theta * c - r.cos_theta * s,
+        cos_the: r.cos_theta * c + r.sin_theta * s,
         s,
         c,
     }
@@ -110,7 +120,7 @@ pub fn command(e: &TrackingError, r: &RefPoint, k: &Gains) -> (f64, f64) {
 /// `pose_dot` = (ẋ, ẏ, θ̇) of the (faulty) kinematics.
 #[inline]
 pub fn command_rate(e: &TrackingError, r: &RefPoint, k: &Gains, pose_dot: [f64; 3]) -> (f64, f64) {
-    let (xr_dot, yr_dot) = (r.v * r.theta.cos(), r.v * r.theta.sin());
+    let (xr_dot, yr_dot) = (r.v * r.cos_theta, r.v * r.sin_theta);
     let dxd = xr_dot - pose_dot[0];
     let dyd = yr_dot - pose_dot[1];
     let th_dot = pose_dot[2];

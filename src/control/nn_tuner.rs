@@ -118,7 +118,7 @@ fn sigmoid(x: f64) -> f64 {
 }
 
 /// The tuner's state: network weights, momentum terms and the previous sample.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct NnTuner {
     /// Hidden layer V (eq. 55, Whi) and biases v0.
     v: [[f64; 2]; HIDDEN],
@@ -269,7 +269,7 @@ impl NnTuner {
         }
         self.prev = Some((y_hat, u));
         // 5. ∂J/∂K = −e_pᵀ g Rot(θ) Jac D (eq. 53-54), D = [[x_e,0,0],[0, v_r y_e, v_r sin θ_e]].
-        let ep = [e.xe, e.ye, e.the];
+        let ep = [e.xe, e.ye, e.the()];
         let (s, c) = (e.s, e.c);
         // row = e_pᵀ g Rot(θ), Rot(θ) of eq. 2.
         let eg = [ep[0] * cfg.g[0], ep[1] * cfg.g[1], ep[2] * cfg.g[2]];

@@ -1,1 +1,74 @@
-//! pyo3 bindings (feature "python").
+//! The only place that knows pyo3: the `ddmr_env._core` extension module.
+//! Classes wrap the Python-free core; every error goes through `errors.rs`.
+
+mod errors;
+mod sim;
+
+use pyo3::prelude::*;
+
+use crate::scenario::{sample_ood, sample_random, Scenario, ScenarioSource};
+use crate::sim::SimConfig;
+use errors::guard;
+
+/// JSON of a preset scenario (`paper`, `nominal`).
+#[pyfunction]
+fn preset_json(name: &str) -> PyResult<String> {
+    guard(|| Ok(Scenario::preset(name)?.to_json()))
+}
+
+/// JSON of one draw of the `random` or `ood` sampler for `seed` (what `reset(seed)` uses).
+#[pyfunction]
+fn sample_scenario_json(kind: &str, seed: u64) -> PyResult<String> {
+    guard(|| {
+        let mut rng = crate::rng::stream(seed, crate::rng::STREAM_SCENARIO);
+        match ScenarioSource::from_name(kind)? {
+            ScenarioSource::Random => Ok(sample_random(&mut rng).to_json()),
+            ScenarioSource::Ood => Ok(sample_ood(&mut rng).to_json()),
+            ScenarioSource::Fixed(s) => Ok(s.to_json()),
+        }
+    })
+}
+
+/// Parses, validates and re-serialises a scenario JSON (canonical form).
+#[pyfunction]
+fn normalize_scenario_json(json: &str) -> PyResult<String> {
+    guard(|| Ok(Scenario::from_json(json)?.to_json()))
+}
+
+/// `base` (scenario JSON) with the fields of `overrides` (a JSON object) replaced.
+#[pyfunction]
+fn scenario_with_overrides(base: &str, overrides: &str) -> PyResult<String> {
+    guard(|| {
+        Ok(Scenario::from_json(base)?
+            .with_overrides(overrides)?
+            .to_json())
+    })
+}
+
+/// JSON of the default simulation configuration (every kwarg the core understands).
+#[pyfunction]
+fn default_config_json() -> String {
+    serde_json::to_string(&SimConfig::default()).expect("config serialises")
+}
+
+/// Validates a configuration JSON and returns it in canonical form.
+#[pyfunction]
+fn normalize_config_json(json: &str) -> PyResult<String> {
+    guard(|| {
+        let cfg = sim::parse_config(json)?;
+        Ok(serde_json::to_string(&cfg).expect("config serialises"))
+    })
+}
+
+#[pymodule]
+fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<sim::PySim>()?;
+    m.add_function(wrap_pyfunction!(preset_json, m)?)?;
+    m.add_function(wrap_pyfunction!(sample_scenario_json, m)?)?;
+    m.add_function(wrap_pyfunction!(normalize_scenario_json, m)?)?;
+    m.add_function(wrap_pyfunction!(scenario_with_overrides, m)?)?;
+    m.add_function(wrap_pyfunction!(default_config_json, m)?)?;
+    m.add_function(wrap_pyfunction!(normalize_config_json, m)?)?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    Ok(())
+}

@@ -1,0 +1,26 @@
+"""ddmr_env: Gymnasium environments for fault-tolerant trajectory tracking of a
+differential-drive mobile robot, on the Rust core ``ddmr``.
+
+``import ddmr_env`` registers ``DDMRFault-v0``; ``gymnasium.make("ddmr_env:DDMRFault-v0")``
+works without the import.
+"""
+
+from gymnasium.envs.registration import register, registry
+
+from . import _core
+from .env import DDMRFaultEnv
+from .scenario import Scenario
+
+__version__ = _core.__version__
+
+__all__ = ["DDMRFaultEnv", "Scenario", "__version__"]
+
+#: Control steps of a default episode: episode_seconds / control_period = 20 / 0.05.
+DEFAULT_MAX_EPISODE_STEPS = 400
+
+if "DDMRFault-v0" not in registry:
+    register(
+        id="DDMRFault-v0",
+        entry_point="ddmr_env.env:DDMRFaultEnv",
+        max_episode_steps=DEFAULT_MAX_EPISODE_STEPS,
+    )

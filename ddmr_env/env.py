@@ -1,0 +1,330 @@
+"""The Gymnasium environment ``DDMRFault-v0`` over the Rust core."""
+
+from __future__ import annotations
+
+import json
+from typing import Any, Optional
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from . import _core
+from .scenario import ScenarioLike, resolve_scenario
+
+ACTION_MODES = ("gains", "torques")
+INNER_CONTROLLERS = ("asmc", "smc", "pid")
+GAIN_SOURCES = ("agent", "fixed", "nn_tuner")
+REWARD_KEYS = ("w_theta", "w_tau", "tau_ref", "w_delta")
+
+#: Observations are clipped into [-OBS_CLIP, OBS_CLIP] (Rust ``sim::OBS_CLIP``).
+OBS_CLIP = 10.0
+
+
+def _choice(name: str, value: Any, allowed: tuple) -> str:
+    if value not in allowed:
+        raise ValueError(f"{name}={value!r} is not allowed; choose one of {list(allowed)}")
+    return value
+
+
+def _positive(name: str, value: Any) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}={value!r} must be a number > 0") from None
+    if not np.isfinite(v) or v <= 0:
+        raise ValueError(f"{name}={value!r} must be a finite number > 0")
+    return v
+
+
+def build_config(
+    action_mode: str = "gains",
+    inner_controller: str = "asmc",
+    gain_source: str = "agent",
+    episode_seconds: float = 20.0,
+    control_period: float = 0.05,
+    physics_dt: float = 0.001,
+    reward_weights: Optional[dict] = None,
+    divergence_bound: float = 5.0,
+    max_torque: float = 10.0,
+    core_config: Optional[dict] = None,
+) -> str:
+    """Validates the env kwargs and returns the Rust ``SimConfig`` as JSON."""
+    cfg: dict = {
+        "action_mode": _choice("action_mode", action_mode, ACTION_MODES),
+        "inner_controller": _choice("inner_controller", inner_controller, INNER_CONTROLLERS),
+        "gain_source": _choice("gain_source", gain_source, GAIN_SOURCES),
+        "episode_seconds": _positive("episode_seconds", episode_seconds),
+        "control_period": _positive("control_period", control_period),
+        "physics_dt": _positive("physics_dt", physics_dt),
+        "divergence_bound": _positive("divergence_bound", divergence_bound),
+        "max_torque": _positive("max_torque", max_torque),
+    }
+    if reward_weights is not None:
+        unknown = set(reward_weights) - set(REWARD_KEYS)
+        if unknown:
+            raise ValueError(
+                f"reward_weights has unknown key(s) {sorted(unknown)}; allowed: {list(REWARD_KEYS)}"
+            )
+        cfg["reward"] = {k: float(v) for k, v in reward_weights.items()}
+    if core_config:
+        clash = set(core_config) & set(cfg)
+        if clash:
+            raise ValueError(f"core_config repeats kwargs {sorted(clash)}; pass them as kwargs")
+        cfg.update(core_config)
+    return _core.normalize_config_json(json.dumps(cfg))
+
+
+class DDMRFaultEnv(gym.Env):
+    """Fault-tolerant trajectory tracking of a differential-drive mobile robot.
+
+    ## Description
+
+    The robot of "Adaptive sliding mode based fault tolerant control of wheeled mobile
+    robots" (Table 1) tracks a reference path while an actuator fault strikes and
+    disturbances act on its control signals. Underneath the agent runs the paper's
+    stack: the kinematic backstepping controller (eq. 45-46) feeding a velocity loop
+    (ASMC eq. 65-76, SMC, or PID eq. 77) that drives the dynamic model (eq. 44), all
+    integrated by RK4 at ``physics_dt`` in the Rust core (``ddmr``). The exact model is
+    ``MODEL.md``; the API contract is ``ENV.md``.
+
+    In ``gains`` mode the agent schedules the kinematic gains K = (Kx, Ky, Kθ) every
+    ``control_period`` — the job of the paper's NN tuner, which is available as the
+    baseline through ``gain_source="nn_tuner"``. In ``torques`` mode the agent drives
+    the wheels directly.
+
+    ## Action Space
+
+    ``action_mode="gains"``: ``Box(-1, 1, (3,), float32)``; K = K0 ⊙ 10^a with
+    K0 = (2, 150, 5), so K ∈ [K0/10, 10 K0] and a = 0 is the paper's nominal gains.
+
+    ``action_mode="torques"``: ``Box(-1, 1, (2,), float32)``; (τ_R, τ_L) = a · max_torque
+    [N m] (the scenario's torque limit still applies).
+
+    Finite actions outside the box are clipped. NaN/inf or a wrong shape raise
+    ``ValueError``. With ``gain_source`` ``"fixed"`` or ``"nn_tuner"`` the action is
+    validated and ignored (the baselines run on exactly the same env).
+
+    ## Observation Space
+
+    ``Box(-10, 10, (20,) or (19,), float32)``; names in ``observation_names``. All from
+    measured (noisy) signals; the fault's ground truth is never observed.
+
+    | idx | name | meaning | unit / scale |
+    |-----|------|---------|--------------|
+    | 0-1 | x_e, y_e | tracking error in the robot frame (eq. 45) | m |
+    | 2-3 | sin_theta_e, cos_theta_e | heading error | - |
+    | 4-5 | v, w | measured velocities | m/s, rad/s ÷ 2 |
+    | 6-7 | v_r, w_r | reference feed-forward | m/s, rad/s ÷ 2 |
+    | 8-9 | e_v, e_w | velocity errors v_c − v, w_c − w (eq. 64) | m/s, rad/s ÷ 2 |
+    | 10-12 | gain_x, gain_y, gain_theta | current gains as log10(K/K0) (gains mode) | - |
+    | 10-11 | tau_R, tau_L | last applied torques ÷ max_torque (torques mode) | - |
+    | next 6 | preview_{x,y}_{0.25,0.5,1}s | reference 0.25/0.5/1 s ahead, robot frame | m ÷ 2 |
+    | last | time_fraction | t / episode_seconds | - |
+
+    Values are clipped into [-10, 10].
+
+    ## Rewards
+
+    Per control step, averaged over its physics steps::
+
+        r = -[(x_r - x)^2 + (y_r - y)^2 + w_theta (1 - cos θ_e)
+              + w_tau (τ_R^2 + τ_L^2) / (2 tau_ref^2)] - w_delta ||a_t - a_{t-1}||^2
+
+    with w_theta = 0.1, w_tau = 0.01, tau_ref = 10 N m, w_delta = 0.01 (``reward_weights``).
+    The smoothness term is 0 when the action is ignored. ``info["reward_terms"]``
+    (position, heading, torque, smoothness, divergence) sums to the reward exactly.
+    On divergence the remaining steps are charged at (divergence_bound² + 2 w_theta)
+    each, so diverging never pays.
+
+    ## Starting State
+
+    From the scenario: the paper starts at rest at the origin; ``random`` starts up to
+    0.5 m and ±π/4 off the reference's start pose. ``reset(options={"initial_state":
+    {...}})`` overrides any of x, y, theta, v, w.
+
+    ## Episode End
+
+    Terminated (``info["diverged"] = True``) when the position error exceeds
+    ``divergence_bound`` [m] or the state turns non-finite (the observation stays
+    finite). Truncated at ``episode_seconds`` (the registered TimeLimit is 400 steps:
+    for longer episodes pass ``max_episode_steps`` to ``gymnasium.make``).
+
+    ## Arguments
+
+    ``action_mode`` ("gains" | "torques"), ``inner_controller`` ("asmc" | "smc" | "pid"),
+    ``gain_source`` ("agent" | "fixed" | "nn_tuner"), ``scenario`` ("random" | "ood" |
+    "paper" | "nominal" | :class:`ddmr_env.Scenario` | dict of fields over "paper"),
+    ``episode_seconds`` [s] = 20, ``control_period`` [s] = 0.05, ``physics_dt`` [s] = 0.001
+    (must divide control_period), ``render_mode`` (None | "rgb_array" | "human"),
+    ``reward_weights`` (dict of w_theta, w_tau, tau_ref [N m], w_delta),
+    ``divergence_bound`` [m] = 5, ``max_torque`` [N m] = 10 (torques-mode scale),
+    ``core_config`` (dict of further Rust ``SimConfig`` fields: ``asmc``, ``pid``,
+    ``nn_tuner``, ``k0``, ``u2_gain``, ``metric_period``, ``recovery_band``). Sensor
+    noise and the torque limit are scenario fields.
+
+    ## Version History
+
+    * v0: initial release.
+    """
+
+    metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 20}
+
+    def __init__(
+        self,
+        action_mode: str = "gains",
+        inner_controller: str = "asmc",
+        gain_source: str = "agent",
+        scenario: ScenarioLike = "random",
+        episode_seconds: float = 20.0,
+        control_period: float = 0.05,
+        physics_dt: float = 0.001,
+        render_mode: Optional[str] = None,
+        reward_weights: Optional[dict] = None,
+        divergence_bound: float = 5.0,
+        max_torque: float = 10.0,
+        core_config: Optional[dict] = None,
+    ):
+        self._kwargs = dict(
+            action_mode=action_mode,
+            inner_controller=inner_controller,
+            gain_source=gain_source,
+            scenario=scenario,
+            episode_seconds=episode_seconds,
+            control_period=control_period,
+            physics_dt=physics_dt,
+            render_mode=render_mode,
+            reward_weights=reward_weights,
+            divergence_bound=divergence_bound,
+            max_torque=max_torque,
+            core_config=core_config,
+        )
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(
+                f"render_mode={render_mode!r} is not allowed; choose one of "
+                f"{[None] + self.metadata['render_modes']}"
+            )
+        self.render_mode = render_mode
+        self._config_json = build_config(
+            action_mode, inner_controller, gain_source, episode_seconds, control_period,
+            physics_dt, reward_weights, divergence_bound, max_torque, core_config,
+        )
+        self._scenario_spec = resolve_scenario(scenario)
+        self._sim = _core.Sim(self._config_json, self._scenario_spec)
+        self.action_mode = action_mode
+        self.gain_source = gain_source
+        self.inner_controller = inner_controller
+        self.episode_seconds = float(episode_seconds)
+        self.control_period = float(control_period)
+        dim = self._sim.action_dim
+        self._action_dim = dim
+        self.action_space = spaces.Box(-1.0, 1.0, (dim,), np.float32)
+        n = self._sim.observation_dim
+        self.observation_space = spaces.Box(-OBS_CLIP, OBS_CLIP, (n,), np.float32)
+        self.observation_names = list(self._sim.observation_names)
+        self._renderer = None
+        self._trail: list = []
+        self._ref_path = None
+        self._last_info: dict = {}
+
+    # --- Gymnasium API ---------------------------------------------------------------
+    def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
+        super().reset(seed=seed)
+        core_seed = int(self.np_random.integers(0, 2**63 - 1, dtype=np.int64))
+        init_json = None
+        source = None
+        if options:
+            unknown = set(options) - {"scenario", "initial_state"}
+            if unknown:
+                raise ValueError(
+                    f"unknown reset option(s) {sorted(unknown)}; allowed: ['initial_state', 'scenario']"
+                )
+            if options.get("scenario") is not None:
+                source = resolve_scenario(options["scenario"])
+            if options.get("initial_state") is not None:
+                init = options["initial_state"]
+                if not isinstance(init, dict):
+                    raise ValueError('options["initial_state"] must be a dict with keys among x, y, theta, v, w')
+                init_json = json.dumps({k: float(v) for k, v in init.items()})
+        if source is not None:
+            self._sim.set_scenario(source)
+        try:
+            obs, info = self._sim.reset(core_seed, init_json)
+        finally:
+            if source is not None:
+                self._sim.set_scenario(self._scenario_spec)
+        self._last_info = info
+        if self.render_mode is not None:
+            self._start_render_episode(info)
+        if self.render_mode == "human":
+            self.render()
+        return obs, info
+
+    def step(self, action):
+        a = np.asarray(action, dtype=np.float64)
+        if a.shape != (self._action_dim,):
+            raise ValueError(
+                f"action has shape {a.shape}; expected ({self._action_dim},) for action_mode={self.action_mode!r}"
+            )
+        obs, reward, terminated, truncated, info = self._sim.step(a)
+        self._last_info = info
+        if self.render_mode is not None:
+            self._trail.append(info["pose"][:2])
+        if self.render_mode == "human":
+            self.render()
+        return obs, reward, terminated, truncated, info
+
+    def render(self):
+        if self.render_mode is None:
+            gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array' or 'human'")
+            return None
+        from .render import Renderer
+
+        if self._renderer is None:
+            self._renderer = Renderer()
+        frame = self._renderer.draw(self)
+        if self.render_mode == "human":
+            self._renderer.show(frame, 1.0 / self.metadata["render_fps"])
+            return None
+        return frame
+
+    def close(self):
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    # --- extras ----------------------------------------------------------------------
+    def metrics(self) -> dict:
+        """Per-episode metrics so far (ENV.md): RMSEs, post-fault RMSE, recovery time,
+        effort, chattering, return, diverged."""
+        return self._sim.metrics()
+
+    @property
+    def scenario(self):
+        """The current episode's scenario (after the random draw)."""
+        from .scenario import Scenario
+
+        return Scenario.from_json(self._sim.scenario_json())
+
+    @property
+    def core(self):
+        """The underlying ``ddmr_env._core.Sim``."""
+        return self._sim
+
+    def _start_render_episode(self, info):
+        self._trail = [info["pose"][:2]]
+        ts = np.arange(0.0, self.episode_seconds + 1e-9, 0.05)
+        self._ref_path = np.array([self._sim.reference_at(float(t))[:2] for t in ts])
+
+    # --- pickling / deepcopy ---------------------------------------------------------
+    def __getstate__(self):
+        d = self.__dict__.copy()
+        d["_renderer"] = None
+        d["_sim"] = self._sim.get_state()
+        return d
+
+    def __setstate__(self, d):
+        state = d.pop("_sim")
+        self.__dict__.update(d)
+        self._sim = _core.Sim(self._config_json, self._scenario_spec)
+        self._sim.set_state(state)

@@ -1,0 +1,132 @@
+"""Scenarios: everything about one episode's world (ENV.md "Scenarios").
+
+:class:`Scenario` mirrors the Rust ``ddmr::Scenario`` struct field for field; the Rust
+side validates it, so an unknown or out-of-range field raises ``ValueError`` naming it.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+from dataclasses import dataclass, field
+from typing import Any, Mapping, Optional, Union
+
+from . import _core
+
+#: Names accepted wherever a scenario is expected. ``random`` and ``ood`` are samplers
+#: (a fresh draw every reset, from the reset's seed); the others are fixed presets.
+PRESETS = ("paper", "nominal")
+SAMPLERS = ("random", "ood")
+
+ScenarioLike = Union[str, "Scenario", Mapping[str, Any]]
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One episode's world. Units: m, rad, s, kg, N m.
+
+    Attributes:
+        reference: trajectory, ``{"kind": "sinusoid" | "circle" | "figure_eight" |
+            "lemniscate" | "rounded_square", ...its parameters}``.
+        params: robot parameters by Table 1's names ``mc, mw, R, L, d, Ic, Im, Iw``.
+        fault: ``{"kind": "kinematic_loe" | "torque_loe" | "bias" | "stuck", "k_R",
+            "k_L", "onset", "bias_R", "bias_L", "stuck_wheel"}`` or ``None``.
+        disturbance: ``{"amplitude": [a1, a2], "frequency": [w1, w2], "phase": [p1, p2]}``
+            added to (u1, u2) [N m], or ``None``.
+        sensor_noise: standard deviations ``{"position", "heading", "velocity",
+            "angular_velocity"}`` of the measurement noise, or ``None``.
+        torque_limit: per-wheel torque limit [N m] or ``None`` (unlimited).
+        initial_state: ``{"x", "y", "theta", "v", "w"}`` (absolute).
+    """
+
+    reference: Mapping[str, Any]
+    params: Mapping[str, float]
+    fault: Optional[Mapping[str, Any]]
+    disturbance: Optional[Mapping[str, Any]]
+    sensor_noise: Optional[Mapping[str, float]]
+    torque_limit: Optional[float]
+    initial_state: Mapping[str, float] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        # Validate and fill defaults through the Rust struct (single source of truth).
+        canon = json.loads(_core.normalize_scenario_json(json.dumps(self._raw())))
+        for k, v in canon.items():
+            object.__setattr__(self, k, v)
+
+    def _raw(self) -> dict:
+        return {
+            "reference": copy.deepcopy(dict(self.reference)),
+            "params": copy.deepcopy(dict(self.params)),
+            "fault": None if self.fault is None else copy.deepcopy(dict(self.fault)),
+            "disturbance": None if self.disturbance is None else copy.deepcopy(dict(self.disturbance)),
+            "sensor_noise": None if self.sensor_noise is None else copy.deepcopy(dict(self.sensor_noise)),
+            "torque_limit": self.torque_limit,
+            "initial_state": copy.deepcopy(dict(self.initial_state)),
+        }
+
+    # --- conversions -----------------------------------------------------------------
+    def to_dict(self) -> dict:
+        """A deep copy as plain JSON-able dicts."""
+        return self._raw()
+
+    def to_json(self) -> str:
+        return json.dumps(self._raw())
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> "Scenario":
+        """A complete scenario from a dict (every top-level field required)."""
+        unknown = set(d) - set(cls.__dataclass_fields__)
+        if unknown:
+            raise ValueError(
+                f"unknown scenario field(s) {sorted(unknown)}; allowed: {sorted(cls.__dataclass_fields__)}"
+            )
+        return cls(**{k: d[k] for k in d})
+
+    @classmethod
+    def from_json(cls, s: str) -> "Scenario":
+        return cls.from_dict(json.loads(s))
+
+    @classmethod
+    def preset(cls, name: str) -> "Scenario":
+        """``"paper"`` (MODEL.md exactly) or ``"nominal"`` (paper without the fault)."""
+        if name not in PRESETS:
+            raise ValueError(f"unknown scenario preset {name!r}; allowed: {list(PRESETS)}")
+        return cls.from_json(_core.preset_json(name))
+
+    @classmethod
+    def sample(cls, kind: str, seed: int) -> "Scenario":
+        """The scenario that ``reset(seed=...)`` draws from the ``random``/``ood`` sampler
+        for the Rust-side seed ``seed``."""
+        if kind not in SAMPLERS:
+            raise ValueError(f"unknown sampler {kind!r}; allowed: {list(SAMPLERS)}")
+        return cls.from_json(_core.sample_scenario_json(kind, int(seed)))
+
+    def replace(self, **overrides: Any) -> "Scenario":
+        """A copy with fields overridden; nested dicts merge (``fault={"onset": 3}``)."""
+        return self.with_overrides(overrides)
+
+    def with_overrides(self, overrides: Mapping[str, Any]) -> "Scenario":
+        return Scenario.from_json(_core.scenario_with_overrides(self.to_json(), json.dumps(dict(overrides))))
+
+
+def resolve_scenario(spec: ScenarioLike) -> str:
+    """What the Rust core takes: a sampler name, or a complete scenario as JSON.
+
+    A dict starts from the ``"paper"`` preset and overrides the fields it names.
+    """
+    if isinstance(spec, Scenario):
+        return spec.to_json()
+    if isinstance(spec, str):
+        if spec in SAMPLERS:
+            return spec
+        if spec in PRESETS:
+            return _core.preset_json(spec)
+        raise ValueError(
+            f"scenario={spec!r} is not a known name; allowed: {list(PRESETS + SAMPLERS)}, "
+            "a ddmr_env.Scenario, or a dict of Scenario fields"
+        )
+    if isinstance(spec, Mapping):
+        return _core.scenario_with_overrides(_core.preset_json("paper"), json.dumps(dict(spec)))
+    raise ValueError(
+        f"scenario must be a name, a ddmr_env.Scenario or a dict, got {type(spec).__name__}"
+    )
