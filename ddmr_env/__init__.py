@@ -10,10 +10,11 @@ from gymnasium.envs.registration import register, registry
 from . import _core
 from .env import DDMRFaultEnv
 from .scenario import Scenario
+from .vector import DDMRFaultVectorEnv
 
 __version__ = _core.__version__
 
-__all__ = ["DDMRFaultEnv", "Scenario", "__version__"]
+__all__ = ["DDMRFaultEnv", "DDMRFaultVectorEnv", "Scenario", "__version__"]
 
 #: Control steps of a default episode: episode_seconds / control_period = 20 / 0.05.
 DEFAULT_MAX_EPISODE_STEPS = 400
@@ -22,5 +23,6 @@ if "DDMRFault-v0" not in registry:
     register(
         id="DDMRFault-v0",
         entry_point="ddmr_env.env:DDMRFaultEnv",
+        vector_entry_point="ddmr_env.vector:DDMRFaultVectorEnv",
         max_episode_steps=DEFAULT_MAX_EPISODE_STEPS,
     )

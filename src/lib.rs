@@ -15,6 +15,7 @@
 //! assert!(m.rmse_x < 1.0 && m.rmse_y < 1.0);
 //! ```
 
+pub mod batch;
 pub mod control;
 pub mod disturbance;
 pub mod error;

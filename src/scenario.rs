@@ -212,6 +212,15 @@ pub enum ScenarioSource {
 }
 
 impl ScenarioSource {
+    /// `random`, `ood`, a preset name, or a complete scenario as a JSON object.
+    pub fn parse(spec: &str) -> Result<ScenarioSource> {
+        if spec.trim_start().starts_with('{') {
+            Ok(ScenarioSource::Fixed(Scenario::from_json(spec)?))
+        } else {
+            ScenarioSource::from_name(spec)
+        }
+    }
+
     /// Preset name or `random` / `ood`.
     pub fn from_name(name: &str) -> Result<ScenarioSource> {
         match name {

@@ -1,6 +1,7 @@
 //! The only place that knows pyo3: the `ddmr_env._core` extension module.
 //! Classes wrap the Python-free core; every error goes through `errors.rs`.
 
+mod batch;
 mod errors;
 mod sim;
 
@@ -63,6 +64,7 @@ fn normalize_config_json(json: &str) -> PyResult<String> {
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<sim::PySim>()?;
+    m.add_class::<batch::PyBatch>()?;
     m.add_function(wrap_pyfunction!(preset_json, m)?)?;
     m.add_function(wrap_pyfunction!(sample_scenario_json, m)?)?;
     m.add_function(wrap_pyfunction!(normalize_scenario_json, m)?)?;

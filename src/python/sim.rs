@@ -7,7 +7,7 @@ use pyo3::types::PyDict;
 use super::errors::guard;
 use crate::error::{DdmrError, Result};
 use crate::metrics::EpisodeMetrics;
-use crate::scenario::{InitialStateOverride, Scenario, ScenarioSource};
+use crate::scenario::{InitialStateOverride, ScenarioSource};
 use crate::sim::{Sim, SimConfig, StepOut};
 
 /// SimConfig from JSON (unknown fields rejected, then validated).
@@ -23,11 +23,7 @@ pub fn parse_config(json: &str) -> Result<SimConfig> {
 
 /// `random`, `ood`, a preset name, or a scenario JSON object.
 pub fn parse_source(spec: &str) -> Result<ScenarioSource> {
-    if spec.trim_start().starts_with('{') {
-        Ok(ScenarioSource::Fixed(Scenario::from_json(spec)?))
-    } else {
-        ScenarioSource::from_name(spec)
-    }
+    ScenarioSource::parse(spec)
 }
 
 /// One closed loop (plant, faults, controllers) of the ddmr core.
@@ -44,7 +40,7 @@ pub struct PySim {
     obs: Vec<f32>,
 }
 
-fn metrics_dict<'py>(py: Python<'py>, m: &EpisodeMetrics) -> PyResult<Bound<'py, PyDict>> {
+pub fn metrics_dict<'py>(py: Python<'py>, m: &EpisodeMetrics) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     d.set_item("rmse_x", m.rmse_x)?;
     d.set_item("rmse_y", m.rmse_y)?;

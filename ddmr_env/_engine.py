@@ -1,0 +1,168 @@
+"""The Python side of the native batch: buffers allocated once, per-env seeding that
+replays what N single envs would draw, and the info dict assembled from Rust's rows.
+Shared by :class:`ddmr_env.DDMRFaultVectorEnv` and :class:`ddmr_env.sb3.DDMRVecEnv`."""
+
+from __future__ import annotations
+
+from typing import Optional, Sequence, Union
+
+import numpy as np
+from gymnasium.utils import seeding
+
+from . import _core
+from .env import build_config
+from .scenario import ScenarioLike, resolve_scenario
+
+# Columns of the Rust info rows (ddmr::batch::INFO_NAMES).
+_I = {name: k for k, name in enumerate(_core.Batch("{}", "paper", 1).info_names)}
+
+
+def _core_seed(rng: np.random.Generator) -> int:
+    # Exactly what DDMRFaultEnv.reset draws, so N single envs and the batch agree.
+    return int(rng.integers(0, 2**63 - 1, dtype=np.int64))
+
+
+class BatchEngine:
+    def __init__(
+        self,
+        num_envs: int,
+        autoreset_mode: str,
+        max_episode_steps: Optional[int],
+        num_threads: int,
+        full_info: bool,
+        scenario: ScenarioLike = "random",
+        **env_kwargs,
+    ):
+        if not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+            raise ValueError(f"num_envs={num_envs!r} must be an integer >= 1")
+        if max_episode_steps is not None and (not isinstance(max_episode_steps, (int, np.integer)) or max_episode_steps < 1):
+            raise ValueError(f"max_episode_steps={max_episode_steps!r} must be an integer >= 1 or None")
+        if not isinstance(num_threads, (int, np.integer)) or num_threads < 0:
+            raise ValueError(f"num_threads={num_threads!r} must be an integer >= 0 (0: all cores)")
+        render_mode = env_kwargs.pop("render_mode", None)
+        if render_mode is not None:
+            raise ValueError("the native vector env does not render; use a single env with render_mode")
+        self.config_json = build_config(**env_kwargs)
+        self.scenario_spec = resolve_scenario(scenario)
+        self.core = _core.Batch(
+            self.config_json, self.scenario_spec, int(num_envs), autoreset_mode,
+            None if max_episode_steps is None else int(max_episode_steps), int(num_threads),
+        )
+        n, d, a = int(num_envs), self.core.observation_dim, self.core.action_dim
+        self.n, self.obs_dim, self.act_dim = n, d, a
+        self.full_info = full_info
+        w = self.core.info_width
+        self.obs = np.zeros((n, d), np.float32)
+        self.final_obs = np.zeros((n, d), np.float32)
+        self.reward = np.zeros(n, np.float64)
+        self.terminated = np.zeros(n, bool)
+        self.truncated = np.zeros(n, bool)
+        self.reset_flags = np.zeros(n, bool)
+        self.info = np.zeros((n, w), np.float64) if full_info else None
+        self.final_info = np.zeros((n, w), np.float64) if full_info else None
+        self.next_seeds = np.zeros(n, np.uint64)
+        self.rngs: list = [seeding.np_random(None)[0] for _ in range(n)]
+        self.fault_kinds: list = [None] * n
+
+    # --- seeding ---------------------------------------------------------------------
+    def seed(self, seed: Union[None, int, Sequence[Optional[int]]]) -> list:
+        if seed is None or isinstance(seed, (int, np.integer)):
+            seeds = [None if seed is None else int(seed) + i for i in range(self.n)]
+        else:
+            seeds = list(seed)
+            if len(seeds) != self.n:
+                raise ValueError(f"got {len(seeds)} seeds for {self.n} envs")
+        self.rngs = [seeding.np_random(s)[0] for s in seeds]
+        return seeds
+
+    def reset(self, seed=None) -> None:
+        if seed is not None:
+            self.seed(seed)
+        core = np.array([_core_seed(r) for r in self.rngs], dtype=np.uint64)
+        self.core.reset_all(core, self.obs, self.info)
+        for i in range(self.n):
+            self.next_seeds[i] = _core_seed(self.rngs[i])
+        self.fault_kinds = [self.core.fault_kind(i) for i in range(self.n)]
+
+    def step(self, actions) -> np.ndarray:
+        a = np.asarray(actions, dtype=np.float64)
+        if a.shape != (self.n, self.act_dim):
+            if a.shape == (self.n,) and self.act_dim == 1:
+                a = a.reshape(self.n, 1)
+            else:
+                raise ValueError(f"actions have shape {a.shape}; expected ({self.n}, {self.act_dim})")
+        a = np.ascontiguousarray(a)
+        self.core.step(
+            a, self.next_seeds, self.obs, self.reward, self.terminated, self.truncated,
+            self.reset_flags, self.final_obs, self.info, self.final_info,
+        )
+        done = np.flatnonzero(self.reset_flags)
+        for i in done:
+            self.next_seeds[i] = _core_seed(self.rngs[i])
+            self.fault_kinds[i] = self.core.fault_kind(int(i))
+        return done
+
+    # --- info ------------------------------------------------------------------------
+    def info_dict(self, rows: np.ndarray, kinds=None, with_masks: bool = True) -> dict:
+        """The single env's info keys as batched arrays (Gymnasium vector style)."""
+        c = _I
+        n = rows.shape[0]
+        out = {
+            "t": rows[:, c["t"]].copy(),
+            "pose": rows[:, c["pose_x"]:c["pose_theta"] + 1].copy(),
+            "ref_pose": rows[:, c["ref_x"]:c["ref_theta"] + 1].copy(),
+            "errors": rows[:, c["x_e"]:c["theta_e"] + 1].copy(),
+            "velocity": rows[:, c["v"]:c["w"] + 1].copy(),
+            "gains": rows[:, c["K_x"]:c["K_theta"] + 1].copy(),
+            "torques": rows[:, c["tau_R"]:c["tau_L"] + 1].copy(),
+            "fault": {
+                "kind": np.array(kinds if kinds is not None else self.fault_kinds, dtype=object),
+                "active": rows[:, c["fault_active"]] > 0.5,
+            },
+            "params": {"m0": rows[:, c["m0"]].copy(), "I0": rows[:, c["I0"]].copy()},
+            "reward_terms": {
+                "position": rows[:, c["rt_position"]].copy(),
+                "heading": rows[:, c["rt_heading"]].copy(),
+                "torque": rows[:, c["rt_torque"]].copy(),
+                "smoothness": rows[:, c["rt_smoothness"]].copy(),
+                "divergence": rows[:, c["rt_divergence"]].copy(),
+            },
+            "diverged": rows[:, c["diverged"]] > 0.5,
+        }
+        if with_masks:
+            ones = np.ones(n, bool)
+            for k in list(out):
+                out["_" + k] = ones
+        return out
+
+    def row_info(self, rows: np.ndarray, i: int, kind=None) -> dict:
+        """Env i's info as the single env gives it (tuples and nested dicts)."""
+        c = _I
+        r = rows[i]
+        return {
+            "t": float(r[c["t"]]),
+            "pose": tuple(float(x) for x in r[c["pose_x"]:c["pose_theta"] + 1]),
+            "ref_pose": tuple(float(x) for x in r[c["ref_x"]:c["ref_theta"] + 1]),
+            "errors": tuple(float(x) for x in r[c["x_e"]:c["theta_e"] + 1]),
+            "velocity": tuple(float(x) for x in r[c["v"]:c["w"] + 1]),
+            "gains": tuple(float(x) for x in r[c["K_x"]:c["K_theta"] + 1]),
+            "torques": tuple(float(x) for x in r[c["tau_R"]:c["tau_L"] + 1]),
+            "fault": {"kind": kind, "active": bool(r[c["fault_active"]] > 0.5)},
+            "params": {"m0": float(r[c["m0"]]), "I0": float(r[c["I0"]])},
+            "reward_terms": {
+                k: float(r[c["rt_" + k]]) for k in ("position", "heading", "torque", "smoothness", "divergence")
+            },
+            "diverged": bool(r[c["diverged"]] > 0.5),
+        }
+
+    # --- pickling --------------------------------------------------------------------
+    def __getstate__(self):
+        d = self.__dict__.copy()
+        d["core"] = self.core.get_state()
+        return d
+
+    def __setstate__(self, d):
+        state = d.pop("core")
+        self.__dict__.update(d)
+        self.core = _core.Batch(self.config_json, self.scenario_spec, self.n)
+        self.core.set_state(state)

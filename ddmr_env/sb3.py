@@ -1,0 +1,123 @@
+"""``DDMRVecEnv``: the native batch as a stable-baselines3 ``VecEnv``.
+
+Importing this module needs stable-baselines3 (``pip install ddmr-env[sb3]``).
+"""
+
+from __future__ import annotations
+
+from typing import Any, List, Optional, Sequence
+
+import numpy as np
+from gymnasium import spaces
+from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices
+
+from ._engine import BatchEngine
+from .env import OBS_CLIP
+
+
+class DDMRVecEnv(VecEnv):
+    """N ``DDMRFault-v0`` envs stepped in one Rust call, with SB3's semantics: finished
+    envs reset inside ``step_wait``, the last observation is
+    ``infos[i]["terminal_observation"]`` and ``infos[i]["TimeLimit.truncated"]`` marks a
+    time-limit end. ``seed(s)`` seeds env i with ``s + i`` for the next ``reset()``.
+
+    ``DDMRVecEnv(num_envs, **env_kwargs)`` takes every ``DDMRFaultEnv`` kwarg plus
+    ``max_episode_steps`` (400), ``num_threads`` (0 = all cores) and ``full_info``
+    (False: per-step infos are empty dicts except at episode ends; True: each info
+    holds the single env's keys).
+    """
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        max_episode_steps: Optional[int] = 400,
+        num_threads: int = 0,
+        full_info: bool = False,
+        **env_kwargs,
+    ):
+        self._engine = BatchEngine(num_envs, "same_step", max_episode_steps, num_threads, full_info, **env_kwargs)
+        e = self._engine
+        obs_space = spaces.Box(-OBS_CLIP, OBS_CLIP, (e.obs_dim,), np.float32)
+        act_space = spaces.Box(-1.0, 1.0, (e.act_dim,), np.float32)
+        self.render_mode = None
+        super().__init__(e.n, obs_space, act_space)
+        self.metadata = {"render_modes": []}
+        self.observation_names = list(e.core.observation_names)
+        self._kwargs = dict(env_kwargs, max_episode_steps=max_episode_steps)
+        self._actions: Optional[np.ndarray] = None
+        self._pending_seed: Any = None
+        self._episode_returns = np.zeros(e.n)
+        self._episode_lengths = np.zeros(e.n, dtype=np.int64)
+
+    # --- VecEnv API ------------------------------------------------------------------
+    def reset(self) -> np.ndarray:
+        e = self._engine
+        e.reset(self._pending_seed)
+        self._pending_seed = None
+        self._reset_infos = [{} for _ in range(e.n)]
+        self._episode_returns[:] = 0
+        self._episode_lengths[:] = 0
+        return e.obs.copy()
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self._actions = actions
+
+    def step_wait(self):
+        e = self._engine
+        done_idx = e.step(self._actions)
+        dones = e.terminated | e.truncated
+        if e.full_info:
+            infos: List[dict] = [e.row_info(e.info, i, e.fault_kinds[i]) for i in range(e.n)]
+        else:
+            infos = [{} for _ in range(e.n)]
+        for i in done_idx:
+            i = int(i)
+            if e.full_info:
+                infos[i] = e.row_info(e.final_info, i)
+            infos[i]["terminal_observation"] = e.final_obs[i].copy()
+            infos[i]["TimeLimit.truncated"] = bool(e.truncated[i] and not e.terminated[i])
+        return e.obs.copy(), e.reward.astype(np.float32), dones, infos
+
+    def close(self) -> None:
+        pass
+
+    def seed(self, seed: Optional[int] = None) -> Sequence[Optional[int]]:
+        self._pending_seed = seed
+        if seed is None:
+            return [None] * self.num_envs
+        return [int(seed) + i for i in range(self.num_envs)]
+
+    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> List[Any]:
+        idx = self._get_indices(indices)
+        known = {
+            "render_mode": None,
+            "observation_names": self.observation_names,
+            "observation_space": self.observation_space,
+            "action_space": self.action_space,
+        }
+        if attr_name in known:
+            return [known[attr_name] for _ in idx]
+        if attr_name in self._kwargs:
+            return [self._kwargs[attr_name] for _ in idx]
+        raise AttributeError(f"DDMRVecEnv sub-envs have no attribute {attr_name!r}")
+
+    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
+        raise AttributeError(
+            f"DDMRVecEnv cannot set {attr_name!r} on its native sub-envs; build a new DDMRVecEnv"
+        )
+
+    def env_method(self, method_name: str, *method_args, indices: VecEnvIndices = None, **method_kwargs) -> List[Any]:
+        idx = self._get_indices(indices)
+        if method_name == "metrics":
+            return [self._engine.core.metrics(int(i)) for i in idx]
+        if method_name == "scenario_json":
+            return [self._engine.core.scenario_json(int(i)) for i in idx]
+        raise AttributeError(
+            f"DDMRVecEnv sub-envs have no method {method_name!r}; available: 'metrics', 'scenario_json'"
+        )
+
+    def env_is_wrapped(self, wrapper_class, indices: VecEnvIndices = None) -> List[bool]:
+        return [False for _ in self._get_indices(indices)]
+
+    def get_images(self):
+        return [None for _ in range(self.num_envs)]

@@ -1,0 +1,103 @@
+"""``DDMRFaultVectorEnv``: N environments stepped in one Rust call (Gymnasium VectorEnv)."""
+
+from __future__ import annotations
+
+from typing import Optional
+
+import numpy as np
+from gymnasium import spaces
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from ._engine import BatchEngine
+from .env import OBS_CLIP
+
+
+class DDMRFaultVectorEnv(VectorEnv):
+    """N independent ``DDMRFault-v0`` envs, all stepped in one call into the Rust core,
+    in parallel across cores for N >= 4 (the GIL is released meanwhile).
+
+    ``gymnasium.make_vec("DDMRFault-v0", num_envs=N, vectorization_mode="vector_entry_point",
+    **env_kwargs)`` builds it; it accepts every ``DDMRFaultEnv`` kwarg (except rendering)
+    plus:
+
+    * ``autoreset_mode``: ``"next_step"`` (Gymnasium's default: the step after an episode
+      ends returns the reset observation with reward 0) or ``"same_step"`` (the reset
+      observation comes at once; the last one is ``info["final_obs"]``, its info
+      ``info["final_info"]``).
+    * ``max_episode_steps``: truncation, as the single env's TimeLimit (400 by default).
+    * ``num_threads``: 0 = all cores; 1 = serial (for benchmarks).
+    * ``full_info``: build the batched info dict every step (default True); False gives
+      ``{}`` and the highest throughput.
+
+    Seeding follows ``SyncVectorEnv``: ``reset(seed=s)`` seeds env i with ``s + i``, and
+    each env's episodes then replay exactly those of a single env seeded the same way.
+    """
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        autoreset_mode: str = "next_step",
+        max_episode_steps: Optional[int] = 400,
+        num_threads: int = 0,
+        full_info: bool = True,
+        **env_kwargs,
+    ):
+        modes = {"next_step": AutoresetMode.NEXT_STEP, "same_step": AutoresetMode.SAME_STEP}
+        if isinstance(autoreset_mode, AutoresetMode):
+            autoreset_mode = autoreset_mode.value
+        if autoreset_mode not in modes:
+            raise ValueError(f"autoreset_mode={autoreset_mode!r} is not allowed; choose one of {list(modes)}")
+        self._engine = BatchEngine(num_envs, autoreset_mode, max_episode_steps, num_threads, full_info, **env_kwargs)
+        e = self._engine
+        self.num_envs = e.n
+        self.metadata = {"autoreset_mode": modes[autoreset_mode], "render_modes": []}
+        self.render_mode = None
+        self.single_action_space = spaces.Box(-1.0, 1.0, (e.act_dim,), np.float32)
+        self.single_observation_space = spaces.Box(-OBS_CLIP, OBS_CLIP, (e.obs_dim,), np.float32)
+        self.action_space = batch_space(self.single_action_space, e.n)
+        self.observation_space = batch_space(self.single_observation_space, e.n)
+        self.observation_names = list(e.core.observation_names)
+        self._kwargs = dict(env_kwargs)
+
+    def reset(self, *, seed=None, options: Optional[dict] = None):
+        if options:
+            raise ValueError(
+                f"DDMRFaultVectorEnv.reset takes no options (got {sorted(options)}); "
+                "set the scenario with the constructor's scenario= kwarg"
+            )
+        e = self._engine
+        e.reset(seed)
+        info = e.info_dict(e.info) if e.full_info else {}
+        return e.obs.copy(), info
+
+    def step(self, actions):
+        e = self._engine
+        done = e.step(actions)
+        info: dict = {}
+        if e.full_info:
+            info = e.info_dict(e.info)
+        if self.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP and len(done):
+            final_obs = np.full(e.n, None, dtype=object)
+            mask = np.zeros(e.n, bool)
+            for i in done:
+                final_obs[i] = e.final_obs[i].copy()
+                mask[i] = True
+            info["final_obs"] = final_obs
+            info["_final_obs"] = mask
+            if e.full_info:
+                info["final_info"] = e.info_dict(e.final_info, kinds=self._final_kinds(done))
+                info["_final_info"] = mask
+        return e.obs.copy(), e.reward.copy(), e.terminated.copy(), e.truncated.copy(), info
+
+    def _final_kinds(self, done):
+        # Fault kinds of the finished episodes are not kept after the reset; the Rust
+        # rows carry the numeric fields only.
+        return [None] * self._engine.n
+
+    def metrics(self, i: int) -> dict:
+        """Per-episode metrics of env i's current episode."""
+        return self._engine.core.metrics(int(i))
+
+    def close_extras(self, **kwargs):
+        pass

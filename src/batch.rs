@@ -1,0 +1,469 @@
+//! N closed loops stepped together (ENV.md "Vector environments"): each with its own
+//! scenario draw and seed, autoreset in Rust, outputs written into caller-provided
+//! buffers (no allocation per step), in parallel with rayon for large N.
+
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::error::{DdmrError, Result};
+use crate::scenario::ScenarioSource;
+use crate::sim::{Sim, SimConfig, StepOut};
+
+/// When a finished sub-environment starts its next episode (Gymnasium's modes).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum AutoresetMode {
+    /// Gymnasium's default: the step after the last one returns the reset observation
+    /// with reward 0 and terminated = truncated = false, ignoring the action.
+    #[default]
+    NextStep,
+    /// The last step already returns the reset observation; the final one is written to
+    /// `final_obs` (SB3's `terminal_observation`).
+    SameStep,
+}
+
+/// Per-env info written by [`Batch::step`] when requested: the numeric part of the
+/// single env's info dict.
+pub const INFO_WIDTH: usize = 27;
+/// Column names of the info rows.
+pub const INFO_NAMES: [&str; INFO_WIDTH] = [
+    "t", "pose_x", "pose_y", "pose_theta", "ref_x", "ref_y", "ref_theta", "x_e", "y_e",
+    "theta_e", "v", "w", "K_x", "K_y", "K_theta", "tau_R", "tau_L", "fault_active",
+    "diverged", "rt_position", "rt_heading", "rt_torque", "rt_smoothness", "rt_divergence",
+    "m0", "I0", "episode_steps",
+];
+
+/// Output buffers of one batch step, each of length N (or N × width).
+pub struct BatchOut<'a> {
+    pub obs: &'a mut [f32],
+    pub reward: &'a mut [f64],
+    pub terminated: &'a mut [bool],
+    pub truncated: &'a mut [bool],
+    /// Set for each env that was reset during this call (its seed was consumed).
+    pub reset: &'a mut [bool],
+    /// SameStep mode: the final observation of envs that finished this step.
+    pub final_obs: &'a mut [f32],
+    /// N × INFO_WIDTH, or empty to skip the info rows. In SameStep mode the row of an env
+    /// that finished holds the reset's info, as Gymnasium's.
+    pub info: &'a mut [f64],
+    /// SameStep mode, with `info` non-empty: the final step's info of envs that finished.
+    pub final_info: &'a mut [f64],
+}
+
+/// Below this many envs a step runs on the calling thread.
+pub const PARALLEL_MIN_ENVS: usize = 4;
+
+/// One sub-environment.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct Slot {
+    sim: Sim,
+    /// Control steps in the current episode.
+    steps: u64,
+    /// NextStep mode: the previous step ended the episode.
+    pending_reset: bool,
+    last: StepOut,
+}
+
+/// N independent closed loops with autoreset.
+#[derive(Debug, Serialize, Deserialize)]
+pub struct Batch {
+    slots: Vec<Slot>,
+    source_spec: String,
+    #[serde(skip, default = "random_source")]
+    source: ScenarioSource,
+    mode: AutoresetMode,
+    /// Truncate after this many control steps (the single env's TimeLimit).
+    max_episode_steps: u64,
+    obs_dim: usize,
+    action_dim: usize,
+    #[serde(skip)]
+    pool: Option<rayon::ThreadPool>,
+    threads: usize,
+}
+
+fn random_source() -> ScenarioSource {
+    ScenarioSource::Random
+}
+
+impl Batch {
+    /// `n` loops with config `cfg`; `threads` = 0 uses rayon's global pool.
+    pub fn new(
+        cfg: SimConfig,
+        source: ScenarioSource,
+        source_spec: String,
+        n: usize,
+        mode: AutoresetMode,
+        max_episode_steps: Option<u64>,
+        threads: usize,
+    ) -> Result<Batch> {
+        if n == 0 {
+            return Err(DdmrError::config("num_envs", 0, "must be at least 1"));
+        }
+        let sim = Sim::new(cfg)?;
+        let horizon = sim.control_steps_per_episode();
+        let max_steps = match max_episode_steps {
+            Some(0) => {
+                return Err(DdmrError::config("max_episode_steps", 0, "must be at least 1"))
+            }
+            Some(m) => m.min(horizon),
+            None => horizon,
+        };
+        let obs_dim = sim.observation_dim();
+        let action_dim = cfg.action_dim();
+        let slot = Slot {
+            sim,
+            steps: 0,
+            pending_reset: false,
+            last: StepOut::default(),
+        };
+        let mut b = Batch {
+            slots: vec![slot; n],
+            source_spec,
+            source,
+            mode,
+            max_episode_steps: max_steps,
+            obs_dim,
+            action_dim,
+            pool: None,
+            threads,
+        };
+        b.build_pool()?;
+        Ok(b)
+    }
+
+    fn build_pool(&mut self) -> Result<()> {
+        self.pool = if self.threads > 0 {
+            Some(
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(self.threads)
+                    .build()
+                    .map_err(|e| DdmrError::config("num_threads", self.threads, e.to_string()))?,
+            )
+        } else {
+            None
+        };
+        Ok(())
+    }
+
+    pub fn num_envs(&self) -> usize {
+        self.slots.len()
+    }
+    pub fn obs_dim(&self) -> usize {
+        self.obs_dim
+    }
+    pub fn action_dim(&self) -> usize {
+        self.action_dim
+    }
+    pub fn mode(&self) -> AutoresetMode {
+        self.mode
+    }
+    pub fn max_episode_steps(&self) -> u64 {
+        self.max_episode_steps
+    }
+    pub fn sim(&self, i: usize) -> &Sim {
+        &self.slots[i].sim
+    }
+
+    /// Resets env `i` with `seed`, writing its observation (and info row, if `info` is
+    /// non-empty) into the given rows.
+    pub fn reset_one(&mut self, i: usize, seed: u64, obs: &mut [f32], info: &mut [f64]) -> Result<()> {
+        let source = self.source;
+        let slot = &mut self.slots[i];
+        slot.sim.reset(seed, &source, None)?;
+        slot.steps = 0;
+        slot.pending_reset = false;
+        slot.last = StepOut::default();
+        slot.sim.observe(obs);
+        if !info.is_empty() {
+            write_info(slot, info);
+        }
+        Ok(())
+    }
+
+    /// Resets every env; `seeds[i]` seeds env i.
+    pub fn reset_all(&mut self, seeds: &[u64], obs: &mut [f32], info: &mut [f64]) -> Result<()> {
+        let n = self.num_envs();
+        if seeds.len() != n || obs.len() != n * self.obs_dim {
+            return Err(DdmrError::InvalidAction(format!(
+                "reset needs {n} seeds and an observation buffer of {n}×{}",
+                self.obs_dim
+            )));
+        }
+        let d = self.obs_dim;
+        for i in 0..n {
+            let info_row = if info.is_empty() {
+                &mut [][..]
+            } else {
+                &mut info[i * INFO_WIDTH..(i + 1) * INFO_WIDTH]
+            };
+            self.reset_one(i, seeds[i], &mut obs[i * d..(i + 1) * d], info_row)?;
+        }
+        Ok(())
+    }
+
+    /// One control step of every env. `actions` is N × action_dim (row-major);
+    /// `next_seeds[i]` seeds env i if it resets during this call.
+    pub fn step(&mut self, actions: &[f64], next_seeds: &[u64], out: BatchOut<'_>) -> Result<()> {
+        let n = self.num_envs();
+        let (d, a) = (self.obs_dim, self.action_dim);
+        let want_info = !out.info.is_empty();
+        if actions.len() != n * a {
+            return Err(DdmrError::InvalidAction(format!(
+                "expected actions of shape ({n}, {a}), got {} values",
+                actions.len()
+            )));
+        }
+        if let Some(k) = actions.iter().position(|x| !x.is_finite()) {
+            return Err(DdmrError::InvalidAction(format!(
+                "action[{}, {}] = {} is not finite",
+                k / a,
+                k % a,
+                actions[k]
+            )));
+        }
+        let lens_ok = next_seeds.len() == n
+            && out.obs.len() == n * d
+            && out.reward.len() == n
+            && out.terminated.len() == n
+            && out.truncated.len() == n
+            && out.reset.len() == n
+            && out.final_obs.len() == n * d
+            && (!want_info || out.info.len() == n * INFO_WIDTH)
+            && (!want_info || out.final_info.len() == n * INFO_WIDTH);
+        if !lens_ok {
+            return Err(DdmrError::InvalidAction("batch buffers have the wrong sizes".into()));
+        }
+        let ctx = StepCtx {
+            source: self.source,
+            mode: self.mode,
+            max_steps: self.max_episode_steps,
+        };
+        let iw = if want_info { INFO_WIDTH } else { 0 };
+        let BatchOut {
+            obs,
+            reward,
+            terminated,
+            truncated,
+            reset,
+            final_obs,
+            info,
+            final_info,
+        } = out;
+        let mut work = |slots: &mut [Slot]| -> Result<()> {
+            if slots.len() < PARALLEL_MIN_ENVS {
+                for (i, slot) in slots.iter_mut().enumerate() {
+                    let (info_row, final_row) = if iw > 0 {
+                        (&mut info[i * iw..(i + 1) * iw], &mut final_info[i * iw..(i + 1) * iw])
+                    } else {
+                        (&mut [][..], &mut [][..])
+                    };
+                    ctx.step_one(
+                        slot,
+                        &actions[i * a..(i + 1) * a],
+                        next_seeds[i],
+                        EnvOut {
+                            obs: &mut obs[i * d..(i + 1) * d],
+                            reward: &mut reward[i],
+                            terminated: &mut terminated[i],
+                            truncated: &mut truncated[i],
+                            reset: &mut reset[i],
+                            final_obs: &mut final_obs[i * d..(i + 1) * d],
+                            info: info_row,
+                            final_info: final_row,
+                        },
+                    )?;
+                }
+                return Ok(());
+            }
+            // One chunk of envs per task; chunks large enough to amortise scheduling.
+            let threads = rayon::current_num_threads().max(1);
+            let chunk = slots.len().div_ceil(threads * 4).max(1);
+            let n_chunks = slots.len().div_ceil(chunk);
+            let (info_chunks, final_chunks): (Vec<&mut [f64]>, Vec<&mut [f64]>) = if iw > 0 {
+                (
+                    info.chunks_mut(chunk * iw).collect(),
+                    final_info.chunks_mut(chunk * iw).collect(),
+                )
+            } else {
+                (
+                    (0..n_chunks).map(|_| &mut [][..]).collect(),
+                    (0..n_chunks).map(|_| &mut [][..]).collect(),
+                )
+            };
+            slots
+                .par_chunks_mut(chunk)
+                .zip(actions.par_chunks(chunk * a))
+                .zip(next_seeds.par_chunks(chunk))
+                .zip(obs.par_chunks_mut(chunk * d))
+                .zip(reward.par_chunks_mut(chunk))
+                .zip(terminated.par_chunks_mut(chunk))
+                .zip(truncated.par_chunks_mut(chunk))
+                .zip(reset.par_chunks_mut(chunk))
+                .zip(final_obs.par_chunks_mut(chunk * d))
+                .zip(info_chunks.into_par_iter().zip(final_chunks.into_par_iter()))
+                .try_for_each(|(((((((((sl, ac), sd), ob), rw), te), tr), rs), fo), (inf, fin))| {
+                    for j in 0..sl.len() {
+                        let (info_row, final_row) = if iw > 0 {
+                            (&mut inf[j * iw..(j + 1) * iw], &mut fin[j * iw..(j + 1) * iw])
+                        } else {
+                            (&mut [][..], &mut [][..])
+                        };
+                        ctx.step_one(
+                            &mut sl[j],
+                            &ac[j * a..(j + 1) * a],
+                            sd[j],
+                            EnvOut {
+                                obs: &mut ob[j * d..(j + 1) * d],
+                                reward: &mut rw[j],
+                                terminated: &mut te[j],
+                                truncated: &mut tr[j],
+                                reset: &mut rs[j],
+                                final_obs: &mut fo[j * d..(j + 1) * d],
+                                info: info_row,
+                                final_info: final_row,
+                            },
+                        )?;
+                    }
+                    Ok(())
+                })
+        };
+        match &self.pool {
+            Some(p) => p.install(|| work(&mut self.slots)),
+            None => work(&mut self.slots),
+        }
+    }
+
+    /// Everything, as JSON (pickling).
+    pub fn to_json(&self) -> String {
+        serde_json::to_string(self).expect("a Batch always serialises")
+    }
+
+    /// Restores a batch saved by [`Batch::to_json`].
+    pub fn from_json(s: &str) -> Result<Batch> {
+        let mut b: Batch = serde_json::from_str(s)
+            .map_err(|e| DdmrError::InvalidScenario(format!("bad saved batch state: {e}")))?;
+        b.source = crate::scenario::ScenarioSource::parse(&b.source_spec)?;
+        b.build_pool()?;
+        Ok(b)
+    }
+}
+
+#[derive(Clone, Copy)]
+struct StepCtx {
+    source: ScenarioSource,
+    mode: AutoresetMode,
+    max_steps: u64,
+}
+
+struct EnvOut<'a> {
+    obs: &'a mut [f32],
+    reward: &'a mut f64,
+    terminated: &'a mut bool,
+    truncated: &'a mut bool,
+    reset: &'a mut bool,
+    final_obs: &'a mut [f32],
+    info: &'a mut [f64],
+    final_info: &'a mut [f64],
+}
+
+impl StepCtx {
+    #[inline]
+    fn reset_slot(&self, slot: &mut Slot, seed: u64) -> Result<()> {
+        slot.sim.reset(seed, &self.source, None)?;
+        slot.steps = 0;
+        slot.pending_reset = false;
+        slot.last = StepOut::default();
+        Ok(())
+    }
+
+    fn step_one(&self, slot: &mut Slot, action: &[f64], seed: u64, o: EnvOut<'_>) -> Result<()> {
+        *o.reset = false;
+        if self.mode == AutoresetMode::NextStep && slot.pending_reset {
+            self.reset_slot(slot, seed)?;
+            *o.reset = true;
+            *o.reward = 0.0;
+            *o.terminated = false;
+            *o.truncated = false;
+            slot.sim.observe(o.obs);
+            if !o.info.is_empty() {
+                write_info(slot, o.info);
+            }
+            return Ok(());
+        }
+        let r = slot.sim.step(action)?;
+        slot.steps += 1;
+        slot.last = r;
+        let truncated = !r.terminated && (r.truncated || slot.steps >= self.max_steps);
+        *o.reward = r.reward;
+        *o.terminated = r.terminated;
+        *o.truncated = truncated;
+        let done = r.terminated || truncated;
+        match self.mode {
+            AutoresetMode::NextStep => {
+                if !o.info.is_empty() {
+                    write_info(slot, o.info);
+                }
+                slot.sim.observe(o.obs);
+                slot.pending_reset = done;
+            }
+            AutoresetMode::SameStep => {
+                if done {
+                    slot.sim.observe(o.final_obs);
+                    if !o.info.is_empty() {
+                        write_info(slot, o.final_info);
+                    }
+                    self.reset_slot(slot, seed)?;
+                    *o.reset = true;
+                }
+                if !o.info.is_empty() {
+                    write_info(slot, o.info);
+                }
+                slot.sim.observe(o.obs);
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The numeric info row of [`INFO_NAMES`].
+fn write_info(slot: &Slot, row: &mut [f64]) {
+    let s = &slot.sim;
+    let p = s.pose();
+    let r = s.reference_point();
+    let e = s.errors();
+    let v = s.velocity();
+    let k = s.gains();
+    let tau = s.torques();
+    let t = &slot.last.terms;
+    let params = &s.scenario().params;
+    let vals = [
+        s.time(),
+        p[0],
+        p[1],
+        p[2],
+        r.x,
+        r.y,
+        r.theta,
+        e[0],
+        e[1],
+        e[2],
+        v[0],
+        v[1],
+        k.kx,
+        k.ky,
+        k.kth,
+        tau[0],
+        tau[1],
+        s.fault_active() as u8 as f64,
+        s.diverged() as u8 as f64,
+        t.position,
+        t.heading,
+        t.torque,
+        t.smoothness,
+        t.divergence,
+        params.m0(),
+        params.i0(),
+        slot.steps as f64,
+    ];
+    row.copy_from_slice(&vals);
+}
