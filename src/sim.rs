@@ -340,7 +340,7 @@ impl RewardTerms {
 }
 
 /// Result of one control step.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct StepOut {
     pub reward: f64,
     pub terms: RewardTerms,
