@@ -9,12 +9,14 @@ from gymnasium.envs.registration import register, registry
 
 from . import _core
 from .env import DDMRFaultEnv
+from .evaluation import evaluate
 from .scenario import Scenario
+from .suites import SuiteEnv, load_suite
 from .vector import DDMRFaultVectorEnv
 
 __version__ = _core.__version__
 
-__all__ = ["DDMRFaultEnv", "DDMRFaultVectorEnv", "Scenario", "__version__"]
+__all__ = ["DDMRFaultEnv", "DDMRFaultVectorEnv", "Scenario", "SuiteEnv", "evaluate", "load_suite", "__version__"]
 
 #: Control steps of a default episode: episode_seconds / control_period = 20 / 0.05.
 DEFAULT_MAX_EPISODE_STEPS = 400

@@ -1,0 +1,146 @@
+"""Type stubs for the compiled module ``ddmr_env._core`` (src/python/). Keep in step
+with the ``#[pymethods]`` there."""
+
+from typing import Optional
+
+import numpy as np
+import numpy.typing as npt
+
+__version__: str
+
+def preset_json(name: str) -> str:
+    """JSON of a preset scenario (`paper`, `nominal`)."""
+
+def sample_scenario_json(kind: str, seed: int) -> str:
+    """JSON of one draw of the `random` or `ood` sampler for `seed` (what `reset(seed)` uses)."""
+
+def normalize_scenario_json(json: str) -> str:
+    """Parses, validates and re-serialises a scenario JSON (canonical form)."""
+
+def scenario_with_overrides(base: str, overrides: str) -> str:
+    """`base` (scenario JSON) with the fields of `overrides` (a JSON object) replaced."""
+
+def default_config_json() -> str:
+    """JSON of the default simulation configuration (every kwarg the core understands)."""
+
+def normalize_config_json(json: str) -> str:
+    """Validates a configuration JSON and returns it in canonical form."""
+
+class Sim:
+    """One closed loop (plant, faults, controllers) of the ddmr core.
+
+    Sim(config_json="{}", scenario="paper"): `config_json` holds SimConfig fields
+    (action_mode, inner_controller, gain_source, physics_dt, control_period, ...);
+    `scenario` is "random", "ood", "paper", "nominal" or a scenario JSON object.
+    """
+
+    def __init__(self, config_json: str = "{}", scenario: str = "paper") -> None: ...
+    def set_scenario(self, scenario: str) -> None:
+        """Replaces the scenario source used by the next `reset`."""
+    def reset(self, seed: int, initial_state_json: Optional[str] = None) -> tuple[npt.NDArray[np.float32], dict]:
+        """Starts an episode; returns (observation, info)."""
+    def step(self, action: npt.NDArray[np.float64]) -> tuple[npt.NDArray[np.float32], float, bool, bool, dict]:
+        """One control step: (observation, reward, terminated, truncated, info)."""
+    def run_episode(self, action: list[float]) -> dict:
+        """Runs to the end of the episode under a constant action; returns the metrics."""
+    def info(self) -> dict:
+        """The info dict of ENV.md for the current state."""
+    def metrics(self) -> dict:
+        """Per-episode metrics so far (ENV.md)."""
+    def scenario_json(self) -> str:
+        """The episode's scenario as JSON (after any random draw)."""
+    def state(self) -> list[float]:
+        """The continuous state (x, y, θ, v, w, ∫e_v, ∫e_w, γ̂, α̂, x_f1, x_f2)."""
+    def reference_at(self, t: float) -> tuple[float, float, float]:
+        """The reference (x_r, y_r, θ_r) at time t [s]."""
+    def kinetic_energy(self) -> float: ...
+    @property
+    def time(self) -> float: ...
+    @property
+    def observation_names(self) -> list[str]: ...
+    @property
+    def observation_dim(self) -> int: ...
+    @property
+    def action_dim(self) -> int: ...
+    @property
+    def control_steps_per_episode(self) -> int: ...
+    @property
+    def config_json(self) -> str: ...
+    @property
+    def scenario_spec(self) -> str: ...
+    def get_state(self) -> str:
+        """Everything, as JSON: restoring it continues the same trajectory bitwise."""
+    def set_state(self, state: str) -> None: ...
+    def __getstate__(self) -> str: ...
+    def __setstate__(self, state: str) -> None: ...
+
+class Batch:
+    """N independent closed loops with autoreset (see `ddmr_env.DDMRFaultVectorEnv`).
+
+    Batch(config_json, scenario, num_envs, autoreset_mode="next_step",
+          max_episode_steps=None, num_threads=0)
+    """
+
+    def __init__(
+        self,
+        config_json: str,
+        scenario: str,
+        num_envs: int,
+        autoreset_mode: str = "next_step",
+        max_episode_steps: Optional[int] = None,
+        num_threads: int = 0,
+    ) -> None: ...
+    def reset_all(
+        self,
+        seeds: npt.NDArray[np.uint64],
+        obs: npt.NDArray[np.float32],
+        info: Optional[npt.NDArray[np.float64]] = None,
+    ) -> None:
+        """Resets every env: `seeds[i]` seeds env i. Writes obs (N, D) and, if given,
+        info (N, INFO_WIDTH)."""
+    def reset_one(
+        self,
+        i: int,
+        seed: int,
+        obs_row: npt.NDArray[np.float32],
+        info_row: Optional[npt.NDArray[np.float64]] = None,
+    ) -> None:
+        """Resets env `i` with `seed` into the rows `obs_row` (D,) and `info_row`."""
+    def step(
+        self,
+        actions: npt.NDArray[np.float64],
+        next_seeds: npt.NDArray[np.uint64],
+        obs: npt.NDArray[np.float32],
+        reward: npt.NDArray[np.float64],
+        terminated: npt.NDArray[np.bool_],
+        truncated: npt.NDArray[np.bool_],
+        reset: npt.NDArray[np.bool_],
+        final_obs: npt.NDArray[np.float32],
+        info: Optional[npt.NDArray[np.float64]] = None,
+        final_info: Optional[npt.NDArray[np.float64]] = None,
+    ) -> None:
+        """One control step of every env, in place. The GIL is released for N >= 4."""
+    def metrics(self, i: int) -> dict:
+        """Metrics of env `i`'s current episode."""
+    def scenario_json(self, i: int) -> str:
+        """Env `i`'s current scenario as JSON."""
+    def fault_kind(self, i: int) -> Optional[str]:
+        """Fault kind (or None) and stuck wheel of env `i`'s scenario."""
+    @property
+    def num_envs(self) -> int: ...
+    @property
+    def observation_dim(self) -> int: ...
+    @property
+    def action_dim(self) -> int: ...
+    @property
+    def max_episode_steps(self) -> int: ...
+    @property
+    def observation_names(self) -> list[str]: ...
+    @property
+    def info_names(self) -> list[str]: ...
+    @property
+    def info_width(self) -> int: ...
+    @property
+    def autoreset_mode(self) -> str: ...
+    def get_state(self) -> str: ...
+    def set_state(self, state: str) -> None: ...

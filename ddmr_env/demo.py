@@ -1,0 +1,80 @@
+"""A short demo: one paper-scenario episode under the NN tuner (ASMC), rendered.
+
+``python -m ddmr_env.demo [--out DIR] [--gain-source fixed|nn_tuner] [--controller asmc|smc|pid]``
+writes ``DIR/frame_final.png`` (the top-down render), ``DIR/trajectory.png`` and prints
+the episode's metrics.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+
+import gymnasium as gym
+import numpy as np
+
+
+def main(argv=None) -> dict:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--out", default="runs/demo")
+    p.add_argument("--gain-source", default="nn_tuner", choices=["fixed", "nn_tuner"])
+    p.add_argument("--controller", default="asmc", choices=["asmc", "smc", "pid"])
+    p.add_argument("--seed", type=int, default=0)
+    args = p.parse_args(argv)
+    import ddmr_env  # noqa: F401  (registers the env)
+    from PIL import Image
+
+    os.makedirs(args.out, exist_ok=True)
+    env = gym.make(
+        "DDMRFault-v0", scenario="paper", gain_source=args.gain_source,
+        inner_controller=args.controller, render_mode="rgb_array",
+    )
+    obs, info = env.reset(seed=args.seed)
+    poses, refs = [info["pose"]], [info["ref_pose"]]
+    frames = 0
+    frame = None
+    while True:
+        obs, r, term, trunc, info = env.step(np.zeros(env.action_space.shape, np.float32))
+        poses.append(info["pose"])
+        refs.append(info["ref_pose"])
+        frame = env.render()
+        frames += 1
+        if frames == 120:  # just after the fault at 6 s
+            Image.fromarray(frame).save(os.path.join(args.out, "frame_6s.png"))
+        if term or trunc:
+            break
+    Image.fromarray(frame).save(os.path.join(args.out, "frame_final.png"))
+    m = env.unwrapped.metrics()
+    env.close()
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    P, R = np.array(poses), np.array(refs)
+    fig, ax = plt.subplots(figsize=(8, 3.5))
+    ax.plot(R[:, 0], R[:, 1], "k--", lw=1, label="reference")
+    ax.plot(P[:, 0], P[:, 1], lw=1.5, label=f"{args.controller.upper()} + {args.gain_source}")
+    k = int(6.0 / 0.05)
+    ax.plot(P[k, 0], P[k, 1], "rx", ms=8, label="fault onset (6 s)")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_aspect("equal")
+    ax.legend(loc="upper right", fontsize=8)
+    ax.set_title("Paper scenario: 50 % kinematic LOE at 6 s")
+    fig.tight_layout()
+    fig.savefig(os.path.join(args.out, "trajectory.png"), dpi=120)
+    plt.close(fig)
+    with open(os.path.join(args.out, "metrics.json"), "w") as f:
+        json.dump(m, f, indent=2)
+    print(f"episode of {frames} control steps; metrics:")
+    for key, v in m.items():
+        print(f"  {key:20s} {v}")
+    print(f"wrote {args.out}/frame_final.png, frame_6s.png, trajectory.png, metrics.json")
+    return m
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,87 @@
+"""Frozen evaluation suites (ENV.md "Evaluation suites"), shipped as data in
+``ddmr_env/suites/*.json`` so that a change to the sampler never changes a published
+number. Each entry is ``{"name", "seed", "scenario"}``: ``seed`` is the env's
+``reset(seed=...)`` (it fixes the NN tuner's weights and the sensor noise), ``scenario``
+a complete :class:`~ddmr_env.Scenario`.
+
+* ``paper``: the paper scenario (1 entry).
+* ``test``: 100 draws of the ``random`` (training) sampler.
+* ``validation``: 20 further draws of ``random``, disjoint from ``test`` (for
+  ``EvalCallback`` during training).
+* ``ood``: 100 draws of the harder ``ood`` sampler: k ∈ [0.1, 0.3], stuck and bias
+  faults, reference parameters outside the training ranges, up to 3× disturbances.
+
+``training/make_suites.py`` wrote them; rerunning it must reproduce the files.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from typing import Any, Iterable, List, Mapping, Optional, Union
+
+import gymnasium as gym
+
+from .scenario import Scenario
+
+SUITE_DIR = os.path.join(os.path.dirname(__file__), "suites")
+SUITES = ("paper", "test", "validation", "ood")
+
+SuiteLike = Union[str, Iterable[Mapping[str, Any]]]
+
+
+def load_suite(suite: SuiteLike) -> List[dict]:
+    """A suite by name, from a JSON file path, or as given (a list of entries)."""
+    if isinstance(suite, str):
+        path = suite
+        if suite in SUITES:
+            path = os.path.join(SUITE_DIR, f"{suite}.json")
+        elif not os.path.exists(suite):
+            raise ValueError(f"unknown suite {suite!r}; allowed: {list(SUITES)} or a path to a suite JSON file")
+        with open(path) as f:
+            entries = json.load(f)
+    else:
+        entries = list(suite)
+    out = []
+    for k, e in enumerate(entries):
+        if not isinstance(e, Mapping) or "scenario" not in e:
+            raise ValueError(f"suite entry {k} must be a dict with 'scenario' (and optionally 'seed', 'name')")
+        sc = e["scenario"]
+        if isinstance(sc, Scenario):
+            sc = sc.to_dict()
+        out.append({"name": e.get("name", f"episode-{k:03d}"), "seed": int(e.get("seed", k)), "scenario": sc})
+    return out
+
+
+class SuiteEnv(gym.Wrapper):
+    """A ``DDMRFaultEnv`` whose successive resets walk through a suite (entry i uses its
+    own scenario and seed), so that SB3's ``EvalCallback(SuiteEnv(...),
+    n_eval_episodes=len(suite))`` evaluates exactly that suite every time."""
+
+    def __init__(self, suite: SuiteLike = "validation", **env_kwargs):
+        from .env import DDMRFaultEnv
+
+        self.entries = load_suite(suite)
+        env_kwargs.setdefault("scenario", "paper")
+        super().__init__(DDMRFaultEnv(**env_kwargs))
+        self._next = 0
+
+    def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
+        e = self.entries[self._next % len(self.entries)]
+        self._next += 1
+        opts = dict(options or {})
+        opts["scenario"] = Scenario.from_dict(e["scenario"])
+        return self.env.reset(seed=e["seed"], options=opts)
+
+
+def suite_summary(entries: List[dict]) -> dict:
+    """Counts of fault kinds and reference kinds (for reports)."""
+    faults: dict = {}
+    refs: dict = {}
+    for e in entries:
+        f = e["scenario"].get("fault")
+        k = "none" if f is None else f["kind"]
+        faults[k] = faults.get(k, 0) + 1
+        r = e["scenario"]["reference"]["kind"]
+        refs[r] = refs.get(r, 0) + 1
+    return {"episodes": len(entries), "faults": faults, "references": refs}

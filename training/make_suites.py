@@ -1,0 +1,66 @@
+"""Writes the frozen evaluation suites ddmr_env/suites/{paper,test,validation,ood}.json.
+
+    python training/make_suites.py [--check]
+
+Each entry is a draw of the Rust sampler for a fixed draw seed, plus the reset seed the
+evaluation uses. Draw seeds: test 1_000_000+i, validation 2_000_000+i, ood 3_000_000+i;
+reset seeds are the same numbers. ``--check`` verifies the shipped files instead of
+writing them (the test suite runs it).
+"""
+
+import argparse
+import json
+import os
+import sys
+
+from ddmr_env import _core
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+OUT = os.path.join(HERE, "..", "ddmr_env", "suites")
+
+PLAN = {
+    "test": ("random", 1_000_000, 100),
+    "validation": ("random", 2_000_000, 20),
+    "ood": ("ood", 3_000_000, 100),
+}
+
+
+def build() -> dict:
+    suites = {"paper": [{"name": "paper", "seed": 0, "scenario": json.loads(_core.preset_json("paper"))}]}
+    for name, (sampler, start, n) in PLAN.items():
+        suites[name] = [
+            {
+                "name": f"{name}-{i:03d}",
+                "seed": start + i,
+                "draw": {"sampler": sampler, "seed": start + i},
+                "scenario": json.loads(_core.sample_scenario_json(sampler, start + i)),
+            }
+            for i in range(n)
+        ]
+    return suites
+
+
+def main() -> int:
+    p = argparse.ArgumentParser()
+    p.add_argument("--check", action="store_true", help="compare with the shipped files instead of writing")
+    args = p.parse_args()
+    suites = build()
+    bad = 0
+    for name, entries in suites.items():
+        path = os.path.join(OUT, f"{name}.json")
+        text = json.dumps(entries, indent=1) + "\n"
+        if args.check:
+            with open(path) as f:
+                if f.read() != text:
+                    print(f"{path} differs from what the sampler draws now")
+                    bad += 1
+        else:
+            os.makedirs(OUT, exist_ok=True)
+            with open(path, "w") as f:
+                f.write(text)
+            print(f"wrote {path} ({len(entries)} entries)")
+    return 1 if bad else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
