@@ -10,7 +10,7 @@ import numpy as np
 from gymnasium import spaces
 
 from . import _core
-from .scenario import ScenarioLike, resolve_scenario
+from .scenario import ScenarioLike, resolve_scenario, to_json
 
 ACTION_MODES = ("gains", "torques")
 INNER_CONTROLLERS = ("asmc", "smc", "pid")
@@ -72,7 +72,7 @@ def build_config(
         if clash:
             raise ValueError(f"core_config repeats kwargs {sorted(clash)}; pass them as kwargs")
         cfg.update(core_config)
-    return _core.normalize_config_json(json.dumps(cfg))
+    return _core.normalize_config_json(to_json(cfg, ""))
 
 
 class DDMRFaultEnv(gym.Env):
@@ -211,6 +211,7 @@ class DDMRFaultEnv(gym.Env):
         )
         self._scenario_spec = resolve_scenario(scenario)
         self._sim = _core.Sim(self._config_json, self._scenario_spec)
+        self._horizon_checked = False
         self.action_mode = action_mode
         self.gain_source = gain_source
         self.inner_controller = inner_controller
@@ -230,6 +231,17 @@ class DDMRFaultEnv(gym.Env):
     # --- Gymnasium API ---------------------------------------------------------------
     def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
         super().reset(seed=seed)
+        if not self._horizon_checked:
+            # gymnasium.make sets self.spec after __init__: warn once if its TimeLimit is
+            # shorter than the episode.
+            self._horizon_checked = True
+            steps = self._sim.control_steps_per_episode
+            limit = getattr(self.spec, "max_episode_steps", None) if self.spec is not None else None
+            if limit is not None and limit < steps:
+                gym.logger.warn(
+                    f"episode_seconds / control_period = {steps} control steps, but the TimeLimit is "
+                    f"{limit}: pass max_episode_steps={steps} to gymnasium.make for full episodes"
+                )
         core_seed = int(self.np_random.integers(0, 2**63 - 1, dtype=np.int64))
         init_json = None
         source = None
@@ -245,7 +257,13 @@ class DDMRFaultEnv(gym.Env):
                 init = options["initial_state"]
                 if not isinstance(init, dict):
                     raise ValueError('options["initial_state"] must be a dict with keys among x, y, theta, v, w')
-                init_json = json.dumps({k: float(v) for k, v in init.items()})
+                vals = {}
+                for k, v in init.items():
+                    try:
+                        vals[k] = float(v)
+                    except (TypeError, ValueError):
+                        raise ValueError(f'options["initial_state"]["{k}"] = {v!r} must be a number') from None
+                init_json = to_json(vals, 'options["initial_state"]')
         if source is not None:
             self._sim.set_scenario(source)
         try:

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import copy
 import json
+import math
 from dataclasses import dataclass, field
 from typing import Any, Mapping, Optional, Union
 
@@ -19,6 +20,27 @@ PRESETS = ("paper", "nominal")
 SAMPLERS = ("random", "ood")
 
 ScenarioLike = Union[str, "Scenario", Mapping[str, Any]]
+
+
+def to_json(obj: Any, what: str) -> str:
+    """``json.dumps`` that refuses NaN/inf with an error naming the field (JSON has no
+    NaN, so the Rust side could only report a syntax error)."""
+
+    def walk(o: Any, path: str) -> None:
+        if isinstance(o, float) and not math.isfinite(o):
+            raise ValueError(f"{path} = {o!r} must be finite")
+        if isinstance(o, Mapping):
+            for k, v in o.items():
+                walk(v, f"{path}.{k}" if path else str(k))
+        elif isinstance(o, (list, tuple)):
+            for i, v in enumerate(o):
+                walk(v, f"{path}[{i}]")
+
+    walk(obj, what)
+    try:
+        return json.dumps(obj, allow_nan=False)
+    except TypeError as e:
+        raise ValueError(f"{what}: {e}") from None
 
 
 @dataclass(frozen=True)
@@ -49,7 +71,7 @@ class Scenario:
 
     def __post_init__(self) -> None:
         # Validate and fill defaults through the Rust struct (single source of truth).
-        canon = json.loads(_core.normalize_scenario_json(json.dumps(self._raw())))
+        canon = json.loads(_core.normalize_scenario_json(to_json(self._raw(), "")))
         for k, v in canon.items():
             object.__setattr__(self, k, v)
 
@@ -70,7 +92,7 @@ class Scenario:
         return self._raw()
 
     def to_json(self) -> str:
-        return json.dumps(self._raw())
+        return to_json(self._raw(), "")
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> "Scenario":
@@ -106,7 +128,7 @@ class Scenario:
         return self.with_overrides(overrides)
 
     def with_overrides(self, overrides: Mapping[str, Any]) -> "Scenario":
-        return Scenario.from_json(_core.scenario_with_overrides(self.to_json(), json.dumps(dict(overrides))))
+        return Scenario.from_json(_core.scenario_with_overrides(self.to_json(), to_json(dict(overrides), "")))
 
 
 def resolve_scenario(spec: ScenarioLike) -> str:
@@ -126,7 +148,7 @@ def resolve_scenario(spec: ScenarioLike) -> str:
             "a ddmr_env.Scenario, or a dict of Scenario fields"
         )
     if isinstance(spec, Mapping):
-        return _core.scenario_with_overrides(_core.preset_json("paper"), json.dumps(dict(spec)))
+        return _core.scenario_with_overrides(_core.preset_json("paper"), to_json(dict(spec), ""))
     raise ValueError(
         f"scenario must be a name, a ddmr_env.Scenario or a dict, got {type(spec).__name__}"
     )

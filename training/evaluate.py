@@ -1,0 +1,592 @@
+"""Evaluates saved SB3 models and the paper's baselines on the frozen suites.
+
+    python training/evaluate.py [--models PATH ...] [--suites test ood paper]
+        [--controllers asmc smc pid] [--baselines fixed nn_tuner] [--out runs/eval]
+        [--action-mode gains] [--plot-episodes 4]
+
+Every policy runs through ``ddmr_env.evaluate`` on exactly the same env and suite
+entries (scenario + reset seed), so the numbers are comparable row by row:
+
+* a model ``.../model.zip`` (SB3). Beside it, an optional ``config.json`` gives the env
+  kwargs it was trained with (``action_mode``, ``inner_controller``, ``episode_seconds``,
+  ``control_period``, ...) and the algorithm (``ppo`` / ``sac`` / ``td3``); an optional
+  ``vecnormalize.pkl`` is loaded (frozen: ``training=False``) and its ``normalize_obs``
+  applied to each observation;
+* the baselines ``fixed`` (K0 throughout) and ``nn_tuner`` (the paper's NN gain tuner),
+  each under every ``--controllers`` velocity loop.
+
+Per suite, into ``OUT/SUITE/``: ``table.md`` (one row per policy: mean ± 95 % CI
+(worst) of each metric, divergences), ``episodes.csv`` (one row per episode per
+policy), ``results.json`` (aggregates + episodes), and the figures ``trajectories.png``,
+``errors.png``, ``torques.png``, ``gains.png``, ``velocities.png`` (the suite's first
+``--plot-episodes`` episodes, one line per policy) and ``metrics.png`` (bar chart of the
+aggregates). ``OUT/summary.md`` holds every suite's table.
+
+``main(argv)`` returns ``{suite: {"table", "csv", "json", "figures": {...}}, "summary": path}``.
+"""
+
+import argparse
+import ast
+import csv
+import dataclasses
+import inspect
+import json
+import math
+import os
+import sys
+import time
+import typing
+import zipfile
+from dataclasses import dataclass, field
+from typing import Any, Callable, Dict, List, Optional
+
+import numpy as np
+
+
+@dataclass
+class Args:
+    models: List[str] = field(default_factory=list)
+    """saved SB3 models (paths to ``model.zip``); a ``config.json`` and ``vecnormalize.pkl``
+    beside each are used when present"""
+    suites: List[str] = field(default_factory=lambda: ["test", "ood", "paper"])
+    """suites to evaluate on: names (paper, test, validation, ood) or suite JSON paths"""
+    controllers: List[str] = field(default_factory=lambda: ["asmc", "smc", "pid"])
+    """velocity loops (inner_controller) under which the baselines run"""
+    baselines: List[str] = field(default_factory=lambda: ["fixed", "nn_tuner"])
+    """baseline gain sources to evaluate (pass the flag with no value for none)"""
+    out: str = "runs/eval"
+    """output directory (one sub-directory per suite)"""
+    action_mode: str = "gains"
+    """action mode of models whose config.json does not give one (the baselines always
+    close the paper's loop, so their action mode does not matter)"""
+    algo: Optional[str] = None
+    """algorithm (ppo, sac, td3) of models whose config.json does not name one;
+    default: read from the model zip"""
+    plot_episodes: int = 4
+    """how many of each suite's first episodes the time-series figures show"""
+    device: str = "cpu"
+    """torch device to load the models on"""
+    progress: bool = False
+    """show a tqdm bar per (policy, suite)"""
+
+
+# --- argparse from the dataclass ------------------------------------------------------
+def _field_docs(cls) -> Dict[str, str]:
+    """The string literal under each field of ``cls`` (what tyro shows as help)."""
+    try:
+        tree = ast.parse(inspect.getsource(cls))
+    except (OSError, TypeError):
+        return {}
+    body = tree.body[0].body
+    docs = {}
+    for a, b in zip(body, body[1:]):
+        if isinstance(a, ast.AnnAssign) and isinstance(a.target, ast.Name) and isinstance(b, ast.Expr) \
+                and isinstance(getattr(b, "value", None), ast.Constant) and isinstance(b.value.value, str):
+            docs[a.target.id] = " ".join(b.value.value.split())
+    return docs
+
+
+def parse_args(argv: Optional[List[str]] = None) -> Args:
+    p = argparse.ArgumentParser(
+        description=__doc__.split("\n\n")[0], formatter_class=argparse.ArgumentDefaultsHelpFormatter
+    )
+    docs = _field_docs(Args)
+    hints = typing.get_type_hints(Args)
+    for f in dataclasses.fields(Args):
+        flag = "--" + f.name.replace("_", "-")
+        tp = hints[f.name]
+        default = f.default_factory() if f.default_factory is not dataclasses.MISSING else f.default
+        kw: Dict[str, Any] = dict(default=default, help=docs.get(f.name, ""), dest=f.name)
+        if typing.get_origin(tp) in (list, List):
+            kw.update(nargs="*", type=typing.get_args(tp)[0])
+        elif tp is bool:
+            kw.update(action=argparse.BooleanOptionalAction)
+        elif typing.get_origin(tp) is typing.Union:  # Optional[X]
+            kw.update(type=[t for t in typing.get_args(tp) if t is not type(None)][0])
+        else:
+            kw.update(type=tp)
+        p.add_argument(flag, **kw)
+    return Args(**vars(p.parse_args(argv)))
+
+
+# --- policies ---------------------------------------------------------------------------
+#: DDMRFaultEnv kwargs a model's config.json may carry (``scenario``, ``gain_source`` and
+#: ``render_mode`` are the suite's and the evaluation's business).
+ENV_KWARGS = ("action_mode", "inner_controller", "episode_seconds", "control_period", "physics_dt",
+              "reward_weights", "divergence_bound", "max_torque", "core_config")
+ALGOS = ("ppo", "sac", "td3")
+
+
+@dataclass
+class PolicySpec:
+    """One row of the tables: what ``ddmr_env.evaluate`` gets."""
+
+    label: str
+    policy: Any  # an SB3 model or a baseline name
+    env_kwargs: Dict[str, Any]
+    kind: str  # "model" or "baseline"
+    controller: str
+    gain_source: str
+    obs_transform: Optional[Callable] = None
+    source: Optional[str] = None  # model path
+
+
+def _read_config(model_path: str) -> dict:
+    path = os.path.join(os.path.dirname(os.path.abspath(model_path)), "config.json")
+    if not os.path.exists(path):
+        return {}
+    with open(path) as f:
+        return json.load(f)
+
+
+def _config_env_kwargs(cfg: dict) -> dict:
+    """Env kwargs from a config.json: a nested ``env_kwargs``/``env`` dict wins over an
+    ``args`` dict, which wins over top-level keys."""
+    out: dict = {}
+    for src in (cfg, cfg.get("args") or {}, cfg.get("env") or {}, cfg.get("env_kwargs") or {}):
+        if isinstance(src, dict):
+            out.update({k: v for k, v in src.items() if k in ENV_KWARGS and v is not None})
+    return out
+
+
+def _config_algo(cfg: dict) -> Optional[str]:
+    for src in (cfg.get("args") or {}, cfg):
+        if isinstance(src, dict):
+            for key in ("algo", "algorithm", "algo_name"):
+                if isinstance(src.get(key), str):
+                    return src[key].lower()
+    return None
+
+
+def _zip_algo(model_path: str) -> Optional[str]:
+    """The algorithm named by the policy class SB3 saved in the zip's ``data``."""
+    try:
+        with zipfile.ZipFile(model_path) as z:
+            data = z.read("data").decode()
+    except (OSError, KeyError, zipfile.BadZipFile):
+        return None
+    for algo in ALGOS:
+        if f"stable_baselines3.{algo}." in data or f"sb3_contrib.{algo}." in data:
+            return algo
+    return None
+
+
+def load_model(path: str, args: Args) -> PolicySpec:
+    """A saved model with its config.json env kwargs and frozen VecNormalize."""
+    import stable_baselines3 as sb3
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from ddmr_env.sb3 import DDMRVecEnv
+
+    if os.path.isdir(path):
+        path = os.path.join(path, "model.zip")
+    if not os.path.exists(path):
+        raise FileNotFoundError(f"no model at {path}")
+    cfg = _read_config(path)
+    env_kwargs = {"action_mode": args.action_mode}
+    env_kwargs.update(_config_env_kwargs(cfg))
+    algo = _config_algo(cfg) or args.algo or _zip_algo(path)
+    if algo not in ALGOS:
+        raise ValueError(f"{path}: cannot tell the algorithm (got {algo!r}); pass --algo among {list(ALGOS)}")
+    model = getattr(sb3, algo.upper()).load(path, device=args.device)
+    obs_transform = None
+    vn_path = os.path.join(os.path.dirname(path), "vecnormalize.pkl")
+    if os.path.exists(vn_path):
+        dummy = DDMRVecEnv(1, scenario="paper", **env_kwargs)
+        vn = VecNormalize.load(vn_path, dummy)
+        vn.training = False
+        vn.norm_reward = False
+        obs_transform = vn.normalize_obs
+    run = os.path.basename(os.path.dirname(os.path.abspath(path)))
+    stem = os.path.splitext(os.path.basename(path))[0]
+    label = run if stem == "model" else f"{run}/{stem}"
+    return PolicySpec(
+        label=label, policy=model, env_kwargs=env_kwargs, kind="model",
+        controller=env_kwargs.get("inner_controller", "asmc"), gain_source="agent",
+        obs_transform=obs_transform, source=os.path.abspath(path),
+    )
+
+
+def build_policies(args: Args) -> List[PolicySpec]:
+    specs = [load_model(m, args) for m in args.models]
+    seen: Dict[str, int] = {}
+    for s in specs:  # two runs with the same directory name
+        seen[s.label] = seen.get(s.label, 0) + 1
+        if seen[s.label] > 1:
+            s.label = f"{s.label}#{seen[s.label]}"
+    for c in args.controllers:
+        for b in args.baselines:
+            specs.append(PolicySpec(
+                label=f"{b} / {c.upper()}", policy=b, env_kwargs={"inner_controller": c},
+                kind="baseline", controller=c, gain_source=b,
+            ))
+    return specs
+
+
+# --- evaluation -------------------------------------------------------------------------
+def run_suite(specs: List[PolicySpec], suite: str, args: Args) -> Dict[str, dict]:
+    """``{label: evaluate(...) result + "traces" of the first plot_episodes episodes}``."""
+    import ddmr_env
+
+    entries = ddmr_env.load_suite(suite)
+    results = {}
+    for s in specs:
+        t0 = time.perf_counter()
+        r = ddmr_env.evaluate(s.policy, entries, progress=args.progress, obs_transform=s.obs_transform,
+                              **s.env_kwargs)
+        r["suite"] = suite
+        r["seconds"] = time.perf_counter() - t0
+        if args.plot_episodes > 0:
+            rec = ddmr_env.evaluate(s.policy, entries[: args.plot_episodes], progress=False,
+                                    obs_transform=s.obs_transform, record=True, **s.env_kwargs)
+            r["traces"] = rec["traces"]
+            r["trace_episodes"] = rec["episodes"]
+        results[s.label] = r
+        print(f"  {suite:>8s} {s.label:<28s} {len(r['episodes']):4d} episodes in {r['seconds']:.2f} s")
+    return results
+
+
+# --- tables and files -------------------------------------------------------------------
+#: (metric, column title, format) of the Markdown table.
+TABLE_COLUMNS = (
+    ("rmse_position", "position RMSE [m]", ".3f"),
+    ("post_fault_rmse", "post-fault RMSE [m]", ".3f"),
+    ("recovery_time", "recovery time [s]", ".2f"),
+    ("effort", "effort [N²m²s]", ".0f"),
+    ("chattering", "chattering [N m/s]", ".0f"),
+    ("return", "return", ".2f"),
+)
+
+
+def _cell(a: dict, fmt: str, n_total: int) -> str:
+    if a["n"] == 0:
+        return "–"
+    ci = "" if math.isnan(a["ci95"]) else f" ± {a['ci95']:{fmt}}"
+    worst = f" ({a['worst']:{fmt}})" if a["n"] > 1 else ""
+    nn = f" [n={a['n']}]" if a["n"] != n_total else ""
+    return f"{a['mean']:{fmt}}{ci}{worst}{nn}"
+
+
+def markdown_table(specs: List[PolicySpec], results: Dict[str, dict], suite: str) -> str:
+    n = len(next(iter(results.values()))["episodes"]) if results else 0
+    lines = [
+        f"Suite `{suite}` ({n} episodes). Cells: mean ± 95 % CI half-width (worst episode); "
+        "[n=…] where the metric is defined on fewer episodes (post-fault metrics need a fault). "
+        "Recovery time is censored at the end of the episode.",
+        "",
+        "| policy | controller | " + " | ".join(c[1] for c in TABLE_COLUMNS) + " | diverged |",
+        "|---|---|" + "---:|" * (len(TABLE_COLUMNS) + 1),
+    ]
+    for s in specs:
+        agg = results[s.label]["aggregate"]
+        cells = [_cell(agg[k], fmt, n) for k, _, fmt in TABLE_COLUMNS]
+        d = agg["diverged"]
+        lines.append(f"| {s.label} | {s.controller.upper()} | " + " | ".join(cells) + f" | {d['count']}/{d['n']} |")
+    return "\n".join(lines) + "\n"
+
+
+CSV_META = ("policy", "kind", "controller", "gain_source", "suite", "name", "seed", "fault", "reference", "steps")
+
+
+def write_csv(path: str, specs: List[PolicySpec], results: Dict[str, dict], suite: str) -> None:
+    import ddmr_env.evaluation as ev
+
+    metric_cols = list(ev.METRICS) + ["diverged", "duration"]
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(list(CSV_META) + metric_cols)
+        for s in specs:
+            for e in results[s.label]["episodes"]:
+                meta = dict(policy=s.label, kind=s.kind, controller=s.controller, gain_source=s.gain_source,
+                            suite=suite, name=e["name"], seed=e["seed"], fault=e["fault"] or "none",
+                            reference=e["reference"], steps=e["steps"])
+                w.writerow([meta[k] for k in CSV_META] + [e.get(k) for k in metric_cols])
+
+
+def _jsonable(x):
+    """NaN/inf → None (strict JSON), numpy → Python."""
+    if isinstance(x, dict):
+        return {k: _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return _jsonable(x.tolist())
+    if isinstance(x, (np.floating, float)):
+        return float(x) if math.isfinite(x) else None
+    if isinstance(x, np.integer):
+        return int(x)
+    if isinstance(x, np.bool_):
+        return bool(x)
+    return x
+
+
+def write_json(path: str, specs: List[PolicySpec], results: Dict[str, dict], suite: str) -> None:
+    doc = {
+        "suite": suite,
+        "policies": {
+            s.label: {
+                "kind": s.kind, "controller": s.controller, "gain_source": s.gain_source, "source": s.source,
+                "env_kwargs": results[s.label]["env_kwargs"], "seconds": results[s.label]["seconds"],
+                "aggregate": results[s.label]["aggregate"], "episodes": results[s.label]["episodes"],
+            }
+            for s in specs
+        },
+    }
+    with open(path, "w") as f:
+        json.dump(_jsonable(doc), f, indent=1)
+
+
+# --- figures ----------------------------------------------------------------------------
+_CTRL_COLOR = {"asmc": "tab:blue", "smc": "tab:orange", "pid": "tab:green"}
+_MODEL_COLORS = ("tab:red", "tab:purple", "tab:brown", "tab:pink", "tab:olive", "tab:cyan", "black", "tab:gray")
+
+
+def _styles(specs: List[PolicySpec]) -> Dict[str, dict]:
+    """Baselines: colour = controller, dashed = fixed, solid = NN tuner. Models: own colours, thicker."""
+    st, k = {}, 0
+    for s in specs:
+        if s.kind == "baseline":
+            st[s.label] = dict(color=_CTRL_COLOR.get(s.controller, "gray"),
+                               ls="--" if s.gain_source == "fixed" else "-", lw=1.1)
+        else:
+            st[s.label] = dict(color=_MODEL_COLORS[k % len(_MODEL_COLORS)], ls="-", lw=1.8)
+            k += 1
+    return st
+
+
+def _episode_title(e: dict, entry: dict) -> str:
+    f = entry["scenario"].get("fault")
+    if f is None:
+        fault = "no fault"
+    else:
+        ks = f"k=({f.get('k_R', float('nan')):.2f}, {f.get('k_L', float('nan')):.2f})" if "k_R" in f else ""
+        fault = f"{f['kind']} {ks} at {f['onset']:.1f} s"
+    return f"{e['name']}: {e['reference']}\n{fault}"
+
+
+def _onset(entry: dict) -> Optional[float]:
+    f = entry["scenario"].get("fault")
+    return None if f is None else float(f["onset"])
+
+
+def _grid(n_eps: int, rows: int, height: float = 2.3):
+    import matplotlib.pyplot as plt
+
+    width = max(10.0, 4.2 * n_eps + 0.6)
+    fig, axes = plt.subplots(rows, n_eps, figsize=(width, height * rows + 1.3), squeeze=False, sharex="col")
+    return fig, axes
+
+
+def _finish(fig, axes, specs, styles, title, path):
+    """One figure-level legend (policies + reference/onset markers) under the panels."""
+    import matplotlib.pyplot as plt
+    from matplotlib.lines import Line2D
+
+    handles = [Line2D([], [], **styles[s.label]) for s in specs]
+    labels = [s.label for s in specs]
+    for row in axes:
+        for ax in row:
+            for h, l in zip(*ax.get_legend_handles_labels()):
+                if l not in labels:
+                    handles.append(h)
+                    labels.append(l)
+    ncol = max(1, min(len(labels), int(fig.get_figwidth() / 2.2)))
+    legend_in = 0.25 + 0.22 * math.ceil(len(labels) / ncol)
+    fig.suptitle(title, fontsize=12)
+    fig.legend(handles, labels, loc="lower center", ncol=ncol, fontsize=9, frameon=False)
+    fig.tight_layout(rect=(0, legend_in / fig.get_figheight(), 1, 0.97))
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _mark_onset(ax, onset, label=True):
+    if onset is not None:
+        ax.axvline(onset, color="red", ls=":", lw=1, label="fault onset" if label else None)
+
+
+def plot_trajectories(path, specs, results, entries, styles, suite):
+    first = results[specs[0].label]
+    n_eps = len(first["traces"])
+    fig, axes = _grid(n_eps, 1, height=3.4)
+    for j in range(n_eps):
+        ax = axes[0][j]
+        ref = first["traces"][j]["ref_pose"]
+        ax.plot(ref[:, 0], ref[:, 1], color="0.3", ls=":", lw=1.6, label="reference")
+        onset = _onset(entries[j])
+        for s in specs:
+            tr = results[s.label]["traces"][j]
+            ax.plot(tr["pose"][:, 0], tr["pose"][:, 1], **styles[s.label])
+            if onset is not None:
+                k = int(np.searchsorted(tr["t"], onset))
+                if k < len(tr["t"]):
+                    ax.plot(tr["pose"][k, 0], tr["pose"][k, 1], "x", color="red", ms=6,
+                            label="fault onset" if s is specs[0] else None)
+        ax.plot(ref[0, 0], ref[0, 1], "ko", ms=4, label="reference start")
+        ax.set_title(_episode_title(results[specs[0].label]["trace_episodes"][j], entries[j]), fontsize=9)
+        ax.set_xlabel("x [m]")
+        ax.set_ylabel("y [m]")
+        span = np.ptp(ref[:, :2], axis=0)
+        if span.min() > 0 and span.max() / span.min() < 4:  # equal axes unless the path is long and flat
+            ax.set_aspect("equal", adjustable="datalim")
+        ax.grid(alpha=0.3)
+    _finish(fig, axes, specs, styles, f"Trajectories on suite '{suite}' (first {n_eps} episodes)", path)
+
+
+def plot_series(path, specs, results, entries, styles, suite, rows, title):
+    """rows: list of (y label, fn(trace) -> y array, log scale?)."""
+    first = results[specs[0].label]
+    n_eps = len(first["traces"])
+    fig, axes = _grid(n_eps, len(rows))
+    for j in range(n_eps):
+        onset = _onset(entries[j])
+        for i, (ylabel, fn, logy) in enumerate(rows):
+            ax = axes[i][j]
+            for s in specs:
+                tr = results[s.label]["traces"][j]
+                ax.plot(tr["t"], fn(tr), **styles[s.label])
+            _mark_onset(ax, onset)
+            if logy:
+                ax.set_yscale("log")
+            if j == 0:
+                ax.set_ylabel(ylabel)
+            if i == 0:
+                ax.set_title(_episode_title(first["trace_episodes"][j], entries[j]), fontsize=9)
+            if i == len(rows) - 1:
+                ax.set_xlabel("t [s]")
+            ax.grid(alpha=0.3)
+    _finish(fig, axes, specs, styles, f"{title} on suite '{suite}' (first {n_eps} episodes)", path)
+
+
+def plot_metrics(path, specs, results, suite):
+    import matplotlib.pyplot as plt
+
+    metrics = (
+        ("rmse_position", "position RMSE [m]"), ("rmse_heading", "heading RMSE [rad]"),
+        ("max_position_error", "max position error [m]"), ("post_fault_rmse", "post-fault RMSE [m]"),
+        ("recovery_time", "recovery time [s]"), ("effort", "effort [N² m² s]"),
+        ("chattering", "chattering [N m/s]"), ("return", "return"),
+    )
+    styles = _styles(specs)
+    fig, axes = plt.subplots(2, 4, figsize=(16, 7.5))
+    x = np.arange(len(specs))
+    for ax, (key, title) in zip(axes.ravel(), metrics):
+        aggs = [results[s.label]["aggregate"][key] for s in specs]
+        mean = np.array([a["mean"] for a in aggs])
+        ci = np.array([0.0 if math.isnan(a["ci95"]) else a["ci95"] for a in aggs])
+        worst = np.array([a["worst"] for a in aggs])
+        colors = [styles[s.label]["color"] for s in specs]
+        hatches = ["//" if styles[s.label]["ls"] == "--" else "" for s in specs]
+        bars = ax.bar(x, np.nan_to_num(mean), yerr=ci, color=colors, alpha=0.75, capsize=3, edgecolor="black", lw=0.5)
+        for b, h in zip(bars, hatches):
+            b.set_hatch(h)
+        ax.plot(x, worst, "kv" if key == "return" else "k^", ms=5, label="worst episode")
+        ax.set_xticks(x)
+        ax.set_xticklabels([s.label for s in specs], rotation=40, ha="right", fontsize=8)
+        n = max(a["n"] for a in aggs)
+        ax.set_title(f"{title} (n={n})", fontsize=10)
+        ax.grid(axis="y", alpha=0.3)
+    axes[0][0].legend(fontsize=8)
+    div = ", ".join(f"{s.label}: {results[s.label]['aggregate']['diverged']['count']}" for s in specs
+                    if results[s.label]["aggregate"]["diverged"]["count"])
+    fig.suptitle(f"Suite '{suite}': mean ± 95 % CI per policy (▲ worst episode)"
+                 + (f" — divergences: {div}" if div else " — no divergences"), fontsize=12)
+    fig.tight_layout(rect=(0, 0, 1, 0.96))
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _pos_err(tr):
+    return np.hypot(tr["ref_pose"][:, 0] - tr["pose"][:, 0], tr["ref_pose"][:, 1] - tr["pose"][:, 1])
+
+
+def write_figures(out_dir, specs, results, suite, args) -> Dict[str, str]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import ddmr_env
+
+    figs: Dict[str, str] = {}
+    styles = _styles(specs)
+    if specs:
+        p = os.path.join(out_dir, "metrics.png")
+        plot_metrics(p, specs, results, suite)
+        figs["metrics"] = p
+    if not specs or args.plot_episodes <= 0:
+        return figs
+    entries = ddmr_env.load_suite(suite)[: args.plot_episodes]
+    p = os.path.join(out_dir, "trajectories.png")
+    plot_trajectories(p, specs, results, entries, styles, suite)
+    figs["trajectories"] = p
+    panels = {
+        "errors": ("Tracking errors", [
+            ("position error [m]", _pos_err, False),
+            ("heading error θ_e [rad]", lambda tr: tr["errors"][:, 2], False)]),
+        "torques": ("Applied wheel torques", [
+            ("τ_R [N m]", lambda tr: tr["torques"][:, 0], False),
+            ("τ_L [N m]", lambda tr: tr["torques"][:, 1], False)]),
+        "gains": ("Kinematic gains (log scale)", [
+            ("K_x", lambda tr: tr["gains"][:, 0], True),
+            ("K_y", lambda tr: tr["gains"][:, 1], True),
+            ("K_θ", lambda tr: tr["gains"][:, 2], True)]),
+        "velocities": ("Robot velocities", [
+            ("v [m/s]", lambda tr: tr["velocity"][:, 0], False),
+            ("w [rad/s]", lambda tr: tr["velocity"][:, 1], False)]),
+    }
+    for name, (title, rows) in panels.items():
+        p = os.path.join(out_dir, f"{name}.png")
+        plot_series(p, specs, results, entries, styles, suite, rows, title)
+        figs[name] = p
+    return figs
+
+
+# --- main -------------------------------------------------------------------------------
+def main(argv: Optional[List[str]] = None) -> dict:
+    args = parse_args(argv)
+    import ddmr_env  # noqa: F401  (registers the env; fails early if _core is missing)
+
+    for c in args.controllers:
+        if c not in ("asmc", "smc", "pid"):
+            raise SystemExit(f"--controllers: unknown controller {c!r}; allowed: asmc smc pid")
+    for b in args.baselines:
+        if b not in ("fixed", "nn_tuner"):
+            raise SystemExit(f"--baselines: unknown baseline {b!r}; allowed: fixed nn_tuner")
+    t_start = time.perf_counter()
+    specs = build_policies(args)
+    if not specs:
+        raise SystemExit("nothing to evaluate: give --models and/or --baselines with --controllers")
+    os.makedirs(args.out, exist_ok=True)
+    outputs: dict = {}
+    summary = []
+    for suite in args.suites:
+        name = os.path.splitext(os.path.basename(suite))[0]
+        d = os.path.join(args.out, name)
+        os.makedirs(d, exist_ok=True)
+        results = run_suite(specs, suite, args)
+        table = markdown_table(specs, results, name)
+        paths = {"table": os.path.join(d, "table.md"), "csv": os.path.join(d, "episodes.csv"),
+                 "json": os.path.join(d, "results.json")}
+        with open(paths["table"], "w") as f:
+            f.write(table)
+        write_csv(paths["csv"], specs, results, name)
+        write_json(paths["json"], specs, results, name)
+        t0 = time.perf_counter()
+        paths["figures"] = write_figures(d, specs, results, name, args)
+        print(f"  {name:>8s} figures in {time.perf_counter() - t0:.1f} s\n")
+        print(table)
+        summary.append(f"## {name}\n\n{table}")
+        outputs[name] = paths
+    outputs["summary"] = os.path.join(args.out, "summary.md")
+    with open(outputs["summary"], "w") as f:
+        f.write("# Evaluation\n\n" + "\n".join(summary))
+    print(f"done in {time.perf_counter() - t_start:.1f} s; wrote:")
+    for name, paths in outputs.items():
+        if name == "summary":
+            continue
+        print(f"  {name}: {paths['table']}, {paths['csv']}, {paths['json']}")
+        print("         " + ", ".join(paths["figures"].values()))
+    print(f"  summary: {outputs['summary']}")
+    return outputs
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])

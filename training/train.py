@@ -1,0 +1,235 @@
+"""Train a stable-baselines3 agent (PPO, SAC or TD3) on DDMRFault-v0.
+
+    python training/train.py --algo ppo --action-mode gains --total-timesteps 300000
+    python training/train.py --resume runs/DDMRFault-v0__ppo__0__1765555555
+
+cleanrl-style: one ``Args`` dataclass (every field is a flag), seeding at the top, a
+run directory ``runs/{env_id}__{algo}__{seed}__{time}/`` holding ``config.json`` (the
+resolved config), ``tb/`` (TensorBoard), ``checkpoints/`` (model, VecNormalize stats and,
+for SAC/TD3, the replay buffer every ``checkpoint_freq`` steps), ``best/`` (the
+EvalCallback's best model on the ``validation`` suite, disjoint from ``test``) and the
+final ``model.zip`` + ``vecnormalize.pkl``. ``--resume RUN_DIR`` continues from the
+last checkpoint of RUN_DIR after an interruption, with the same config, to
+``total_timesteps``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import glob
+import json
+import os
+import re
+import sys
+import time
+from dataclasses import dataclass, field
+from typing import List, Optional
+
+import numpy as np
+
+
+@dataclass
+class Args:
+    exp_name: str = "train"
+    """a label stored in config.json"""
+    env_id: str = "DDMRFault-v0"
+    """the Gymnasium id (used in the run directory's name)"""
+    algo: str = "ppo"
+    """ppo | sac | td3"""
+    seed: int = 0
+    """seeds torch, the policy and the envs (env i gets seed + i)"""
+    total_timesteps: int = 300_000
+    """environment steps in total (control steps summed over the envs)"""
+    num_envs: int = 8
+    """sub-environments of the native DDMRVecEnv"""
+    num_threads: int = 0
+    """threads of the native batch (0: all cores)"""
+    action_mode: str = "gains"
+    """gains | torques"""
+    inner_controller: str = "asmc"
+    """asmc | smc | pid: the velocity loop under the gains"""
+    scenario: str = "random"
+    """training scenarios: random (ENV.md's distribution), paper, nominal, ood"""
+    episode_seconds: float = 20.0
+    """episode length [s]"""
+    control_period: float = 0.05
+    """seconds between actions"""
+    normalize: bool = True
+    """VecNormalize the observations and rewards (stats saved with every checkpoint)"""
+    learning_rate: float = 3e-4
+    """optimizer step size"""
+    gamma: float = 0.98
+    """discount"""
+    net_arch: List[int] = field(default_factory=lambda: [64, 64])
+    """hidden layers of policy and value networks"""
+    n_steps: int = 256
+    """PPO: rollout length per env"""
+    batch_size: int = 256
+    """minibatch size"""
+    n_epochs: int = 10
+    """PPO: epochs per rollout"""
+    ent_coef: float = 0.0
+    """PPO: entropy bonus"""
+    buffer_size: int = 300_000
+    """SAC/TD3: replay buffer size"""
+    learning_starts: int = 5_000
+    """SAC/TD3: steps before learning"""
+    eval_freq: int = 50_000
+    """evaluate on the validation suite every this many env steps (0: never)"""
+    checkpoint_freq: int = 25_000
+    """checkpoint every this many env steps"""
+    runs_dir: str = "runs"
+    """where run directories go"""
+    run_name: Optional[str] = None
+    """override the run directory name"""
+    resume: Optional[str] = None
+    """a run directory to continue from its last checkpoint"""
+    torch_threads: int = 1
+    """torch CPU threads (1 leaves the other core to the simulation)"""
+    progress_bar: bool = True
+    """SB3's progress bar (tqdm/rich)"""
+
+
+def parse_args(argv=None) -> Args:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    for f in dataclasses.fields(Args):
+        flag = "--" + f.name.replace("_", "-")
+        default = f.default if f.default is not dataclasses.MISSING else f.default_factory()
+        if f.type in ("bool", bool):
+            p.add_argument(flag, type=lambda s: s.lower() in ("1", "true", "yes"), default=default, metavar="BOOL")
+        elif f.name == "net_arch":
+            p.add_argument(flag, type=int, nargs="+", default=default)
+        else:
+            typ = {"int": int, "float": float, "str": str}.get(str(f.type), str)
+            p.add_argument(flag, type=typ, default=default)
+    return Args(**vars(p.parse_args(argv)))
+
+
+def env_kwargs(args: Args) -> dict:
+    return dict(
+        action_mode=args.action_mode,
+        inner_controller=args.inner_controller,
+        episode_seconds=args.episode_seconds,
+        control_period=args.control_period,
+    )
+
+
+def make_vec_env(args: Args, seed: int):
+    from ddmr_env.sb3 import DDMRVecEnv
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    steps = int(round(args.episode_seconds / args.control_period))
+    venv = DDMRVecEnv(args.num_envs, max_episode_steps=steps, num_threads=args.num_threads,
+                      scenario=args.scenario, **env_kwargs(args))
+    venv.seed(seed)
+    return VecMonitor(venv)
+
+
+def make_eval_env(args: Args):
+    from ddmr_env.suites import SuiteEnv
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor
+
+    # Wrapped like the training env (VecMonitor, then VecNormalize) so that SB3 can sync
+    # the normalisation statistics into it.
+    return VecMonitor(DummyVecEnv([lambda: SuiteEnv("validation", **env_kwargs(args))]))
+
+
+def last_checkpoint(run_dir: str):
+    """(model path, vecnormalize path or None, replay buffer path or None, steps)."""
+    best = None
+    for path in glob.glob(os.path.join(run_dir, "checkpoints", "model_*_steps.zip")):
+        m = re.search(r"model_(\d+)_steps\.zip$", path)
+        if m and (best is None or int(m.group(1)) > best[1]):
+            best = (path, int(m.group(1)))
+    if best is None:
+        raise SystemExit(f"no checkpoint under {run_dir}/checkpoints to resume from")
+    path, steps = best
+    ck = os.path.join(run_dir, "checkpoints")
+    vn = os.path.join(ck, f"model_vecnormalize_{steps}_steps.pkl")
+    rb = os.path.join(ck, f"model_replay_buffer_{steps}_steps.pkl")
+    return path, (vn if os.path.exists(vn) else None), (rb if os.path.exists(rb) else None), steps
+
+
+def main(argv=None) -> str:
+    args = parse_args(argv)
+    if args.resume:
+        with open(os.path.join(args.resume, "config.json")) as f:
+            saved = json.load(f)["args"]
+        saved.update(resume=args.resume, progress_bar=args.progress_bar,
+                     total_timesteps=args.total_timesteps if "--total-timesteps" in (argv or sys.argv) else saved["total_timesteps"])
+        args = Args(**saved)
+
+    import torch
+    import ddmr_env  # noqa: F401
+    from ddmr_env.suites import load_suite
+    from stable_baselines3 import PPO, SAC, TD3
+    from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback, EvalCallback
+    from stable_baselines3.common.utils import set_random_seed
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    algos = {"ppo": PPO, "sac": SAC, "td3": TD3}
+    if args.algo not in algos:
+        raise SystemExit(f"--algo {args.algo!r}: choose one of {list(algos)}")
+    torch.set_num_threads(args.torch_threads)
+    set_random_seed(args.seed)
+
+    if args.resume:
+        run_dir = args.resume
+    else:
+        name = args.run_name or f"{args.env_id}__{args.algo}__{args.seed}__{int(time.time())}"
+        run_dir = os.path.join(args.runs_dir, name)
+        os.makedirs(run_dir, exist_ok=False)
+    with open(os.path.join(run_dir, "config.json"), "w") as f:
+        json.dump({"args": dataclasses.asdict(args), "env_kwargs": env_kwargs(args),
+                   "algo": args.algo, "ddmr_env": ddmr_env.__version__}, f, indent=2)
+
+    venv = make_vec_env(args, args.seed)
+    eval_env = make_eval_env(args) if args.eval_freq > 0 else None
+    Algo = algos[args.algo]
+    if args.resume:
+        model_path, vn_path, rb_path, steps = last_checkpoint(run_dir)
+        if args.normalize:
+            venv = VecNormalize.load(vn_path, venv)
+        model = Algo.load(model_path, env=venv, device="cpu")
+        if rb_path is not None and hasattr(model, "load_replay_buffer"):
+            model.load_replay_buffer(rb_path)
+        print(f"resuming {run_dir} from {model_path} ({steps} steps)")
+    else:
+        if args.normalize:
+            venv = VecNormalize(venv, norm_obs=True, norm_reward=True, gamma=args.gamma)
+        policy_kwargs = dict(net_arch=list(args.net_arch))
+        common = dict(learning_rate=args.learning_rate, gamma=args.gamma, batch_size=args.batch_size,
+                      seed=args.seed, device="cpu", verbose=0, tensorboard_log=os.path.join(run_dir, "tb"),
+                      policy_kwargs=policy_kwargs)
+        if args.algo == "ppo":
+            model = PPO("MlpPolicy", venv, n_steps=args.n_steps, n_epochs=args.n_epochs,
+                        ent_coef=args.ent_coef, **common)
+        else:
+            model = Algo("MlpPolicy", venv, buffer_size=args.buffer_size,
+                         learning_starts=args.learning_starts, **common)
+    if eval_env is not None and args.normalize:
+        eval_env = VecNormalize(eval_env, training=False, norm_reward=False)
+
+    per_call = args.num_envs
+    callbacks = [CheckpointCallback(
+        save_freq=max(args.checkpoint_freq // per_call, 1), save_path=os.path.join(run_dir, "checkpoints"),
+        name_prefix="model", save_replay_buffer=args.algo != "ppo", save_vecnormalize=args.normalize)]
+    if eval_env is not None:
+        callbacks.append(EvalCallback(
+            eval_env, n_eval_episodes=len(load_suite("validation")),
+            eval_freq=max(args.eval_freq // per_call, 1), best_model_save_path=os.path.join(run_dir, "best"),
+            log_path=os.path.join(run_dir, "eval"), deterministic=True))
+    remaining = args.total_timesteps - model.num_timesteps
+    if remaining > 0:
+        model.learn(remaining, callback=CallbackList(callbacks), progress_bar=args.progress_bar,
+                    reset_num_timesteps=not args.resume, tb_log_name=args.algo)
+    model.save(os.path.join(run_dir, "model.zip"))
+    if args.normalize:
+        model.get_vec_normalize_env().save(os.path.join(run_dir, "vecnormalize.pkl"))
+    print(f"trained {model.num_timesteps} steps; run directory: {run_dir}")
+    return run_dir
+
+
+if __name__ == "__main__":
+    main()
