@@ -4,6 +4,7 @@ Shared by :class:`ddmr_env.DDMRFaultVectorEnv` and :class:`ddmr_env.sb3.DDMRVecE
 
 from __future__ import annotations
 
+import json
 from typing import Optional, Sequence, Union
 
 import numpy as np
@@ -15,6 +16,10 @@ from .scenario import ScenarioLike, resolve_scenario
 
 # Columns of the Rust info rows (ddmr::batch::INFO_NAMES).
 _I = {name: k for k, name in enumerate(_core.Batch("{}", "paper", 1).info_names)}
+
+
+# What the single env reports without a fault.
+_NO_FAULT = (None, 1.0, 1.0, None)
 
 
 def _core_seed(rng: np.random.Generator) -> int:
@@ -62,7 +67,10 @@ class BatchEngine:
         self.final_info = np.zeros((n, w), np.float64) if full_info else None
         self.next_seeds = np.zeros(n, np.uint64)
         self.rngs: list = [seeding.np_random(None)[0] for _ in range(n)]
-        self.fault_kinds: list = [None] * n
+        self._primed = False
+        # Per env: the fault's (kind, k_R, k_L, onset) of the current / just-ended episode.
+        self.faults: list = [_NO_FAULT] * n
+        self.final_faults: list = [_NO_FAULT] * n
 
     # --- seeding ---------------------------------------------------------------------
     def seed(self, seed: Union[None, int, Sequence[Optional[int]]]) -> list:
@@ -78,11 +86,18 @@ class BatchEngine:
     def reset(self, seed=None) -> None:
         if seed is not None:
             self.seed(seed)
-        core = np.array([_core_seed(r) for r in self.rngs], dtype=np.uint64)
+            self._primed = False
+        if self._primed:
+            # Each env's next core seed was drawn ahead (for autoreset): a reset without
+            # a seed uses it, as a single env's reset() would draw it now.
+            core = self.next_seeds.copy()
+        else:
+            core = np.array([_core_seed(r) for r in self.rngs], dtype=np.uint64)
         self.core.reset_all(core, self.obs, self.info)
         for i in range(self.n):
             self.next_seeds[i] = _core_seed(self.rngs[i])
-        self.fault_kinds = [self.core.fault_kind(i) for i in range(self.n)]
+        self._primed = True
+        self.faults = [self._fault(i) for i in range(self.n)]
 
     def step(self, actions) -> np.ndarray:
         a = np.asarray(actions, dtype=np.float64)
@@ -97,16 +112,26 @@ class BatchEngine:
             self.reset_flags, self.final_obs, self.info, self.final_info,
         )
         done = np.flatnonzero(self.reset_flags)
+        # Faults of the episodes that just ended (for final_info / terminal infos).
+        self.final_faults = list(self.faults)
         for i in done:
             self.next_seeds[i] = _core_seed(self.rngs[i])
-            self.fault_kinds[i] = self.core.fault_kind(int(i))
+            self.faults[i] = self._fault(int(i))
         return done
 
+    def _fault(self, i: int) -> tuple:
+        kind = self.core.fault_kind(i)
+        if kind is None:
+            return _NO_FAULT
+        f = json.loads(self.core.scenario_json(i))["fault"]
+        return (kind, float(f["k_R"]), float(f["k_L"]), float(f["onset"]))
+
     # --- info ------------------------------------------------------------------------
-    def info_dict(self, rows: np.ndarray, kinds=None, with_masks: bool = True) -> dict:
+    def info_dict(self, rows: np.ndarray, final: bool = False, with_masks: bool = True) -> dict:
         """The single env's info keys as batched arrays (Gymnasium vector style)."""
         c = _I
         n = rows.shape[0]
+        faults = self.final_faults if final else self.faults
         out = {
             "t": rows[:, c["t"]].copy(),
             "pose": rows[:, c["pose_x"]:c["pose_theta"] + 1].copy(),
@@ -116,7 +141,10 @@ class BatchEngine:
             "gains": rows[:, c["K_x"]:c["K_theta"] + 1].copy(),
             "torques": rows[:, c["tau_R"]:c["tau_L"] + 1].copy(),
             "fault": {
-                "kind": np.array(kinds if kinds is not None else self.fault_kinds, dtype=object),
+                "kind": np.array([f[0] for f in faults], dtype=object),
+                "k_R": np.array([f[1] for f in faults]),
+                "k_L": np.array([f[2] for f in faults]),
+                "onset": np.array([f[3] for f in faults], dtype=object),
                 "active": rows[:, c["fault_active"]] > 0.5,
             },
             "params": {"m0": rows[:, c["m0"]].copy(), "I0": rows[:, c["I0"]].copy()},
@@ -135,10 +163,11 @@ class BatchEngine:
                 out["_" + k] = ones
         return out
 
-    def row_info(self, rows: np.ndarray, i: int, kind=None) -> dict:
+    def row_info(self, rows: np.ndarray, i: int, final: bool = False) -> dict:
         """Env i's info as the single env gives it (tuples and nested dicts)."""
         c = _I
         r = rows[i]
+        kind, k_r, k_l, onset = (self.final_faults if final else self.faults)[i]
         return {
             "t": float(r[c["t"]]),
             "pose": tuple(float(x) for x in r[c["pose_x"]:c["pose_theta"] + 1]),
@@ -147,7 +176,8 @@ class BatchEngine:
             "velocity": tuple(float(x) for x in r[c["v"]:c["w"] + 1]),
             "gains": tuple(float(x) for x in r[c["K_x"]:c["K_theta"] + 1]),
             "torques": tuple(float(x) for x in r[c["tau_R"]:c["tau_L"] + 1]),
-            "fault": {"kind": kind, "active": bool(r[c["fault_active"]] > 0.5)},
+            "fault": {"kind": kind, "k_R": k_r, "k_L": k_l, "onset": onset,
+                      "active": bool(r[c["fault_active"]] > 0.5)},
             "params": {"m0": float(r[c["m0"]]), "I0": float(r[c["I0"]])},
             "reward_terms": {
                 k: float(r[c["rt_" + k]]) for k in ("position", "heading", "torque", "smoothness", "divergence")

@@ -39,11 +39,12 @@ class DDMRVecEnv(VecEnv):
         e = self._engine
         obs_space = spaces.Box(-OBS_CLIP, OBS_CLIP, (e.obs_dim,), np.float32)
         act_space = spaces.Box(-1.0, 1.0, (e.act_dim,), np.float32)
+        # Set before VecEnv.__init__, which queries get_attr("render_mode").
         self.render_mode = None
-        super().__init__(e.n, obs_space, act_space)
-        self.metadata = {"render_modes": []}
         self.observation_names = list(e.core.observation_names)
         self._kwargs = dict(env_kwargs, max_episode_steps=max_episode_steps)
+        super().__init__(e.n, obs_space, act_space)
+        self.metadata = {"render_modes": []}
         self._actions: Optional[np.ndarray] = None
         self._pending_seed: Any = None
         self._episode_returns = np.zeros(e.n)
@@ -54,7 +55,7 @@ class DDMRVecEnv(VecEnv):
         e = self._engine
         e.reset(self._pending_seed)
         self._pending_seed = None
-        self._reset_infos = [{} for _ in range(e.n)]
+        self.reset_infos = [{} for _ in range(e.n)]
         self._episode_returns[:] = 0
         self._episode_lengths[:] = 0
         return e.obs.copy()
@@ -67,13 +68,13 @@ class DDMRVecEnv(VecEnv):
         done_idx = e.step(self._actions)
         dones = e.terminated | e.truncated
         if e.full_info:
-            infos: List[dict] = [e.row_info(e.info, i, e.fault_kinds[i]) for i in range(e.n)]
+            infos: List[dict] = [e.row_info(e.info, i) for i in range(e.n)]
         else:
             infos = [{} for _ in range(e.n)]
         for i in done_idx:
             i = int(i)
             if e.full_info:
-                infos[i] = e.row_info(e.final_info, i)
+                infos[i] = e.row_info(e.final_info, i, final=True)
             infos[i]["terminal_observation"] = e.final_obs[i].copy()
             infos[i]["TimeLimit.truncated"] = bool(e.truncated[i] and not e.terminated[i])
         return e.obs.copy(), e.reward.astype(np.float32), dones, infos

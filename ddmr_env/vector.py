@@ -44,8 +44,11 @@ class DDMRFaultVectorEnv(VectorEnv):
         **env_kwargs,
     ):
         modes = {"next_step": AutoresetMode.NEXT_STEP, "same_step": AutoresetMode.SAME_STEP}
-        if isinstance(autoreset_mode, AutoresetMode):
-            autoreset_mode = autoreset_mode.value
+        # Also Gymnasium's enum and its string values ("NextStep", "SameStep").
+        aliases = {AutoresetMode.NEXT_STEP: "next_step", AutoresetMode.SAME_STEP: "same_step",
+                   "NextStep": "next_step", "SameStep": "same_step"}
+        if isinstance(autoreset_mode, (AutoresetMode, str)) and autoreset_mode in aliases:
+            autoreset_mode = aliases[autoreset_mode]
         if autoreset_mode not in modes:
             raise ValueError(f"autoreset_mode={autoreset_mode!r} is not allowed; choose one of {list(modes)}")
         self._engine = BatchEngine(num_envs, autoreset_mode, max_episode_steps, num_threads, full_info, **env_kwargs)
@@ -86,14 +89,12 @@ class DDMRFaultVectorEnv(VectorEnv):
             info["final_obs"] = final_obs
             info["_final_obs"] = mask
             if e.full_info:
-                info["final_info"] = e.info_dict(e.final_info, kinds=self._final_kinds(done))
+                fin = e.info_dict(e.final_info, final=True, with_masks=False)
+                for k in list(fin):
+                    fin["_" + k] = mask
+                info["final_info"] = fin
                 info["_final_info"] = mask
         return e.obs.copy(), e.reward.copy(), e.terminated.copy(), e.truncated.copy(), info
-
-    def _final_kinds(self, done):
-        # Fault kinds of the finished episodes are not kept after the reset; the Rust
-        # rows carry the numeric fields only.
-        return [None] * self._engine.n
 
     def metrics(self, i: int) -> dict:
         """Per-episode metrics of env i's current episode."""

@@ -182,8 +182,7 @@ def check_vector_step(out, rows, mode, t):
                 assert info["final_obs"][i] is None, f"step {t} env {i}: final_obs of a running env"
             else:
                 assert_arr(info["final_obs"][i], row["final"][0], f"step {t} env {i} final_obs")
-                # The fault kind of finished episodes has its own test below.
-                assert_vec_info_row(info["final_info"], i, row["final"][1], f"step {t} env {i} final_info", kind=False)
+                assert_vec_info_row(info["final_info"], i, row["final"][1], f"step {t} env {i} final_info")
     else:
         assert "final_obs" not in info and "final_info" not in info, f"step {t}: final_obs without an episode end"
 
@@ -361,10 +360,6 @@ def test_make_vec_forwards_max_episode_steps():
     assert not np.any(trs[:5]) and trs[5].all()
 
 
-def _sync_info_rows(info, key, n):
-    return np.array([np.asarray(x, np.float64) for x in info[key]]) if info[key].dtype == object else info[key]
-
-
 def assert_sync_info_equal(sinfo, ninfo, rows, what):
     """Gymnasium SyncVectorEnv's batched info (object arrays of tuples) vs the native one."""
     for i in rows:
@@ -414,3 +409,484 @@ def test_make_vec_sync_gives_the_native_numbers(mode):
         if mode == "next_step" and (s[2] | s[3]).any():
             ends += 1
     assert ends >= 3
+
+
+# --- stable-baselines3: DDMRVecEnv ---------------------------------------------------
+
+SB3_CASES = {
+    # name: (vec/single kwargs, max_episode_steps)
+    "episode_end": (dict(action_mode="gains", episode_seconds=1.0), None),
+    "max_episode_steps": (dict(action_mode="gains", episode_seconds=2.0), 7),
+    "diverge": (dict(action_mode="torques", episode_seconds=2.0), None),
+}
+
+
+@pytest.mark.parametrize("full_info", [False, True])
+@pytest.mark.parametrize("case", list(SB3_CASES))
+def test_sb3_vec_env_replays_single_envs(case, full_info):
+    from ddmr_env.sb3 import DDMRVecEnv
+
+    kw, mes = SB3_CASES[case]
+    n = 4
+    venv = DDMRVecEnv(n, max_episode_steps=mes or 400, full_info=full_info, **kw)
+    singles = [make_single(mes, **kw) for _ in range(n)]
+    assert venv.seed(11) == [11 + i for i in range(n)]
+    obs = venv.reset()
+    assert obs.dtype == np.float32 and obs.shape == (n, venv.observation_space.shape[0])
+    for i, e in enumerate(singles):
+        assert_arr(obs[i], e.reset(seed=11 + i)[0], f"reset env {i}")
+    rng = np.random.default_rng(3)
+    ends = {"time": 0, "diverged": 0}
+    for t in range(130):
+        acts = actions_for("diverge" if case == "diverge" else "", rng, n, venv.action_space.shape[0], t)
+        obs, rew, dones, infos = venv.step(acts)
+        assert rew.dtype == np.float32 and rew.shape == (n,)
+        assert dones.dtype == np.bool_ and dones.shape == (n,)
+        assert isinstance(infos, list) and len(infos) == n
+        for i, e in enumerate(singles):
+            w = f"step {t} env {i}"
+            so, sr, ste, stru, si = e.step(acts[i])
+            assert bits(rew[i], np.float32) == bits(sr, np.float32), f"{w} reward"
+            assert bool(dones[i]) is (ste or stru), f"{w} done"
+            if ste or stru:
+                assert_arr(infos[i]["terminal_observation"], so, f"{w} terminal_observation")
+                assert infos[i]["TimeLimit.truncated"] is (stru and not ste), f"{w} TimeLimit.truncated"
+                ends["diverged" if ste else "time"] += 1
+                if ste:
+                    assert si["diverged"] is True
+                if full_info:
+                    assert_info_dict(infos[i], si, f"{w} final info")
+                so, si = e.reset()
+            else:
+                assert "terminal_observation" not in infos[i] and "TimeLimit.truncated" not in infos[i]
+                if full_info:
+                    assert_info_dict(infos[i], si, f"{w} info")
+                else:
+                    assert infos[i] == {}, f"{w}: full_info=False gives empty infos"
+            assert_arr(obs[i], so, f"{w} obs")
+    if case == "diverge":
+        assert ends["diverged"] >= 6 and ends["time"] >= 2, ends
+    else:
+        assert ends["diverged"] == 0 and ends["time"] >= 3 * n, ends
+
+
+def test_sb3_seed_replays_and_reset_continues():
+    from ddmr_env.sb3 import DDMRVecEnv
+
+    n, kw = 3, dict(episode_seconds=1.0)
+    venv = DDMRVecEnv(n, **kw)
+    singles = [make_single(**kw) for _ in range(n)]
+    venv.seed(5)
+    first = venv.reset()
+    for _ in range(7):
+        venv.step(np.zeros((n, 3), np.float32))
+    assert venv.seed(5) == [5, 6, 7]
+    assert_arr(venv.reset(), first, "seed(5); reset() replays")  # the seed is used once ...
+    second = venv.reset()  # ... the next reset continues each env's generator
+    for i, e in enumerate(singles):
+        e.reset(seed=5 + i)
+        assert_arr(second[i], e.reset()[0], f"env {i}: reset() after the seeded one")
+
+
+def test_sb3_get_attr_env_method_and_seed():
+    from ddmr_env.sb3 import DDMRVecEnv
+
+    n, kw = 4, dict(episode_seconds=1.0)
+    venv = DDMRVecEnv(n, **kw)
+    single = make_single(**kw)
+    assert venv.get_attr("render_mode") == [None] * n
+    assert venv.get_attr("render_mode", indices=[1, 3]) == [None, None]
+    assert venv.get_attr("observation_names") == [single.unwrapped.observation_names] * n
+    assert venv.get_attr("episode_seconds", indices=0) == [1.0]
+    with pytest.raises(AttributeError, match="no_such_attr"):
+        venv.get_attr("no_such_attr")
+    with pytest.raises(AttributeError):
+        venv.set_attr("episode_seconds", 3.0)
+    assert venv.env_is_wrapped(gym.Wrapper) == [False] * n
+    assert venv.seed(None) is not None and len(venv.seed(None)) == n
+    assert venv.seed(40) == [40, 41, 42, 43]
+    venv.reset()
+    singles = [make_single(**kw) for _ in range(n)]
+    for i, e in enumerate(singles):
+        e.reset(seed=40 + i)
+    rng = np.random.default_rng(0)
+    for _ in range(13):
+        acts = rng.uniform(-1, 1, (n, 3)).astype(np.float32)
+        venv.step(acts)
+        for i, e in enumerate(singles):
+            e.step(acts[i])
+    metrics = venv.env_method("metrics")
+    assert len(metrics) == n
+    for i, e in enumerate(singles):
+        assert_same(metrics[i], e.unwrapped.metrics(), f"env {i} metrics")
+    assert_same(venv.env_method("metrics", indices=[2]), [singles[2].unwrapped.metrics()], "metrics of env 2")
+    assert venv.env_method("scenario_json", indices=1) == [singles[1].unwrapped.core.scenario_json()]
+    with pytest.raises(AttributeError, match="no_such_method"):
+        venv.env_method("no_such_method")
+
+
+def test_sb3_vec_monitor_and_vec_normalize_wrap_it():
+    from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
+
+    from ddmr_env.sb3 import DDMRVecEnv
+
+    n, kw = 3, dict(episode_seconds=1.0)
+    raw = DDMRVecEnv(n, **kw)
+    mon = VecMonitor(DDMRVecEnv(n, **kw))
+    norm = VecNormalize(VecMonitor(DDMRVecEnv(n, **kw)), clip_obs=10.0)
+    for v in (raw, mon, norm):
+        v.seed(8)
+    raw_obs = raw.reset()
+    assert_arr(mon.reset(), raw_obs, "VecMonitor reset")
+    nobs = norm.reset()
+    assert nobs.shape == raw_obs.shape
+    assert_arr(norm.get_original_obs(), raw_obs, "VecNormalize original obs")
+    rng = np.random.default_rng(2)
+    returns = np.zeros(n, np.float32)
+    episodes = []
+    for t in range(45):
+        acts = rng.uniform(-1, 1, (n, 3)).astype(np.float32)
+        ro, rr, rd, ri = raw.step(acts)
+        mo, mr, md, mi = mon.step(acts)
+        no, nr, nd, ni = norm.step(acts)
+        assert_arr(mo, ro, f"step {t} VecMonitor obs")
+        assert_arr(mr, rr, f"step {t} VecMonitor reward")
+        assert_arr(md, rd, f"step {t} VecMonitor dones")
+        assert_arr(nd, rd, f"step {t} VecNormalize dones")
+        assert_arr(norm.get_original_obs(), ro, f"step {t} VecNormalize original obs")
+        assert_arr(norm.get_original_reward(), rr, f"step {t} VecNormalize original reward")
+        assert np.all(np.isfinite(no)) and np.all(np.abs(no) <= 10.0) and np.all(np.isfinite(nr))
+        returns += rr
+        for i in np.flatnonzero(rd):
+            ep = mi[i]["episode"]
+            episodes.append(ep)
+            assert ep["l"] == 20, "episode_seconds=1.0 is 20 steps"
+            assert ep["r"] == pytest.approx(float(returns[i]), rel=1e-5, abs=1e-5)
+            returns[i] = 0
+            assert "terminal_observation" in ni[i]
+            assert np.all(np.isfinite(ni[i]["terminal_observation"]))
+            assert "episode" in ni[i]
+    assert len(episodes) == 2 * n
+    assert norm.obs_rms.count > 45
+
+
+def test_sb3_ppo_smoke_on_the_native_vec_env():
+    import torch
+    from stable_baselines3 import PPO
+
+    from ddmr_env.sb3 import DDMRVecEnv
+
+    torch.set_num_threads(1)
+    venv = DDMRVecEnv(4)
+    model = PPO("MlpPolicy", venv, n_steps=64, batch_size=64, seed=0, device="cpu", verbose=0)
+    model.learn(512)
+    assert model.num_timesteps >= 512
+    obs = venv.reset()
+    action, _ = model.predict(obs, deterministic=True)
+    assert action.shape == (4, 3)
+    venv.step(action)
+
+
+def test_sb3_vec_env_construction_emits_no_warning():
+    """SB3's VecEnv.__init__ asks get_attr("render_mode"); it must answer, not warn."""
+    from ddmr_env.sb3 import DDMRVecEnv
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        venv = DDMRVecEnv(2, episode_seconds=1.0)
+    assert [str(w.message) for w in caught] == []
+    assert venv.render_mode is None
+
+
+@pytest.mark.parametrize("kind", ["gym", "sb3"])
+def test_vector_infos_carry_the_single_envs_fault_fields(kind):
+    """ENV.md "Info": fault (kind, k_R, k_L, active) -- the vector infos too (k_R, k_L,
+    onset as drawn for each env's episode)."""
+    n = 3
+    v = _vec(kind, n=n, full_info=True)
+    singles = [make_single(episode_seconds=1.0) for _ in range(n)]
+    if kind == "gym":
+        _, info = v.reset(seed=0)
+        fault_of = lambda i: {k: info["fault"][k][i] for k in info["fault"] if not k.startswith("_")}  # noqa: E731
+    else:
+        v.seed(0)
+        v.reset()
+        _, _, _, infos = v.step(np.zeros((n, 3), np.float32))
+        fault_of = lambda i: infos[i]["fault"]  # noqa: E731
+    for i, e in enumerate(singles):
+        sf = e.reset(seed=i)[1]["fault"]
+        if kind == "sb3":
+            sf = e.step(np.zeros(3, np.float32))[4]["fault"]
+        vf = fault_of(i)
+        assert set(vf) == set(sf), f"env {i}: fault keys {sorted(vf)} != single env's {sorted(sf)}"
+        for k in sf:
+            assert vf[k] == sf[k], f"env {i}: fault[{k!r}] {vf[k]!r} != {sf[k]!r}"
+
+
+# --- checker-style checks (gymnasium has no VectorEnv checker) -----------------------
+
+
+@pytest.mark.parametrize("mode", MODES)
+@pytest.mark.parametrize("action_mode", ["gains", "torques"])
+def test_vector_spaces_dtypes_and_shapes(mode, action_mode):
+    n = 5
+    vec = DDMRFaultVectorEnv(n, autoreset_mode=mode, action_mode=action_mode, episode_seconds=1.0)
+    single = make_single(action_mode=action_mode, episode_seconds=1.0)
+    assert vec.single_observation_space == single.observation_space
+    assert vec.single_action_space == single.action_space
+    assert vec.observation_space == batch_space(vec.single_observation_space, n)
+    assert vec.action_space == batch_space(vec.single_action_space, n)
+    assert vec.observation_space.dtype == np.float32 and vec.action_space.dtype == np.float32
+    assert vec.observation_names == single.unwrapped.observation_names
+    assert len(vec.observation_names) == vec.single_observation_space.shape[0]
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_space_limit(vec.single_action_space, "action")
+        check_space_limit(vec.single_observation_space, "observation")
+    assert not caught, [str(w.message) for w in caught]
+    obs, info = vec.reset(seed=0)
+    assert isinstance(obs, np.ndarray) and obs.dtype == np.float32 and obs.shape == (n, len(vec.observation_names))
+    assert obs in vec.observation_space
+    assert isinstance(info, dict)
+    vec.action_space.seed(0)
+    for t in range(45):
+        acts = vec.action_space.sample()
+        if action_mode == "torques" and t >= 10:
+            acts[0] = 1.0  # env 0 diverges: observations stay finite and in the box
+        obs, rew, te, tr, info = vec.step(acts)
+        assert obs.dtype == np.float32 and obs in vec.observation_space
+        assert np.all(np.isfinite(obs))
+        assert isinstance(rew, np.ndarray) and rew.dtype == np.float64 and rew.shape == (n,)
+        assert np.all(np.isfinite(rew))
+        for arr in (te, tr):
+            assert isinstance(arr, np.ndarray) and arr.dtype == np.bool_ and arr.shape == (n,)
+        assert not np.any(te & tr)
+        for row in iterate(vec.observation_space, obs):
+            assert row in vec.single_observation_space
+        for k in INFO_KEYS:
+            assert k in info and info[f"_{k}"].dtype == np.bool_ and info[f"_{k}"].shape == (n,), k
+        for k in ("t",) + ARRAY_KEYS:
+            assert info[k].dtype == np.float64 and info[k].shape[0] == n, k
+        assert info["diverged"].dtype == np.bool_ and info["fault"]["active"].dtype == np.bool_
+        assert info["fault"]["kind"].dtype == object and info["fault"]["kind"].shape == (n,)
+        # reward_terms sum to the reward exactly (ENV.md), env by env
+        total = sum(info["reward_terms"][k] for k in REWARD_TERMS)
+        if mode == "same_step" and "final_info" in info:
+            total = np.where(info["_final_info"], sum(info["final_info"]["reward_terms"][k] for k in REWARD_TERMS), total)
+        np.testing.assert_allclose(rew, total, rtol=1e-12, atol=1e-12)
+
+
+def test_vector_reset_seed_determinism():
+    """gymnasium's check_reset_seed_determinism, batched."""
+    vec = DDMRFaultVectorEnv(4, episode_seconds=1.0)
+    o1, i1 = vec.reset(seed=123)
+    vec.step(np.zeros((4, 3), np.float32))
+    o2, i2 = vec.reset(seed=123)
+    assert data_equivalence(o1, o2, exact=True) and data_equivalence(i1, i2, exact=True)
+    o3, _ = vec.reset(seed=124)
+    assert not data_equivalence(o1, o3)
+    assert data_equivalence(o1[1:], o3[:-1], exact=True), "env i with seed 124 + i is env i+1 with 123 + (i+1)"
+    assert len({r.tobytes() for r in o1}) == 4, "envs with different seeds start differently"
+
+
+@pytest.mark.parametrize("mode", MODES)
+def test_vector_step_determinism(mode):
+    """gymnasium's check_step_determinism, batched and over autoresets."""
+    a = DDMRFaultVectorEnv(4, autoreset_mode=mode, episode_seconds=1.0)
+    b = DDMRFaultVectorEnv(4, autoreset_mode=mode, episode_seconds=1.0)
+    assert data_equivalence(a.reset(seed=9), b.reset(seed=9), exact=True)
+    rng = np.random.default_rng(9)
+    for _ in range(50):
+        acts = rng.uniform(-1, 1, (4, 3)).astype(np.float32)
+        assert_same(a.step(acts), b.step(acts))
+
+
+@pytest.mark.parametrize("mode", MODES)
+def test_vector_returned_data_not_reused(mode):
+    """gymnasium's check_returned_data_not_reused: later steps never overwrite what an
+    earlier call returned."""
+    vec = DDMRFaultVectorEnv(3, autoreset_mode=mode, max_episode_steps=3, episode_seconds=1.0)
+    obs0, info0 = vec.reset(seed=1)
+    kept = [(obs0, copy.deepcopy(obs0), info0, copy.deepcopy(info0))]
+    acts = np.full((3, 3), 0.3, np.float32)
+    for _ in range(8):
+        out = vec.step(acts)
+        kept.append((out[0], copy.deepcopy(out[0]), out[4], copy.deepcopy(out[4])))
+        for arr in out[1:4]:
+            kept.append((arr, arr.copy(), {}, {}))
+    for k, (x, xc, inf, infc) in enumerate(kept):
+        assert_arr(x, xc, f"returned array {k} was overwritten")
+        assert_same(inf, infc, f"returned info {k}")
+    assert not np.shares_memory(kept[0][0], kept[1][0])
+
+
+# --- pickling ------------------------------------------------------------------------
+
+CLONERS = {"pickle": lambda v: pickle.loads(pickle.dumps(v)), "deepcopy": copy.deepcopy}
+
+
+@pytest.mark.parametrize("how", list(CLONERS))
+@pytest.mark.parametrize("mode", MODES)
+def test_vector_env_clone_mid_episode_continues_bitwise(mode, how):
+    vec = DDMRFaultVectorEnv(5, autoreset_mode=mode, scenario="random", gain_source="nn_tuner", episode_seconds=1.0)
+    vec.reset(seed=4)
+    rng = np.random.default_rng(4)
+    for _ in range(20):  # the 20th step ends the first episodes: next_step has resets pending
+        vec.step(rng.uniform(-1, 1, (5, 3)).astype(np.float32))
+    twin = CLONERS[how](vec)
+    assert type(twin) is DDMRFaultVectorEnv and twin.metadata == vec.metadata
+    for t in range(50):
+        acts = rng.uniform(-1, 1, (5, 3)).astype(np.float32)
+        assert_same(twin.step(acts), vec.step(acts), f"step {t}")
+    assert_same(twin.metrics(2), vec.metrics(2))
+    assert_same(twin.reset(), vec.reset(), "unseeded reset after the clone")
+
+
+@pytest.mark.parametrize("how", list(CLONERS))
+def test_sb3_vec_env_clone_mid_episode_continues_bitwise(how):
+    from ddmr_env.sb3 import DDMRVecEnv
+
+    venv = DDMRVecEnv(4, full_info=True, action_mode="torques", episode_seconds=1.0)
+    venv.seed(6)
+    venv.reset()
+    rng = np.random.default_rng(6)
+    for _ in range(13):
+        venv.step(rng.uniform(-1, 1, (4, 2)).astype(np.float32))
+    twin = CLONERS[how](venv)
+    for t in range(40):
+        acts = rng.uniform(-1, 1, (4, 2)).astype(np.float32)
+        assert_same(twin.step(acts), venv.step(acts), f"step {t}")
+    venv.seed(77)
+    twin = CLONERS[how](venv)  # a pending seed travels with the clone
+    assert_arr(twin.reset(), venv.reset(), "seeded reset after the clone")
+
+
+# --- bad input -----------------------------------------------------------------------
+
+
+def _vec(kind, n=4, **kw):
+    if kind == "gym":
+        return DDMRFaultVectorEnv(n, episode_seconds=1.0, **kw)
+    from ddmr_env.sb3 import DDMRVecEnv
+
+    return DDMRVecEnv(n, episode_seconds=1.0, **kw)
+
+
+@pytest.mark.parametrize("kind", ["gym", "sb3"])
+@pytest.mark.parametrize("shape", [(4, 2), (4, 4), (3, 3), (5, 3), (3,), (12,), (4, 3, 1)])
+def test_wrong_action_shape_raises(kind, shape):
+    v = _vec(kind)
+    v.reset(seed=0) if kind == "gym" else v.reset()
+    with pytest.raises(ValueError, match=r"shape.*\(4, 3\)"):
+        v.step(np.zeros(shape, np.float32))
+
+
+@pytest.mark.parametrize("kind", ["gym", "sb3"])
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_non_finite_action_raises_and_leaves_the_envs_untouched(kind, bad):
+    v, twin = _vec(kind), _vec(kind)
+    if kind == "gym":
+        v.reset(seed=2), twin.reset(seed=2)
+    else:
+        v.seed(2), twin.seed(2), v.reset(), twin.reset()
+    acts = np.full((4, 3), 0.1, np.float32)
+    for _ in range(3):
+        v.step(acts), twin.step(acts)
+    badacts = acts.copy()
+    badacts[2, 1] = bad
+    with pytest.raises(ValueError, match=r"not finite") as exc:
+        v.step(badacts)
+    assert "[2, 1]" in str(exc.value), f"the message names the entry: {exc.value}"
+    for t in range(25):  # nothing advanced: v still equals its twin
+        assert_same(v.step(acts), twin.step(acts), f"step {t} after the error")
+
+
+@pytest.mark.parametrize("kind", ["gym", "sb3"])
+@pytest.mark.parametrize("n", [0, -1])
+def test_bad_num_envs_raises(kind, n):
+    with pytest.raises(ValueError, match="num_envs"):
+        _vec(kind, n=n)
+
+
+def test_make_vec_with_zero_envs_raises():
+    with pytest.raises(ValueError, match="num_envs"):
+        gym.make_vec(ENV_ID, num_envs=0, vectorization_mode="vector_entry_point")
+
+
+@pytest.mark.parametrize("mode", ["foo", "NEXT_STEP", "disabled", AutoresetMode.DISABLED, None])
+def test_unknown_autoreset_mode_raises(mode):
+    with pytest.raises(ValueError, match="autoreset_mode") as exc:
+        DDMRFaultVectorEnv(2, autoreset_mode=mode)
+    assert "next_step" in str(exc.value) and "same_step" in str(exc.value), "the message lists what is allowed"
+
+
+def test_core_batch_rejects_bad_mode_and_size():
+    cfg = ddmr_env.env.build_config()
+    with pytest.raises(ValueError, match="autoreset_mode"):
+        ddmr_env._core.Batch(cfg, "random", 2, "foo")
+    with pytest.raises(ValueError, match="num_envs"):
+        ddmr_env._core.Batch(cfg, "random", 0)
+
+
+def test_vector_reset_options_and_render_mode_rejected():
+    vec = DDMRFaultVectorEnv(2)
+    with pytest.raises(ValueError, match="options"):
+        vec.reset(seed=0, options={"scenario": "paper"})
+    with pytest.raises(ValueError, match="render"):
+        DDMRFaultVectorEnv(2, render_mode="rgb_array")
+    with pytest.raises(ValueError, match="action_mode"):
+        DDMRFaultVectorEnv(2, action_mode="speeds")
+
+
+# --- serial vs parallel --------------------------------------------------------------
+
+
+def _rollout(vec, seed, steps, a_dim):
+    rng = np.random.default_rng(seed)
+    out = [vec.reset(seed=seed)]
+    for _ in range(steps):
+        out.append(vec.step(rng.uniform(-1.2, 1.2, (vec.num_envs, a_dim)).astype(np.float32)))
+    return out
+
+
+@pytest.mark.parametrize("mode", MODES)
+def test_num_threads_do_not_change_the_numbers(mode):
+    kw = dict(autoreset_mode=mode, scenario="random", episode_seconds=1.0, action_mode="torques")
+    runs = {
+        th: _rollout(DDMRFaultVectorEnv(64, num_threads=th, **kw), 31, 45, 2) for th in (1, 2, 0)
+    }
+    assert_same(runs[1], runs[2], "num_threads 1 vs 2")
+    assert_same(runs[1], runs[0], "num_threads 1 vs 0 (all cores)")
+    # ... and the first envs of the parallel batch equal a serial batch of 3 (N < 4).
+    small = _rollout(DDMRFaultVectorEnv(3, num_threads=1, **kw), 31, 0, 2)
+    assert_arr(small[0][0], runs[2][0][0][:3], "reset obs")
+
+
+def test_parallel_batch_prefix_equals_small_serial_batch():
+    kw = dict(autoreset_mode="same_step", episode_seconds=1.0)
+    big = DDMRFaultVectorEnv(64, num_threads=2, **kw)
+    small = DDMRFaultVectorEnv(3, num_threads=1, **kw)
+    assert_arr(big.reset(seed=8)[0][:3], small.reset(seed=8)[0], "reset")
+    rng = np.random.default_rng(8)
+    for t in range(45):
+        acts = rng.uniform(-1, 1, (64, 3)).astype(np.float32)
+        bo, br, bte, btr, bi = big.step(acts)
+        so, sr, ste, stru, si = small.step(acts[:3])
+        for name, x, y in (("obs", bo[:3], so), ("reward", br[:3], sr), ("term", bte[:3], ste), ("trunc", btr[:3], stru)):
+            assert_arr(x, y, f"step {t} {name}")
+        assert_arr(bi["pose"][:3], si["pose"], f"step {t} pose")
+
+
+def test_sb3_num_threads_do_not_change_the_numbers():
+    from ddmr_env.sb3 import DDMRVecEnv
+
+    def run(th):
+        v = DDMRVecEnv(64, num_threads=th, full_info=True, episode_seconds=1.0)
+        v.seed(3)
+        out = [v.reset()]
+        rng = np.random.default_rng(3)
+        for _ in range(25):
+            out.append(v.step(rng.uniform(-1, 1, (64, 3)).astype(np.float32)))
+        return out
+
+    assert_same(run(1), run(2))
