@@ -36,6 +36,7 @@ import os
 import sys
 import time
 import typing
+import warnings
 import zipfile
 from dataclasses import dataclass, field
 from typing import Any, Callable, Dict, List, Optional
@@ -66,6 +67,8 @@ class Args:
     """how many of each suite's first episodes the time-series figures show"""
     device: str = "cpu"
     """torch device to load the models on"""
+    torch_threads: int = 1
+    """torch CPU threads for model inference (one is fastest for single-observation MLPs)"""
     progress: bool = False
     """show a tqdm bar per (policy, suite)"""
 
@@ -132,11 +135,25 @@ class PolicySpec:
 
 
 def _read_config(model_path: str) -> dict:
-    path = os.path.join(os.path.dirname(os.path.abspath(model_path)), "config.json")
-    if not os.path.exists(path):
-        return {}
-    with open(path) as f:
-        return json.load(f)
+    """config.json beside the model, or one level up (a train.py checkpoint lives in
+    RUN/checkpoints/model_N_steps.zip)."""
+    d = os.path.dirname(os.path.abspath(model_path))
+    for path in (os.path.join(d, "config.json"), os.path.join(os.path.dirname(d), "config.json")):
+        if os.path.exists(path):
+            with open(path) as f:
+                return json.load(f)
+    return {}
+
+
+def _vecnormalize_path(model_path: str) -> Optional[str]:
+    """vecnormalize.pkl beside the model, or SB3's CheckpointCallback name for
+    model_N_steps.zip (model_vecnormalize_N_steps.pkl)."""
+    d, stem = os.path.dirname(model_path), os.path.splitext(os.path.basename(model_path))[0]
+    cands = [os.path.join(d, "vecnormalize.pkl")]
+    if stem.endswith("_steps") and "_" in stem:
+        prefix, steps = stem[: -len("_steps")].rsplit("_", 1)
+        cands.insert(0, os.path.join(d, f"{prefix}_vecnormalize_{steps}_steps.pkl"))
+    return next((c for c in cands if os.path.exists(c)), None)
 
 
 def _config_env_kwargs(cfg: dict) -> dict:
@@ -174,6 +191,7 @@ def _zip_algo(model_path: str) -> Optional[str]:
 def load_model(path: str, args: Args) -> PolicySpec:
     """A saved model with its config.json env kwargs and frozen VecNormalize."""
     import stable_baselines3 as sb3
+    import torch
     from stable_baselines3.common.vec_env import VecNormalize
 
     from ddmr_env.sb3 import DDMRVecEnv
@@ -188,23 +206,28 @@ def load_model(path: str, args: Args) -> PolicySpec:
     algo = _config_algo(cfg) or args.algo or _zip_algo(path)
     if algo not in ALGOS:
         raise ValueError(f"{path}: cannot tell the algorithm (got {algo!r}); pass --algo among {list(ALGOS)}")
+    if args.torch_threads > 0:
+        torch.set_num_threads(args.torch_threads)
     model = getattr(sb3, algo.upper()).load(path, device=args.device)
     obs_transform = None
-    vn_path = os.path.join(os.path.dirname(path), "vecnormalize.pkl")
-    if os.path.exists(vn_path):
-        dummy = DDMRVecEnv(1, scenario="paper", **env_kwargs)
-        vn = VecNormalize.load(vn_path, dummy)
+    vn_path = _vecnormalize_path(path)
+    if vn_path is not None:
+        with warnings.catch_warnings():  # SB3 complains that the native VecEnv has no render_mode
+            warnings.filterwarnings("ignore", message=".*render_mode.*")
+            vn = VecNormalize.load(vn_path, DDMRVecEnv(1, scenario="paper", **env_kwargs))
         vn.training = False
         vn.norm_reward = False
         obs_transform = vn.normalize_obs
-    run = os.path.basename(os.path.dirname(os.path.abspath(path)))
+    d = os.path.dirname(os.path.abspath(path))
+    run = os.path.basename(os.path.dirname(d)) + "/" + os.path.basename(d) if os.path.basename(d) == "checkpoints" \
+        else os.path.basename(d)
     stem = os.path.splitext(os.path.basename(path))[0]
     label = run if stem == "model" else f"{run}/{stem}"
     return PolicySpec(
         label=label, policy=model, env_kwargs=env_kwargs, kind="model",
         controller=env_kwargs.get("inner_controller", "asmc"), gain_source="agent",
         obs_transform=obs_transform, source=os.path.abspath(path),
-    )
+    )  # vn_path, if any, is where obs_transform's statistics came from
 
 
 def build_policies(args: Args) -> List[PolicySpec]:
@@ -359,8 +382,14 @@ def _episode_title(e: dict, entry: dict) -> str:
     if f is None:
         fault = "no fault"
     else:
-        ks = f"k=({f.get('k_R', float('nan')):.2f}, {f.get('k_L', float('nan')):.2f})" if "k_R" in f else ""
-        fault = f"{f['kind']} {ks} at {f['onset']:.1f} s"
+        kind = f["kind"]
+        if kind == "stuck":
+            what = f"{f.get('stuck_wheel', '?')} wheel"
+        elif kind == "bias":
+            what = f"bias=({f.get('bias_R', float('nan')):.2f}, {f.get('bias_L', float('nan')):.2f}) N m"
+        else:
+            what = f"k=({f.get('k_R', float('nan')):.2f}, {f.get('k_L', float('nan')):.2f})"
+        fault = f"{kind} {what} at {f['onset']:.1f} s"
     return f"{e['name']}: {e['reference']}\n{fault}"
 
 
@@ -397,6 +426,21 @@ def _finish(fig, axes, specs, styles, title, path):
     fig.tight_layout(rect=(0, legend_in / fig.get_figheight(), 1, 0.97))
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def _gain_axis(ax):
+    """Log scale when the plotted gains span more than 3x (an agent's K0/10..10 K0), else
+    linear without offset (the NN tuner moves K by fractions of a percent)."""
+    from matplotlib.ticker import ScalarFormatter
+
+    ys = np.concatenate([ln.get_ydata() for ln in ax.get_lines() if len(ln.get_ydata()) > 2] or [np.ones(1)])
+    ys = ys[np.isfinite(ys) & (ys > 0)]
+    if len(ys) and ys.max() / ys.min() > 3:
+        ax.set_yscale("log")
+    else:
+        fmt = ScalarFormatter(useOffset=False)
+        fmt.set_scientific(False)
+        ax.yaxis.set_major_formatter(fmt)
 
 
 def _mark_onset(ax, onset, label=True):
@@ -446,7 +490,7 @@ def plot_series(path, specs, results, entries, styles, suite, rows, title):
                 ax.plot(tr["t"], fn(tr), **styles[s.label])
             _mark_onset(ax, onset)
             if logy:
-                ax.set_yscale("log")
+                _gain_axis(ax)
             if j == 0:
                 ax.set_ylabel(ylabel)
             if i == 0:
@@ -524,7 +568,7 @@ def write_figures(out_dir, specs, results, suite, args) -> Dict[str, str]:
         "torques": ("Applied wheel torques", [
             ("τ_R [N m]", lambda tr: tr["torques"][:, 0], False),
             ("τ_L [N m]", lambda tr: tr["torques"][:, 1], False)]),
-        "gains": ("Kinematic gains (log scale)", [
+        "gains": ("Kinematic gains", [
             ("K_x", lambda tr: tr["gains"][:, 0], True),
             ("K_y", lambda tr: tr["gains"][:, 1], True),
             ("K_θ", lambda tr: tr["gains"][:, 2], True)]),
