@@ -6,7 +6,10 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.ddmr-deps
 export VIRTUAL_ENV := $(abspath $(VENV))
 
-.PHONY: demo test rust-test py-test build bench paper clean
+.PHONY: demo test rust-test py-test build bench train paper clean
+
+# The shipped policy training/models/ppo_gains was made by `make train` (about 10 min on 2 cores).
+TRAIN_ARGS ?= --algo ppo --action-mode gains --seed 0 --total-timesteps 600000 --target-kl 0.03
 
 $(STAMP): pyproject.toml
 	python3 -m venv $(VENV)
@@ -18,9 +21,12 @@ $(STAMP): pyproject.toml
 build: $(STAMP)
 	$(VENV)/bin/maturin develop --release --extras test --quiet
 
+# The main job: the shipped PPO gain scheduler against fixed gains and the NN tuner
+# (under ASMC, SMC, PID) on the paper, test and ood suites, plus a rendered episode.
 demo: build
-	cargo run --release --example paper
-	$(PY) -m ddmr_env.demo --out runs/demo
+	$(PY) -m ddmr_env.demo --out runs/demo/render
+	$(PY) training/evaluate.py --models training/models/ppo_gains/model.zip --suites paper test ood --out runs/demo
+	@echo "report: runs/demo/report.md"
 
 test: build rust-test py-test
 
@@ -32,6 +38,12 @@ py-test: build
 
 bench:
 	cargo bench --bench episode
+
+train: build
+	$(PY) training/train.py $(TRAIN_ARGS) --export training/models/ppo_gains
+
+paper: build
+	$(PY) training/reproduce_paper.py --out runs/paper
 
 clean:
 	rm -rf $(VENV) target runs out

@@ -328,8 +328,10 @@ impl Batch {
                 })
         };
         match &self.pool {
-            Some(p) => p.install(|| work(&mut self.slots)),
-            None => work(&mut self.slots),
+            // Small batches run on the calling thread: handing them to the pool only
+            // adds a thread hop.
+            Some(p) if n >= PARALLEL_MIN_ENVS => p.install(|| work(&mut self.slots)),
+            _ => work(&mut self.slots),
         }
     }
 

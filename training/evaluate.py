@@ -601,6 +601,7 @@ def main(argv: Optional[List[str]] = None) -> dict:
     os.makedirs(args.out, exist_ok=True)
     outputs: dict = {}
     summary = []
+    all_results: Dict[str, Dict[str, dict]] = {}
     for suite in args.suites:
         name = os.path.splitext(os.path.basename(suite))[0]
         d = os.path.join(args.out, name)
@@ -619,17 +620,68 @@ def main(argv: Optional[List[str]] = None) -> dict:
         print(table)
         summary.append(f"## {name}\n\n{table}")
         outputs[name] = paths
+        all_results[name] = results
     outputs["summary"] = os.path.join(args.out, "summary.md")
     with open(outputs["summary"], "w") as f:
         f.write("# Evaluation\n\n" + "\n".join(summary))
+    outputs["report"] = os.path.join(args.out, "report.md")
+    with open(outputs["report"], "w") as f:
+        f.write(report(specs, all_results, outputs, args, argv, time.perf_counter() - t_start))
     print(f"done in {time.perf_counter() - t_start:.1f} s; wrote:")
     for name, paths in outputs.items():
-        if name == "summary":
+        if name in ("summary", "report"):
             continue
         print(f"  {name}: {paths['table']}, {paths['csv']}, {paths['json']}")
         print("         " + ", ".join(paths["figures"].values()))
     print(f"  summary: {outputs['summary']}")
+    print(f"report: {outputs['report']}")
     return outputs
+
+
+#: The issue's target for a learned policy against the NN tuner (ASMC) on `test`.
+TARGET_RMSE_REDUCTION = 0.25
+TARGET_EFFORT_RATIO = 1.5
+
+
+def target_check(model: dict, nn: dict) -> List[str]:
+    """Lines comparing a model's aggregate with the NN tuner's: position RMSE at least
+    25 % lower, no more divergences, at most 1.5x the effort."""
+    a, b = model["aggregate"], nn["aggregate"]
+    red = 1.0 - a["rmse_position"]["mean"] / b["rmse_position"]["mean"]
+    eff = a["effort"]["mean"] / b["effort"]["mean"]
+    div_a, div_b = a["diverged"]["count"], b["diverged"]["count"]
+    ok = lambda c: "met" if c else "NOT met"  # noqa: E731
+    return [
+        f"- mean position RMSE {a['rmse_position']['mean']:.4f} m vs {b['rmse_position']['mean']:.4f} m: "
+        f"{100 * red:.1f} % lower (target ≥ {100 * TARGET_RMSE_REDUCTION:.0f} %: {ok(red >= TARGET_RMSE_REDUCTION)})",
+        f"- divergences {div_a} vs {div_b} (target: no more: {ok(div_a <= div_b)})",
+        f"- mean effort {a['effort']['mean']:.0f} vs {b['effort']['mean']:.0f} N²m²s: {eff:.2f}× "
+        f"(target ≤ {TARGET_EFFORT_RATIO}×: {ok(eff <= TARGET_EFFORT_RATIO)})",
+    ]
+
+
+def report(specs, all_results, outputs, args, argv, seconds) -> str:
+    """report.md: every suite's table, the target check of each model against the NN
+    tuner under ASMC, and the figures."""
+    import ddmr_env
+
+    lines = ["# ddmr-env evaluation report", "",
+             f"Command: `python training/evaluate.py {' '.join(argv if argv is not None else sys.argv[1:])}` "
+             f"(ddmr_env {ddmr_env.__version__}, {seconds:.0f} s).", "",
+             "Every policy ran on exactly the same suite entries (scenario and reset seed). "
+             "The baselines close the paper's loop with fixed gains K0 or the paper's NN tuner.", ""]
+    models = [s for s in specs if s.kind != "baseline"]
+    for name, results in all_results.items():
+        lines += [f"## Suite `{name}`", "", open(outputs[name]["table"]).read().rstrip(), ""]
+        nn = results.get("nn_tuner / ASMC")
+        for m in models:
+            if nn is not None and m.label in results:
+                lines += [f"**{m.label} vs nn_tuner / ASMC on `{name}`:**", ""]
+                lines += target_check(results[m.label], nn) + [""]
+        for key, path in outputs[name]["figures"].items():
+            lines.append(f"![{name} {key}]({os.path.relpath(path, args.out)})")
+        lines.append("")
+    return "\n".join(lines) + "\n"
 
 
 if __name__ == "__main__":

@@ -71,6 +71,12 @@ class Args:
     """PPO: epochs per rollout"""
     ent_coef: float = 0.0
     """PPO: entropy bonus"""
+    log_std_init: float = -1.0
+    """PPO/SAC: initial log std of the Gaussian policy (−1: std 0.37 in the [−1, 1] action box)"""
+    clip_range: float = 0.2
+    """PPO: clipping parameter"""
+    target_kl: Optional[float] = None
+    """PPO: stop an update early past this KL (None: never)"""
     buffer_size: int = 300_000
     """SAC/TD3: replay buffer size"""
     learning_starts: int = 5_000
@@ -89,6 +95,9 @@ class Args:
     """torch CPU threads (1 leaves the other core to the simulation)"""
     progress_bar: bool = True
     """SB3's progress bar (tqdm/rich)"""
+    export: Optional[str] = None
+    """after training, copy the best validation model, its VecNormalize stats and the
+    config into this directory (how training/models/ppo_gains was made)"""
 
 
 def parse_args(argv=None) -> Args:
@@ -101,7 +110,7 @@ def parse_args(argv=None) -> Args:
         elif f.name == "net_arch":
             p.add_argument(flag, type=int, nargs="+", default=default)
         else:
-            typ = {"int": int, "float": float, "str": str}.get(str(f.type), str)
+            typ = {"int": int, "float": float, "str": str, "Optional[float]": float}.get(str(f.type), str)
             p.add_argument(flag, type=typ, default=default)
     return Args(**vars(p.parse_args(argv)))
 
@@ -164,7 +173,17 @@ def main(argv=None) -> str:
     import ddmr_env  # noqa: F401
     from ddmr_env.suites import load_suite
     from stable_baselines3 import PPO, SAC, TD3
-    from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback, EvalCallback
+    from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback, EvalCallback
+
+    class SaveNormalizationOnBest(BaseCallback):
+        """Saves the VecNormalize statistics next to EvalCallback's best model, so the
+        best model can be used without the run's last statistics."""
+
+        def _on_step(self) -> bool:
+            vn = self.model.get_vec_normalize_env()
+            if vn is not None:
+                vn.save(os.path.join(run_dir, "best", "vecnormalize.pkl"))
+            return True
     from stable_baselines3.common.utils import set_random_seed
     from stable_baselines3.common.vec_env import VecNormalize
 
@@ -199,12 +218,15 @@ def main(argv=None) -> str:
         if args.normalize:
             venv = VecNormalize(venv, norm_obs=True, norm_reward=True, gamma=args.gamma)
         policy_kwargs = dict(net_arch=list(args.net_arch))
+        if args.algo in ("ppo", "sac"):
+            policy_kwargs["log_std_init"] = args.log_std_init
         common = dict(learning_rate=args.learning_rate, gamma=args.gamma, batch_size=args.batch_size,
                       seed=args.seed, device="cpu", verbose=0, tensorboard_log=os.path.join(run_dir, "tb"),
                       policy_kwargs=policy_kwargs)
         if args.algo == "ppo":
             model = PPO("MlpPolicy", venv, n_steps=args.n_steps, n_epochs=args.n_epochs,
-                        ent_coef=args.ent_coef, **common)
+                        ent_coef=args.ent_coef, clip_range=args.clip_range, target_kl=args.target_kl,
+                        **common)
         else:
             model = Algo("MlpPolicy", venv, buffer_size=args.buffer_size,
                          learning_starts=args.learning_starts, **common)
@@ -219,7 +241,8 @@ def main(argv=None) -> str:
         callbacks.append(EvalCallback(
             eval_env, n_eval_episodes=len(load_suite("validation")),
             eval_freq=max(args.eval_freq // per_call, 1), best_model_save_path=os.path.join(run_dir, "best"),
-            log_path=os.path.join(run_dir, "eval"), deterministic=True))
+            log_path=os.path.join(run_dir, "eval"), deterministic=True,
+            callback_on_new_best=SaveNormalizationOnBest()))
     remaining = args.total_timesteps - model.num_timesteps
     if remaining > 0:
         model.learn(remaining, callback=CallbackList(callbacks), progress_bar=args.progress_bar,
@@ -228,7 +251,34 @@ def main(argv=None) -> str:
     if args.normalize:
         model.get_vec_normalize_env().save(os.path.join(run_dir, "vecnormalize.pkl"))
     print(f"trained {model.num_timesteps} steps; run directory: {run_dir}")
+    if args.export:
+        export(run_dir, args.export, argv)
     return run_dir
+
+
+def export(run_dir: str, dest: str, argv) -> None:
+    """Copies the best validation model (or the final one without evaluation) with its
+    normalisation statistics and config into `dest`."""
+    import shutil
+
+    os.makedirs(dest, exist_ok=True)
+    best = os.path.join(run_dir, "best", "best_model.zip")
+    src_model = best if os.path.exists(best) else os.path.join(run_dir, "model.zip")
+    src_vn = os.path.join(run_dir, "best", "vecnormalize.pkl") if os.path.exists(best) else os.path.join(run_dir, "vecnormalize.pkl")
+    shutil.copy(src_model, os.path.join(dest, "model.zip"))
+    if os.path.exists(src_vn):
+        shutil.copy(src_vn, os.path.join(dest, "vecnormalize.pkl"))
+    shutil.copy(os.path.join(run_dir, "config.json"), os.path.join(dest, "config.json"))
+    evals = os.path.join(run_dir, "eval", "evaluations.npz")
+    lines = [f"command: python training/train.py {' '.join(argv if argv is not None else sys.argv[1:])}",
+             f"run directory: {run_dir}", f"model: {os.path.relpath(src_model, run_dir)}"]
+    if os.path.exists(evals):
+        d = np.load(evals)
+        lines.append("validation mean return by step: " + ", ".join(
+            f"{int(t)}: {r:.2f}" for t, r in zip(d["timesteps"], d["results"].mean(axis=1))))
+    with open(os.path.join(dest, "provenance.txt"), "w") as f:
+        f.write("\n".join(lines) + "\n")
+    print(f"exported {src_model} to {dest}")
 
 
 if __name__ == "__main__":

@@ -1,0 +1,644 @@
+"""Throughput benchmark of ddmr_env, from the bare Rust loop up to SB3 PPO.
+
+Prints ONE Markdown table (and writes it to ``--out``, default
+``benchmarks/results.md``), every number measured in this run, with the machine,
+the load average and the exact command at the top, and the project's performance
+targets (PASS/MISS) next to the measured values:
+
+  1. Rust loop (``_core.Sim(...).run_episode``): ns per 1 ms RK4 physics step,
+     ASMC with fixed gains K0 and with the NN tuner (paper scenario), plus the same
+     kernel on the ``random`` scenario (what the vector env steps), min and median.
+  2. the pure-Python loop (benchmarks/pure_python_loop.py, ASMC fixed): steps/s,
+     ns/step and the Rust speed-up over it.
+  3. one ``gymnasium.make("DDMRFault-v0", scenario="paper", gain_source="fixed")``:
+     control steps/s, simulated s per wall s, and the Python overhead of a step =
+     (full wrapped ``env.step``) − (``env.unwrapped.core.step`` alone), measured in
+     interleaved pairs.
+  4. ``DDMRFaultVectorEnv`` (full_info=False, scenario="random") at N = 1, 16, 256,
+     4096 on 1 and 2 threads: env-steps/s, 2-vs-1 thread scaling, per-thread rate
+     relative to the bare kernel (1 / (50 × ns per physics step), the random-scenario
+     kernel timed alongside); full_info=True at N = 256.
+  5. ``gymnasium.make_vec(..., vectorization_mode="sync")`` at N = 16.
+  6. SB3 PPO frames/s with DDMRVecEnv(8), DummyVecEnv of 8 gym.make envs and a
+     zero-cost env with the same spaces, same hyperparameters for all.
+
+Usage (from the repository root):
+    .venv/bin/python benchmarks/bench_env.py            # full run, ~2-6 min on 2 cores
+    .venv/bin/python benchmarks/bench_env.py --quick    # smoke test, < 60 s
+    .venv/bin/python benchmarks/bench_env.py --out /tmp/results.md
+
+Timing: time.perf_counter, warm-ups before every measurement, medians of repeats
+(minimum shown where it is informative). Quantities that are compared (Rust vs
+Python, env.step vs core.step vs kernel, T=1 vs T=2 vs the bare kernel, the PPO rows)
+are measured in interleaved rounds and their ratios/differences taken per round, so
+that load from other processes hits both sides alike; targets are judged on the
+medians of those. The header records the load: os.getloadavg(), the CPU other
+processes used during the run (/proc/stat), and how many cores two busy threads could
+actually obtain (if ~1, no 2-thread row can scale, whatever the code does).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import shlex
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+
+import gymnasium as gym  # noqa: E402
+
+import ddmr_env  # noqa: E402,F401  (registers DDMRFault-v0)
+from ddmr_env import _core  # noqa: E402
+
+import pure_python_loop  # noqa: E402
+
+EPISODE_SECONDS = 20.0
+PHYSICS_DT = 1e-3
+CONTROL_PERIOD = 0.05
+PHYS_PER_CONTROL = int(round(CONTROL_PERIOD / PHYSICS_DT))  # 50
+CONTROL_PER_EPISODE = int(round(EPISODE_SECONDS / CONTROL_PERIOD))  # 400
+
+# PPO hyperparameters, identical for every PPO row.
+PPO_KW = dict(n_steps=256, batch_size=256, n_epochs=10, learning_rate=3e-4, gamma=0.99)
+PPO_ENVS = 8
+
+# The project's targets.
+T_NS_PER_STEP = 150.0
+T_SPEEDUP = 300.0
+T_OVERHEAD_US = 2.0
+T_SCALING = 1.7
+T_KERNEL_FRAC = 0.90
+T_PPO_FRAC = 0.90
+
+
+# ----------------------------------------------------------------------------------
+# helpers
+# ----------------------------------------------------------------------------------
+def log(msg: str) -> None:
+    print(msg, file=sys.stderr, flush=True)
+
+
+def sig(x: float) -> str:
+    """A rate or duration with ~3 significant digits, thousands separated."""
+    if x != x:
+        return "n/a"
+    if abs(x) >= 100:
+        return f"{x:,.0f}"
+    if abs(x) >= 10:
+        return f"{x:.1f}"
+    return f"{x:.2f}"
+
+
+def status(ok: bool) -> str:
+    return "**PASS**" if ok else "**MISS**"
+
+
+def cpu_model() -> str:
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.lower().startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown"
+
+
+def interleaved_rates(fns: dict, items_per_call: int, repeats: int, target_s: float,
+                      warmup_s: float) -> dict:
+    """Rates (items/s) of several step functions measured in interleaved blocks, so that
+    load drift hits them alike: warm each up for ``warmup_s`` (which also calibrates a
+    block of about ``target_s``), then ``repeats`` rounds of one timed block per function
+    (order alternating between rounds). Returns per function the list of block rates."""
+    n_calls = {}
+    for name, fn in fns.items():
+        t0 = time.perf_counter()
+        calls = 0
+        while True:
+            fn()
+            calls += 1
+            el = time.perf_counter() - t0
+            if el >= warmup_s:
+                break
+        n_calls[name] = max(1, int(round(target_s / (el / calls))))
+    rates = {name: [] for name in fns}
+    names = list(fns)
+    for rep in range(repeats):
+        for name in (names if rep % 2 == 0 else names[::-1]):
+            fn, k = fns[name], n_calls[name]
+            items = 0
+            t = time.perf_counter()
+            for _ in range(k):
+                got = fn()
+                items += got if isinstance(got, (int, float)) else items_per_call
+            rates[name].append(items / (time.perf_counter() - t))
+    return rates
+
+
+def kernel_episode_fn(scenario: str, gain_source: str):
+    """A step function for ``interleaved_rates``: one bare-kernel episode
+    (``Sim.run_episode``) per call, returning the control steps it simulated."""
+    cfg = json.dumps({"gain_source": gain_source, "episode_seconds": EPISODE_SECONDS,
+                      "physics_dt": PHYSICS_DT, "control_period": CONTROL_PERIOD})
+    sim = _core.Sim(cfg, scenario)
+    state = {"seed": 10_000}
+
+    def fn():
+        state["seed"] += 1
+        sim.reset(state["seed"])
+        m = sim.run_episode([0.0, 0.0, 0.0])
+        return float(m.get("duration", EPISODE_SECONDS)) / CONTROL_PERIOD
+
+    return fn
+
+
+def med(xs) -> float:
+    return statistics.median(xs)
+
+
+def med_ratio(a, b) -> float:
+    """Median over rounds of a[i] / b[i] (paired, interleaved blocks)."""
+    return statistics.median([x / y for x, y in zip(a, b)])
+
+
+# ----------------------------------------------------------------------------------
+# 1. Rust loop
+# ----------------------------------------------------------------------------------
+def _kernel_sim(gain_source: str, scenario: str):
+    cfg = json.dumps({"gain_source": gain_source, "episode_seconds": EPISODE_SECONDS,
+                      "physics_dt": PHYSICS_DT, "control_period": CONTROL_PERIOD})
+    return _core.Sim(cfg, scenario)
+
+
+def _kernel_ns(sim, seed: int):
+    """ns per physics step of one ``run_episode`` (reset not timed) and whether it diverged."""
+    sim.reset(seed)
+    t = time.perf_counter()
+    m = sim.run_episode([0.0, 0.0, 0.0])
+    dt = time.perf_counter() - t
+    # Divergence ends an episode early: count the steps actually taken.
+    steps = float(m.get("duration", EPISODE_SECONDS)) / PHYSICS_DT
+    return dt * 1e9 / max(steps, 1.0), bool(m.get("diverged"))
+
+
+def bench_rust_kernels(variants: dict, episodes: int, warmup: int) -> dict:
+    """``variants[name] = (gain_source, scenario)``; one episode of each per round,
+    rotating the order, so that load drift hits all alike."""
+    sims = {k: _kernel_sim(*v) for k, v in variants.items()}
+    ns: dict = {k: [] for k in sims}
+    div = {k: 0 for k in sims}
+    names = list(sims)
+    for ep in range(warmup + episodes):
+        r = ep % len(names)
+        for k in names[r:] + names[:r]:
+            x, d = _kernel_ns(sims[k], ep)
+            if ep >= warmup:
+                ns[k].append(x)
+                div[k] += d
+    return {k: {"min": min(v), "median": med(v), "episodes": episodes, "diverged": div[k], "ns": v}
+            for k, v in ns.items()}
+
+
+# ----------------------------------------------------------------------------------
+# 2. pure Python loop
+# ----------------------------------------------------------------------------------
+def bench_pure_python(seconds: float, repeats: int, rust_episodes: int) -> dict:
+    """Pure-Python episodes of ``seconds``, each followed (or preceded, alternately) by
+    ``rust_episodes`` bare-kernel episodes (ASMC fixed, paper): speed-up per round."""
+    sim = _kernel_sim("fixed", "paper")
+    pure_python_loop.run_episode("asmc", min(seconds, 1.0), PHYSICS_DT)  # warm-up
+    _kernel_ns(sim, 0)
+    py_ns, rs_ns, sps = [], [], []
+
+    def rust():
+        return med([_kernel_ns(sim, k)[0] for k in range(rust_episodes)])
+
+    for rep in range(repeats):
+        if rep % 2:
+            rs_ns.append(rust())
+        r = pure_python_loop.run_episode("asmc", seconds, PHYSICS_DT, gain_source="fixed")
+        py_ns.append(r["wall_seconds"] * 1e9 / r["physics_steps"])
+        sps.append(r["physics_steps"] / r["wall_seconds"])
+        if rep % 2 == 0:
+            rs_ns.append(rust())
+    return {"min": min(py_ns), "median": med(py_ns), "sps": med(sps), "repeats": repeats,
+            "seconds": seconds, "rust_ns": med(rs_ns),
+            "speedup": med([p / r for p, r in zip(py_ns, rs_ns)]),
+            "speedup_min": min(py_ns) / min(rs_ns)}
+
+
+# ----------------------------------------------------------------------------------
+# 3. single env
+# ----------------------------------------------------------------------------------
+def bench_single_env(pairs: int, warmup: int) -> dict:
+    """Per control step: the full wrapped ``env.step``, ``core.step`` alone, and the bare
+    kernel (``run_episode`` / 400), in interleaved 400-step episodes (rotating order)."""
+    env = gym.make("DDMRFault-v0", scenario="paper", gain_source="fixed")
+    core = env.unwrapped.core
+    a32 = np.zeros(env.action_space.shape, np.float32)  # what a policy hands over
+    a64 = np.zeros(env.action_space.shape, np.float64)
+    n = CONTROL_PER_EPISODE
+    ksim = _core.Sim(json.dumps({"gain_source": "fixed"}), "paper")
+
+    def full_episode(seed):
+        env.reset(seed=seed)
+        step = env.step
+        t = time.perf_counter()
+        for _ in range(n):
+            step(a32)
+        return (time.perf_counter() - t) / n * 1e6
+
+    def core_episode(seed):
+        core.reset(seed)
+        step = core.step
+        t = time.perf_counter()
+        for _ in range(n):
+            step(a64)
+        return (time.perf_counter() - t) / n * 1e6
+
+    def kernel_episode(seed):
+        ksim.reset(seed)
+        t = time.perf_counter()
+        ksim.run_episode([0.0, 0.0, 0.0])
+        return (time.perf_counter() - t) / n * 1e6
+
+    fns = (full_episode, core_episode, kernel_episode)
+    for k in range(warmup):
+        for f in fns:
+            f(k)
+    res: dict = {f: [] for f in fns}
+    for k in range(pairs):
+        order = fns[k % 3:] + fns[:k % 3]
+        for f in order:
+            res[f].append(f(k))
+    env.close()
+    full_us, core_us, kern_us = res[full_episode], res[core_episode], res[kernel_episode]
+    return {
+        "full_us": med(full_us), "full_us_min": min(full_us),
+        "core_us": med(core_us), "core_us_min": min(core_us),
+        "kern_us": med(kern_us), "kern_us_min": min(kern_us),
+        "overhead_us": med([f - c for f, c in zip(full_us, core_us)]),
+        "overhead_us_minpair": min(full_us) - min(core_us),
+        "binding_us": med([c - k for c, k in zip(core_us, kern_us)]),
+        "binding_us_minpair": min(core_us) - min(kern_us),
+        "total_us": med([f - k for f, k in zip(full_us, kern_us)]),
+        "pairs": pairs,
+    }
+
+
+# ----------------------------------------------------------------------------------
+# 4./5. vector envs
+# ----------------------------------------------------------------------------------
+def bench_vector(n: int, variants: dict, repeats: int, target_s: float, warmup_s: float) -> dict:
+    """``DDMRFaultVectorEnv(n, scenario="random", **kw)`` for each ``variants[name] = kw``,
+    measured interleaved. Returns name -> list of env-steps/s."""
+    fns, envs = {}, []
+    for name, kw in variants.items():
+        venv = ddmr_env.DDMRFaultVectorEnv(n, scenario="random", **kw)
+        venv.reset(seed=0)
+        actions = np.zeros((n, venv.single_action_space.shape[0]), np.float32)
+        fns[name] = (lambda step, act: (lambda: step(act)))(venv.step, actions)
+        envs.append(venv)
+    fns["kernel"] = kernel_episode_fn("random", "agent")  # the bare kernel, same blocks
+    r = interleaved_rates(fns, n, repeats, target_s, warmup_s)
+    for venv in envs:
+        venv.close()
+    return r
+
+
+def bench_sync_vs_native(n: int, repeats: int, target_s: float, warmup_s: float) -> dict:
+    """gym.make_vec(sync) vs DDMRFaultVectorEnv (T = 1, 2) at the same N, interleaved."""
+    sync = gym.make_vec("DDMRFault-v0", num_envs=n, vectorization_mode="sync", scenario="random")
+    nat1 = ddmr_env.DDMRFaultVectorEnv(n, num_threads=1, full_info=False, scenario="random")
+    nat2 = ddmr_env.DDMRFaultVectorEnv(n, num_threads=2, full_info=False, scenario="random")
+    fns = {}
+    for name, venv in (("sync", sync), ("t1", nat1), ("t2", nat2)):
+        venv.reset(seed=0)
+        actions = np.zeros((n, venv.single_action_space.shape[0]), np.float32)
+        fns[name] = (lambda step, act: (lambda: step(act)))(venv.step, actions)
+    r = interleaved_rates(fns, n, repeats, target_s, warmup_s)
+    for venv in (sync, nat1, nat2):
+        venv.close()
+    return r
+
+
+# ----------------------------------------------------------------------------------
+# 6. SB3 PPO
+# ----------------------------------------------------------------------------------
+class ZeroCostEnv(gym.Env):
+    """Same spaces as DDMRFault-v0 (gains mode), no work: zeros, reward 0, 400-step
+    episodes (truncated) like the real env."""
+
+    metadata = {"render_modes": []}
+
+    def __init__(self, obs_space, act_space):
+        self.observation_space = obs_space
+        self.action_space = act_space
+        self.render_mode = None
+        self._obs = np.zeros(obs_space.shape, np.float32)
+        self._t = 0
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self._t = 0
+        return self._obs.copy(), {}
+
+    def step(self, action):
+        self._t += 1
+        return self._obs.copy(), 0.0, False, self._t >= CONTROL_PER_EPISODE, {}
+
+
+def bench_ppo(total_timesteps: int, repeats: int, torch_threads: int) -> dict:
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from ddmr_env.sb3 import DDMRVecEnv
+
+    torch.set_num_threads(torch_threads)
+    probe = gym.make("DDMRFault-v0")
+    obs_space, act_space = probe.observation_space, probe.action_space
+    probe.close()
+
+    makers = {
+        "ddmr": lambda: DDMRVecEnv(PPO_ENVS),
+        "ddmr_t1": lambda: DDMRVecEnv(PPO_ENVS, num_threads=1),
+        "dummy": lambda: DummyVecEnv([lambda: gym.make("DDMRFault-v0") for _ in range(PPO_ENVS)]),
+        "zero": lambda: DummyVecEnv([lambda: ZeroCostEnv(obs_space, act_space) for _ in range(PPO_ENVS)]),
+    }
+    venvs = {k: mk() for k, mk in makers.items()}
+
+    def run(venv, steps):
+        model = PPO("MlpPolicy", venv, device="cpu", seed=0, verbose=0, **PPO_KW)
+        t = time.perf_counter()
+        model.learn(steps)
+        dt = time.perf_counter() - t
+        return model.num_timesteps / dt
+
+    # Warm-up: torch kernels, allocator, each env once.
+    for v in venvs.values():
+        run(v, PPO_KW["n_steps"] * PPO_ENVS)
+    fps: dict = {k: [] for k in venvs}
+    for rep in range(repeats):
+        order = list(venvs) if rep % 2 == 0 else list(reversed(list(venvs)))
+        for k in order:
+            fps[k].append(run(venvs[k], total_timesteps))
+            log(f"  PPO {k}: {fps[k][-1]:,.0f} frames/s")
+    for v in venvs.values():
+        v.close()
+    out: dict = {k: statistics.median(v) for k, v in fps.items()}
+    out["fps"] = fps
+    out["ratios"] = {k: [a / z for a, z in zip(fps[k], fps["zero"])] for k in fps}
+    out["ratio_median"] = {k: med(v) for k, v in out["ratios"].items()}
+    return out
+
+
+# ----------------------------------------------------------------------------------
+# main
+# ----------------------------------------------------------------------------------
+def cpu_jiffies():
+    """(busy, total) CPU seconds of the whole machine from /proc/stat, or None."""
+    try:
+        with open("/proc/stat") as f:
+            v = [int(x) for x in f.readline().split()[1:]]
+    except (OSError, ValueError):
+        return None
+    hz = os.sysconf("SC_CLK_TCK")
+    idle = v[3] + (v[4] if len(v) > 4 else 0)
+    total = sum(v[:8])
+    return (total - idle) / hz, total / hz
+
+
+def cores_obtainable(threads: int = 2, seconds: float = 0.3) -> float:
+    """CPU seconds per wall second that ``threads`` GIL-free busy threads (hashlib on a
+    large buffer) obtain right now: ~2 on an idle 2-core machine, ~1 if other processes
+    hold a core. Tells whether a 2-thread scaling row could scale at all."""
+    import hashlib
+    import threading
+
+    buf = b"\0" * (4 << 20)
+    stop = time.perf_counter() + seconds
+
+    def burn():
+        while time.perf_counter() < stop:
+            hashlib.sha256(buf).digest()
+
+    o0, w0 = os.times(), time.perf_counter()
+    ts = [threading.Thread(target=burn) for _ in range(threads)]
+    for t in ts:
+        t.start()
+    for t in ts:
+        t.join()
+    o1, w = os.times(), time.perf_counter() - w0
+    return ((o1.user + o1.system) - (o0.user + o0.system)) / w
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--quick", action="store_true", help="shrink every measurement (smoke test, < 60 s)")
+    p.add_argument("--out", default=str(HERE / "results.md"), help="Markdown file to write (default: %(default)s)")
+    p.add_argument("--torch-threads", type=int, default=1, help="torch.set_num_threads for the PPO rows (default 1)")
+    args = p.parse_args(argv)
+    q = args.quick
+
+    t_start = time.perf_counter()
+    load0 = os.getloadavg()
+    probe0 = cores_obtainable()
+    cpu0, own0 = cpu_jiffies(), os.times()
+    ncpu = os.cpu_count() or 1
+    try:
+        naff = len(os.sched_getaffinity(0))
+    except AttributeError:
+        naff = ncpu
+
+    # Sizes: quick vs full.
+    K_EPIS = 12 if q else 150
+    PY_SECONDS, PY_REPS, PY_RUST = (2.0, 3, 3) if q else (20.0, 5, 15)
+    SE_EPIS = 12 if q else 90
+    V_REPS, V_TARGET, V_WARM = (3, 0.1, 0.08) if q else (5, 0.5, 0.3)
+    PPO_STEPS, PPO_REPS = (PPO_KW["n_steps"] * PPO_ENVS, 1) if q else (8 * PPO_KW["n_steps"] * PPO_ENVS, 3)
+
+    log("1. Rust kernel ...")
+    kern = bench_rust_kernels({"fixed": ("fixed", "paper"), "nn": ("nn_tuner", "paper"),
+                               "random": ("agent", "random")}, K_EPIS, 2)
+    k_fixed, k_nn, k_rand = kern["fixed"], kern["nn"], kern["random"]
+    log(f"   fixed {k_fixed['median']:.1f} ns, nn {k_nn['median']:.1f} ns, random {k_rand['median']:.1f} ns")
+
+    log("2. pure Python loop ...")
+    py = bench_pure_python(PY_SECONDS, PY_REPS, PY_RUST)
+    log(f"   {py['median']:.0f} ns/step, Rust {py['rust_ns']:.0f} ns/step, speed-up {py['speedup']:.1f}x")
+
+    log("3. single env ...")
+    se = bench_single_env(SE_EPIS, 2)
+    log(f"   env.step {se['full_us']:.2f} us, core.step {se['core_us']:.2f} us, kernel {se['kern_us']:.2f} us, "
+        f"overhead {se['overhead_us']:.2f} us")
+
+    log("4. DDMRFaultVectorEnv ...")
+    vec = {}
+    for n in (1, 16, 256, 4096):
+        vec[n] = bench_vector(n, {"t1": dict(num_threads=1, full_info=False),
+                                  "t2": dict(num_threads=2, full_info=False)}, V_REPS, V_TARGET, V_WARM)
+        log(f"   N={n:5d}: T=1 {med(vec[n]['t1']):,.0f}, T=2 {med(vec[n]['t2']):,.0f}, "
+            f"kernel {med(vec[n]['kernel']):,.0f} env-steps/s")
+    vec_fi = bench_vector(256, {f"{fi}{t}": dict(num_threads=t, full_info=fi == "fi")
+                                for t in (1, 2) for fi in ("no", "fi")}, V_REPS, V_TARGET, V_WARM)
+    log("   N=256 full_info: " + ", ".join(f"{k} {med(v):,.0f}" for k, v in vec_fi.items()))
+
+    log("5. SyncVectorEnv ...")
+    sync16 = bench_sync_vs_native(16, V_REPS, V_TARGET, V_WARM)
+    log(f"   N=16: sync {med(sync16['sync']):,.0f}, native T=1 {med(sync16['t1']):,.0f}, "
+        f"T=2 {med(sync16['t2']):,.0f} env-steps/s")
+
+    log("6. SB3 PPO ...")
+    ppo = bench_ppo(PPO_STEPS, PPO_REPS, args.torch_threads)
+
+    load1 = os.getloadavg()
+    cpu1, own1 = cpu_jiffies(), os.times()
+    probe1 = cores_obtainable()
+    total_s = time.perf_counter() - t_start
+    own_cpu = (own1.user + own1.system) - (own0.user + own0.system)
+    others = ((cpu1[0] - cpu0[0]) - own_cpu) / total_s if cpu0 and cpu1 else float("nan")
+
+    # --- derived numbers -----------------------------------------------------------
+    def rate(n, t):
+        return med(vec[n][f"t{t}"])
+
+    def eff(n, t):
+        """Per-thread rate / bare kernel rate, paired per round (the kernel blocks run
+        interleaved with the vector env's, on one thread)."""
+        return med_ratio([x / t for x in vec[n][f"t{t}"]], vec[n]["kernel"])
+
+    def scal(n):
+        return med_ratio(vec[n]["t2"], vec[n]["t1"])
+
+    import stable_baselines3
+    import torch
+
+    versions = (f"Python {platform.python_version()}, numpy {np.__version__}, torch {torch.__version__}, "
+                f"stable-baselines3 {stable_baselines3.__version__}, gymnasium {gym.__version__}, "
+                f"ddmr_env {ddmr_env.__version__}")
+    cmd = shlex.join(getattr(sys, "orig_argv", [sys.executable] + sys.argv))
+    mode = "quick: `--quick` smoke test, few repeats, short runs" if q else "full"
+    busy = max(load0[0], load1[0]) > 0.5 or others > 0.25 or min(probe0, probe1) < 1.8
+
+    lines = []
+    lines.append(f"## ddmr_env throughput ({mode})")
+    lines.append("")
+    lines.append(f"- Command: `{cmd}` (cwd `{os.getcwd()}`), {time.strftime('%Y-%m-%d %H:%M:%S %Z')}, "
+                 f"whole run {total_s:.0f} s")
+    lines.append(f"- Machine: {cpu_model()}, {ncpu} logical cores ({naff} usable), {platform.system()} "
+                 f"{platform.release()} {platform.machine()}")
+    lines.append(f"- Software: {versions}")
+    lines.append(f"- Load: os.getloadavg() (1/5/15 min) start {load0[0]:.2f}/{load0[1]:.2f}/{load0[2]:.2f}, "
+                 f"end {load1[0]:.2f}/{load1[1]:.2f}/{load1[2]:.2f}; other processes used {others:.2f} of the "
+                 f"{ncpu} cores on average during the run (/proc/stat minus this process); 2 busy GIL-free "
+                 f"threads obtained {probe0:.2f} (start) / {probe1:.2f} (end) cores"
+                 + (" — **machine busy: numbers noisy, 2-thread rows least reliable**" if busy else ""))
+    lines.append(f"- Setup: episode {EPISODE_SECONDS:g} s, RK4 dt = {PHYSICS_DT * 1e3:g} ms, control period "
+                 f"{CONTROL_PERIOD * 1e3:g} ms (= {PHYS_PER_CONTROL} physics steps per env-step / control step); "
+                 "time.perf_counter; warm-ups first; medians of repeats, compared quantities measured in "
+                 "interleaved rounds and their ratios/differences taken per round (median); targets judged on "
+                 "those medians; minima shown for reference.")
+    lines.append(f"- PPO: torch.set_num_threads({args.torch_threads}), `PPO(\"MlpPolicy\", venv, device=\"cpu\", "
+                 "seed=0, " + ", ".join(f"{k}={v}" for k, v in PPO_KW.items())
+                 + f")` for every row, {PPO_ENVS} envs, timed `learn({PPO_STEPS})` × {PPO_REPS} (fresh model each, "
+                 "rows interleaved, after one untimed warm-up rollout each); frames/s = model.num_timesteps / wall.")
+    lines.append("- Bare kernel rate per thread = 1 / (50 × ns per physics step): `Sim.run_episode` on the `random` "
+                 "scenario, timed in blocks interleaved with each vector env's blocks (one thread).")
+    lines.append("")
+    lines.append("| # | Measurement | Result | Target | Status |")
+    lines.append("|---|---|---|---|---|")
+
+    def row(num, what, result, target="", st=""):
+        lines.append(f"| {num} | {what} | {result} | {target} | {st} |")
+
+    row("1a", f"Rust loop, ASMC, fixed gains K0, 1 ms RK4, paper scenario (`Sim(cfg, \"paper\")` + reset + "
+        f"`run_episode([0,0,0])`, {K_EPIS} × 20 s episodes)",
+        f"**{k_fixed['median']:.1f} ns/step** median (min {k_fixed['min']:.1f}); "
+        f"{sig(1e9 / k_fixed['median'])} physics steps/s",
+        f"≤ {T_NS_PER_STEP:g} ns/step", status(k_fixed["median"] <= T_NS_PER_STEP))
+    row("1b", "… same, gain_source=nn_tuner",
+        f"**{k_nn['median']:.1f} ns/step** median (min {k_nn['min']:.1f}); "
+        f"{med_ratio(k_nn['ns'], k_fixed['ns']):.2f}× row 1a")
+    row("1c", "… ASMC, agent gains a = 0, `random` scenario (different draw each episode; the vector env's kernel)",
+        f"{k_rand['median']:.1f} ns/step median (min {k_rand['min']:.1f}); "
+        f"{med_ratio(k_rand['ns'], k_fixed['ns']):.2f}× row 1a"
+        + (f"; {k_rand['diverged']} of {k_rand['episodes']} episodes diverged early" if k_rand["diverged"] else ""))
+    row("2", f"Pure-Python loop (pure_python_loop.py, ASMC fixed, {py['seconds']:g} s episodes × {py['repeats']}, "
+        f"each paired with {PY_RUST} Rust episodes)",
+        f"{sig(py['sps'])} physics steps/s, {sig(py['median'])} ns/step (min {sig(py['min'])}); Rust alongside "
+        f"{py['rust_ns']:.0f} ns/step; Rust/Python speed-up **{py['speedup']:.0f}×** (min/min {py['speedup_min']:.0f}×)",
+        f"≥ {T_SPEEDUP:g}×", status(py["speedup"] >= T_SPEEDUP))
+    row("3a", "Single env `gym.make(\"DDMRFault-v0\", scenario=\"paper\", gain_source=\"fixed\")`, "
+        "`env.step(float32 zeros)`",
+        f"{sig(1e6 / se['full_us'])} control steps/s ({se['full_us']:.2f} µs/step, min {se['full_us_min']:.2f}); "
+        f"{sig(CONTROL_PERIOD * 1e6 / se['full_us'])} simulated s per wall s")
+    row("3b", "… `env.unwrapped.core.step(float64 array)` alone; bare kernel (`run_episode`/400) alongside",
+        f"core.step {se['core_us']:.2f} µs (min {se['core_us_min']:.2f}); kernel {se['kern_us']:.2f} µs per "
+        f"control step (min {se['kern_us_min']:.2f}); binding + obs/reward/info dict = "
+        f"{se['binding_us']:.2f} µs (min−min {se['binding_us_minpair']:.2f})")
+    row("3c", f"… Python overhead of one gym.make step = 3a − 3b (per interleaved 400-step episode, median of "
+        f"{se['pairs']})",
+        f"**{se['overhead_us']:.2f} µs** (min−min {se['overhead_us_minpair']:.2f}); whole env.step − kernel = "
+        f"{se['total_us']:.2f} µs",
+        f"≤ {T_OVERHEAD_US:g} µs", status(se["overhead_us"] <= T_OVERHEAD_US))
+    for n in (1, 16, 256, 4096):
+        res = (f"T=1: {sig(rate(n, 1))} env-steps/s ({eff(n, 1) * 100:.0f} % of kernel); "
+               f"T=2: {sig(rate(n, 2))} ({eff(n, 2) * 100:.0f} % of kernel per thread); "
+               f"2-vs-1 **{scal(n):.2f}×**; kernel alongside {sig(med(vec[n]['kernel']))}/s per thread")
+        row(f"4 N={n}", f"`DDMRFaultVectorEnv({n}, num_threads=T, full_info=False, scenario=\"random\")`", res)
+    row("4 sc", "… N = 4096: 2-thread scaling", f"**{scal(4096):.2f}×**",
+        f"≥ {T_SCALING:g}×", status(scal(4096) >= T_SCALING))
+    e1, e2 = eff(4096, 1), eff(4096, 2)
+    row("4 eff", "… N = 4096: per-thread rate / bare kernel rate (T=1 and T=2; both must pass)",
+        f"**{e1 * 100:.0f} %** (T=1), **{e2 * 100:.0f} %** (T=2)",
+        f"≥ {T_KERNEL_FRAC * 100:.0f} %", status(min(e1, e2) >= T_KERNEL_FRAC))
+    parts = []
+    for t in (1, 2):
+        fi, no = vec_fi[f"fi{t}"], vec_fi[f"no{t}"]
+        cost_us = (1 / med(fi) - 1 / med(no)) * 1e6 * 256
+        parts.append(f"T={t}: {sig(med(fi))} env-steps/s vs {sig(med(no))} without = "
+                     f"{med_ratio(fi, no):.2f}× ({cost_us:+.0f} µs per 256-env step)")
+    row("4 info", "… N = 256 with full_info=True (batched info dict every step), interleaved with full_info=False",
+        "; ".join(parts))
+    s16 = med(sync16["sync"])
+    row("5", "`gym.make_vec(\"DDMRFault-v0\", num_envs=16, vectorization_mode=\"sync\")` (scenario random)",
+        f"{sig(s16)} env-steps/s; DDMRFaultVectorEnv(16) alongside: {sig(med(sync16['t1']))} (T=1, "
+        f"{med_ratio(sync16['t1'], sync16['sync']):.2f}× sync), {sig(med(sync16['t2']))} (T=2, "
+        f"{med_ratio(sync16['t2'], sync16['sync']):.2f}× sync)")
+    z = ppo["zero"]
+    row("6a", f"SB3 PPO, zero-cost env (same Box spaces, zeros, 400-step episodes), DummyVecEnv of {PPO_ENVS}",
+        f"{sig(z)} frames/s")
+    row("6b", f"SB3 PPO, DummyVecEnv of {PPO_ENVS} `gym.make(\"DDMRFault-v0\")`",
+        f"{sig(ppo['dummy'])} frames/s ({ppo['ratio_median']['dummy'] * 100:.0f} % of zero-cost)")
+    row("6c", f"SB3 PPO, `DDMRVecEnv({PPO_ENVS}, num_threads=1)`",
+        f"{sig(ppo['ddmr_t1'])} frames/s ({ppo['ratio_median']['ddmr_t1'] * 100:.0f} % of zero-cost)")
+    pr = ppo["ratio_median"]["ddmr"]
+    per_rep = ", ".join(f"{x * 100:.0f}" for x in ppo["ratios"]["ddmr"])
+    krate = med(vec[16]["kernel"] + vec[256]["kernel"])
+    row("6d", f"SB3 PPO, `DDMRVecEnv({PPO_ENVS})` (default num_threads=0: all cores) / zero-cost",
+        f"{sig(ppo['ddmr'])} frames/s = **{pr * 100:.0f} %** of zero-cost (per repeat: {per_rep} %); "
+        f"{med_ratio(ppo['fps']['ddmr'], ppo['fps']['dummy']):.2f}× DummyVecEnv; ceiling if the env cost only "
+        f"the bare kernel (row 4) on 1 / 2 threads: {100 / (1 + z / krate):.0f} / {100 / (1 + z / (2 * krate)):.0f} %",
+        f"≥ {T_PPO_FRAC * 100:.0f} %", status(pr >= T_PPO_FRAC))
+
+    text = "\n".join(lines) + "\n"
+    print(text)
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(text)
+    log(f"wrote {out} ({total_s:.0f} s)")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
