@@ -133,7 +133,8 @@ def evaluate(
         steps = 0
         if baseline is not None and not record:
             m = env.core.run_episode(list(zero))
-            steps = env.core.control_steps_per_episode
+            # Control steps actually run (fewer than the horizon if it diverged).
+            steps = math.ceil(m["duration"] / env.control_period - 1e-9)
         else:
             while True:
                 a = zero if act is None else np.asarray(act(obs), dtype=np.float64).reshape(env.action_space.shape)

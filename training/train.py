@@ -160,13 +160,34 @@ def last_checkpoint(run_dir: str):
     return path, (vn if os.path.exists(vn) else None), (rb if os.path.exists(rb) else None), steps
 
 
+def restore_eval_history(cb, run_dir: str, steps: int) -> None:
+    """Gives a resumed run's EvalCallback the history and best score up to the resumed
+    checkpoint, so that evaluations.npz stays whole and best/ is only replaced by a
+    better model."""
+    path = os.path.join(run_dir, "eval", "evaluations.npz")
+    if not os.path.exists(path):
+        return
+    d = np.load(path)
+    keep = d["timesteps"] <= steps
+    cb.evaluations_timesteps = [int(t) for t in d["timesteps"][keep]]
+    cb.evaluations_results = [list(r) for r in d["results"][keep]]
+    cb.evaluations_length = [list(r) for r in d["ep_lengths"][keep]]
+    if keep.any():
+        cb.best_mean_reward = float(np.max(d["results"][keep].mean(axis=1)))
+
+
 def main(argv=None) -> str:
     args = parse_args(argv)
     if args.resume:
         with open(os.path.join(args.resume, "config.json")) as f:
             saved = json.load(f)["args"]
+        given = sys.argv[1:] if argv is None else list(argv)
+        flag = lambda name: any(x == name or x.startswith(name + "=") for x in given)  # noqa: E731
+        # From the command line: where to resume, the progress bar, and (if given) a new
+        # total and export directory; everything else is the run's saved config.
         saved.update(resume=args.resume, progress_bar=args.progress_bar,
-                     total_timesteps=args.total_timesteps if "--total-timesteps" in (argv or sys.argv) else saved["total_timesteps"])
+                     total_timesteps=args.total_timesteps if flag("--total-timesteps") else saved["total_timesteps"],
+                     export=args.export if flag("--export") else saved.get("export"))
         args = Args(**saved)
 
     import torch
@@ -203,11 +224,14 @@ def main(argv=None) -> str:
         json.dump({"args": dataclasses.asdict(args), "env_kwargs": env_kwargs(args),
                    "algo": args.algo, "ddmr_env": ddmr_env.__version__}, f, indent=2)
 
-    venv = make_vec_env(args, args.seed)
+    resume_from = last_checkpoint(run_dir) if args.resume else None
+    # A resumed run seeds its envs past the steps already taken, so that it does not
+    # replay the scenario sequence of the run's start.
+    venv = make_vec_env(args, args.seed + (resume_from[3] if resume_from else 0))
     eval_env = make_eval_env(args) if args.eval_freq > 0 else None
     Algo = algos[args.algo]
     if args.resume:
-        model_path, vn_path, rb_path, steps = last_checkpoint(run_dir)
+        model_path, vn_path, rb_path, steps = resume_from
         if args.normalize:
             venv = VecNormalize.load(vn_path, venv)
         model = Algo.load(model_path, env=venv, device="cpu")
@@ -238,11 +262,14 @@ def main(argv=None) -> str:
         save_freq=max(args.checkpoint_freq // per_call, 1), save_path=os.path.join(run_dir, "checkpoints"),
         name_prefix="model", save_replay_buffer=args.algo != "ppo", save_vecnormalize=args.normalize)]
     if eval_env is not None:
-        callbacks.append(EvalCallback(
+        eval_cb = EvalCallback(
             eval_env, n_eval_episodes=len(load_suite("validation")),
             eval_freq=max(args.eval_freq // per_call, 1), best_model_save_path=os.path.join(run_dir, "best"),
             log_path=os.path.join(run_dir, "eval"), deterministic=True,
-            callback_on_new_best=SaveNormalizationOnBest()))
+            callback_on_new_best=SaveNormalizationOnBest())
+        if resume_from is not None:
+            restore_eval_history(eval_cb, run_dir, resume_from[3])
+        callbacks.append(eval_cb)
     remaining = args.total_timesteps - model.num_timesteps
     if remaining > 0:
         model.learn(remaining, callback=CallbackList(callbacks), progress_bar=args.progress_bar,
