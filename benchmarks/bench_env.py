@@ -211,9 +211,11 @@ def bench_rust_kernels(variants: dict, episodes: int, warmup: int) -> dict:
 # ----------------------------------------------------------------------------------
 # 2. pure Python loop
 # ----------------------------------------------------------------------------------
-def bench_pure_python(seconds: float, repeats: int, rust_episodes: int) -> dict:
+def bench_pure_python(seconds: float, repeats: int, rust_episodes: int, numpy_state: bool = False) -> dict:
     """Pure-Python episodes of ``seconds``, each followed (or preceded, alternately) by
-    ``rust_episodes`` bare-kernel episodes (ASMC fixed, paper): speed-up per round."""
+    ``rust_episodes`` bare-kernel episodes (ASMC fixed, paper): speed-up per round.
+    ``numpy_state``: the variant whose RK4 state is a NumPy array (the "straightforward
+    NumPy" implementation), otherwise scalar ``math`` on lists."""
     sim = _kernel_sim("fixed", "paper")
     pure_python_loop.run_episode("asmc", min(seconds, 1.0), PHYSICS_DT)  # warm-up
     _kernel_ns(sim, 0)
@@ -225,7 +227,8 @@ def bench_pure_python(seconds: float, repeats: int, rust_episodes: int) -> dict:
     for rep in range(repeats):
         if rep % 2:
             rs_ns.append(rust())
-        r = pure_python_loop.run_episode("asmc", seconds, PHYSICS_DT, gain_source="fixed")
+        r = pure_python_loop.run_episode("asmc", seconds, PHYSICS_DT, gain_source="fixed",
+                                         numpy_state=numpy_state)
         py_ns.append(r["wall_seconds"] * 1e9 / r["physics_steps"])
         sps.append(r["physics_steps"] / r["wall_seconds"])
         if rep % 2 == 0:
@@ -476,6 +479,8 @@ def main(argv=None) -> int:
     log("2. pure Python loop ...")
     py = bench_pure_python(PY_SECONDS, PY_REPS, PY_RUST)
     log(f"   {py['median']:.0f} ns/step, Rust {py['rust_ns']:.0f} ns/step, speed-up {py['speedup']:.1f}x")
+    pyn = bench_pure_python(PY_SECONDS, PY_REPS, PY_RUST, numpy_state=True)
+    log(f"   NumPy state: {pyn['median']:.0f} ns/step, speed-up {pyn['speedup']:.1f}x")
 
     log("3. single env ...")
     se = bench_single_env(SE_EPIS, 2)
@@ -578,6 +583,11 @@ def main(argv=None) -> int:
         f"{sig(py['sps'])} physics steps/s, {sig(py['median'])} ns/step (min {sig(py['min'])}); Rust alongside "
         f"{py['rust_ns']:.0f} ns/step; Rust/Python speed-up **{py['speedup']:.0f}×** (min/min {py['speedup_min']:.0f}×)",
         f"≥ {T_SPEEDUP:g}×", status(py["speedup"] >= T_SPEEDUP))
+    row("2b", f"… the same loop with its RK4 state in a NumPy array (a straightforward NumPy implementation; "
+        f"{pyn['seconds']:g} s episodes × {pyn['repeats']})",
+        f"{sig(pyn['sps'])} physics steps/s, {sig(pyn['median'])} ns/step (min {sig(pyn['min'])}); Rust alongside "
+        f"{pyn['rust_ns']:.0f} ns/step; Rust/Python speed-up **{pyn['speedup']:.0f}×** (min/min {pyn['speedup_min']:.0f}×)",
+        f"≥ {T_SPEEDUP:g}×", status(pyn["speedup"] >= T_SPEEDUP))
     row("3a", "Single env `gym.make(\"DDMRFault-v0\", scenario=\"paper\", gain_source=\"fixed\")`, "
         "`env.step(float32 zeros)`",
         f"{sig(1e6 / se['full_us'])} control steps/s ({se['full_us']:.2f} µs/step, min {se['full_us_min']:.2f}); "
