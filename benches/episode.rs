@@ -66,7 +66,7 @@ fn cases() -> Vec<Case> {
             cfg: SimConfig {
                 action_mode: ActionMode::Torques,
                 gain_source: GainSource::Agent,
-                divergence_bound: 1e9,
+                divergence_bound: 1e6,
                 ..SimConfig::default()
             },
             drive: Drive::ObserveStep,

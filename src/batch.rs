@@ -27,10 +27,33 @@ pub enum AutoresetMode {
 pub const INFO_WIDTH: usize = 27;
 /// Column names of the info rows.
 pub const INFO_NAMES: [&str; INFO_WIDTH] = [
-    "t", "pose_x", "pose_y", "pose_theta", "ref_x", "ref_y", "ref_theta", "x_e", "y_e",
-    "theta_e", "v", "w", "K_x", "K_y", "K_theta", "tau_R", "tau_L", "fault_active",
-    "diverged", "rt_position", "rt_heading", "rt_torque", "rt_smoothness", "rt_divergence",
-    "m0", "I0", "episode_steps",
+    "t",
+    "pose_x",
+    "pose_y",
+    "pose_theta",
+    "ref_x",
+    "ref_y",
+    "ref_theta",
+    "x_e",
+    "y_e",
+    "theta_e",
+    "v",
+    "w",
+    "K_x",
+    "K_y",
+    "K_theta",
+    "tau_R",
+    "tau_L",
+    "fault_active",
+    "diverged",
+    "rt_position",
+    "rt_heading",
+    "rt_torque",
+    "rt_smoothness",
+    "rt_divergence",
+    "m0",
+    "I0",
+    "episode_steps",
 ];
 
 /// Output buffers of one batch step, each of length N (or N × width).
@@ -103,7 +126,11 @@ impl Batch {
         let horizon = sim.control_steps_per_episode();
         let max_steps = match max_episode_steps {
             Some(0) => {
-                return Err(DdmrError::config("max_episode_steps", 0, "must be at least 1"))
+                return Err(DdmrError::config(
+                    "max_episode_steps",
+                    0,
+                    "must be at least 1",
+                ))
             }
             Some(m) => m.min(horizon),
             None => horizon,
@@ -166,7 +193,13 @@ impl Batch {
 
     /// Resets env `i` with `seed`, writing its observation (and info row, if `info` is
     /// non-empty) into the given rows.
-    pub fn reset_one(&mut self, i: usize, seed: u64, obs: &mut [f32], info: &mut [f64]) -> Result<()> {
+    pub fn reset_one(
+        &mut self,
+        i: usize,
+        seed: u64,
+        obs: &mut [f32],
+        info: &mut [f64],
+    ) -> Result<()> {
         let source = self.source;
         let slot = &mut self.slots[i];
         slot.sim.reset(seed, &source, None)?;
@@ -231,7 +264,9 @@ impl Batch {
             && (!want_info || out.info.len() == n * INFO_WIDTH)
             && (!want_info || out.final_info.len() == n * INFO_WIDTH);
         if !lens_ok {
-            return Err(DdmrError::InvalidAction("batch buffers have the wrong sizes".into()));
+            return Err(DdmrError::InvalidAction(
+                "batch buffers have the wrong sizes".into(),
+            ));
         }
         let ctx = StepCtx {
             source: self.source,
@@ -253,7 +288,10 @@ impl Batch {
             if slots.len() < PARALLEL_MIN_ENVS {
                 for (i, slot) in slots.iter_mut().enumerate() {
                     let (info_row, final_row) = if iw > 0 {
-                        (&mut info[i * iw..(i + 1) * iw], &mut final_info[i * iw..(i + 1) * iw])
+                        (
+                            &mut info[i * iw..(i + 1) * iw],
+                            &mut final_info[i * iw..(i + 1) * iw],
+                        )
                     } else {
                         (&mut [][..], &mut [][..])
                     };
@@ -300,32 +338,41 @@ impl Batch {
                 .zip(truncated.par_chunks_mut(chunk))
                 .zip(reset.par_chunks_mut(chunk))
                 .zip(final_obs.par_chunks_mut(chunk * d))
-                .zip(info_chunks.into_par_iter().zip(final_chunks.into_par_iter()))
-                .try_for_each(|(((((((((sl, ac), sd), ob), rw), te), tr), rs), fo), (inf, fin))| {
-                    for j in 0..sl.len() {
-                        let (info_row, final_row) = if iw > 0 {
-                            (&mut inf[j * iw..(j + 1) * iw], &mut fin[j * iw..(j + 1) * iw])
-                        } else {
-                            (&mut [][..], &mut [][..])
-                        };
-                        ctx.step_one(
-                            &mut sl[j],
-                            &ac[j * a..(j + 1) * a],
-                            sd[j],
-                            EnvOut {
-                                obs: &mut ob[j * d..(j + 1) * d],
-                                reward: &mut rw[j],
-                                terminated: &mut te[j],
-                                truncated: &mut tr[j],
-                                reset: &mut rs[j],
-                                final_obs: &mut fo[j * d..(j + 1) * d],
-                                info: info_row,
-                                final_info: final_row,
-                            },
-                        )?;
-                    }
-                    Ok(())
-                })
+                .zip(
+                    info_chunks
+                        .into_par_iter()
+                        .zip(final_chunks.into_par_iter()),
+                )
+                .try_for_each(
+                    |(((((((((sl, ac), sd), ob), rw), te), tr), rs), fo), (inf, fin))| {
+                        for j in 0..sl.len() {
+                            let (info_row, final_row) = if iw > 0 {
+                                (
+                                    &mut inf[j * iw..(j + 1) * iw],
+                                    &mut fin[j * iw..(j + 1) * iw],
+                                )
+                            } else {
+                                (&mut [][..], &mut [][..])
+                            };
+                            ctx.step_one(
+                                &mut sl[j],
+                                &ac[j * a..(j + 1) * a],
+                                sd[j],
+                                EnvOut {
+                                    obs: &mut ob[j * d..(j + 1) * d],
+                                    reward: &mut rw[j],
+                                    terminated: &mut te[j],
+                                    truncated: &mut tr[j],
+                                    reset: &mut rs[j],
+                                    final_obs: &mut fo[j * d..(j + 1) * d],
+                                    info: info_row,
+                                    final_info: final_row,
+                                },
+                            )?;
+                        }
+                        Ok(())
+                    },
+                )
         };
         match &self.pool {
             // Small batches run on the calling thread: handing them to the pool only

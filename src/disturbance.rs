@@ -3,6 +3,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::error::{require_finite, require_non_negative, Result};
+use crate::math;
 
 /// Δ_i(t) = amplitude_i · sin(frequency_i · t + phase_i), added to u_i (i = 1, 2).
 /// The paper's Δ1 = 0.25 sin 3t, Δ2 = 0.75 cos 2t is amplitude (0.25, 0.75),
@@ -37,11 +38,11 @@ impl Disturbance {
     }
 
     /// (Δ1, Δ2) at time t.
-    #[inline]
+    #[inline(always)]
     pub fn at(&self, t: f64) -> [f64; 2] {
         [
-            self.amplitude[0] * (self.frequency[0] * t + self.phase[0]).sin(),
-            self.amplitude[1] * (self.frequency[1] * t + self.phase[1]).sin(),
+            self.amplitude[0] * math::sin(self.frequency[0] * t + self.phase[0]),
+            self.amplitude[1] * math::sin(self.frequency[1] * t + self.phase[1]),
         ]
     }
 }

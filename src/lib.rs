@@ -21,6 +21,7 @@ pub mod disturbance;
 pub mod error;
 pub mod fault;
 pub mod integrate;
+mod math;
 pub mod metrics;
 pub mod params;
 pub mod plant;

@@ -83,9 +83,15 @@ pub fn generalized_inputs(tau: [f64; 2]) -> [f64; 2] {
 }
 
 /// The actuator chain from commanded wheel torques to the applied (u1a, u2a):
-/// saturation at ±limit (if any), then the torque fault (gain, bias), then the
-/// additive disturbance Δ on (u1, u2). Returns (u_applied, τ_applied), where τ_applied
-/// are the wheel torques of u_applied (disturbance included, as MODEL.md §7 defines them).
+/// saturation at ±limit (if any; `f64::MAX` is none), then the torque fault (gain,
+/// bias), then the additive disturbance Δ on (u1, u2). Returns (u_applied, τ_applied),
+/// where τ_applied are the wheel torques of u_applied (disturbance included, as
+/// MODEL.md §7 defines them).
+///
+/// This sits on the loop's critical path, so the identities are skipped: no clamp
+/// without a limit, no ×1 + 0 without a torque fault. The same numbers, except the sign
+/// of an exactly zero torque and an infinite command (no longer clipped to ±f64::MAX;
+/// the state is non-finite either way).
 #[inline]
 pub fn actuate(
     tau_cmd: [f64; 2],
@@ -93,9 +99,14 @@ pub fn actuate(
     f: &FaultEffect,
     dist: [f64; 2],
 ) -> ([f64; 2], [f64; 2]) {
-    let mut tau = [0.0; 2];
-    for i in 0..2 {
-        tau[i] = tau_cmd[i].clamp(-limit, limit) * f.torque_gain[i] + f.torque_bias[i];
+    let mut tau = tau_cmd;
+    if limit < f64::MAX {
+        tau = tau.map(|t| t.clamp(-limit, limit));
+    }
+    if f.torque_gain != [1.0, 1.0] || f.torque_bias != [0.0, 0.0] {
+        for i in 0..2 {
+            tau[i] = tau[i] * f.torque_gain[i] + f.torque_bias[i];
+        }
     }
     let u0 = generalized_inputs(tau);
     let ua = [u0[0] + dist[0], u0[1] + dist[1]];

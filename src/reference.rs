@@ -30,6 +30,34 @@ pub struct RefPoint {
     pub w_dot: f64,
 }
 
+/// θ_r as the reference kind provides it, for a loop that needs the angle only now and
+/// then (metrics, info) and otherwise cos θ_r, sin θ_r: the `atan2` of a path's
+/// direction is paid on demand, not at every evaluation ([`Reference::eval_deferred`]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub(crate) enum Heading {
+    /// θ_r itself.
+    Angle(f64),
+    /// θ_r = atan2(ẏ_r, ẋ_r).
+    Direction { dy: f64, dx: f64 },
+}
+
+impl Default for Heading {
+    fn default() -> Self {
+        Heading::Angle(0.0)
+    }
+}
+
+impl Heading {
+    /// θ_r [rad], exactly as [`Reference::eval`] gives it.
+    #[inline]
+    pub(crate) fn theta(&self) -> f64 {
+        match *self {
+            Heading::Angle(a) => a,
+            Heading::Direction { dy, dx } => dy.atan2(dx),
+        }
+    }
+}
+
 impl RefPoint {
     /// Unicycle feed-forward of a planar path from its derivatives:
     /// v = |ṗ|, θ = atan2(ẏ, ẋ), w = (ẋÿ − ẏẍ)/v², v̇ = (ẋẍ + ẏÿ)/v,
@@ -37,23 +65,43 @@ impl RefPoint {
     /// For x = t, y = sin t this is exactly MODEL.md §3's consistent reading.
     #[inline]
     pub fn from_path(p: [f64; 2], d1: [f64; 2], d2: [f64; 2], d3: [f64; 2]) -> RefPoint {
-        let v2 = d1[0] * d1[0] + d1[1] * d1[1];
-        let v = v2.sqrt();
-        let cross = d1[0] * d2[1] - d1[1] * d2[0];
-        let dot = d1[0] * d2[0] + d1[1] * d2[1];
-        let cross_dot = d1[0] * d3[1] - d1[1] * d3[0];
-        RefPoint {
-            x: p[0],
-            y: p[1],
-            theta: d1[1].atan2(d1[0]),
-            cos_theta: d1[0] / v,
-            sin_theta: d1[1] / v,
-            v,
-            w: cross / v2,
-            v_dot: dot / v,
-            w_dot: (cross_dot * v2 - 2.0 * cross * dot) / (v2 * v2),
-        }
+        resolve(path_point(p, d1, d2, d3))
     }
+}
+
+/// [`RefPoint::from_path`] with θ_r deferred (`theta` left at 0).
+#[inline(always)]
+fn path_point(p: [f64; 2], d1: [f64; 2], d2: [f64; 2], d3: [f64; 2]) -> (RefPoint, Heading) {
+    let v2 = d1[0] * d1[0] + d1[1] * d1[1];
+    let v = v2.sqrt();
+    let cross = d1[0] * d2[1] - d1[1] * d2[0];
+    let dot = d1[0] * d2[0] + d1[1] * d2[1];
+    let cross_dot = d1[0] * d3[1] - d1[1] * d3[0];
+    let point = RefPoint {
+        x: p[0],
+        y: p[1],
+        theta: 0.0,
+        cos_theta: d1[0] / v,
+        sin_theta: d1[1] / v,
+        v,
+        w: cross / v2,
+        v_dot: dot / v,
+        w_dot: (cross_dot * v2 - 2.0 * cross * dot) / (v2 * v2),
+    };
+    (
+        point,
+        Heading::Direction {
+            dy: d1[1],
+            dx: d1[0],
+        },
+    )
+}
+
+/// The point with its θ_r filled in.
+#[inline(always)]
+fn resolve((mut point, heading): (RefPoint, Heading)) -> RefPoint {
+    point.theta = heading.theta();
+    point
 }
 
 /// A reference trajectory. JSON: `{"kind": "sinusoid", ...fields}`.
@@ -179,81 +227,33 @@ impl Reference {
     /// The reference at time `t` [s].
     #[inline]
     pub fn eval(&self, t: f64) -> RefPoint {
+        resolve(self.eval_deferred(t))
+    }
+
+    /// [`Reference::eval`] with θ_r deferred: `theta` is left at 0 and θ_r returned as
+    /// what it is made of. The cheap kinds inline into the caller's loop; the others
+    /// are calls.
+    #[inline(always)]
+    pub(crate) fn eval_deferred(&self, t: f64) -> (RefPoint, Heading) {
         match *self {
             Reference::Sinusoid {
-                amplitude: a,
-                omega: om,
+                amplitude,
+                omega,
                 speed,
                 phase,
                 literal,
-            } => {
-                let (s, c) = (om * t + phase).sin_cos();
-                let x = speed * t;
-                let y = a * (s - phase.sin());
-                if literal {
-                    // Table 1 as printed: θ_r = 0, v_r = 0.06, w_r = 0 (MODEL.md §3 switch).
-                    return RefPoint {
-                        x,
-                        y,
-                        theta: 0.0,
-                        cos_theta: 1.0,
-                        sin_theta: 0.0,
-                        v: 0.06,
-                        w: 0.0,
-                        v_dot: 0.0,
-                        w_dot: 0.0,
-                    };
-                }
-                RefPoint::from_path(
-                    [x, y],
-                    [speed, a * om * c],
-                    [0.0, -a * om * om * s],
-                    [0.0, -a * om * om * om * c],
-                )
-            }
+            } => sinusoid(amplitude, omega, speed, phase, literal, t),
             Reference::Circle {
-                radius: r,
+                radius,
                 speed,
                 phase,
-            } => {
-                // Closed form: constant speed and curvature.
-                let om = speed / r;
-                let ang = om * t + phase;
-                let (s, c) = ang.sin_cos();
-                let (s0, c0) = phase.sin_cos();
-                RefPoint {
-                    x: r * (s - s0),
-                    y: r * (c0 - c),
-                    theta: ang,
-                    cos_theta: c,
-                    sin_theta: s,
-                    v: speed,
-                    w: om,
-                    v_dot: 0.0,
-                    w_dot: 0.0,
-                }
+            } => circle(radius, speed, phase, t),
+            Reference::FigureEight { size, omega, phase } => {
+                figure_eight(size, omega, omega * t + phase)
             }
-            Reference::FigureEight {
-                size: a,
-                omega: om,
-                phase,
-            } => {
-                let u = om * t + phase;
-                let (s, c) = u.sin_cos();
-                let (s2, c2) = (2.0 * u).sin_cos();
-                let h = 0.5 * a;
-                RefPoint::from_path(
-                    [a * s, h * s2],
-                    [a * om * c, 2.0 * h * om * c2],
-                    [-a * om * om * s, -4.0 * h * om * om * s2],
-                    [-a * om * om * om * c, -8.0 * h * om * om * om * c2],
-                )
+            Reference::Lemniscate { size, omega, phase } => {
+                lemniscate(size, omega, omega * t + phase)
             }
-            Reference::Lemniscate {
-                size: a,
-                omega: om,
-                phase,
-            } => lemniscate(a, om, om * t + phase),
             Reference::RoundedSquare {
                 side,
                 corner_radius,
@@ -264,14 +264,88 @@ impl Reference {
     }
 }
 
+/// x = speed·t, y = a (sin(ωt + φ) − sin φ); Table 1's printed feed-forward if `literal`.
+#[inline(always)]
+fn sinusoid(a: f64, om: f64, speed: f64, phase: f64, literal: bool, t: f64) -> (RefPoint, Heading) {
+    let x = speed * t;
+    if literal {
+        // Table 1 as printed: θ_r = 0, v_r = 0.06, w_r = 0 (MODEL.md §3 switch).
+        let point = RefPoint {
+            x,
+            y: a * ((om * t + phase).sin() - phase.sin()),
+            theta: 0.0,
+            cos_theta: 1.0,
+            sin_theta: 0.0,
+            v: 0.06,
+            w: 0.0,
+            v_dot: 0.0,
+            w_dot: 0.0,
+        };
+        return (point, Heading::Angle(0.0));
+    }
+    let (s, c) = sin_cos(om * t + phase);
+    let y = a * (s - phase.sin());
+    path_point(
+        [x, y],
+        [speed, a * om * c],
+        [0.0, -a * om * om * s],
+        [0.0, -a * om * om * om * c],
+    )
+}
+
+/// (sin x, cos x) as libm gives them, in one call. The reference keeps libm's values
+/// (not [`crate::math`]'s): seeded scenarios start from `eval(0)`, and their draws are
+/// pinned. Out of line, so that inlining cannot split it into separate `sin` and `cos`
+/// calls (the compiler fuses the two into one `sincos` only when they share a block).
+#[inline(never)]
+fn sin_cos(x: f64) -> (f64, f64) {
+    x.sin_cos()
+}
+
+/// Circle of radius r at `speed`, in closed form: constant speed and curvature.
+#[inline(always)]
+fn circle(r: f64, speed: f64, phase: f64, t: f64) -> (RefPoint, Heading) {
+    let om = speed / r;
+    let ang = om * t + phase;
+    let (s, c) = sin_cos(ang);
+    let (s0, c0) = sin_cos(phase);
+    let point = RefPoint {
+        x: r * (s - s0),
+        y: r * (c0 - c),
+        theta: ang,
+        cos_theta: c,
+        sin_theta: s,
+        v: speed,
+        w: om,
+        v_dot: 0.0,
+        w_dot: 0.0,
+    };
+    (point, Heading::Angle(ang))
+}
+
+/// Gerono figure-eight x = a sin u, y = (a/2) sin 2u at u = ωt + φ.
+#[inline(never)]
+fn figure_eight(a: f64, om: f64, u: f64) -> (RefPoint, Heading) {
+    let (s, c) = sin_cos(u);
+    let (s2, c2) = sin_cos(2.0 * u);
+    let h = 0.5 * a;
+    path_point(
+        [a * s, h * s2],
+        [a * om * c, 2.0 * h * om * c2],
+        [-a * om * om * s, -4.0 * h * om * om * s2],
+        [-a * om * om * om * c, -8.0 * h * om * om * om * c2],
+    )
+}
+
 /// Bernoulli lemniscate x = a cos s / (1 + sin² s), y = a sin s cos s / (1 + sin² s),
 /// s = ω t + φ, differentiated in closed form with respect to s and scaled by ω^k.
-fn lemniscate(a: f64, om: f64, s: f64) -> RefPoint {
+#[inline(never)]
+fn lemniscate(a: f64, om: f64, s: f64) -> (RefPoint, Heading) {
     // Write x = a·f(s), y = a·g(s) with f = c/q, g = sc/q, q = 1 + s².
-    let (sn, cs) = s.sin_cos();
+    let (sn, cs) = sin_cos(s);
     let q = 1.0 + sn * sn;
     // Derivatives of q: q' = 2 sn cs = sin 2s, q'' = 2 cos 2s, q''' = −4 sin 2s.
-    let (s2, c2) = (2.0 * s).sin_cos();
+    let (s2, c2) = sin_cos(2.0 * s);
     let q1 = s2;
     let q2 = 2.0 * c2;
     let q3 = -4.0 * s2;
@@ -289,7 +363,7 @@ fn lemniscate(a: f64, om: f64, s: f64) -> RefPoint {
     let f = quot(nf);
     let g = quot(ng);
     let (o1, o2, o3) = (om, om * om, om * om * om);
-    RefPoint::from_path(
+    path_point(
         [a * f[0], a * g[0]],
         [a * o1 * f[1], a * o1 * g[1]],
         [a * o2 * f[2], a * o2 * g[2]],
@@ -298,7 +372,8 @@ fn lemniscate(a: f64, om: f64, s: f64) -> RefPoint {
 }
 
 /// Line-and-arc rounded square, at arc length `s` from the middle of the bottom edge.
-fn rounded_square(side: f64, r: f64, speed: f64, s: f64) -> RefPoint {
+#[inline(never)]
+fn rounded_square(side: f64, r: f64, speed: f64, s: f64) -> (RefPoint, Heading) {
     let straight = side - 2.0 * r;
     let arc = FRAC_PI_2 * r;
     let per_side = straight + arc;
@@ -315,23 +390,25 @@ fn rounded_square(side: f64, r: f64, speed: f64, s: f64) -> RefPoint {
         (-0.5 * straight + q, -h, 0.0, 0.0)
     } else {
         let phi = (q - straight) / r;
-        let (sp, cp) = phi.sin_cos();
+        let (sp, cp) = sin_cos(phi);
         (0.5 * straight + r * sp, -h + r * (1.0 - cp), phi, 1.0 / r)
     };
     let rot = i as f64 * FRAC_PI_2;
-    let (sr, cr) = rot.sin_cos();
-    let (sh, ch) = (heading + rot).sin_cos();
-    RefPoint {
+    let (sr, cr) = sin_cos(rot);
+    let (sh, ch) = sin_cos(heading + rot);
+    let theta = heading + rot + laps * 2.0 * PI;
+    let point = RefPoint {
         x: cr * lx - sr * ly,
         y: h + sr * lx + cr * ly,
-        theta: heading + rot + laps * 2.0 * PI,
+        theta,
         cos_theta: ch,
         sin_theta: sh,
         v: speed,
         w: speed * kappa,
         v_dot: 0.0,
         w_dot: 0.0,
-    }
+    };
+    (point, Heading::Angle(theta))
 }
 
 #[cfg(test)]

@@ -13,13 +13,13 @@ use crate::control::nn_tuner::{NnTuner, NnTunerConfig};
 use crate::control::pid::{self, PidConfig};
 use crate::control::smc::smc_law;
 use crate::control::InnerController;
-use crate::disturbance::Disturbance;
 use crate::error::{require_non_negative, require_positive, steps_per, DdmrError, Result};
 use crate::fault::FaultEffect;
-use crate::integrate::rk4_step;
+use crate::integrate::{self, rk4};
+use crate::math;
 use crate::metrics::{EpisodeMetrics, MetricsAcc};
 use crate::plant::{actuate, dynamics, kinematics, wheel_torques, PlantConsts, U2Gain};
-use crate::reference::{RefPoint, Reference};
+use crate::reference::{Heading, RefPoint, Reference};
 use crate::rng::{normal, stream, STREAM_NN, STREAM_NOISE, STREAM_SCENARIO};
 use crate::scenario::{InitialStateOverride, Scenario, ScenarioSource};
 use rand_chacha::ChaCha8Rng;
@@ -174,6 +174,14 @@ impl SimConfig {
         require_positive("reward.tau_ref", self.reward.tau_ref)?;
         require_non_negative("reward.w_delta", self.reward.w_delta)?;
         require_positive("divergence_bound", self.divergence_bound)?;
+        if self.divergence_bound > 1e6 {
+            // Its square enters the terminal reward: keep it far from overflow.
+            return Err(DdmrError::config(
+                "divergence_bound",
+                self.divergence_bound,
+                "must be at most 1e6 m",
+            ));
+        }
         require_non_negative("recovery_band", self.recovery_band)?;
         Ok(Periods {
             per_control,
@@ -217,7 +225,10 @@ pub const N: usize = 11;
 /// and the end of one step is the start of the next).
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 struct Exo {
+    /// The reference with `theta` not filled in: the loop needs only cos θ_r, sin θ_r.
     r: RefPoint,
+    /// θ_r, resolved where the angle is needed (metrics, [`Sim::reference_point`]).
+    heading: Heading,
     d: [f64; 2],
 }
 
@@ -256,11 +267,16 @@ struct Loop {
 }
 
 impl Loop {
-    /// The closed loop's right-hand side (MODEL.md §4-7).
+    /// The closed loop's right-hand side (MODEL.md §4-7); `(s, c)` = sin, cos of y[TH].
     #[inline(always)]
-    fn rhs(&self, exo: &Exo, y: &[f64; N], h: &Held) -> ([f64; N], LoopOutputs) {
+    fn rhs(
+        &self,
+        exo: &Exo,
+        y: &[f64; N],
+        (s, c): (f64, f64),
+        h: &Held,
+    ) -> ([f64; N], LoopOutputs) {
         let mut dy = [0.0; N];
-        let (s, c) = y[TH].sin_cos();
         // Faulty kinematics of the true state (eq. 11-12).
         let pose_dot = kinematics(&self.plant, s, c, y[V], y[W], h.fault.kin);
         dy[X] = pose_dot[0];
@@ -315,6 +331,61 @@ impl Loop {
         dy[W] = acc[1];
         out.tau = tau;
         (dy, out)
+    }
+}
+
+/// One physics step's right-hand side for [`rk4`]: the loop with what is held over the
+/// step, the exogenous signals at t, t + h/2 and t + h, and sin, cos θ at t.
+///
+/// The signals at t + h/2 and t + h are evaluated after the first and the second stage:
+/// they do not depend on the state, so the processor overlaps them with the stages'
+/// dependency chains instead of running them up front.
+struct StepRhs<'a> {
+    lp: &'a Loop,
+    scenario: &'a Scenario,
+    held: Held,
+    /// t + h/2 and t + h.
+    t_half: f64,
+    t1: f64,
+    exo: [Exo; 3],
+    /// sin θ, cos θ at t.
+    trig0: (f64, f64),
+    /// Algebraic outputs of the first stage (those at t).
+    out0: LoopOutputs,
+}
+
+impl integrate::Stages<N> for StepRhs<'_> {
+    #[inline(always)]
+    fn eval<const STAGE: usize>(&mut self, _t: f64, y: &[f64; N]) -> [f64; N] {
+        let (exo, trig) = match STAGE {
+            0 => (&self.exo[0], self.trig0),
+            1 | 2 => (&self.exo[1], math::sin_cos(y[TH])),
+            _ => (&self.exo[2], math::sin_cos(y[TH])),
+        };
+        let (dy, out) = self.lp.rhs(exo, y, trig, &self.held);
+        match STAGE {
+            0 => {
+                self.out0 = out;
+                self.exo[1] = exo_at(self.scenario, self.t_half);
+            }
+            1 => self.exo[2] = exo_at(self.scenario, self.t1),
+            _ => {}
+        }
+        dy
+    }
+}
+
+/// The exogenous signals of `sc` at time t.
+#[inline(always)]
+fn exo_at(sc: &Scenario, t: f64) -> Exo {
+    let (r, heading) = sc.reference.eval_deferred(t);
+    Exo {
+        r,
+        heading,
+        d: match &sc.disturbance {
+            Some(d) => d.at(t),
+            None => [0.0; 2],
+        },
     }
 }
 
@@ -423,6 +494,8 @@ pub struct Sim {
     noise_rng: ChaCha8Rng,
     noise: [f64; 5],
     exo: Exo,
+    /// sin θ, cos θ of the current y[TH]: the reward's and the next step's first stage.
+    trig: (f64, f64),
     out: LoopOutputs,
     last_action: [f64; 3],
     tau_agent: [f64; 2],
@@ -453,6 +526,7 @@ impl Sim {
             noise_rng: stream(0, STREAM_NOISE),
             noise: [0.0; 5],
             exo: Exo::default(),
+            trig: (0.0, 1.0),
             out: LoopOutputs::default(),
             last_action: [0.0; 3],
             tau_agent: [0.0; 2],
@@ -522,7 +596,7 @@ impl Sim {
         };
         self.noise_rng = stream(seed, STREAM_NOISE);
         self.draw_noise();
-        self.exo = self.exo_at(0.0);
+        self.exo = exo_at(&self.scenario, 0.0);
         self.last_action = [0.0; 3];
         self.tau_agent = [0.0; 2];
         self.fault_active = false;
@@ -530,22 +604,11 @@ impl Sim {
         self.metrics = MetricsAcc::default();
         // Outputs at t = 0 (for info and the first observation).
         let held = self.held();
-        self.out = self.lp.rhs(&self.exo, &self.y, &held).1;
+        self.trig = math::sin_cos(self.y[TH]);
+        self.out = self.lp.rhs(&self.exo, &self.y, self.trig, &held).1;
         self.sample_metrics();
         self.ready = true;
         Ok(())
-    }
-
-    #[inline]
-    fn exo_at(&self, t: f64) -> Exo {
-        Exo {
-            r: self.scenario.reference.eval(t),
-            d: self
-                .scenario
-                .disturbance
-                .as_ref()
-                .map_or([0.0; 2], |d: &Disturbance| d.at(t)),
-        }
     }
 
     #[inline]
@@ -592,7 +655,7 @@ impl Sim {
         let r = &self.exo.r;
         let ex = r.x - self.y[X];
         let ey = r.y - self.y[Y];
-        let the = crate::control::kinematic::wrap_angle(r.theta - self.y[TH]);
+        let the = crate::control::kinematic::wrap_angle(self.exo.heading.theta() - self.y[TH]);
         let onset = self.onset();
         self.metrics
             .sample(self.time(), ex, ey, the, onset, self.cfg.recovery_band);
@@ -636,30 +699,20 @@ impl Sim {
                 );
             }
         }
-        let held = self.held();
         let t1 = (self.n + 1) as f64 * dt;
-        let e0 = self.exo;
-        let eh = self.exo_at(t0 + 0.5 * dt);
-        let e1 = self.exo_at(t1);
-        let lp = &self.lp;
-        let mut out0 = LoopOutputs::default();
-        let y1 = rk4_step(
-            |stage, _t, y| {
-                let ex = match stage {
-                    0 => &e0,
-                    1 | 2 => &eh,
-                    _ => &e1,
-                };
-                let (d, o) = lp.rhs(ex, y, &held);
-                if stage == 0 {
-                    out0 = o;
-                }
-                d
-            },
-            t0,
-            &self.y,
-            dt,
-        );
+        let mut stages = StepRhs {
+            lp: &self.lp,
+            scenario: &self.scenario,
+            held: self.held(),
+            t_half: t0 + 0.5 * dt,
+            t1,
+            exo: [self.exo; 3],
+            trig0: self.trig,
+            out0: LoopOutputs::default(),
+        };
+        let y1 = rk4(&mut stages, t0, &self.y, dt);
+        let out0 = stages.out0;
+        let e1 = stages.exo[2];
         if !y1.iter().all(|v| v.is_finite()) {
             // The step is discarded: state, outputs and metrics stay at the last finite step.
             return false;
@@ -673,6 +726,7 @@ impl Sim {
         self.y[ALP] = self.y[ALP].clamp(b.alpha[0], b.alpha[1]);
         self.n += 1;
         self.exo = e1;
+        self.trig = math::sin_cos(self.y[TH]);
         self.draw_noise();
         if self.n % self.periods.per_metric as u64 == 0 {
             self.sample_metrics();
@@ -735,9 +789,10 @@ impl Sim {
             let ex = r.x - self.y[X];
             let ey = r.y - self.y[Y];
             let pos2 = ex * ex + ey * ey;
-            let the = r.theta - self.y[TH];
+            // cos θ_e = cos(θ_r − θ) by the angle-difference identity.
+            let (s, c) = self.trig;
             sp += pos2;
-            sh += 1.0 - the.cos();
+            sh += 1.0 - (r.cos_theta * c + r.sin_theta * s);
             st +=
                 (self.out.tau[0] * self.out.tau[0] + self.out.tau[1] * self.out.tau[1]) * inv_tau2;
             if pos2 > self.cfg.divergence_bound * self.cfg.divergence_bound {
@@ -837,7 +892,8 @@ impl Sim {
         }
         let t = self.time();
         for tau in PREVIEW {
-            let p = self.scenario.reference.eval(t + tau);
+            // Only the position is needed: θ_r stays deferred.
+            let p = self.scenario.reference.eval_deferred(t + tau).0;
             let dx = p.x - pose[0];
             let dy = p.y - pose[1];
             o[j] = (e.c * dx + e.s * dy) / PREVIEW_SCALE;
@@ -868,7 +924,10 @@ impl Sim {
         [self.y[V], self.y[W]]
     }
     pub fn reference_point(&self) -> RefPoint {
-        self.exo.r
+        RefPoint {
+            theta: self.exo.heading.theta(),
+            ..self.exo.r
+        }
     }
     pub fn reference(&self) -> &Reference {
         &self.scenario.reference

@@ -3,6 +3,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::error::{require_positive, DdmrError, Result};
+use crate::math;
 use crate::params::RobotParams;
 
 /// Sign of the adaptive law (MODEL.md §6 switch).
@@ -141,29 +142,21 @@ pub fn surfaces(cfg: &AsmcConfig, e: [f64; 2], ie: [f64; 2], vc_dot: f64, wc_dot
     }
 }
 
-/// tanh(x) through one `exp`: 1 − 2/(e^{2|x|} + 1), signed; exactly ±1 beyond |x| = 19.1
-/// where tanh rounds to 1 in f64. Absolute error below 3e-16 everywhere (tested), about
-/// three times faster than libm's `tanh`, and the switching term is on the hot path.
-#[inline(always)]
-pub fn tanh(x: f64) -> f64 {
-    let a = x.abs();
-    let t = if a > 19.1 {
-        1.0
-    } else {
-        1.0 - 2.0 / ((2.0 * a).exp() + 1.0)
-    };
-    t.copysign(x)
-}
+/// tanh(x) through one `exp` (see [`crate::math`]): the boundary layer's switching function.
+pub use crate::math::tanh;
 
 /// Eq. 76: u1 = γ̂ (φ1 + K1 s1 + η1 tanh(s1/ε)), u2 = α̂ (φ2 + K2 s2 + η2 tanh(s2/ε)),
 /// with γ̂, α̂ clamped into their bounds.
-#[inline]
+#[inline(always)]
 pub fn law(cfg: &AsmcConfig, b: &AdaptBounds, s: &Surfaces, gamma: f64, alpha: f64) -> [f64; 2] {
     let g = gamma.clamp(b.gamma[0], b.gamma[1]);
     let a = alpha.clamp(b.alpha[0], b.alpha[1]);
+    let inv_eps = 1.0 / cfg.eps;
+    // s/ε as s · (1/ε): a multiply instead of a division on the loop's critical path.
+    let t = math::tanh2([s.s1 * inv_eps, s.s2 * inv_eps]);
     [
-        g * (s.phi1 + cfg.k1 * s.s1 + cfg.eta1 * tanh(s.s1 / cfg.eps)),
-        a * (s.phi2 + cfg.k2 * s.s2 + cfg.eta2 * tanh(s.s2 / cfg.eps)),
+        g * (s.phi1 + cfg.k1 * s.s1 + cfg.eta1 * t[0]),
+        a * (s.phi2 + cfg.k2 * s.s2 + cfg.eta2 * t[1]),
     ]
 }
 
@@ -199,22 +192,6 @@ pub fn adaptation(
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn fast_tanh_matches_libm() {
-        let mut worst: f64 = 0.0;
-        for i in -400_000..=400_000 {
-            let x = i as f64 * 1e-4;
-            worst = worst.max((tanh(x) - x.tanh()).abs());
-        }
-        for x in [1e-300, 1e-12, 25.0, 1e300, f64::INFINITY] {
-            worst = worst
-                .max((tanh(x) - x.tanh()).abs())
-                .max((tanh(-x) - (-x).tanh()).abs());
-        }
-        assert!(worst < 3e-16, "max |error| = {worst:e}");
-        assert_eq!(tanh(0.0), 0.0);
-    }
 
     #[test]
     fn projection_stops_only_outward_motion() {

@@ -2,6 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::math;
 use crate::reference::RefPoint;
 
 /// Kinematic gains K = (Kx, Ky, Kθ).
@@ -88,7 +89,7 @@ impl TrackingError {
 /// Eq. 45: e_p = Rot(θ) (q_r − q).
 #[inline]
 pub fn tracking_error(x: f64, y: f64, theta: f64, r: &RefPoint) -> TrackingError {
-    let (s, c) = theta.sin_cos();
+    let (s, c) = math::sin_cos(theta);
     tracking_error_sc(x, y, s, c, r)
 }
 

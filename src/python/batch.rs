@@ -127,10 +127,16 @@ impl PyBatch {
         let out = BatchOut {
             obs: obs.as_slice_mut().map_err(|_| slice_err("obs"))?,
             reward: reward.as_slice_mut().map_err(|_| slice_err("reward"))?,
-            terminated: terminated.as_slice_mut().map_err(|_| slice_err("terminated"))?,
-            truncated: truncated.as_slice_mut().map_err(|_| slice_err("truncated"))?,
+            terminated: terminated
+                .as_slice_mut()
+                .map_err(|_| slice_err("terminated"))?,
+            truncated: truncated
+                .as_slice_mut()
+                .map_err(|_| slice_err("truncated"))?,
             reset: reset.as_slice_mut().map_err(|_| slice_err("reset"))?,
-            final_obs: final_obs.as_slice_mut().map_err(|_| slice_err("final_obs"))?,
+            final_obs: final_obs
+                .as_slice_mut()
+                .map_err(|_| slice_err("final_obs"))?,
             info: match info.as_mut() {
                 Some(a) => a.as_slice_mut().map_err(|_| slice_err("info"))?,
                 None => &mut [],
@@ -166,7 +172,12 @@ impl PyBatch {
 
     /// Fault kind (or None) and stuck wheel of env `i`'s scenario.
     fn fault_kind(&self, i: usize) -> Option<&'static str> {
-        self.b.sim(i).scenario().fault.as_ref().map(|f| f.kind.name())
+        self.b
+            .sim(i)
+            .scenario()
+            .fault
+            .as_ref()
+            .map(|f| f.kind.name())
     }
 
     #[getter]
