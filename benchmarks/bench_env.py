@@ -374,7 +374,7 @@ def bench_ppo(total_timesteps: int, repeats: int, torch_threads: int) -> dict:
 
     makers = {
         "ddmr": lambda: DDMRVecEnv(PPO_ENVS),
-        "ddmr_t1": lambda: DDMRVecEnv(PPO_ENVS, num_threads=1),
+        "ddmr_t0": lambda: DDMRVecEnv(PPO_ENVS, num_threads=0),
         "dummy": lambda: DummyVecEnv([lambda: gym.make("DDMRFault-v0") for _ in range(PPO_ENVS)]),
         "zero": lambda: DummyVecEnv([lambda: ZeroCostEnv(obs_space, act_space) for _ in range(PPO_ENVS)]),
     }
@@ -630,12 +630,13 @@ def main(argv=None) -> int:
         f"{sig(z)} frames/s")
     row("6b", f"SB3 PPO, DummyVecEnv of {PPO_ENVS} `gym.make(\"DDMRFault-v0\")`",
         f"{sig(ppo['dummy'])} frames/s ({ppo['ratio_median']['dummy'] * 100:.0f} % of zero-cost)")
-    row("6c", f"SB3 PPO, `DDMRVecEnv({PPO_ENVS}, num_threads=1)`",
-        f"{sig(ppo['ddmr_t1'])} frames/s ({ppo['ratio_median']['ddmr_t1'] * 100:.0f} % of zero-cost)")
+    row("6c", f"SB3 PPO, `DDMRVecEnv({PPO_ENVS}, num_threads=0)` (all cores: the pool's threads sleep "
+        "during inference and pay a wake-up each step)",
+        f"{sig(ppo['ddmr_t0'])} frames/s ({ppo['ratio_median']['ddmr_t0'] * 100:.0f} % of zero-cost)")
     pr = ppo["ratio_median"]["ddmr"]
     per_rep = ", ".join(f"{x * 100:.0f}" for x in ppo["ratios"]["ddmr"])
     krate = med(vec[16]["kernel"] + vec[256]["kernel"])
-    row("6d", f"SB3 PPO, `DDMRVecEnv({PPO_ENVS})` (default num_threads=0: all cores) / zero-cost",
+    row("6d", f"SB3 PPO, `DDMRVecEnv({PPO_ENVS})` (default num_threads=1: serial on the calling thread) / zero-cost",
         f"{sig(ppo['ddmr'])} frames/s = **{pr * 100:.0f} %** of zero-cost (per repeat: {per_rep} %); "
         f"{med_ratio(ppo['fps']['ddmr'], ppo['fps']['dummy']):.2f}× DummyVecEnv; ceiling if the env cost only "
         f"the bare kernel (row 4) on 1 / 2 threads: {100 / (1 + z / krate):.0f} / {100 / (1 + z / (2 * krate)):.0f} %",

@@ -22,7 +22,10 @@ class DDMRVecEnv(VecEnv):
     time-limit end. ``seed(s)`` seeds env i with ``s + i`` for the next ``reset()``.
 
     ``DDMRVecEnv(num_envs, **env_kwargs)`` takes every ``DDMRFaultEnv`` kwarg plus
-    ``max_episode_steps`` (400), ``num_threads`` (0 = all cores) and ``full_info``
+    ``max_episode_steps`` (400), ``num_threads`` (1 = serial on the calling thread, the
+    default: SB3 alternates env steps with policy inference, and at SB3's usual 4-16
+    envs a sleeping thread pool's wake-up costs more than parallel stepping saves;
+    0 = all cores, for large N) and ``full_info``
     (False: per-step infos are empty dicts except at episode ends; True: each info
     holds the single env's keys).
     """
@@ -31,7 +34,7 @@ class DDMRVecEnv(VecEnv):
         self,
         num_envs: int = 1,
         max_episode_steps: Optional[int] = 400,
-        num_threads: int = 0,
+        num_threads: int = 1,
         full_info: bool = False,
         **env_kwargs,
     ):

@@ -109,7 +109,8 @@ fn random_source() -> ScenarioSource {
 }
 
 impl Batch {
-    /// `n` loops with config `cfg`; `threads` = 0 uses rayon's global pool.
+    /// `n` loops with config `cfg`; `threads` = 0 uses rayon's global pool (all cores),
+    /// 1 steps serially on the calling thread, k > 1 a pool of k threads.
     pub fn new(
         cfg: SimConfig,
         source: ScenarioSource,
@@ -159,7 +160,8 @@ impl Batch {
     }
 
     fn build_pool(&mut self) -> Result<()> {
-        self.pool = if self.threads > 0 {
+        // 1 thread = serial on the calling thread: no pool, no thread hop.
+        self.pool = if self.threads > 1 {
             Some(
                 rayon::ThreadPoolBuilder::new()
                     .num_threads(self.threads)
@@ -284,8 +286,9 @@ impl Batch {
             info,
             final_info,
         } = out;
+        let serial = self.threads == 1 || n < PARALLEL_MIN_ENVS;
         let mut work = |slots: &mut [Slot]| -> Result<()> {
-            if slots.len() < PARALLEL_MIN_ENVS {
+            if serial {
                 for (i, slot) in slots.iter_mut().enumerate() {
                     let (info_row, final_row) = if iw > 0 {
                         (
@@ -377,7 +380,7 @@ impl Batch {
         match &self.pool {
             // Small batches run on the calling thread: handing them to the pool only
             // adds a thread hop.
-            Some(p) if n >= PARALLEL_MIN_ENVS => p.install(|| work(&mut self.slots)),
+            Some(p) if !serial => p.install(|| work(&mut self.slots)),
             _ => work(&mut self.slots),
         }
     }

@@ -25,12 +25,13 @@ pub fn uniform<R: Rng + ?Sized>(rng: &mut R, lo: f64, hi: f64) -> f64 {
     lo + (hi - lo) * u
 }
 
-/// A standard normal draw (Box-Muller on two [`uniform`] draws; no version-dependent tables).
+/// A standard normal draw: rand_distr's ziggurat (a few ns; `ln`/`exp` only in the
+/// rare tail), deterministic for a given stream. It draws sensor noise every physics
+/// step, so it is on the hot path of every noisy scenario.
 #[inline]
 pub fn normal<R: Rng + ?Sized>(rng: &mut R) -> f64 {
-    let u1 = 1.0 - uniform(rng, 0.0, 1.0); // (0, 1]
-    let u2 = uniform(rng, 0.0, 1.0);
-    (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
+    use rand_distr::Distribution;
+    rand_distr::StandardNormal.sample(rng)
 }
 
 /// An index in 0..n.

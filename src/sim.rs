@@ -240,6 +240,9 @@ struct Held {
     tau_agent: [f64; 2],
     /// Measurement noise on (x, y, θ, v, w).
     noise: [f64; 5],
+    /// sin, cos of the heading noise: the measured heading's sin/cos follow from the
+    /// true one's by angle addition, one sincos per step instead of one per stage.
+    noise_trig: (f64, f64),
 }
 
 /// Algebraic outputs of the loop at one evaluation.
@@ -291,7 +294,8 @@ impl Loop {
             let e = if h.noise[2] == 0.0 {
                 tracking_error_sc(xm, ym, s, c, &exo.r)
             } else {
-                tracking_error(xm, ym, y[TH] + h.noise[2], &exo.r)
+                let (sn, cn) = h.noise_trig;
+                tracking_error_sc(xm, ym, s * cn + c * sn, c * cn - s * sn, &exo.r)
             };
             let (vc, wc) = command(&e, &exo.r, &h.k); // eq. 46
             out.vc = vc;
@@ -637,6 +641,11 @@ impl Sim {
             fault: FaultEffect::of(self.scenario.fault.as_ref(), self.fault_active),
             tau_agent: self.tau_agent,
             noise: self.noise,
+            noise_trig: if self.noise[2] == 0.0 {
+                (0.0, 1.0)
+            } else {
+                math::sin_cos(self.noise[2])
+            },
         }
     }
 

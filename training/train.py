@@ -43,8 +43,8 @@ class Args:
     """environment steps in total (control steps summed over the envs)"""
     num_envs: int = 8
     """sub-environments of the native DDMRVecEnv"""
-    num_threads: int = 0
-    """threads of the native batch (0: all cores)"""
+    num_threads: int = 1
+    """threads of the native batch (1: serial, fastest next to SB3 at a few envs; 0: all cores)"""
     action_mode: str = "gains"
     """gains | torques"""
     inner_controller: str = "asmc"
