@@ -8,8 +8,8 @@ export VIRTUAL_ENV := $(abspath $(VENV))
 
 .PHONY: demo test rust-test py-test build bench train paper clean
 
-# The shipped policy training/models/ppo_gains was made by `make train` (about 10 min on 2 cores).
-TRAIN_ARGS ?= --algo ppo --action-mode gains --seed 0 --total-timesteps 600000 --target-kl 0.03
+# The shipped policy training/models/ppo_gains was made by `make train` (about 4 min on 2 cores).
+TRAIN_ARGS ?= --algo ppo --action-mode gains --seed 0 --total-timesteps 1000000 --num-envs 16 --batch-size 512 --target-kl 0.02 --eval-freq 25000
 
 $(STAMP): pyproject.toml
 	python3 -m venv $(VENV)

@@ -533,7 +533,8 @@ def main(argv=None) -> int:
                 f"ddmr_env {ddmr_env.__version__}")
     cmd = shlex.join(getattr(sys, "orig_argv", [sys.executable] + sys.argv))
     mode = "quick: `--quick` smoke test, few repeats, short runs" if q else "full"
-    busy = max(load0[0], load1[0]) > 0.5 or others > 0.25 or min(probe0, probe1) < 1.8
+    # The load average counts this benchmark itself: judge by the other processes and the probe.
+    busy = others > 0.25 or min(probe0, probe1) < 1.8
 
     lines = []
     lines.append(f"## ddmr_env throughput ({mode})")
