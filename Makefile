@@ -26,7 +26,6 @@ build: $(STAMP)
 demo: build
 	$(PY) -m ddmr_env.demo --out runs/demo/render
 	$(PY) training/evaluate.py --models training/models/ppo_gains/model.zip --suites paper test ood --out runs/demo
-	@echo "report: runs/demo/report.md"
 
 test: build rust-test py-test
 

@@ -15,6 +15,12 @@
 //! assert!(m.rmse_x < 1.0 && m.rmse_y < 1.0);
 //! ```
 
+// Index loops mirror the paper's subscripts (W_il, V_lj, e_i) in the NN tuner and the
+// per-channel laws; iterator chains would hide the equations.
+#![allow(clippy::needless_range_loop)]
+// `!(x > 0.0)` is meant: it also rejects NaN, which `x <= 0.0` would let through.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 pub mod batch;
 pub mod control;
 pub mod disturbance;

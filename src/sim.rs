@@ -688,7 +688,7 @@ impl Sim {
         let t0 = self.time();
         self.fault_active = matches!(self.onset(), Some(t) if t0 >= t);
         if let Some(nn) = self.nn.as_mut() {
-            if self.n % self.periods.per_nn as u64 == 0 {
+            if self.n.is_multiple_of(self.periods.per_nn as u64) {
                 let pose = [
                     self.y[X] + self.noise[0],
                     self.y[Y] + self.noise[1],
@@ -737,7 +737,7 @@ impl Sim {
         self.exo = e1;
         self.trig = math::sin_cos(self.y[TH]);
         self.draw_noise();
-        if self.n % self.periods.per_metric as u64 == 0 {
+        if self.n.is_multiple_of(self.periods.per_metric as u64) {
             self.sample_metrics();
         }
         true
