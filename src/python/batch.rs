@@ -7,9 +7,10 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use super::errors::guard;
-use super::sim::{metrics_dict, parse_config, parse_source};
+use super::sim::{metrics_dict, parse_config};
 use crate::batch::{AutoresetMode, Batch, BatchOut, INFO_NAMES, INFO_WIDTH, PARALLEL_MIN_ENVS};
 use crate::error::DdmrError;
+use crate::scenario::ScenarioSource;
 
 /// N independent closed loops with autoreset (see `ddmr_env.DDMRFaultVectorEnv`).
 ///
@@ -38,7 +39,7 @@ impl PyBatch {
     ) -> PyResult<Self> {
         guard(|| {
             let cfg = parse_config(config_json)?;
-            let source = parse_source(scenario)?;
+            let source = ScenarioSource::parse(scenario)?;
             let mode = match autoreset_mode {
                 "next_step" => AutoresetMode::NextStep,
                 "same_step" => AutoresetMode::SameStep,

@@ -21,11 +21,6 @@ pub fn parse_config(json: &str) -> Result<SimConfig> {
     Ok(cfg)
 }
 
-/// `random`, `ood`, a preset name, or a scenario JSON object.
-pub fn parse_source(spec: &str) -> Result<ScenarioSource> {
-    ScenarioSource::parse(spec)
-}
-
 /// One closed loop (plant, faults, controllers) of the ddmr core.
 ///
 /// Sim(config_json="{}", scenario="paper"): `config_json` holds SimConfig fields
@@ -71,7 +66,7 @@ impl PySim {
     fn new(config_json: &str, scenario: &str) -> PyResult<Self> {
         guard(|| {
             let cfg = parse_config(config_json)?;
-            let source = parse_source(scenario)?;
+            let source = ScenarioSource::parse(scenario)?;
             let sim = Sim::new(cfg)?;
             let n = sim.observation_dim();
             Ok(PySim {
@@ -87,7 +82,7 @@ impl PySim {
     /// Replaces the scenario source used by the next `reset`.
     fn set_scenario(&mut self, scenario: &str) -> PyResult<()> {
         guard(|| {
-            self.source = parse_source(scenario)?;
+            self.source = ScenarioSource::parse(scenario)?;
             self.source_spec = scenario.to_string();
             Ok(())
         })
@@ -268,45 +263,27 @@ impl PySim {
 
     /// Everything, as JSON: restoring it continues the same trajectory bitwise.
     fn get_state(&self) -> String {
-        let v = serde_json::json!({
+        serde_json::json!({
             "sim": self.sim.to_json(),
             "source": self.source_spec,
-            "last": {
-                "position": self.last.terms.position,
-                "heading": self.last.terms.heading,
-                "torque": self.last.terms.torque,
-                "smoothness": self.last.terms.smoothness,
-                "divergence": self.last.terms.divergence,
-                "reward": self.last.reward,
-                "terminated": self.last.terminated,
-                "truncated": self.last.truncated,
-            }
-        });
-        v.to_string()
+            "last": self.last,
+        })
+        .to_string()
     }
 
     fn set_state(&mut self, state: &str) -> PyResult<()> {
         guard(|| {
-            let bad = |m: &str| DdmrError::InvalidScenario(format!("bad saved state: {m}"));
+            let bad = |m: String| DdmrError::InvalidScenario(format!("bad saved state: {m}"));
             let v: serde_json::Value =
-                serde_json::from_str(state).map_err(|e| bad(&e.to_string()))?;
-            let sim = Sim::from_json(v["sim"].as_str().ok_or_else(|| bad("no sim"))?)?;
+                serde_json::from_str(state).map_err(|e| bad(e.to_string()))?;
+            let sim = Sim::from_json(v["sim"].as_str().ok_or_else(|| bad("no sim".into()))?)?;
             let spec = v["source"]
                 .as_str()
-                .ok_or_else(|| bad("no source"))?
+                .ok_or_else(|| bad("no source".into()))?
                 .to_string();
-            let source = parse_source(&spec)?;
-            let l = &v["last"];
-            let f = |k: &str| l[k].as_f64().unwrap_or(0.0);
-            let mut last = StepOut::default();
-            last.terms.position = f("position");
-            last.terms.heading = f("heading");
-            last.terms.torque = f("torque");
-            last.terms.smoothness = f("smoothness");
-            last.terms.divergence = f("divergence");
-            last.reward = f("reward");
-            last.terminated = l["terminated"].as_bool().unwrap_or(false);
-            last.truncated = l["truncated"].as_bool().unwrap_or(false);
+            let last: StepOut =
+                serde_json::from_value(v["last"].clone()).map_err(|e| bad(e.to_string()))?;
+            let source = ScenarioSource::parse(&spec)?;
             let n = sim.observation_dim();
             *self = PySim {
                 sim,
