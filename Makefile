@@ -6,7 +6,11 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.ddmr-deps
 export VIRTUAL_ENV := $(abspath $(VENV))
 
-.PHONY: demo test rust-test py-test build bench train paper clean
+.PHONY: demo test rust-test py-test build bench train paper tune-baselines sweep sweep-smoke leaderboard clean
+
+# Python extras the build installs: `test` (SB3 + torch, Ray Tune, Optuna, RLlib, pytest)
+# unless a target needs less; `make demo` only runs the shipped policy (`sb3`).
+EXTRAS ?= test
 
 # The shipped policy training/models/ppo_gains was made by `make train` (about 4 min on 2 cores).
 TRAIN_ARGS ?= --algo ppo --action-mode gains --seed 0 --total-timesteps 1000000 --num-envs 16 --batch-size 512 --target-kl 0.02 --eval-freq 25000
@@ -19,10 +23,11 @@ $(STAMP): pyproject.toml
 
 # Builds the extension into the venv (cargo is incremental: fast when nothing changed).
 build: $(STAMP)
-	$(VENV)/bin/maturin develop --release --extras test --quiet
+	$(VENV)/bin/maturin develop --release --extras $(EXTRAS) --quiet
 
 # The main job: the shipped PPO gain scheduler against fixed gains and the NN tuner
 # (under ASMC, SMC, PID) on the paper, test and ood suites, plus a rendered episode.
+demo: EXTRAS := sb3
 demo: build
 	$(PY) -m ddmr_env.demo --out runs/demo/render
 	$(PY) training/evaluate.py --models training/models/ppo_gains/model.zip --suites paper test ood --out runs/demo
@@ -43,6 +48,23 @@ train: build
 
 paper: build
 	$(PY) training/reproduce_paper.py --out runs/paper
+
+# The classical baselines: Optuna TPE as Ray Tune trials on the validation suite
+# -> ddmr_env/baselines/tuned_gains.json (about 6 min on 2 cores).
+tune-baselines: build
+	$(PY) training/tune_baselines.py
+
+# The default grid of trainings (PPO, gains mode, seeds 0-4, 1 M steps) on Ray Tune,
+# resumable: rerun after an interruption.
+sweep: build
+	$(PY) training/sweep.py --name ppo_gains_1M
+
+sweep-smoke: build
+	$(PY) training/sweep.py --smoke
+
+# The README's leaderboard from the sweep above -> runs/leaderboard/leaderboard.md
+leaderboard: build
+	$(PY) training/leaderboard.py --sweeps runs/sweeps/ppo_gains_1M
 
 clean:
 	rm -rf $(VENV) target runs out

@@ -7,6 +7,10 @@ import numpy as np
 import numpy.typing as npt
 
 __version__: str
+#: The episode score's definition: version and scales (position [m], chattering
+#: [N m/s], effort_rate [N² m²], divergence); score = rmse_position/position +
+#: chattering/chattering + (effort/duration)/effort_rate + divergence·diverged.
+SCORE: dict
 
 def preset_json(name: str) -> str:
     """JSON of a preset scenario (`paper`, `nominal`)."""

@@ -153,6 +153,7 @@ class BatchEngine:
                 "heading": rows[:, c["rt_heading"]].copy(),
                 "torque": rows[:, c["rt_torque"]].copy(),
                 "smoothness": rows[:, c["rt_smoothness"]].copy(),
+                "torque_rate": rows[:, c["rt_torque_rate"]].copy(),
                 "divergence": rows[:, c["rt_divergence"]].copy(),
             },
             "diverged": rows[:, c["diverged"]] > 0.5,
@@ -180,7 +181,7 @@ class BatchEngine:
                       "active": bool(r[c["fault_active"]] > 0.5)},
             "params": {"m0": float(r[c["m0"]]), "I0": float(r[c["I0"]])},
             "reward_terms": {
-                k: float(r[c["rt_" + k]]) for k in ("position", "heading", "torque", "smoothness", "divergence")
+                k: float(r[c["rt_" + k]]) for k in ("position", "heading", "torque", "smoothness", "torque_rate", "divergence")
             },
             "diverged": bool(r[c["diverged"]] > 0.5),
         }

@@ -9,12 +9,13 @@ import numpy as np
 from gymnasium import spaces
 
 from . import _core
+from .baselines import BASELINES, resolve_gain_source
 from .scenario import ScenarioLike, resolve_scenario, to_json
 
 ACTION_MODES = ("gains", "torques")
 INNER_CONTROLLERS = ("asmc", "smc", "pid")
-GAIN_SOURCES = ("agent", "fixed", "nn_tuner")
-REWARD_KEYS = ("w_theta", "w_tau", "tau_ref", "w_delta")
+GAIN_SOURCES = ("agent",) + BASELINES
+REWARD_KEYS = ("w_theta", "w_tau", "tau_ref", "w_delta", "w_rate")
 
 #: Observations are clipped into [-OBS_CLIP, OBS_CLIP] (Rust ``sim::OBS_CLIP``).
 OBS_CLIP = 10.0
@@ -47,18 +48,27 @@ def build_config(
     divergence_bound: float = 5.0,
     max_torque: float = 10.0,
     core_config: Optional[dict] = None,
+    fixed_gains: Optional[tuple] = None,
 ) -> str:
-    """Validates the env kwargs and returns the Rust ``SimConfig`` as JSON."""
+    """Validates the env kwargs and returns the Rust ``SimConfig`` as JSON.
+
+    ``gain_source`` ``"tuned"`` / ``"nn_tuner_tuned"`` resolve to ``"fixed"`` /
+    ``"nn_tuner"`` with the shipped tuned gains of ``inner_controller`` as
+    ``fixed_gains`` (:mod:`ddmr_env.baselines`)."""
+    inner = _choice("inner_controller", inner_controller, INNER_CONTROLLERS)
+    core_source, gains = resolve_gain_source(gain_source, inner, fixed_gains)
     cfg: dict = {
         "action_mode": _choice("action_mode", action_mode, ACTION_MODES),
-        "inner_controller": _choice("inner_controller", inner_controller, INNER_CONTROLLERS),
-        "gain_source": _choice("gain_source", gain_source, GAIN_SOURCES),
+        "inner_controller": inner,
+        "gain_source": core_source,
         "episode_seconds": _positive("episode_seconds", episode_seconds),
         "control_period": _positive("control_period", control_period),
         "physics_dt": _positive("physics_dt", physics_dt),
         "divergence_bound": _positive("divergence_bound", divergence_bound),
         "max_torque": _positive("max_torque", max_torque),
     }
+    if gains is not None:
+        cfg["fixed_gains"] = list(gains)
     if reward_weights is not None:
         unknown = set(reward_weights) - set(REWARD_KEYS)
         if unknown:
@@ -183,6 +193,7 @@ class DDMRFaultEnv(gym.Env):
         divergence_bound: float = 5.0,
         max_torque: float = 10.0,
         core_config: Optional[dict] = None,
+        fixed_gains: Optional[tuple] = None,
     ):
         self._kwargs = dict(
             action_mode=action_mode,
@@ -197,6 +208,7 @@ class DDMRFaultEnv(gym.Env):
             divergence_bound=divergence_bound,
             max_torque=max_torque,
             core_config=core_config,
+            fixed_gains=fixed_gains,
         )
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
@@ -206,7 +218,7 @@ class DDMRFaultEnv(gym.Env):
         self.render_mode = render_mode
         self._config_json = build_config(
             action_mode, inner_controller, gain_source, episode_seconds, control_period,
-            physics_dt, reward_weights, divergence_bound, max_torque, core_config,
+            physics_dt, reward_weights, divergence_bound, max_torque, core_config, fixed_gains,
         )
         self._scenario_spec = resolve_scenario(scenario)
         self._sim = _core.Sim(self._config_json, self._scenario_spec)

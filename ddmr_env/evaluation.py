@@ -7,8 +7,10 @@ from typing import Any, Callable, Dict, List, Optional, Union
 
 import numpy as np
 
+from .baselines import BASELINES
 from .env import DDMRFaultEnv
 from .scenario import Scenario
+from .stats import mean_ci, paired_difference
 from .suites import SuiteLike, load_suite
 
 #: Metrics aggregated over a suite, and whether larger is worse (for the worst case).
@@ -22,44 +24,52 @@ METRICS: Dict[str, bool] = {
     "recovery_time": True,
     "effort": True,
     "chattering": True,
+    "saturation": True,
+    "score": True,
     "return": False,
 }
-
-BASELINES = ("fixed", "nn_tuner")
 
 PolicyLike = Union[str, Callable[[np.ndarray], Any], Any]
 
 
-def _t95(n: int) -> float:
-    """Two-sided 95 % Student-t quantile for n − 1 degrees of freedom."""
-    table = {1: 12.706, 2: 4.303, 3: 3.182, 4: 2.776, 5: 2.571, 6: 2.447, 7: 2.365, 8: 2.306,
-             9: 2.262, 10: 2.228, 15: 2.131, 20: 2.086, 25: 2.060, 30: 2.042, 40: 2.021,
-             60: 2.000, 120: 1.980}
-    df = n - 1
-    if df <= 0:
-        return float("nan")
-    for k in sorted(table):
-        if df <= k:
-            return table[k]
-    return 1.960
-
-
-def aggregate(episodes: List[dict]) -> dict:
-    """Mean, 95 % CI half-width (Student t), worst case and count per metric, over the
-    episodes where it is defined (post-fault metrics need a fault); plus divergences."""
+def aggregate(episodes: List[dict], confidence: float = 0.95, seed: int = 0) -> dict:
+    """Per metric over the episodes where it is defined (post-fault metrics need a
+    fault): ``mean``, the bootstrap (BCa) ``confidence`` interval ``lo``, ``hi`` of the
+    mean (``ddmr_env.stats.mean_ci``), ``ci95`` = (hi − lo) / 2, ``worst`` and ``n``;
+    plus ``diverged`` = {count, n}."""
     agg: dict = {}
     for key, larger_is_worse in METRICS.items():
         vals = np.array([e[key] for e in episodes if e.get(key) is not None and not math.isnan(e[key])], float)
         n = len(vals)
         if n == 0:
-            agg[key] = {"mean": float("nan"), "ci95": float("nan"), "worst": float("nan"), "n": 0}
+            agg[key] = {"mean": float("nan"), "lo": float("nan"), "hi": float("nan"),
+                        "ci95": float("nan"), "worst": float("nan"), "n": 0}
             continue
-        mean = float(vals.mean())
-        ci = float(_t95(n) * vals.std(ddof=1) / math.sqrt(n)) if n > 1 else float("nan")
+        ci = mean_ci(vals, confidence=confidence, seed=seed)
         worst = float(vals.max() if larger_is_worse else vals.min())
-        agg[key] = {"mean": mean, "ci95": ci, "worst": worst, "n": n}
+        half = (ci["hi"] - ci["lo"]) / 2 if n > 1 else float("nan")
+        agg[key] = {"mean": float(ci["mean"]), "lo": float(ci["lo"]), "hi": float(ci["hi"]),
+                    "ci95": float(half), "worst": worst, "n": n}
     agg["diverged"] = {"count": int(sum(bool(e["diverged"]) for e in episodes)), "n": len(episodes)}
     return agg
+
+
+def paired(result: dict, reference: dict, metric: str = "score", confidence: float = 0.95, seed: int = 0) -> dict:
+    """Paired difference ``result − reference`` of ``metric`` over the suite entries both
+    ran (matched on entry name and seed): mean, bootstrap CI ``lo``/``hi``, wins/losses
+    (lower is better), Wilcoxon p-value (``ddmr_env.stats.paired_difference``).
+    ``diverged`` is compared as 0/1."""
+    ref = {(e["name"], e["seed"]): e for e in reference["episodes"]}
+    a, b = [], []
+    for e in result["episodes"]:
+        r = ref.get((e["name"], e["seed"]))
+        if r is None:
+            continue
+        a.append(float(e[metric]))
+        b.append(float(r[metric]))
+    if not a:
+        raise ValueError("the two results share no suite entry (name, seed): they were run on different suites")
+    return paired_difference(np.array(a), np.array(b), confidence=confidence, seed=seed)
 
 
 def _as_callable(policy: PolicyLike, obs_transform: Optional[Callable]) -> Callable[[np.ndarray], np.ndarray]:
@@ -92,8 +102,10 @@ def evaluate(
 
     Args:
         policy: an SB3 model (``predict(obs, deterministic=True)``), any callable
-            obs → action, or a baseline name ``"fixed"`` / ``"nn_tuner"`` (the env then
-            runs with that ``gain_source`` and ignores the action).
+            obs → action, or a baseline name ``"fixed"``, ``"nn_tuner"``, ``"tuned"``,
+            ``"nn_tuner_tuned"`` (the env then runs with that ``gain_source`` and
+            ignores the action; ``fixed_gains=(Kx, Ky, Kθ)`` in ``env_kwargs`` sets the
+            gains of ``"fixed"`` and the start of ``"nn_tuner"``).
         suite: ``"paper"``, ``"test"``, ``"validation"``, ``"ood"``, a suite JSON path or
             a list of ``{"scenario", "seed"}`` entries.
         progress: a tqdm bar over the episodes.
@@ -106,7 +118,8 @@ def evaluate(
 
     Per-episode metrics: rmse_x, rmse_y (Table 3, 10 ms samples), rmse_position,
     rmse_heading, max_position_error, post_fault_rmse, recovery_time, effort,
-    chattering, return, diverged. Identical inputs give identical numbers.
+    chattering, saturation, score (lower is better), return, diverged. Identical inputs
+    give identical numbers.
     """
     for k in ("scenario", "gain_source", "render_mode"):
         if k in env_kwargs:

@@ -24,7 +24,7 @@ pub enum AutoresetMode {
 
 /// Per-env info written by [`Batch::step`] when requested: the numeric part of the
 /// single env's info dict.
-pub const INFO_WIDTH: usize = 27;
+pub const INFO_WIDTH: usize = 28;
 /// Column names of the info rows.
 pub const INFO_NAMES: [&str; INFO_WIDTH] = [
     "t",
@@ -50,6 +50,7 @@ pub const INFO_NAMES: [&str; INFO_WIDTH] = [
     "rt_heading",
     "rt_torque",
     "rt_smoothness",
+    "rt_torque_rate",
     "rt_divergence",
     "m0",
     "I0",
@@ -512,6 +513,7 @@ fn write_info(slot: &Slot, row: &mut [f64]) {
         t.heading,
         t.torque,
         t.smoothness,
+        t.torque_rate,
         t.divergence,
         params.m0(),
         params.i0(),

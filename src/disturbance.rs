@@ -2,7 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::{require_finite, require_non_negative, Result};
+use crate::error::{require_finite, require_non_negative, require_positive, Result};
 use crate::math;
 
 /// Δ_i(t) = amplitude_i · sin(frequency_i · t + phase_i), added to u_i (i = 1, 2).
@@ -47,9 +47,11 @@ impl Disturbance {
     }
 }
 
-/// Standard deviations of the white Gaussian noise on what the controllers and the
-/// agent measure. A fresh sample is drawn every physics step and held over it.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+/// The sensors: standard deviations of the white Gaussian noise on what the controllers
+/// and the agent measure, and the low-pass filter that conditions the measurements
+/// before anything uses them. A fresh noise sample is drawn every physics step; the
+/// filtered measurement is updated once per step and held over it.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SensorNoise {
     /// On x and y [m].
@@ -60,6 +62,21 @@ pub struct SensorNoise {
     pub velocity: f64,
     /// On w [rad/s].
     pub angular_velocity: f64,
+    /// First-order low-pass filter on the measurements; `None`: raw samples (the noise
+    /// reaches the controllers at 1/physics_dt, white). Default [`LowPass::DEFAULT`].
+    pub filter: Option<LowPass>,
+}
+
+impl Default for SensorNoise {
+    fn default() -> Self {
+        SensorNoise {
+            position: 0.0,
+            heading: 0.0,
+            velocity: 0.0,
+            angular_velocity: 0.0,
+            filter: Some(LowPass::DEFAULT),
+        }
+    }
 }
 
 impl SensorNoise {
@@ -67,7 +84,11 @@ impl SensorNoise {
         require_non_negative("sensor_noise.position", self.position)?;
         require_non_negative("sensor_noise.heading", self.heading)?;
         require_non_negative("sensor_noise.velocity", self.velocity)?;
-        require_non_negative("sensor_noise.angular_velocity", self.angular_velocity)
+        require_non_negative("sensor_noise.angular_velocity", self.angular_velocity)?;
+        if let Some(f) = &self.filter {
+            f.validate()?;
+        }
+        Ok(())
     }
 
     pub fn is_zero(&self) -> bool {
@@ -75,5 +96,40 @@ impl SensorNoise {
             && self.heading == 0.0
             && self.velocity == 0.0
             && self.angular_velocity == 0.0
+    }
+}
+
+/// First-order low-pass filters, one per measured signal, with cutoffs for the pose
+/// (x, y, θ) and for the body velocities (v, w): the discrete filter
+/// m_n = m_{n−1} + α (raw_n − m_{n−1}), α = 1 − exp(−2π f_c dt), started at the first
+/// raw sample. What a practitioner puts between a noisy sensor and a high-gain loop:
+/// without it the white position noise drives Ky·v_r·y_e (eq. 46) and the switching
+/// term of eq. 76 at kHz rates (docs/model.md, "Sensors").
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LowPass {
+    /// Cutoff of the x, y, θ filters [Hz].
+    pub pose_hz: f64,
+    /// Cutoff of the v, w filters [Hz].
+    pub velocity_hz: f64,
+}
+
+impl LowPass {
+    /// The default filter: pose 5 Hz, velocities 20 Hz.
+    pub const DEFAULT: LowPass = LowPass {
+        pose_hz: 5.0,
+        velocity_hz: 20.0,
+    };
+
+    pub fn validate(&self) -> Result<()> {
+        require_positive("sensor_noise.filter.pose_hz", self.pose_hz)?;
+        require_positive("sensor_noise.filter.velocity_hz", self.velocity_hz)
+    }
+
+    /// The per-step coefficients α for (x, y, θ, v, w) at step `dt` [s].
+    pub fn alphas(&self, dt: f64) -> [f64; 5] {
+        let a = |f: f64| 1.0 - (-2.0 * std::f64::consts::PI * f * dt).exp();
+        let (p, v) = (a(self.pose_hz), a(self.velocity_hz));
+        [p, p, p, v, v]
     }
 }

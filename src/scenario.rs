@@ -246,6 +246,7 @@ pub const RANDOM_SENSOR_NOISE: SensorNoise = SensorNoise {
     heading: 0.005,
     velocity: 0.005,
     angular_velocity: 0.01,
+    filter: Some(crate::disturbance::LowPass::DEFAULT),
 };
 
 /// Per-wheel torque limit of the `random` sampler [N m].

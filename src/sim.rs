@@ -21,6 +21,7 @@ use crate::metrics::{EpisodeMetrics, MetricsAcc};
 use crate::plant::{actuate, dynamics, kinematics, wheel_torques, PlantConsts, U2Gain};
 use crate::reference::{Heading, RefPoint, Reference};
 use crate::rng::{normal, stream, STREAM_NN, STREAM_NOISE, STREAM_SCENARIO};
+use crate::disturbance::SensorNoise;
 use crate::scenario::{InitialStateOverride, Scenario, ScenarioSource};
 use rand_chacha::ChaCha8Rng;
 
@@ -60,6 +61,9 @@ pub struct RewardConfig {
     pub tau_ref: f64,
     /// Weight of the action-change term ‖a_t − a_{t−1}‖² (0.01).
     pub w_delta: f64,
+    /// Weight of the torque-rate (chattering) term: the torques' total variation over
+    /// the control period, Σ(|Δτ_R| + |Δτ_L|) / (τ_ref · control_period) [1/s] (1e-4).
+    pub w_rate: f64,
 }
 
 impl Default for RewardConfig {
@@ -69,6 +73,7 @@ impl Default for RewardConfig {
             w_tau: 0.01,
             tau_ref: 10.0,
             w_delta: 0.01,
+            w_rate: 1e-4,
         }
     }
 }
@@ -87,8 +92,12 @@ pub struct SimConfig {
     pub control_period: f64,
     /// Horizon [s] (20).
     pub episode_seconds: f64,
-    /// Nominal kinematic gains K0 = (Kx, Ky, Kθ) (Table 1: 2, 150, 5).
+    /// Nominal kinematic gains K0 = (Kx, Ky, Kθ) (Table 1: 2, 150, 5): a = 0 of the
+    /// gains action, and the baselines' gains unless `fixed_gains` is set.
     pub k0: [f64; 3],
+    /// Constant gains of `gain_source = "fixed"` and the NN tuner's starting gains (its
+    /// steps and bounds then scale with them instead of K0); `None`: K0.
+    pub fixed_gains: Option<[f64; 3]>,
     pub asmc: AsmcConfig,
     pub pid: PidConfig,
     pub nn_tuner: NnTunerConfig,
@@ -115,6 +124,7 @@ impl Default for SimConfig {
             control_period: 0.05,
             episode_seconds: 20.0,
             k0: Gains::PAPER.as_array(),
+            fixed_gains: None,
             asmc: AsmcConfig::default(),
             pid: PidConfig::default(),
             nn_tuner: NnTunerConfig::default(),
@@ -173,6 +183,19 @@ impl SimConfig {
         require_non_negative("reward.w_tau", self.reward.w_tau)?;
         require_positive("reward.tau_ref", self.reward.tau_ref)?;
         require_non_negative("reward.w_delta", self.reward.w_delta)?;
+        require_non_negative("reward.w_rate", self.reward.w_rate)?;
+        if let Some(g) = self.fixed_gains {
+            for (i, k) in g.iter().enumerate() {
+                require_positive(&format!("fixed_gains[{i}]"), *k)?;
+            }
+            if !matches!(self.gain_source, GainSource::Fixed | GainSource::NnTuner) {
+                return Err(DdmrError::config(
+                    "fixed_gains",
+                    format!("{g:?}"),
+                    "is used only with gain_source \"fixed\" (the gains) or \"nn_tuner\" (its start)",
+                ));
+            }
+        }
         require_positive("divergence_bound", self.divergence_bound)?;
         if self.divergence_bound > 1e6 {
             // Its square enters the terminal reward: keep it far from overflow.
@@ -238,11 +261,12 @@ struct Held {
     k: Gains,
     fault: FaultEffect,
     tau_agent: [f64; 2],
-    /// Measurement noise on (x, y, θ, v, w).
-    noise: [f64; 5],
-    /// sin, cos of the heading noise: the measured heading's sin/cos follow from the
+    /// Measurement error (measured − true) on (x, y, θ, v, w): the noise sample, or
+    /// the filtered measurement's offset from the true state.
+    meas_err: [f64; 5],
+    /// sin, cos of the heading error: the measured heading's sin/cos follow from the
     /// true one's by angle addition, one sincos per step instead of one per stage.
-    noise_trig: (f64, f64),
+    meas_err_trig: (f64, f64),
 }
 
 /// Algebraic outputs of the loop at one evaluation.
@@ -253,6 +277,8 @@ pub struct LoopOutputs {
     /// Kinematic command (v_c, w_c).
     pub vc: f64,
     pub wc: f64,
+    /// A commanded wheel torque was at or beyond the torque limit.
+    pub saturated: bool,
 }
 
 /// The constant part of the loop for one episode.
@@ -287,14 +313,14 @@ impl Loop {
         dy[TH] = pose_dot[2];
         let mut out = LoopOutputs::default();
         let tau_cmd = if self.classical {
-            let xm = y[X] + h.noise[0];
-            let ym = y[Y] + h.noise[1];
-            let vm = y[V] + h.noise[3];
-            let wm = y[W] + h.noise[4];
-            let e = if h.noise[2] == 0.0 {
+            let xm = y[X] + h.meas_err[0];
+            let ym = y[Y] + h.meas_err[1];
+            let vm = y[V] + h.meas_err[3];
+            let wm = y[W] + h.meas_err[4];
+            let e = if h.meas_err[2] == 0.0 {
                 tracking_error_sc(xm, ym, s, c, &exo.r)
             } else {
-                let (sn, cn) = h.noise_trig;
+                let (sn, cn) = h.meas_err_trig;
                 tracking_error_sc(xm, ym, s * cn + c * sn, c * cn - s * sn, &exo.r)
             };
             let (vc, wc) = command(&e, &exo.r, &h.k); // eq. 46
@@ -329,6 +355,7 @@ impl Loop {
         } else {
             h.tau_agent
         };
+        out.saturated = tau_cmd[0].abs() >= self.limit || tau_cmd[1].abs() >= self.limit;
         let (ua, tau) = actuate(tau_cmd, self.limit, &h.fault, exo.d);
         let acc = dynamics(&self.plant, y[V], y[W], ua); // eq. 44
         dy[V] = acc[0];
@@ -404,13 +431,15 @@ pub struct RewardTerms {
     pub torque: f64,
     /// −w_Δ ‖a_t − a_{t−1}‖² (0 when the action is ignored)
     pub smoothness: f64,
+    /// −w_rate Σ(|Δτ_R| + |Δτ_L|) / (τ_ref · control_period) over the period's physics steps
+    pub torque_rate: f64,
     /// −(remaining steps) × (bound² + 2 w_θ) on divergence, else 0.
     pub divergence: f64,
 }
 
 impl RewardTerms {
     pub fn total(&self) -> f64 {
-        self.position + self.heading + self.torque + self.smoothness + self.divergence
+        self.position + self.heading + self.torque + self.smoothness + self.torque_rate + self.divergence
     }
 }
 
@@ -496,13 +525,22 @@ pub struct Sim {
     k: Gains,
     nn: Option<NnTuner>,
     noise_rng: ChaCha8Rng,
-    noise: [f64; 5],
+    /// Measurement error (measured − true) on (x, y, θ, v, w), held over a physics step.
+    meas_err: [f64; 5],
+    /// The filtered measurements (x, y, θ, v, w) when the sensors filter.
+    filtered: [f64; 5],
+    /// The filter's per-step coefficients α, `None` without a filter.
+    filter_alpha: Option<[f64; 5]>,
     exo: Exo,
     /// sin θ, cos θ of the current y[TH]: the reward's and the next step's first stage.
     trig: (f64, f64),
     out: LoopOutputs,
     last_action: [f64; 3],
     tau_agent: [f64; 2],
+    /// Torque variation accumulated over the current control period (reward).
+    tv_period: f64,
+    /// The baselines' gains: `fixed_gains`, else K0.
+    k_start: Gains,
     fault_active: bool,
     diverged: bool,
     ready: bool,
@@ -528,12 +566,16 @@ impl Sim {
             k: k0,
             nn: None,
             noise_rng: stream(0, STREAM_NOISE),
-            noise: [0.0; 5],
+            meas_err: [0.0; 5],
+            filtered: [0.0; 5],
+            filter_alpha: None,
             exo: Exo::default(),
             trig: (0.0, 1.0),
             out: LoopOutputs::default(),
             last_action: [0.0; 3],
             tau_agent: [0.0; 2],
+            tv_period: 0.0,
+            k_start: cfg.fixed_gains.map_or(k0, Gains::from_array),
             fault_active: false,
             diverged: false,
             ready: false,
@@ -590,7 +632,11 @@ impl Sim {
         self.y[ALP] = a0;
         self.n = 0;
         self.ctrl = 0;
-        self.k = self.k0;
+        self.k = match self.cfg.gain_source {
+            GainSource::Agent => self.k0,
+            GainSource::Fixed | GainSource::NnTuner => self.k_start,
+        };
+        self.tv_period = 0.0;
         self.nn = match self.cfg.gain_source {
             GainSource::NnTuner if self.cfg.classical() => Some(NnTuner::new(
                 &self.cfg.nn_tuner,
@@ -599,7 +645,13 @@ impl Sim {
             _ => None,
         };
         self.noise_rng = stream(seed, STREAM_NOISE);
-        self.draw_noise();
+        self.filter_alpha = match &self.scenario.sensor_noise {
+            Some(SensorNoise {
+                filter: Some(f), ..
+            }) => Some(f.alphas(self.cfg.physics_dt)),
+            _ => None,
+        };
+        self.measure(true);
         self.exo = exo_at(&self.scenario, 0.0);
         self.last_action = [0.0; 3];
         self.tau_agent = [0.0; 2];
@@ -615,22 +667,42 @@ impl Sim {
         Ok(())
     }
 
+    /// Draws this step's sensor noise and updates the measurement error (MODEL.md
+    /// "Sensors"): raw = true + noise; through the low-pass filter if there is one
+    /// (started at the first raw sample when `first`).
     #[inline]
-    fn draw_noise(&mut self) {
-        match &self.scenario.sensor_noise {
-            Some(s) if !s.is_zero() => {
-                let sd = [
-                    s.position,
-                    s.position,
-                    s.heading,
-                    s.velocity,
-                    s.angular_velocity,
-                ];
+    fn measure(&mut self, first: bool) {
+        let Some(s) = &self.scenario.sensor_noise else {
+            self.meas_err = [0.0; 5];
+            return;
+        };
+        let mut noise = [0.0; 5];
+        if !s.is_zero() {
+            let sd = [
+                s.position,
+                s.position,
+                s.heading,
+                s.velocity,
+                s.angular_velocity,
+            ];
+            for i in 0..5 {
+                noise[i] = sd[i] * normal(&mut self.noise_rng);
+            }
+        }
+        match self.filter_alpha {
+            None => self.meas_err = noise,
+            Some(alpha) => {
+                // y[X..=W] are the five measured signals, in this order.
                 for i in 0..5 {
-                    self.noise[i] = sd[i] * normal(&mut self.noise_rng);
+                    let raw = self.y[i] + noise[i];
+                    if first {
+                        self.filtered[i] = raw;
+                    } else {
+                        self.filtered[i] += alpha[i] * (raw - self.filtered[i]);
+                    }
+                    self.meas_err[i] = self.filtered[i] - self.y[i];
                 }
             }
-            _ => self.noise = [0.0; 5],
         }
     }
 
@@ -640,11 +712,11 @@ impl Sim {
             k: self.k,
             fault: FaultEffect::of(self.scenario.fault.as_ref(), self.fault_active),
             tau_agent: self.tau_agent,
-            noise: self.noise,
-            noise_trig: if self.noise[2] == 0.0 {
+            meas_err: self.meas_err,
+            meas_err_trig: if self.meas_err[2] == 0.0 {
                 (0.0, 1.0)
             } else {
-                math::sin_cos(self.noise[2])
+                math::sin_cos(self.meas_err[2])
             },
         }
     }
@@ -674,9 +746,9 @@ impl Sim {
     #[inline]
     fn measured_error(&self) -> (TrackingError, [f64; 3]) {
         let pose = [
-            self.y[X] + self.noise[0],
-            self.y[Y] + self.noise[1],
-            self.y[TH] + self.noise[2],
+            self.y[X] + self.meas_err[0],
+            self.y[Y] + self.meas_err[1],
+            self.y[TH] + self.meas_err[2],
         ];
         (tracking_error(pose[0], pose[1], pose[2], &self.exo.r), pose)
     }
@@ -690,16 +762,16 @@ impl Sim {
         if let Some(nn) = self.nn.as_mut() {
             if self.n.is_multiple_of(self.periods.per_nn as u64) {
                 let pose = [
-                    self.y[X] + self.noise[0],
-                    self.y[Y] + self.noise[1],
-                    self.y[TH] + self.noise[2],
+                    self.y[X] + self.meas_err[0],
+                    self.y[Y] + self.meas_err[1],
+                    self.y[TH] + self.meas_err[2],
                 ];
                 let e = tracking_error(pose[0], pose[1], pose[2], &self.exo.r);
                 let (vc, wc) = command(&e, &self.exo.r, &self.k);
                 self.k = nn.update(
                     &self.cfg.nn_tuner,
                     &self.k,
-                    &self.k0,
+                    &self.k_start,
                     vc,
                     wc,
                     pose,
@@ -727,7 +799,7 @@ impl Sim {
             return false;
         }
         self.out = out0;
-        self.metrics.torque(out0.tau, dt);
+        self.tv_period += self.metrics.torque(out0.tau, dt, out0.saturated);
         self.y = y1;
         // Keep the estimates inside their projection bounds (MODEL.md §6).
         let b = &self.lp.bounds;
@@ -736,7 +808,7 @@ impl Sim {
         self.n += 1;
         self.exo = e1;
         self.trig = math::sin_cos(self.y[TH]);
-        self.draw_noise();
+        self.measure(false);
         if self.n.is_multiple_of(self.periods.per_metric as u64) {
             self.sample_metrics();
         }
@@ -785,6 +857,7 @@ impl Sim {
             self.last_action = a;
         }
         let (mut sp, mut sh, mut st) = (0.0, 0.0, 0.0);
+        self.tv_period = 0.0;
         let mut steps = 0usize;
         let mut diverged = false;
         let inv_tau2 = 1.0 / (2.0 * rw.tau_ref * rw.tau_ref);
@@ -815,6 +888,8 @@ impl Sim {
             terms.position = -sp / n;
             terms.heading = -rw.w_theta * sh / n;
             terms.torque = -rw.w_tau * st / n;
+            terms.torque_rate =
+                -rw.w_rate * self.tv_period / (rw.tau_ref * self.cfg.control_period);
         }
         if diverged {
             self.diverged = true;
@@ -871,8 +946,8 @@ impl Sim {
     pub fn observe(&self, out: &mut [f32]) {
         let (e, pose) = self.measured_error();
         let r = &self.exo.r;
-        let vm = self.y[V] + self.noise[3];
-        let wm = self.y[W] + self.noise[4];
+        let vm = self.y[V] + self.meas_err[3];
+        let wm = self.y[W] + self.meas_err[4];
         let k = if self.lp.classical { self.k } else { self.k0 };
         let (vc, wc) = command(&e, r, &k);
         let mut o = [0.0f64; 20];
@@ -955,6 +1030,11 @@ impl Sim {
     }
     pub fn outputs(&self) -> LoopOutputs {
         self.out
+    }
+    /// What the sensors report minus the truth on (x, y, θ, v, w), held over the
+    /// current physics step: the noise sample, or the filtered measurement's offset.
+    pub fn measurement_error(&self) -> [f64; 5] {
+        self.meas_err
     }
     pub fn fault_active(&self) -> bool {
         self.fault_active

@@ -33,7 +33,7 @@ INFO_KEYS = (
     "t", "pose", "ref_pose", "errors", "velocity", "gains", "torques",
     "fault", "params", "reward_terms", "diverged",
 )
-REWARD_TERM_ORDER = ("position", "heading", "torque", "smoothness", "divergence")
+REWARD_TERM_ORDER = ("position", "heading", "torque", "smoothness", "torque_rate", "divergence")
 
 #: Generous: a cold `cargo build --release` of the crate and the example.
 CARGO_TIMEOUT_S = 900

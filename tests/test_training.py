@@ -309,7 +309,7 @@ def evaluated(resumed_run, tmp_path_factory):
 def test_evaluate_script_writes_tables_csv_json_report_and_figures(evaluated):
     out, outputs = evaluated["out"], evaluated["outputs"]
     d = out / "paper"
-    labels = ["r", "fixed / ASMC", "nn_tuner / ASMC"]
+    labels = ["r", "fixed / ASMC", "tuned / ASMC", "nn_tuner / ASMC", "nn_tuner_tuned / ASMC"]
     assert Path(outputs["paper"]["table"]) == d / "table.md"
 
     table = (d / "table.md").read_text()
@@ -321,12 +321,13 @@ def test_evaluate_script_writes_tables_csv_json_report_and_figures(evaluated):
         episodes = list(csv.DictReader(f))
     assert [e["policy"] for e in episodes] == labels
     assert {e["name"] for e in episodes} == {"paper"} and {e["seed"] for e in episodes} == {"0"}
-    assert [e["gain_source"] for e in episodes] == ["agent", "fixed", "nn_tuner"]
+    assert [e["gain_source"] for e in episodes] == ["agent", "fixed", "tuned", "nn_tuner", "nn_tuner_tuned"]
 
     res = strict_json(d / "results.json")
     assert list(res["policies"]) == labels and res["suite"] == "paper"
     # the numbers are ddmr_env.evaluate's, exactly (JSON round-trips floats)
-    for label, gs in (("fixed / ASMC", "fixed"), ("nn_tuner / ASMC", "nn_tuner")):
+    for gs in ("fixed", "tuned", "nn_tuner", "nn_tuner_tuned"):
+        label = f"{gs} / ASMC"
         want = ddmr_env.evaluate(gs, "paper", progress=False, inner_controller="asmc")["episodes"][0]
         got = res["policies"][label]["episodes"][0]
         assert metrics_of(got) == metrics_of(want), label
@@ -344,7 +345,8 @@ def test_evaluate_script_writes_tables_csv_json_report_and_figures(evaluated):
         assert_png(figs[name])
 
     report = (out / "report.md").read_text()
-    assert "**r vs nn_tuner / ASMC on `paper`:**" in report
+    for ref in ("tuned / ASMC", "nn_tuner_tuned / ASMC", "fixed / ASMC"):
+        assert f"**r vs {ref} on `paper`:**" in report
     for name in EVAL_FIGURES:
         assert f"(paper/{name}.png)" in report, f"report.md does not embed {name}.png"
     assert (out / "summary.md").read_text().count("| nn_tuner / ASMC |") == 1

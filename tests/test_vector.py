@@ -26,7 +26,7 @@ from ddmr_env import DDMRFaultVectorEnv
 
 ENV_ID = "DDMRFault-v0"
 ARRAY_KEYS = ("pose", "ref_pose", "errors", "velocity", "gains", "torques")
-REWARD_TERMS = ("position", "heading", "torque", "smoothness", "divergence")
+REWARD_TERMS = ("position", "heading", "torque", "smoothness", "torque_rate", "divergence")
 INFO_KEYS = ("t",) + ARRAY_KEYS + ("fault", "params", "reward_terms", "diverged")
 MODES = ("next_step", "same_step")
 GYM_MODES = {"next_step": AutoresetMode.NEXT_STEP, "same_step": AutoresetMode.SAME_STEP}

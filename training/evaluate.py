@@ -1,7 +1,7 @@
 """Evaluates saved SB3 models and the paper's baselines on the frozen suites.
 
     python training/evaluate.py [--models PATH ...] [--suites test ood paper]
-        [--controllers asmc smc pid] [--baselines fixed nn_tuner] [--out runs/eval]
+        [--controllers asmc smc pid] [--baselines fixed tuned nn_tuner nn_tuner_tuned] [--out runs/eval]
         [--action-mode gains] [--plot-episodes 4]
 
 Every policy runs through ``ddmr_env.evaluate`` on exactly the same env and suite
@@ -12,8 +12,9 @@ entries (scenario + reset seed), so the numbers are comparable row by row:
   ``control_period``, ...) and the algorithm (``ppo`` / ``sac`` / ``td3``); an optional
   ``vecnormalize.pkl`` is loaded (frozen: ``training=False``) and its ``normalize_obs``
   applied to each observation;
-* the baselines ``fixed`` (K0 throughout) and ``nn_tuner`` (the paper's NN gain tuner),
-  each under every ``--controllers`` velocity loop.
+* the baselines ``fixed`` (K0 throughout), ``tuned`` (the shipped tuned constant gains),
+  ``nn_tuner`` (the paper's NN gain tuner from K0) and ``nn_tuner_tuned`` (from the tuned
+  gains), each under every ``--controllers`` velocity loop.
 
 Per suite, into ``OUT/SUITE/``: ``table.md`` (one row per policy: mean ± 95 % CI
 (worst) of each metric, divergences), ``episodes.csv`` (one row per episode per
@@ -53,7 +54,7 @@ class Args:
     """suites to evaluate on: names (paper, test, validation, ood) or suite JSON paths"""
     controllers: List[str] = field(default_factory=lambda: ["asmc", "smc", "pid"])
     """velocity loops (inner_controller) under which the baselines run"""
-    baselines: List[str] = field(default_factory=lambda: ["fixed", "nn_tuner"])
+    baselines: List[str] = field(default_factory=lambda: ["fixed", "tuned", "nn_tuner", "nn_tuner_tuned"])
     """baseline gain sources to evaluate (pass the flag with no value for none)"""
     out: str = "runs/eval"
     """output directory (one sub-directory per suite)"""
@@ -272,11 +273,13 @@ def run_suite(specs: List[PolicySpec], suite: str, args: Args) -> Dict[str, dict
 # --- tables and files -------------------------------------------------------------------
 #: (metric, column title, format) of the Markdown table.
 TABLE_COLUMNS = (
+    ("score", "score (lower is better)", ".2f"),
     ("rmse_position", "position RMSE [m]", ".3f"),
     ("post_fault_rmse", "post-fault RMSE [m]", ".3f"),
     ("recovery_time", "recovery time [s]", ".2f"),
     ("effort", "effort [N²m²s]", ".0f"),
     ("chattering", "chattering [N m/s]", ".0f"),
+    ("saturation", "saturation", ".3f"),
     ("return", "return", ".2f"),
 )
 
@@ -365,12 +368,14 @@ _MODEL_COLORS = ("tab:red", "tab:purple", "tab:brown", "tab:pink", "tab:olive", 
 
 
 def _styles(specs: List[PolicySpec]) -> Dict[str, dict]:
-    """Baselines: colour = controller, dashed = fixed, solid = NN tuner. Models: own colours, thicker."""
+    """Baselines: colour = controller; dashed = K0, dotted = tuned, solid = NN tuner from K0,
+    dash-dot = NN tuner from tuned. Models: own colours, thicker."""
     st, k = {}, 0
     for s in specs:
         if s.kind == "baseline":
             st[s.label] = dict(color=_CTRL_COLOR.get(s.controller, "gray"),
-                               ls="--" if s.gain_source == "fixed" else "-", lw=1.1)
+                               ls={"fixed": "--", "tuned": ":", "nn_tuner": "-", "nn_tuner_tuned": "-."}
+                               .get(s.gain_source, "-"), lw=1.1)
         else:
             st[s.label] = dict(color=_MODEL_COLORS[k % len(_MODEL_COLORS)], ls="-", lw=1.8)
             k += 1
@@ -591,9 +596,11 @@ def main(argv: Optional[List[str]] = None) -> dict:
     for c in args.controllers:
         if c not in ("asmc", "smc", "pid"):
             raise SystemExit(f"--controllers: unknown controller {c!r}; allowed: asmc smc pid")
+    from ddmr_env.baselines import BASELINES
+
     for b in args.baselines:
-        if b not in ("fixed", "nn_tuner"):
-            raise SystemExit(f"--baselines: unknown baseline {b!r}; allowed: fixed nn_tuner")
+        if b not in BASELINES:
+            raise SystemExit(f"--baselines: unknown baseline {b!r}; allowed: {' '.join(BASELINES)}")
     t_start = time.perf_counter()
     specs = build_policies(args)
     if not specs:
@@ -638,46 +645,52 @@ def main(argv: Optional[List[str]] = None) -> dict:
     return outputs
 
 
-#: The issue's target for a learned policy against the NN tuner (ASMC) on `test`.
-TARGET_RMSE_REDUCTION = 0.25
-TARGET_EFFORT_RATIO = 1.5
+def compare(model: dict, ref: dict, ref_label: str) -> List[str]:
+    """Lines comparing a model with a reference row on identical suite entries: the
+    paired difference in score and position RMSE (bootstrap 95 % CI, wins/losses),
+    chattering, effort and divergences."""
+    from ddmr_env.evaluation import paired
+
+    a, b = model["aggregate"], ref["aggregate"]
+    lines = []
+    for metric, unit in (("score", ""), ("rmse_position", " m")):
+        d = paired(model, ref, metric)
+        lines.append(
+            f"- {metric}: {a[metric]['mean']:.4f}{unit} vs {b[metric]['mean']:.4f}{unit}; paired difference "
+            f"{d['mean']:+.4f} [{d['lo']:+.4f}, {d['hi']:+.4f}] (95 % bootstrap CI), better on {d['wins']} "
+            f"of {d['n']} entries, worse on {d['losses']}; Wilcoxon p = {d['p_value']:.2g}")
+    ratio = lambda k: a[k]["mean"] / b[k]["mean"] if b[k]["mean"] else float("nan")  # noqa: E731
+    lines.append(f"- chattering {a['chattering']['mean']:.0f} vs {b['chattering']['mean']:.0f} N m/s "
+                 f"({ratio('chattering'):.2f}×); effort {a['effort']['mean']:.0f} vs {b['effort']['mean']:.0f} "
+                 f"N²m²s ({ratio('effort'):.2f}×); divergences {a['diverged']['count']} vs {b['diverged']['count']}")
+    return lines
 
 
-def target_check(model: dict, nn: dict) -> List[str]:
-    """Lines comparing a model's aggregate with the NN tuner's: position RMSE at least
-    25 % lower, no more divergences, at most 1.5x the effort."""
-    a, b = model["aggregate"], nn["aggregate"]
-    red = 1.0 - a["rmse_position"]["mean"] / b["rmse_position"]["mean"]
-    eff = a["effort"]["mean"] / b["effort"]["mean"]
-    div_a, div_b = a["diverged"]["count"], b["diverged"]["count"]
-    ok = lambda c: "met" if c else "NOT met"  # noqa: E731
-    return [
-        f"- mean position RMSE {a['rmse_position']['mean']:.4f} m vs {b['rmse_position']['mean']:.4f} m: "
-        f"{100 * red:.1f} % lower (target ≥ {100 * TARGET_RMSE_REDUCTION:.0f} %: {ok(red >= TARGET_RMSE_REDUCTION)})",
-        f"- divergences {div_a} vs {div_b} (target: no more: {ok(div_a <= div_b)})",
-        f"- mean effort {a['effort']['mean']:.0f} vs {b['effort']['mean']:.0f} N²m²s: {eff:.2f}× "
-        f"(target ≤ {TARGET_EFFORT_RATIO}×: {ok(eff <= TARGET_EFFORT_RATIO)})",
-    ]
+#: Rows every model is compared with in the report, the strongest first.
+REPORT_REFERENCES = ("tuned / ASMC", "nn_tuner_tuned / ASMC", "fixed / ASMC")
 
 
 def report(specs, all_results, outputs, args, argv, seconds) -> str:
-    """report.md: every suite's table, the target check of each model against the NN
-    tuner under ASMC, and the figures."""
+    """report.md: every suite's table, each model compared with the tuned ASMC (and the
+    NN tuner from tuned gains, and K0) on identical entries, and the figures."""
     import ddmr_env
 
     lines = ["# ddmr-env evaluation report", "",
              f"Command: `python training/evaluate.py {' '.join(argv if argv is not None else sys.argv[1:])}` "
              f"(ddmr_env {ddmr_env.__version__}, {seconds:.0f} s).", "",
              "Every policy ran on exactly the same suite entries (scenario and reset seed). "
-             "The baselines close the paper's loop with fixed gains K0 or the paper's NN tuner.", ""]
+             "The baselines close the paper's loop with the paper's K0 (`fixed`), the tuned constant gains "
+             "(`tuned`, ddmr_env/baselines/tuned_gains.json), or the paper's NN tuner started from K0 "
+             "(`nn_tuner`) or from the tuned gains (`nn_tuner_tuned`). Score: a cost, lower is better "
+             "(docs/model.md \"Metrics\").", ""]
     models = [s for s in specs if s.kind != "baseline"]
     for name, results in all_results.items():
         lines += [f"## Suite `{name}`", "", open(outputs[name]["table"]).read().rstrip(), ""]
-        nn = results.get("nn_tuner / ASMC")
         for m in models:
-            if nn is not None and m.label in results:
-                lines += [f"**{m.label} vs nn_tuner / ASMC on `{name}`:**", ""]
-                lines += target_check(results[m.label], nn) + [""]
+            for ref in REPORT_REFERENCES:
+                if ref in results and m.label in results:
+                    lines += [f"**{m.label} vs {ref} on `{name}`:**", ""]
+                    lines += compare(results[m.label], results[ref], ref) + [""]
         for key, path in outputs[name]["figures"].items():
             lines.append(f"![{name} {key}]({os.path.relpath(path, args.out)})")
         lines.append("")

@@ -72,5 +72,13 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(default_config_json, m)?)?;
     m.add_function(wrap_pyfunction!(normalize_config_json, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    // The episode score's definition (crate::metrics::score), for reports and docs.
+    let score = pyo3::types::PyDict::new(m.py());
+    score.set_item("version", crate::metrics::score::VERSION)?;
+    score.set_item("position", crate::metrics::score::POSITION)?;
+    score.set_item("chattering", crate::metrics::score::CHATTERING)?;
+    score.set_item("effort_rate", crate::metrics::score::EFFORT_RATE)?;
+    score.set_item("divergence", crate::metrics::score::DIVERGENCE)?;
+    m.add("SCORE", score)?;
     Ok(())
 }

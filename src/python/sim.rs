@@ -46,6 +46,8 @@ pub fn metrics_dict<'py>(py: Python<'py>, m: &EpisodeMetrics) -> PyResult<Bound<
     d.set_item("recovery_time", m.recovery_time)?;
     d.set_item("effort", m.effort)?;
     d.set_item("chattering", m.chattering)?;
+    d.set_item("saturation", m.saturation)?;
+    d.set_item("score", m.score)?;
     d.set_item("return", m.episode_return)?;
     d.set_item("diverged", m.diverged)?;
     d.set_item("duration", m.duration)?;
@@ -195,6 +197,7 @@ impl PySim {
         rt.set_item("heading", t.heading)?;
         rt.set_item("torque", t.torque)?;
         rt.set_item("smoothness", t.smoothness)?;
+        rt.set_item("torque_rate", t.torque_rate)?;
         rt.set_item("divergence", t.divergence)?;
         d.set_item("reward_terms", rt)?;
         d.set_item("diverged", s.diverged())?;

@@ -1,0 +1,78 @@
+"""The classical baselines by name, and the shipped tuned gains.
+
+``gain_source`` names (docs/env.md "Baselines"):
+
+* ``"fixed"``: constant gains, the paper's K0 = (2, 150, 5) or ``fixed_gains``;
+* ``"nn_tuner"``: the paper's NN tuner (eq. 47-63) started from K0 (or ``fixed_gains``);
+* ``"tuned"``: constant gains tuned for the chosen ``inner_controller`` by
+  ``training/tune_baselines.py`` (shipped in ``tuned_gains.json`` beside this file);
+* ``"nn_tuner_tuned"``: the NN tuner started from those tuned gains.
+
+The last two resolve to the first two with ``fixed_gains`` set, so every baseline runs
+on exactly the same env as an agent.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from functools import lru_cache
+from typing import Optional, Tuple
+
+#: Baseline names accepted by ``gain_source`` and ``ddmr_env.evaluate``.
+BASELINES = ("fixed", "nn_tuner", "tuned", "nn_tuner_tuned")
+#: The core's gain sources (what the named baselines resolve to).
+CORE_GAIN_SOURCES = ("agent", "fixed", "nn_tuner")
+
+TUNED_GAINS_PATH = os.path.join(os.path.dirname(__file__), "tuned_gains.json")
+
+
+@lru_cache(maxsize=None)
+def load_tuned(path: str = TUNED_GAINS_PATH) -> dict:
+    """The tuned-gains file: ``{"version", "score_version", "provenance", "controllers":
+    {name: {"gains": [Kx, Ky, Ktheta], "validation_score": ..., ...}}}``."""
+    if not os.path.exists(path):
+        raise ValueError(
+            f"no tuned gains at {path}: run `python training/tune_baselines.py` to make them"
+        )
+    with open(path) as f:
+        return json.load(f)
+
+
+def tuned_gains(inner_controller: str, path: str = TUNED_GAINS_PATH) -> Tuple[float, float, float]:
+    """The shipped tuned constant gains (Kx, Ky, Kθ) of ``inner_controller``."""
+    ctrls = load_tuned(path)["controllers"]
+    if inner_controller not in ctrls:
+        raise ValueError(
+            f"no tuned gains for inner_controller={inner_controller!r} in {path}; "
+            f"it has {sorted(ctrls)}"
+        )
+    k = ctrls[inner_controller]["gains"]
+    return (float(k[0]), float(k[1]), float(k[2]))
+
+
+def resolve_gain_source(
+    gain_source: str, inner_controller: str, fixed_gains: Optional[tuple]
+) -> Tuple[str, Optional[Tuple[float, float, float]]]:
+    """``(core gain_source, fixed_gains)`` for a public ``gain_source`` name."""
+    allowed = ("agent",) + BASELINES
+    if gain_source not in allowed:
+        raise ValueError(f"gain_source={gain_source!r} is not allowed; choose one of {list(allowed)}")
+    if fixed_gains is not None:
+        if gain_source not in ("fixed", "nn_tuner"):
+            raise ValueError(
+                f"fixed_gains is used only with gain_source 'fixed' (the gains) or 'nn_tuner' (its start); "
+                f"got gain_source={gain_source!r}"
+            )
+        try:
+            g = tuple(float(k) for k in fixed_gains)
+        except (TypeError, ValueError):
+            raise ValueError(f"fixed_gains={fixed_gains!r} must be three numbers (Kx, Ky, Ktheta)") from None
+        if len(g) != 3:
+            raise ValueError(f"fixed_gains={fixed_gains!r} must be three numbers (Kx, Ky, Ktheta), got {len(g)}")
+        return gain_source, g  # positivity and finiteness: the Rust validator
+    if gain_source == "tuned":
+        return "fixed", tuned_gains(inner_controller)
+    if gain_source == "nn_tuner_tuned":
+        return "nn_tuner", tuned_gains(inner_controller)
+    return gain_source, None

@@ -1,0 +1,315 @@
+"""The leaderboard: classical baselines (paper K0, tuned, NN tuner from each), the shipped
+agent and every method of one or more sweeps, on identical suite entries, with the
+statistics a reviewer asks for.
+
+    python training/leaderboard.py --sweeps runs/sweeps/ppo_gains_1M         # -> runs/leaderboard/
+    python training/leaderboard.py --sweeps A B --suites test ood --reference "tuned / ASMC"
+
+Rows:
+
+* baselines, run here through ``ddmr_env.evaluate`` (deterministic, one "run" each):
+  ``fixed`` (K0), ``tuned``, ``nn_tuner`` (from K0), ``nn_tuner_tuned`` under ASMC, and
+  ``tuned`` under SMC and PID (the strongest constant gains of each velocity loop);
+* the shipped agent ``training/models/ppo_gains`` (one run), evaluated here;
+* each sweep method = (algorithm, action mode, budget), one run per training seed, from
+  the ``suites/<suite>/results.json`` that ``training/sweep.py`` wrote for each trial.
+
+Statistics (``ddmr_env.stats``), per suite, on the episode score (a cost, lower is
+better; docs/model.md "Metrics"):
+
+* mean score with its bootstrap 95 % CI over suite entries (per entry, the mean over
+  the method's runs);
+* IQM over (runs × entries) with a stratified-bootstrap 95 % CI over runs (Agarwal et
+  al. 2021); "–" for single-run rows, whose variability is only over entries;
+* the paired difference in score against ``--reference`` on identical entries: mean
+  and bootstrap 95 % CI, wins/losses;
+* the probability of improvement P(method < reference) averaged over entries;
+* mean position RMSE, chattering, saturation and the divergences.
+
+Writes ``OUT/leaderboard.md`` (one table per suite), ``OUT/leaderboard.json`` and the
+figures ``OUT/profile_<suite>.png`` (performance profiles of the score) and
+``OUT/iqm_<suite>.png``.
+"""
+
+from __future__ import annotations
+
+import glob
+import json
+import math
+import os
+import runpy
+import sys
+import time
+from dataclasses import dataclass, field
+from typing import Dict, List, Optional
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(HERE)
+
+
+@dataclass
+class Args:
+    sweeps: List[str] = field(default_factory=list)
+    """sweep experiment folders (training/sweep.py's STORAGE/NAME)"""
+    suites: List[str] = field(default_factory=lambda: ["test", "ood"])
+    """suites to rank on (each sweep trial must have been evaluated on them)"""
+    reference: str = "tuned / ASMC"
+    """the row every other is compared with (paired differences, probability of improvement)"""
+    shipped: Optional[str] = os.path.join(ROOT, "training", "models", "ppo_gains")
+    """the shipped agent's folder (None: leave it out)"""
+    out: str = "runs/leaderboard"
+    """output folder"""
+    resamples: int = 2000
+    """bootstrap resamples"""
+    seed: int = 0
+    """bootstrap seed"""
+
+
+@dataclass
+class Method:
+    label: str
+    kind: str  # baseline | shipped | sweep
+    runs: Dict[str, List[dict]]  # suite -> per run: {entry key: episode dict}
+    note: str = ""
+
+
+def _key(e: dict) -> tuple:
+    return (e["name"], int(e["seed"]))
+
+
+def baseline_rows(suites: List[str]) -> List[Method]:
+    import ddmr_env
+
+    rows = []
+    plan = [("fixed", "asmc", "paper K0"), ("tuned", "asmc", "tuned constant K"),
+            ("nn_tuner", "asmc", "paper's NN tuner from K0"), ("nn_tuner_tuned", "asmc", "NN tuner from tuned K"),
+            ("tuned", "smc", "tuned constant K"), ("tuned", "pid", "tuned constant K")]
+    for src, ctrl, note in plan:
+        runs = {}
+        for s in suites:
+            r = ddmr_env.evaluate(src, suite=s, progress=False, inner_controller=ctrl)
+            runs[s] = [{_key(e): e for e in r["episodes"]}]
+        rows.append(Method(f"{src} / {ctrl.upper()}", "baseline", runs, note))
+    return rows
+
+
+def shipped_row(path: str, suites: List[str]) -> Method:
+    import ddmr_env
+
+    ev = runpy.run_path(os.path.join(HERE, "evaluate.py"))
+    spec = ev["load_model"](path, ev["Args"]())
+    runs = {}
+    for s in suites:
+        r = ddmr_env.evaluate(spec.policy, suite=s, progress=False, obs_transform=spec.obs_transform, **spec.env_kwargs)
+        runs[s] = [{_key(e): e for e in r["episodes"]}]
+    return Method(f"shipped {os.path.basename(path.rstrip('/'))}", "shipped", runs, "training/models")
+
+
+def sweep_rows(sweeps: List[str], suites: List[str]) -> List[Method]:
+    groups: Dict[tuple, Dict[str, List[dict]]] = {}
+    seeds: Dict[tuple, List[int]] = {}
+    for sw in sweeps:
+        for cfg_path in sorted(glob.glob(os.path.join(sw, "runs", "*", "config.json"))):
+            run = os.path.dirname(cfg_path)
+            with open(cfg_path) as f:
+                a = json.load(f)["args"]
+            key = (a["algo"], a["action_mode"], a.get("inner_controller", "asmc"), int(a["total_timesteps"]))
+            res = {}
+            for s in suites:
+                p = os.path.join(run, "suites", s, "results.json")
+                if not os.path.exists(p):
+                    break
+                with open(p) as f:
+                    pol = next(iter(json.load(f)["policies"].values()))
+                res[s] = {_key(e): e for e in pol["episodes"]}
+            else:
+                for s in suites:
+                    groups.setdefault(key, {}).setdefault(s, []).append(res[s])
+                seeds.setdefault(key, []).append(int(a["seed"]))
+                continue
+            print(f"skipping {run}: not evaluated on every suite of {suites}", file=sys.stderr)
+    rows = []
+    for (algo, mode, ctrl, budget), runs in sorted(groups.items()):
+        label = f"{algo.upper()} {mode} / {ctrl.upper()} ({budget // 1000}k)"
+        rows.append(Method(label, "sweep", runs, f"seeds {sorted(seeds[(algo, mode, ctrl, budget)])}"))
+    return rows
+
+
+def _matrix(m: Method, suite: str, keys: List[tuple], metric: str) -> np.ndarray:
+    """runs × entries of ``metric`` (diverged as 0/1; NaN where undefined)."""
+    out = np.full((len(m.runs[suite]), len(keys)), np.nan)
+    for i, run in enumerate(m.runs[suite]):
+        for j, k in enumerate(keys):
+            e = run.get(k)
+            if e is not None and e.get(metric) is not None:
+                out[i, j] = float(e[metric])
+    return out
+
+
+def _fmt_ci(d: dict, fmt: str = ".2f") -> str:
+    if any(not math.isfinite(d.get(k, float("nan"))) for k in ("point", "lo", "hi")):
+        return f"{d['point']:{fmt}}" if math.isfinite(d.get("point", float("nan"))) else "–"
+    return f"{d['point']:{fmt}} [{d['lo']:{fmt}}, {d['hi']:{fmt}}]"
+
+
+def rank_suite(methods: List[Method], suite: str, ref_label: str, args: Args) -> dict:
+    from ddmr_env import stats
+
+    ref = next((m for m in methods if m.label == ref_label), None)
+    if ref is None:
+        raise SystemExit(f"--reference {ref_label!r} is not a row; rows: {[m.label for m in methods]}")
+    keys = sorted(set.intersection(*(set(k for run in m.runs[suite] for k in run) for m in methods)))
+    if not keys:
+        raise SystemExit(f"the rows share no entry of suite {suite!r}")
+    ref_score = _matrix(ref, suite, keys, "score")
+    rows = []
+    for m in methods:
+        sc = _matrix(m, suite, keys, "score")
+        per_entry = np.nanmean(sc, axis=0)
+        mean = stats.mean_ci(per_entry, n_resamples=args.resamples, seed=args.seed)
+        if sc.shape[0] > 1:
+            iqm = stats.stratified_bootstrap_ci(sc, n_resamples=args.resamples, seed=args.seed)
+        else:
+            iqm = {"point": stats.iqm(sc), "lo": float("nan"), "hi": float("nan")}
+        pd = stats.paired_difference(per_entry, np.nanmean(ref_score, axis=0), n_resamples=args.resamples,
+                                     seed=args.seed)
+        poi = stats.probability_of_improvement(sc, ref_score, lower_is_better=True)
+        div = _matrix(m, suite, keys, "diverged")
+        rows.append({
+            "label": m.label, "kind": m.kind, "note": m.note, "runs": int(sc.shape[0]), "entries": len(keys),
+            "score_mean": {"point": mean["mean"], "lo": mean["lo"], "hi": mean["hi"]},
+            "score_iqm": iqm,
+            "paired_vs_reference": pd,
+            "poi_vs_reference": float(poi),
+            "rmse_position": float(np.nanmean(_matrix(m, suite, keys, "rmse_position"))),
+            "chattering": float(np.nanmean(_matrix(m, suite, keys, "chattering"))),
+            "saturation": float(np.nanmean(_matrix(m, suite, keys, "saturation"))),
+            "effort": float(np.nanmean(_matrix(m, suite, keys, "effort"))),
+            "diverged": int(np.nansum(div)), "diverged_of": int(div.size),
+            "_scores": sc,
+        })
+    rows.sort(key=lambda r: r["score_mean"]["point"])
+    return {"suite": suite, "entries": len(keys), "reference": ref_label, "rows": rows}
+
+
+def markdown(board: dict) -> str:
+    s, ref = board["suite"], board["reference"]
+    lines = [
+        f"### `{s}` ({board['entries']} entries; reference: {ref})", "",
+        "| # | method | runs | mean score [95 % CI] | IQM score [95 % CI] | Δ score vs ref [95 % CI] (W/L) "
+        "| P(better than ref) | position RMSE [m] | chattering [N m/s] | saturation | diverged |",
+        "|---:|---|---:|---|---|---|---:|---:|---:|---:|---:|",
+    ]
+    for i, r in enumerate(board["rows"], 1):
+        pd = r["paired_vs_reference"]
+        delta = "0 (ref)" if r["label"] == ref else (
+            f"{pd['mean']:+.2f} [{pd['lo']:+.2f}, {pd['hi']:+.2f}] ({pd['wins']}/{pd['losses']})")
+        lines.append(
+            f"| {i} | {r['label']} | {r['runs']} | {_fmt_ci(r['score_mean'])} | {_fmt_ci(r['score_iqm'])} | {delta} "
+            f"| {r['poi_vs_reference']:.2f} | {r['rmse_position']:.3f} | {r['chattering']:.0f} "
+            f"| {r['saturation']:.3f} | {r['diverged']}/{r['diverged_of']} |")
+    return "\n".join(lines) + "\n"
+
+
+def figures(board: dict, out: str, args: Args) -> Dict[str, str]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from ddmr_env import stats
+
+    s = board["suite"]
+    rows = board["rows"]
+    allsc = np.concatenate([r["_scores"].ravel() for r in rows])
+    allsc = allsc[np.isfinite(allsc)]
+    taus = np.linspace(0.0, float(np.quantile(allsc, 0.95)) * 1.1, 200)
+    fig, ax = plt.subplots(figsize=(7, 4.2))
+    for r in rows:
+        sc = np.where(np.isfinite(r["_scores"]), r["_scores"], np.inf)
+        if sc.shape[0] > 1:
+            pt, lo, hi = stats.performance_profile_ci(sc, taus, n_resamples=500, seed=args.seed)
+            ax.fill_between(taus, lo, hi, alpha=0.2)
+        else:
+            pt = stats.performance_profile(sc, taus)
+        ax.plot(taus, pt, label=r["label"], lw=1.6 if r["kind"] != "baseline" else 1.1,
+                ls="-" if r["kind"] != "baseline" else "--")
+    ax.set_xlabel("score τ (lower is better)")
+    ax.set_ylabel("fraction of (run, entry) with score ≤ τ")
+    ax.set_title(f"Performance profiles on `{s}`")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, loc="lower right")
+    fig.tight_layout()
+    prof = os.path.join(out, f"profile_{s}.png")
+    fig.savefig(prof, dpi=110)
+    plt.close(fig)
+
+    fig, ax = plt.subplots(figsize=(7, 0.45 * len(rows) + 1.2))
+    y = np.arange(len(rows))
+    pts = [r["score_iqm"]["point"] for r in rows]
+    lo = [r["score_iqm"]["point"] - r["score_iqm"]["lo"] if math.isfinite(r["score_iqm"]["lo"]) else 0 for r in rows]
+    hi = [r["score_iqm"]["hi"] - r["score_iqm"]["point"] if math.isfinite(r["score_iqm"]["hi"]) else 0 for r in rows]
+    ax.barh(y, pts, xerr=[lo, hi], color=["tab:gray" if r["kind"] == "baseline" else "tab:red" for r in rows])
+    ax.set_yticks(y, [r["label"] for r in rows], fontsize=8)
+    ax.invert_yaxis()
+    ax.set_xlabel("IQM episode score (lower is better), 95 % stratified-bootstrap CI")
+    ax.set_title(f"`{s}`")
+    fig.tight_layout()
+    iqm = os.path.join(out, f"iqm_{s}.png")
+    fig.savefig(iqm, dpi=110)
+    plt.close(fig)
+    return {"profile": prof, "iqm": iqm}
+
+
+def _jsonable(x):
+    if isinstance(x, dict):
+        return {k: _jsonable(v) for k, v in x.items() if not k.startswith("_")}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, (float, np.floating)):
+        return float(x) if math.isfinite(x) else None
+    if isinstance(x, np.integer):
+        return int(x)
+    return x
+
+
+def main(argv=None) -> dict:
+    import tyro
+
+    args = tyro.cli(Args, args=argv)
+    import ddmr_env
+    from ddmr_env import _core
+
+    t0 = time.time()
+    methods = baseline_rows(args.suites)
+    if args.shipped:
+        methods.append(shipped_row(args.shipped, args.suites))
+    methods += sweep_rows(args.sweeps, args.suites)
+    os.makedirs(args.out, exist_ok=True)
+    boards, md = [], []
+    cmd = "python training/leaderboard.py " + " ".join(sys.argv[1:] if argv is None else argv)
+    md.append(f"Made by `{cmd.strip()}` (ddmr_env {ddmr_env.__version__}, score version "
+              f"{_core.SCORE['version']}, {args.resamples} bootstrap resamples, seed {args.seed}).\n")
+    for s in args.suites:
+        b = rank_suite(methods, s, args.reference, args)
+        b["figures"] = figures(b, args.out, args)
+        boards.append(b)
+        md.append(markdown(b))
+        md.append(" ".join(f"![{k} {s}]({os.path.basename(p)})" for k, p in b["figures"].items()) + "\n")
+    notes = [f"- **{m.label}**: {m.note}" for m in methods if m.note]
+    md.append("Rows: " + "; ".join(f"{m.label} ({m.note})" for m in methods) + ".\n")
+    path = os.path.join(args.out, "leaderboard.md")
+    with open(path, "w") as f:
+        f.write("\n".join(md))
+    with open(os.path.join(args.out, "leaderboard.json"), "w") as f:
+        json.dump(_jsonable({"command": cmd.strip(), "boards": boards}), f, indent=1)
+    print("\n".join(md))
+    print(f"wrote {path} in {time.time() - t0:.0f} s")
+    del notes
+    return {"markdown": path, "boards": boards}
+
+
+if __name__ == "__main__":
+    main()

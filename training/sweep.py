@@ -1,0 +1,177 @@
+"""A grid of trainings and their evaluations as Ray Tune trials.
+
+    python training/sweep.py                                  # the default grid on this machine
+    python training/sweep.py --smoke                          # 2 tiny trials (< 3 min on 2 cores)
+    python training/sweep.py --algos ppo sac --action-modes gains torques --seeds 0 1 2 --budgets 300000
+    python training/sweep.py --address auto                   # on an existing Ray cluster
+    python training/sweep.py --name my_sweep                  # run again after an interruption: resumes
+    python training/sweep.py --baselines                      # also run the baseline search (tune_baselines.py)
+
+Each trial is one point of (algorithm × action mode × seed × budget): it runs
+``training/train.py`` into ``STORAGE/NAME/runs/<run>/`` (exactly the run folder that
+train.py writes: config.json, checkpoints/, best/, eval/, model.zip) and then
+``training/evaluate.py`` on the best validation model, writing
+``<run>/suites/<suite>/results.json`` for every ``--eval-suites`` suite. The trial
+reports the mean score, position RMSE, chattering and divergences of each suite to Tune.
+
+Interruptions: Tune keeps the experiment state in ``STORAGE/NAME``; running the same
+command again restores it (``Tuner.restore``): finished trials are kept, unfinished
+and errored ones run again, and a training that was cut short continues from its last
+checkpoint (``train.py --resume``), so no finished step is lost.
+
+``training/leaderboard.py --sweep STORAGE/NAME`` turns the results into the
+leaderboard.
+"""
+
+from __future__ import annotations
+
+import glob
+import json
+import os
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from typing import List, Optional
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+TRAIN = os.path.join(HERE, "train.py")
+EVALUATE = os.path.join(HERE, "evaluate.py")
+
+
+@dataclass
+class Args:
+    algos: List[str] = field(default_factory=lambda: ["ppo"])
+    """algorithms (ppo, sac, td3)"""
+    action_modes: List[str] = field(default_factory=lambda: ["gains"])
+    """action modes (gains, torques)"""
+    seeds: List[int] = field(default_factory=lambda: [0, 1, 2, 3, 4])
+    """training seeds"""
+    budgets: List[int] = field(default_factory=lambda: [1_000_000])
+    """total environment steps per training"""
+    train_args: List[str] = field(default_factory=lambda: [
+        "--num-envs", "16", "--batch-size", "512", "--target-kl", "0.02", "--eval-freq", "25000"])
+    """further train.py flags for every trial (the shipped policy's, by default)"""
+    eval_suites: List[str] = field(default_factory=lambda: ["test", "ood"])
+    """suites each trained policy is evaluated on"""
+    name: str = "default"
+    """experiment name: STORAGE/NAME holds Tune's state and the run folders"""
+    storage: str = "runs/sweeps"
+    """where experiments go"""
+    address: Optional[str] = None
+    """Ray cluster address ("auto", "ray://host:10001"); None starts Ray on this machine"""
+    concurrency: Optional[int] = None
+    """trials at once (None: one per CPU of the cluster)"""
+    cpus_per_trial: float = 1.0
+    """CPUs Tune reserves per trial"""
+    baselines: bool = False
+    """also run the baseline search (training/tune_baselines.py) on the same Ray cluster first"""
+    smoke: bool = False
+    """2 trials (PPO gains, seeds 0 and 1) at 1024 steps, evaluated on `paper`: an end-to-end check"""
+
+
+def run_name(config: dict) -> str:
+    return f"DDMRFault-v0__{config['algo']}__{config['action_mode']}__s{config['seed']}__b{config['budget']}"
+
+
+def best_model(run_dir: str) -> str:
+    best = os.path.join(run_dir, "best", "best_model.zip")
+    return best if os.path.exists(best) else os.path.join(run_dir, "model.zip")
+
+
+def trial(config: dict) -> None:
+    """One Ray Tune trial: train (or resume) one run, evaluate it, report."""
+    from ray import tune
+
+    runs_dir = config["runs_dir"]
+    name = run_name(config)
+    run_dir = os.path.join(runs_dir, name)
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    log = open(os.path.join(runs_dir, f"{name}.log"), "a")
+    if glob.glob(os.path.join(run_dir, "checkpoints", "model_*_steps.zip")):
+        argv = ["--resume", run_dir, "--progress-bar", "false"]
+    else:
+        if os.path.isdir(run_dir):  # started but never checkpointed: start over
+            import shutil
+
+            shutil.rmtree(run_dir)
+        argv = ["--algo", config["algo"], "--action-mode", config["action_mode"], "--seed", str(config["seed"]),
+                "--total-timesteps", str(config["budget"]), "--runs-dir", runs_dir, "--run-name", name,
+                "--progress-bar", "false", *config["train_args"]]
+    subprocess.run([sys.executable, TRAIN, *argv], check=True, stdout=log, stderr=subprocess.STDOUT, env=env)
+    out = os.path.join(run_dir, "suites")
+    subprocess.run([sys.executable, EVALUATE, "--models", best_model(run_dir), "--suites", *config["eval_suites"],
+                    "--controllers", "--baselines", "--plot-episodes", "0", "--out", out],
+                   check=True, stdout=log, stderr=subprocess.STDOUT, env=env)
+    report = {"run_dir": run_dir}
+    for suite in config["eval_suites"]:
+        with open(os.path.join(out, suite, "results.json")) as f:
+            res = next(iter(json.load(f)["policies"].values()))
+        agg = res["aggregate"]
+        for k in ("score", "rmse_position", "chattering"):
+            report[f"{suite}/{k}"] = agg[k]["mean"]
+        report[f"{suite}/diverged"] = agg["diverged"]["count"]
+    tune.report(report)
+
+
+def main(argv=None) -> str:
+    import tyro
+
+    args = tyro.cli(Args, args=argv)
+    if args.smoke:
+        args.algos, args.action_modes, args.seeds, args.budgets = ["ppo"], ["gains"], [0, 1], [1024]
+        args.train_args = ["--num-envs", "4", "--n-steps", "128", "--batch-size", "128", "--n-epochs", "2",
+                           "--eval-freq", "0", "--checkpoint-freq", "512"]
+        args.eval_suites = ["paper"]
+        if args.name == "default":
+            args.name = "smoke"
+    import ray
+    from ray import tune
+
+    ray.init(address=args.address, ignore_reinit_error=True, include_dashboard=False,
+             log_to_driver=False, configure_logging=False)
+    if args.baselines:
+        import runpy
+
+        tb = runpy.run_path(os.path.join(HERE, "tune_baselines.py"))
+        tb["main"](["--address", args.address] if args.address else [])
+    storage = os.path.abspath(args.storage)
+    exp = os.path.join(storage, args.name)
+    runs_dir = os.path.join(exp, "runs")
+    os.makedirs(runs_dir, exist_ok=True)
+    trainable = tune.with_resources(trial, {"cpu": args.cpus_per_trial})
+    if tune.Tuner.can_restore(exp):
+        print(f"resuming the sweep in {exp}", flush=True)
+        tuner = tune.Tuner.restore(exp, trainable=trainable, resume_errored=True)
+    else:
+        space = {
+            "algo": tune.grid_search(list(args.algos)),
+            "action_mode": tune.grid_search(list(args.action_modes)),
+            "seed": tune.grid_search(list(args.seeds)),
+            "budget": tune.grid_search(list(args.budgets)),
+            "train_args": list(args.train_args),
+            "eval_suites": list(args.eval_suites),
+            "runs_dir": runs_dir,
+        }
+        with open(os.path.join(exp, "sweep.json"), "w") as f:
+            json.dump({"command": "python training/sweep.py " + " ".join(sys.argv[1:] if argv is None else argv),
+                       "args": vars(args), "started": time.strftime("%Y-%m-%d %H:%M:%S")}, f, indent=1)
+        tuner = tune.Tuner(
+            trainable, param_space=space,
+            tune_config=tune.TuneConfig(max_concurrent_trials=args.concurrency or 0),
+            run_config=tune.RunConfig(name=args.name, storage_path=storage, verbose=1),
+        )
+    grid = tuner.fit()
+    df = grid.get_dataframe()
+    cols = [c for c in df.columns if "/" in c and c.split("/")[0] in args.eval_suites] + ["run_dir"]
+    errors = [r for r in grid if r.error is not None]
+    print(df[[c for c in cols if c in df.columns]].to_string(), flush=True)
+    print(f"{len(df)} trials in {exp}; {len(errors)} errored", flush=True)
+    ray.shutdown()
+    if errors:
+        raise SystemExit(f"{len(errors)} trial(s) failed; rerun the same command to retry them")
+    return exp
+
+
+if __name__ == "__main__":
+    main()
