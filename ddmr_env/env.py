@@ -95,12 +95,14 @@ class DDMRFaultEnv(gym.Env):
     stack: the kinematic backstepping controller (eq. 45-46) feeding a velocity loop
     (ASMC eq. 65-76, SMC, or PID eq. 77) that drives the dynamic model (eq. 44), all
     integrated by RK4 at ``physics_dt`` in the Rust core (``ddmr``). The exact model is
-    ``MODEL.md``; the API contract is ``ENV.md``.
+    ``docs/model.md``; the API contract is ``docs/env.md``.
 
     In ``gains`` mode the agent schedules the kinematic gains K = (Kx, Ky, Kθ) every
     ``control_period`` — the job of the paper's NN tuner, which is available as the
-    baseline through ``gain_source="nn_tuner"``. In ``torques`` mode the agent drives
-    the wheels directly.
+    baseline through ``gain_source="nn_tuner"``; the strongest classical baseline is
+    ``gain_source="tuned"`` (constant gains tuned per inner controller,
+    ``ddmr_env/baselines/tuned_gains.json``). In ``torques`` mode the agent drives the
+    wheels directly.
 
     ## Action Space
 
@@ -111,13 +113,15 @@ class DDMRFaultEnv(gym.Env):
     [N m] (the scenario's torque limit still applies).
 
     Finite actions outside the box are clipped. NaN/inf or a wrong shape raise
-    ``ValueError``. With ``gain_source`` ``"fixed"`` or ``"nn_tuner"`` the action is
-    validated and ignored (the baselines run on exactly the same env).
+    ``ValueError``. With ``gain_source`` ``"fixed"``, ``"tuned"``, ``"nn_tuner"`` or
+    ``"nn_tuner_tuned"`` the action is validated and ignored (the baselines run on exactly
+    the same env).
 
     ## Observation Space
 
     ``Box(-10, 10, (20,) or (19,), float32)``; names in ``observation_names``. All from
-    measured (noisy) signals; the fault's ground truth is never observed.
+    measured signals (noisy, through the scenario's low-pass filter); the fault's ground
+    truth is never observed.
 
     | idx | name | meaning | unit / scale |
     |-----|------|---------|--------------|
@@ -135,14 +139,18 @@ class DDMRFaultEnv(gym.Env):
 
     ## Rewards
 
-    Per control step, averaged over its physics steps::
+    Per control step, the first bracket averaged over its physics steps::
 
         r = -[(x_r - x)^2 + (y_r - y)^2 + w_theta (1 - cos θ_e)
               + w_tau (τ_R^2 + τ_L^2) / (2 tau_ref^2)] - w_delta ||a_t - a_{t-1}||^2
+            - w_rate Σ(|Δτ_R| + |Δτ_L|) / (tau_ref · control_period)
 
-    with w_theta = 0.1, w_tau = 0.01, tau_ref = 10 N m, w_delta = 0.01 (``reward_weights``).
-    The smoothness term is 0 when the action is ignored. ``info["reward_terms"]``
-    (position, heading, torque, smoothness, divergence) sums to the reward exactly.
+    with w_theta = 0.1, w_tau = 0.01, tau_ref = 10 N m, w_delta = 0.01, w_rate = 1e-4
+    (``reward_weights``); the last sum runs over the period's physics steps (the torque
+    rate: what the ``chattering`` metric measures). The smoothness term is 0 when the
+    action is ignored. ``info["reward_terms"]`` (position, heading, torque, smoothness,
+    torque_rate, divergence) sums to the reward exactly. Episodes are ranked by the
+    ``score`` metric (a cost, docs/model.md "Metrics"), not by the return.
     On divergence the remaining steps are charged at (divergence_bound² + 2 w_theta)
     each, so diverging never pays.
 
@@ -162,19 +170,23 @@ class DDMRFaultEnv(gym.Env):
     ## Arguments
 
     ``action_mode`` ("gains" | "torques"), ``inner_controller`` ("asmc" | "smc" | "pid"),
-    ``gain_source`` ("agent" | "fixed" | "nn_tuner"), ``scenario`` ("random" | "ood" |
+    ``gain_source`` ("agent" | "fixed" | "tuned" | "nn_tuner" | "nn_tuner_tuned"),
+    ``fixed_gains`` ((Kx, Ky, Kθ): the gains of "fixed" and the start of "nn_tuner"; default
+    K0), ``scenario`` ("random" | "ood" |
     "paper" | "nominal" | :class:`ddmr_env.Scenario` | dict of fields over "paper"),
     ``episode_seconds`` [s] = 20, ``control_period`` [s] = 0.05, ``physics_dt`` [s] = 0.001
     (must divide control_period), ``render_mode`` (None | "rgb_array" | "human"),
-    ``reward_weights`` (dict of w_theta, w_tau, tau_ref [N m], w_delta),
+    ``reward_weights`` (dict of w_theta, w_tau, tau_ref [N m], w_delta, w_rate),
     ``divergence_bound`` [m] = 5, ``max_torque`` [N m] = 10 (torques-mode scale),
     ``core_config`` (dict of further Rust ``SimConfig`` fields: ``asmc``, ``pid``,
     ``nn_tuner``, ``k0``, ``u2_gain``, ``metric_period``, ``recovery_band``). Sensor
-    noise and the torque limit are scenario fields.
+    noise, its low-pass filter and the torque limit are scenario fields.
 
     ## Version History
 
-    * v0: initial release.
+    * v0: initial release. Since 0.2: measurement low-pass filter (default on for noisy
+      sensors), torque-rate reward term, ``saturation`` and ``score`` metrics,
+      ``gain_source`` "tuned" / "nn_tuner_tuned", ``fixed_gains``.
     """
 
     metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 20}

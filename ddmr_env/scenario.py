@@ -56,7 +56,9 @@ class Scenario:
         disturbance: ``{"amplitude": [a1, a2], "frequency": [w1, w2], "phase": [p1, p2]}``
             added to (u1, u2) [N m], or ``None``.
         sensor_noise: standard deviations ``{"position", "heading", "velocity",
-            "angular_velocity"}`` of the measurement noise, or ``None``.
+            "angular_velocity"}`` of the measurement noise and its low-pass ``"filter":
+            {"pose_hz", "velocity_hz"}`` (default 5 and 20 Hz; ``None``: raw samples), or
+            ``None`` (exact sensors).
         torque_limit: per-wheel torque limit [N m] or ``None`` (unlimited).
         initial_state: ``{"x", "y", "theta", "v", "w"}`` (absolute).
     """

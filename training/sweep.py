@@ -128,7 +128,8 @@ def main(argv=None) -> str:
     import ray
     from ray import tune
 
-    ray.init(address=args.address, ignore_reinit_error=True, include_dashboard=False,
+    # "local": a new Ray on this machine, never a stale cluster left in /tmp/ray.
+    ray.init(address=args.address or "local", ignore_reinit_error=True, include_dashboard=False,
              log_to_driver=False, configure_logging=False)
     if args.baselines:
         import runpy

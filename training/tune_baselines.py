@@ -133,7 +133,8 @@ def main(argv=None) -> dict:
     import ddmr_env
     from ddmr_env import _core
 
-    ray.init(address=args.address, ignore_reinit_error=True, include_dashboard=False,
+    # "local": a new Ray on this machine, never a stale cluster left in /tmp/ray.
+    ray.init(address=args.address or "local", ignore_reinit_error=True, include_dashboard=False,
              log_to_driver=False, configure_logging=False)
     t0 = time.time()
     controllers = {}
