@@ -12,8 +12,9 @@ export VIRTUAL_ENV := $(abspath $(VENV))
 # unless a target needs less; `make demo` only runs the shipped policy (`sb3`).
 EXTRAS ?= test
 
-# The shipped policy training/models/ppo_gains was made by `make train` (about 4 min on 2 cores).
-TRAIN_ARGS ?= --algo ppo --action-mode gains --seed 0 --total-timesteps 1000000 --num-envs 16 --batch-size 512 --target-kl 0.02 --eval-freq 25000
+# The shipped policy training/models/ppo_gains is seed 2 of `make sweep` (the lowest validation
+# score of seeds 0-4, chosen by `training/sweep.py --export-best`); `make train` retrains that run alone.
+TRAIN_ARGS ?= --algo ppo --action-mode gains --seed 2 --total-timesteps 1000000 --num-envs 16 --batch-size 512 --target-kl 0.02 --eval-freq 25000
 
 $(STAMP): pyproject.toml
 	python3 -m venv $(VENV)

@@ -18,6 +18,7 @@ import copy
 import itertools
 
 import ddmr_env
+import ddmr_env.baselines
 from ddmr_env.suites import load_suite
 
 
@@ -39,6 +40,17 @@ def row(entries, **kw):
 
 
 def main() -> None:
+    test = load_suite("test")
+    print("Part 0: ASMC on `test` (100 entries): K0 with raw samples (v0.1's sensors), K0 and the tuned gains "
+          "under the default filter\n")
+    print("| gains | sensors | score | position RMSE [m] | chattering [N m/s] | diverged |")
+    print("|---|---|---:|---:|---:|---:|")
+    for label, sensors, kw in (("K0", "raw", {}), ("K0", "default filter", {}),
+                               ("tuned", "default filter", {"fixed_gains": ddmr_env.baselines.tuned_gains("asmc")})):
+        entries = suite_with(test, None, None) if sensors == "raw" else test
+        s, rmse, chat, _, div = row(entries, **kw)
+        print(f"| {label} | {sensors} | {s:.2f} | {rmse:.3f} | {chat:.0f} | {div} |", flush=True)
+    print()
     base = load_suite("validation")
     print("Part 1: K0, raw samples (no filter), one noise channel at a time, `validation` (20 entries)\n")
     print("| controller | noise on | position RMSE [m] | chattering [N m/s] |")

@@ -296,7 +296,7 @@ def _cell(a: dict, fmt: str, n_total: int) -> str:
 def markdown_table(specs: List[PolicySpec], results: Dict[str, dict], suite: str) -> str:
     n = len(next(iter(results.values()))["episodes"]) if results else 0
     lines = [
-        f"Suite `{suite}` ({n} episodes). Cells: mean ± 95 % CI half-width (worst episode); "
+        f"Suite `{suite}` ({n} episodes). Cells: mean ± half-width of its 95 % bootstrap CI (worst episode); "
         "[n=…] where the metric is defined on fewer episodes (post-fault metrics need a fault). "
         "Recovery time is censored at the end of the episode.",
         "",

@@ -229,13 +229,16 @@ def figures(board: dict, out: str, args: Args) -> Dict[str, str]:
     fig, ax = plt.subplots(figsize=(7, 4.2))
     for r in rows:
         sc = np.where(np.isfinite(r["_scores"]), r["_scores"], np.inf)
+        band = None
         if sc.shape[0] > 1:
             pt, lo, hi = stats.performance_profile_ci(sc, taus, n_resamples=500, seed=args.seed)
-            ax.fill_between(taus, lo, hi, alpha=0.2)
+            band = (lo, hi)
         else:
             pt = stats.performance_profile(sc, taus)
-        ax.plot(taus, pt, label=r["label"], lw=1.6 if r["kind"] != "baseline" else 1.1,
-                ls="-" if r["kind"] != "baseline" else "--")
+        (line,) = ax.plot(taus, pt, label=r["label"], lw=1.6 if r["kind"] != "baseline" else 1.1,
+                          ls="-" if r["kind"] != "baseline" else "--")
+        if band is not None:
+            ax.fill_between(taus, *band, alpha=0.2, color=line.get_color())
     ax.set_xlabel("score τ (lower is better)")
     ax.set_ylabel("fraction of (run, entry) with score ≤ τ")
     ax.set_title(f"Performance profiles on `{s}`")
@@ -298,7 +301,6 @@ def main(argv=None) -> dict:
         boards.append(b)
         md.append(markdown(b))
         md.append(" ".join(f"![{k} {s}]({os.path.basename(p)})" for k, p in b["figures"].items()) + "\n")
-    notes = [f"- **{m.label}**: {m.note}" for m in methods if m.note]
     md.append("Rows: " + "; ".join(f"{m.label} ({m.note})" for m in methods) + ".\n")
     path = os.path.join(args.out, "leaderboard.md")
     with open(path, "w") as f:
@@ -307,7 +309,6 @@ def main(argv=None) -> dict:
         json.dump(_jsonable({"command": cmd.strip(), "boards": boards}), f, indent=1)
     print("\n".join(md))
     print(f"wrote {path} in {time.time() - t0:.0f} s")
-    del notes
     return {"markdown": path, "boards": boards}
 
 

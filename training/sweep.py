@@ -68,6 +68,10 @@ class Args:
     """also run the baseline search (training/tune_baselines.py) on the same Ray cluster first"""
     smoke: bool = False
     """2 trials (PPO gains, seeds 0 and 1) at 1024 steps, evaluated on `paper`: an end-to-end check"""
+    export_best: Optional[str] = None
+    """after the sweep, score every run's best model on the validation suite and copy the
+    best run's model, VecNormalize statistics and config into this folder, with
+    provenance.txt (how training/models/ppo_gains is chosen)"""
 
 
 def run_name(config: dict) -> str:
@@ -112,6 +116,55 @@ def trial(config: dict) -> None:
             report[f"{suite}/{k}"] = agg[k]["mean"]
         report[f"{suite}/diverged"] = agg["diverged"]["count"]
     tune.report(report)
+
+
+def export_best(exp: str, dest: str, command: str) -> str:
+    """Copies the run of ``exp`` whose best model has the lowest mean validation score."""
+    import shutil
+
+    scored = []
+    for cfg in sorted(glob.glob(os.path.join(exp, "runs", "*", "config.json"))):
+        run = os.path.dirname(cfg)
+        out = os.path.join(run, "suites")
+        res_path = os.path.join(out, "validation", "results.json")
+        if not os.path.exists(res_path):
+            subprocess.run([sys.executable, EVALUATE, "--models", best_model(run), "--suites", "validation",
+                            "--controllers", "--baselines", "--plot-episodes", "0", "--out", out],
+                           check=True, stdout=subprocess.DEVNULL)
+        with open(res_path) as f:
+            agg = next(iter(json.load(f)["policies"].values()))["aggregate"]
+        scored.append((agg["score"]["mean"], run))
+    if not scored:
+        raise SystemExit(f"no finished run under {exp}/runs")
+    scored.sort()
+    score, run = scored[0]
+    os.makedirs(dest, exist_ok=True)
+    model = best_model(run)
+    shutil.copy(model, os.path.join(dest, "model.zip"))
+    vn = os.path.join(os.path.dirname(model), "vecnormalize.pkl")
+    if os.path.exists(vn):
+        shutil.copy(vn, os.path.join(dest, "vecnormalize.pkl"))
+    shutil.copy(os.path.join(run, "config.json"), os.path.join(dest, "config.json"))
+    with open(os.path.join(run, "config.json")) as f:
+        a = json.load(f)["args"]
+    lines = [f"command: {command}",
+             f"chosen: {os.path.basename(run)} ({os.path.relpath(model, run)}), the lowest mean validation score "
+             f"of the sweep's runs",
+             "validation score by run: " + ", ".join(f"{os.path.basename(r)}: {v:.4f}" for v, r in scored),
+             "reproduce this run alone: python training/train.py --algo {algo} --action-mode {action_mode} --seed {seed} "
+             "--total-timesteps {total_timesteps} --num-envs {num_envs} --batch-size {batch_size} "
+             "--target-kl {target_kl} --eval-freq {eval_freq}".format(**a)]
+    evals = os.path.join(run, "eval", "evaluations.npz")
+    if os.path.exists(evals):
+        import numpy as np
+
+        d = np.load(evals)
+        lines.append("validation mean return by step: " + ", ".join(
+            f"{int(t)}: {r:.2f}" for t, r in zip(d["timesteps"], d["results"].mean(axis=1))))
+    with open(os.path.join(dest, "provenance.txt"), "w") as f:
+        f.write("\n".join(lines) + "\n")
+    print(f"exported {model} (validation score {score:.4f}) to {dest}")
+    return run
 
 
 def main(argv=None) -> str:
@@ -171,6 +224,8 @@ def main(argv=None) -> str:
     ray.shutdown()
     if errors:
         raise SystemExit(f"{len(errors)} trial(s) failed; rerun the same command to retry them")
+    if args.export_best:
+        export_best(exp, args.export_best, "python training/sweep.py " + " ".join(sys.argv[1:] if argv is None else argv))
     return exp
 
 
