@@ -49,6 +49,8 @@ def build_config(
     max_torque: float = 10.0,
     core_config: Optional[dict] = None,
     fixed_gains: Optional[tuple] = None,
+    obs_history: int = 0,
+    observe_fault: bool = False,
 ) -> str:
     """Validates the env kwargs and returns the Rust ``SimConfig`` as JSON.
 
@@ -69,6 +71,12 @@ def build_config(
     }
     if gains is not None:
         cfg["fixed_gains"] = list(gains)
+    if isinstance(obs_history, bool) or not isinstance(obs_history, (int, np.integer)) or obs_history < 0:
+        raise ValueError(f"obs_history={obs_history!r} must be an integer >= 0 (diagnostic frames)")
+    cfg["obs_history"] = int(obs_history)
+    if not isinstance(observe_fault, (bool, np.bool_)):
+        raise ValueError(f"observe_fault={observe_fault!r} must be True or False")
+    cfg["observe_fault"] = bool(observe_fault)
     if reward_weights is not None:
         unknown = set(reward_weights) - set(REWARD_KEYS)
         if unknown:
@@ -134,6 +142,15 @@ class DDMRFaultEnv(gym.Env):
     | 10-11 | tau_R, tau_L | last applied torques ÷ max_torque (torques mode) | - |
     | next 6 | preview_{x,y}_{0.25,0.5,1}s | reference 0.25/0.5/1 s ahead, robot frame | m ÷ 2 |
     | last | time_fraction | t / episode_seconds | - |
+
+    ``obs_history=H`` appends H diagnostic frames, the current control step's and the
+    H − 1 before it, newest first, each of 9 measured values: x_e, y_e, sin θ_e, e_v,
+    e_w/2, the mean commanded (limited, pre-fault) torques ÷ max_torque, and the
+    odometry residuals Δs/T − v̄ [m/s] and (Δθ/T − w̄)/2 [rad/s]: how far the measured
+    pose moved over the period against what the measured velocities say
+    (``src/diagnostics.rs``). ``observe_fault=True`` appends the **privileged** fault
+    channel (k_R, k_L, active; stuck wheel = 0, bias = 1): for teacher-student or
+    asymmetric actor-critic work, never for a fair comparison.
 
     Values are clipped into [-10, 10].
 
@@ -206,6 +223,8 @@ class DDMRFaultEnv(gym.Env):
         max_torque: float = 10.0,
         core_config: Optional[dict] = None,
         fixed_gains: Optional[tuple] = None,
+        obs_history: int = 0,
+        observe_fault: bool = False,
     ):
         self._kwargs = dict(
             action_mode=action_mode,
@@ -221,6 +240,8 @@ class DDMRFaultEnv(gym.Env):
             max_torque=max_torque,
             core_config=core_config,
             fixed_gains=fixed_gains,
+            obs_history=obs_history,
+            observe_fault=observe_fault,
         )
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
@@ -231,6 +252,7 @@ class DDMRFaultEnv(gym.Env):
         self._config_json = build_config(
             action_mode, inner_controller, gain_source, episode_seconds, control_period,
             physics_dt, reward_weights, divergence_bound, max_torque, core_config, fixed_gains,
+            obs_history, observe_fault,
         )
         self._scenario_spec = resolve_scenario(scenario)
         self._sim = _core.Sim(self._config_json, self._scenario_spec)

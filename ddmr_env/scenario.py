@@ -17,7 +17,7 @@ from . import _core
 #: Names accepted wherever a scenario is expected. ``random`` and ``ood`` are samplers
 #: (a fresh draw every reset, from the reset's seed); the others are fixed presets.
 PRESETS = ("paper", "nominal")
-SAMPLERS = ("random", "ood")
+SAMPLERS = ("random", "ood", "broad")
 
 ScenarioLike = Union[str, "Scenario", Mapping[str, Any]]
 

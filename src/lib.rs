@@ -23,6 +23,7 @@
 
 pub mod batch;
 pub mod control;
+pub mod diagnostics;
 pub mod disturbance;
 pub mod error;
 pub mod fault;

@@ -169,7 +169,7 @@ impl Scenario {
             _ => Err(DdmrError::config(
                 "scenario",
                 format!("{name:?}"),
-                "allowed presets: \"paper\", \"nominal\", \"random\", \"ood\"",
+                "allowed presets: \"paper\", \"nominal\", \"random\", \"ood\", \"broad\"",
             )),
         }
     }
@@ -209,6 +209,8 @@ pub enum ScenarioSource {
     Random,
     /// A fresh draw of the harder, out-of-distribution sampler (ENV.md `ood`).
     Ood,
+    /// A fresh draw of the broader training distribution (`broad`).
+    Broad,
 }
 
 impl ScenarioSource {
@@ -226,6 +228,7 @@ impl ScenarioSource {
         match name {
             "random" => Ok(ScenarioSource::Random),
             "ood" => Ok(ScenarioSource::Ood),
+            "broad" => Ok(ScenarioSource::Broad),
             other => Scenario::preset(other).map(ScenarioSource::Fixed),
         }
     }
@@ -236,6 +239,7 @@ impl ScenarioSource {
             ScenarioSource::Fixed(s) => *s,
             ScenarioSource::Random => sample_random(rng),
             ScenarioSource::Ood => sample_ood(rng),
+            ScenarioSource::Broad => sample_broad(rng),
         }
     }
 }
@@ -342,6 +346,70 @@ pub fn sample_ood<R: Rng + ?Sized>(rng: &mut R) -> Scenario {
         reference,
         params,
         fault: Some(f),
+        disturbance,
+        sensor_noise: Some(RANDOM_SENSOR_NOISE),
+        torque_limit: Some(RANDOM_TORQUE_LIMIT),
+        initial_state,
+    }
+}
+
+/// One draw of the broader training distribution `broad` (docs/env.md "Scenarios"):
+/// `random`'s payloads and references, every fault kind (none, kinematic LOE, torque
+/// LOE, stuck, bias, equally likely), LOE k ∈ U[0.2, 0.9] per wheel, bias
+/// U[−2, 2] N m per wheel, onset U[1, 16] s, disturbances U[0, 2.5] × the paper's. For
+/// training only: `test` and `ood` are unchanged. The draw order is part of the contract.
+pub fn sample_broad<R: Rng + ?Sized>(rng: &mut R) -> Scenario {
+    let m0 = uniform(rng, 17.51, 37.51);
+    let i0 = uniform(rng, 0.57, 4.57);
+    let params = RobotParams::default()
+        .with_m0_i0(m0, i0)
+        .expect("the sampler's m0, I0 ranges fit the paper's wheels");
+    let kind = index(rng, 5);
+    let onset = uniform(rng, 1.0, 16.0);
+    let mut f = Fault {
+        kind: FaultKind::KinematicLoe,
+        k_r: 1.0,
+        k_l: 1.0,
+        onset,
+        bias_r: 0.0,
+        bias_l: 0.0,
+        stuck_wheel: Wheel::Right,
+    };
+    let fault = match kind {
+        0 => None,
+        1 | 2 => {
+            f.kind = if kind == 1 {
+                FaultKind::KinematicLoe
+            } else {
+                FaultKind::TorqueLoe
+            };
+            f.k_r = uniform(rng, 0.2, 0.9);
+            f.k_l = uniform(rng, 0.2, 0.9);
+            Some(f)
+        }
+        3 => {
+            f.kind = FaultKind::Stuck;
+            f.stuck_wheel = if index(rng, 2) == 0 {
+                Wheel::Right
+            } else {
+                Wheel::Left
+            };
+            Some(f)
+        }
+        _ => {
+            f.kind = FaultKind::Bias;
+            f.bias_r = uniform(rng, -2.0, 2.0);
+            f.bias_l = uniform(rng, -2.0, 2.0);
+            Some(f)
+        }
+    };
+    let disturbance = Some(random_disturbance(rng, 2.5));
+    let reference = random_reference(rng, false);
+    let initial_state = offset_start(rng, &reference, 0.5, FRAC_PI_4);
+    Scenario {
+        reference,
+        params,
+        fault,
         disturbance,
         sensor_noise: Some(RANDOM_SENSOR_NOISE),
         torque_limit: Some(RANDOM_TORQUE_LIMIT),

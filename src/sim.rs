@@ -21,6 +21,7 @@ use crate::metrics::{EpisodeMetrics, MetricsAcc};
 use crate::plant::{actuate, dynamics, kinematics, wheel_torques, PlantConsts, U2Gain};
 use crate::reference::{Heading, RefPoint, Reference};
 use crate::rng::{normal, stream, STREAM_NN, STREAM_NOISE, STREAM_SCENARIO};
+use crate::diagnostics::{history_names, Frame, History, PeriodAcc, FAULT_NAMES, FRAME_LEN};
 use crate::disturbance::SensorNoise;
 use crate::scenario::{InitialStateOverride, Scenario, ScenarioSource};
 use rand_chacha::ChaCha8Rng;
@@ -112,6 +113,12 @@ pub struct SimConfig {
     pub metric_period: f64,
     /// Recovery band [m] of the recovery-time metric (0.1).
     pub recovery_band: f64,
+    /// Diagnostic frames appended to the observation: the current control step's and
+    /// the previous `obs_history − 1` ones (0: none; at most 16; `diagnostics.rs`).
+    pub obs_history: usize,
+    /// Privileged: append the fault's k_R, k_L and whether it is active (for
+    /// teacher-student and asymmetric actor-critic work; never a fair comparison).
+    pub observe_fault: bool,
 }
 
 impl Default for SimConfig {
@@ -134,6 +141,8 @@ impl Default for SimConfig {
             divergence_bound: 5.0,
             metric_period: 0.01,
             recovery_band: 0.1,
+            obs_history: 0,
+            observe_fault: false,
         }
     }
 }
@@ -206,6 +215,13 @@ impl SimConfig {
             ));
         }
         require_non_negative("recovery_band", self.recovery_band)?;
+        if self.obs_history > crate::diagnostics::MAX_HISTORY {
+            return Err(DdmrError::config(
+                "obs_history",
+                self.obs_history,
+                format!("must be at most {}", crate::diagnostics::MAX_HISTORY),
+            ));
+        }
         Ok(Periods {
             per_control,
             per_metric,
@@ -279,6 +295,8 @@ pub struct LoopOutputs {
     pub wc: f64,
     /// A commanded wheel torque was at or beyond the torque limit.
     pub saturated: bool,
+    /// Commanded wheel torques after the limit, before any actuator fault [N m].
+    pub tau_cmd: [f64; 2],
 }
 
 /// The constant part of the loop for one episode.
@@ -356,6 +374,10 @@ impl Loop {
             h.tau_agent
         };
         out.saturated = tau_cmd[0].abs() >= self.limit || tau_cmd[1].abs() >= self.limit;
+        out.tau_cmd = [
+            tau_cmd[0].clamp(-self.limit, self.limit),
+            tau_cmd[1].clamp(-self.limit, self.limit),
+        ];
         let (ua, tau) = actuate(tau_cmd, self.limit, &h.fault, exo.d);
         let acc = dynamics(&self.plant, y[V], y[W], ua); // eq. 44
         dy[V] = acc[0];
@@ -541,6 +563,10 @@ pub struct Sim {
     tv_period: f64,
     /// The baselines' gains: `fixed_gains`, else K0.
     k_start: Gains,
+    /// The current control period's sums for its diagnostic frame.
+    period: PeriodAcc,
+    /// The last `obs_history` diagnostic frames.
+    history: History,
     fault_active: bool,
     diverged: bool,
     ready: bool,
@@ -576,6 +602,8 @@ impl Sim {
             tau_agent: [0.0; 2],
             tv_period: 0.0,
             k_start: cfg.fixed_gains.map_or(k0, Gains::from_array),
+            period: PeriodAcc::default(),
+            history: History::default(),
             fault_active: false,
             diverged: false,
             ready: false,
@@ -663,6 +691,9 @@ impl Sim {
         self.trig = math::sin_cos(self.y[TH]);
         self.out = self.lp.rhs(&self.exo, &self.y, self.trig, &held).1;
         self.sample_metrics();
+        let pose = self.measured_pose();
+        self.period = PeriodAcc::start(pose);
+        self.history = History::filled(self.cfg.obs_history, self.frame(pose));
         self.ready = true;
         Ok(())
     }
@@ -867,6 +898,11 @@ impl Sim {
                 break;
             }
             steps += 1;
+            self.period.add(
+                self.out.tau_cmd,
+                self.y[V] + self.meas_err[3],
+                self.y[W] + self.meas_err[4],
+            );
             let r = &self.exo.r;
             let ex = r.x - self.y[X];
             let ey = r.y - self.y[Y];
@@ -896,6 +932,12 @@ impl Sim {
             let remaining = self.periods.control_steps.saturating_sub(self.ctrl) as f64;
             let bound = self.cfg.divergence_bound;
             terms.divergence = -remaining * (bound * bound + 2.0 * rw.w_theta);
+        }
+        if !self.history.is_empty() {
+            let pose = self.measured_pose();
+            let f = self.frame(pose);
+            self.history.push(f);
+            self.period = PeriodAcc::start(pose);
         }
         let reward = terms.total();
         self.metrics.ret += reward;
@@ -927,18 +969,66 @@ impl Sim {
         )
     }
 
-    pub fn observation_dim(&self) -> usize {
+    /// Length of the base observation (before the history and the fault channel).
+    fn base_dim(&self) -> usize {
         match self.cfg.action_mode {
             ActionMode::Gains => OBS_NAMES_GAINS.len(),
             ActionMode::Torques => OBS_NAMES_TORQUES.len(),
         }
     }
 
-    pub fn observation_names(&self) -> &'static [&'static str] {
-        match self.cfg.action_mode {
+    pub fn observation_dim(&self) -> usize {
+        self.base_dim()
+            + self.cfg.obs_history * FRAME_LEN
+            + if self.cfg.observe_fault { FAULT_NAMES.len() } else { 0 }
+    }
+
+    pub fn observation_names(&self) -> Vec<String> {
+        let base: &[&str] = match self.cfg.action_mode {
             ActionMode::Gains => &OBS_NAMES_GAINS,
             ActionMode::Torques => &OBS_NAMES_TORQUES,
+        };
+        let mut names: Vec<String> = base.iter().map(|s| s.to_string()).collect();
+        names.extend(history_names(self.cfg.obs_history));
+        if self.cfg.observe_fault {
+            names.extend(FAULT_NAMES.iter().map(|s| s.to_string()));
         }
+        names
+    }
+
+    /// Measured pose (x, y, θ): the truth plus the held measurement error.
+    fn measured_pose(&self) -> [f64; 3] {
+        [
+            self.y[X] + self.meas_err[0],
+            self.y[Y] + self.meas_err[1],
+            self.y[TH] + self.meas_err[2],
+        ]
+    }
+
+    /// The diagnostic frame now, closing the current period at the measured `pose`.
+    fn frame(&self, pose: [f64; 3]) -> Frame {
+        let e = tracking_error(pose[0], pose[1], pose[2], &self.exo.r);
+        let vm = self.y[V] + self.meas_err[3];
+        let wm = self.y[W] + self.meas_err[4];
+        let k = if self.lp.classical { self.k } else { self.k0 };
+        let (vc, wc) = command(&e, &self.exo.r, &k);
+        let p = self
+            .period
+            .finish(pose, self.cfg.control_period, self.cfg.max_torque);
+        let mut f = [0.0; FRAME_LEN];
+        f[0] = e.xe / POS_SCALE;
+        f[1] = e.ye / POS_SCALE;
+        f[2] = e.sin_the;
+        f[3] = (vc - vm) / V_SCALE;
+        f[4] = (wc - wm) / W_SCALE;
+        if self.period.steps == 0 {
+            // The episode's first frame: the torques of t = 0, no motion yet.
+            f[5] = self.out.tau_cmd[0] / self.cfg.max_torque;
+            f[6] = self.out.tau_cmd[1] / self.cfg.max_torque;
+        } else {
+            f[5..9].copy_from_slice(&p);
+        }
+        f
     }
 
     /// Writes the observation (layout [`OBS_NAMES_GAINS`] / [`OBS_NAMES_TORQUES`]) into
@@ -986,7 +1076,31 @@ impl Sim {
         }
         o[j] = t / self.cfg.episode_seconds;
         j += 1;
-        debug_assert_eq!(j, out.len());
+        debug_assert_eq!(j, self.base_dim());
+        debug_assert_eq!(out.len(), self.observation_dim());
+        let mut k = j;
+        for h in 0..self.history.len() {
+            for v in self.history.ago(h) {
+                out[k] = (*v as f32).clamp(-OBS_CLIP, OBS_CLIP);
+                k += 1;
+            }
+        }
+        if self.cfg.observe_fault {
+            let (kr, kl) = match &self.scenario.fault {
+                Some(f) => match f.kind {
+                    crate::fault::FaultKind::Stuck => match f.stuck_wheel {
+                        crate::fault::Wheel::Right => (0.0, 1.0),
+                        crate::fault::Wheel::Left => (1.0, 0.0),
+                    },
+                    crate::fault::FaultKind::Bias => (1.0, 1.0),
+                    _ => (f.k_r, f.k_l),
+                },
+                None => (1.0, 1.0),
+            };
+            out[k] = kr as f32;
+            out[k + 1] = kl as f32;
+            out[k + 2] = self.fault_active as u8 as f32;
+        }
         for i in 0..j {
             out[i] = (o[i] as f32).clamp(-OBS_CLIP, OBS_CLIP);
         }

@@ -117,7 +117,7 @@ def parse_args(argv: Optional[List[str]] = None) -> Args:
 #: DDMRFaultEnv kwargs a model's config.json may carry (``scenario``, ``gain_source`` and
 #: ``render_mode`` are the suite's and the evaluation's business).
 ENV_KWARGS = ("action_mode", "inner_controller", "episode_seconds", "control_period", "physics_dt",
-              "reward_weights", "divergence_bound", "max_torque", "core_config")
+              "reward_weights", "divergence_bound", "max_torque", "core_config", "obs_history", "observe_fault")
 ALGOS = ("ppo", "sac", "td3")
 
 

@@ -115,7 +115,9 @@ def sweep_rows(sweeps: List[str], suites: List[str]) -> List[Method]:
             run = os.path.dirname(cfg_path)
             with open(cfg_path) as f:
                 a = json.load(f)["args"]
-            key = (a["algo"], a["action_mode"], a.get("inner_controller", "asmc"), int(a["total_timesteps"]))
+            key = (a["algo"], a["action_mode"], a.get("inner_controller", "asmc"), int(a["total_timesteps"]),
+                   a.get("scenario", "random"), int(a.get("obs_history", 0) or 0), str(a.get("k0", "paper")),
+                   bool(a.get("observe_fault", False)))
             res = {}
             for s in suites:
                 p = os.path.join(run, "suites", s, "results.json")
@@ -131,9 +133,16 @@ def sweep_rows(sweeps: List[str], suites: List[str]) -> List[Method]:
                 continue
             print(f"skipping {run}: not evaluated on every suite of {suites}", file=sys.stderr)
     rows = []
-    for (algo, mode, ctrl, budget), runs in sorted(groups.items()):
+    for key, runs in sorted(groups.items()):
+        algo, mode, ctrl, budget, scenario, hist, k0, priv = key
         label = f"{algo.upper()} {mode} / {ctrl.upper()} ({budget // 1000}k)"
-        rows.append(Method(label, "sweep", runs, f"seeds {sorted(seeds[(algo, mode, ctrl, budget)])}"))
+        extras = [x for x in (f"K0={k0}" if k0 != "paper" and mode == "gains" else "",
+                              f"H={hist}" if hist else "", scenario if scenario != "random" else "") if x]
+        if extras:
+            label += " " + ", ".join(extras)
+        if priv:
+            label += " [privileged]"
+        rows.append(Method(label, "privileged" if priv else "sweep", runs, f"seeds {sorted(seeds[key])}"))
     return rows
 
 
@@ -190,7 +199,8 @@ def rank_suite(methods: List[Method], suite: str, ref_label: str, args: Args) ->
             "diverged": int(np.nansum(div)), "diverged_of": int(div.size),
             "_scores": sc,
         })
-    rows.sort(key=lambda r: r["score_mean"]["point"])
+    # Privileged rows (they observe the fault) are listed after the fair ones, unranked.
+    rows.sort(key=lambda r: (r["kind"] == "privileged", r["score_mean"]["point"]))
     return {"suite": suite, "entries": len(keys), "reference": ref_label, "rows": rows}
 
 
@@ -202,8 +212,14 @@ def markdown(board: dict) -> str:
         "| P(better than ref) | position RMSE [m] | chattering [N m/s] | saturation | diverged |",
         "|---:|---|---:|---|---|---|---:|---:|---:|---:|---:|",
     ]
-    for i, r in enumerate(board["rows"], 1):
+    rank = 0
+    for r in board["rows"]:
         pd = r["paired_vs_reference"]
+        if r["kind"] == "privileged":
+            i = "priv."
+        else:
+            rank += 1
+            i = rank
         delta = "0 (ref)" if r["label"] == ref else (
             f"{pd['mean']:+.2f} [{pd['lo']:+.2f}, {pd['hi']:+.2f}] ({pd['wins']}/{pd['losses']})")
         lines.append(
@@ -302,6 +318,9 @@ def main(argv=None) -> dict:
         md.append(markdown(b))
         md.append(" ".join(f"![{k} {s}]({os.path.basename(p)})" for k, p in b["figures"].items()) + "\n")
     md.append("Rows: " + "; ".join(f"{m.label} ({m.note})" for m in methods) + ".\n")
+    if any(m.kind == "privileged" for m in methods):
+        md.append("Rows marked [privileged] observe the fault (`observe_fault=True`): they are listed "
+                  "for teacher-student reference and never ranked against the fair rows.\n")
     path = os.path.join(args.out, "leaderboard.md")
     with open(path, "w") as f:
         f.write("\n".join(md))

@@ -50,7 +50,14 @@ class Args:
     inner_controller: str = "asmc"
     """asmc | smc | pid: the velocity loop under the gains"""
     scenario: str = "random"
-    """training scenarios: random (ENV.md's distribution), paper, nominal, ood"""
+    """training scenarios: random (the training distribution), broad (every fault kind), paper, nominal"""
+    obs_history: int = 0
+    """diagnostic frames in the observation (docs/env.md "Observations"; 0: the base observation)"""
+    observe_fault: bool = False
+    """privileged: append the fault's k_R, k_L, active (never ranked against fair methods)"""
+    k0: str = "paper"
+    """the gains at a = 0: paper (K0 = 2, 150, 5), tuned (the shipped tuned gains of
+    inner_controller: the agent learns a residual schedule around them) or Kx,Ky,Ktheta"""
     episode_seconds: float = 20.0
     """episode length [s]"""
     control_period: float = 0.05
@@ -115,13 +122,38 @@ def parse_args(argv=None) -> Args:
     return Args(**vars(p.parse_args(argv)))
 
 
+def k0_of(args: Args) -> Optional[List[float]]:
+    """The gains action's centre K0 from ``--k0`` (None: the paper's)."""
+    if args.k0 == "paper":
+        return None
+    if args.k0 == "tuned":
+        from ddmr_env.baselines import tuned_gains
+
+        return list(tuned_gains(args.inner_controller))
+    try:
+        k = [float(x) for x in args.k0.split(",")]
+    except ValueError:
+        k = []
+    if len(k) != 3:
+        raise SystemExit(f"--k0 {args.k0!r}: give paper, tuned or three numbers Kx,Ky,Ktheta")
+    return k
+
+
 def env_kwargs(args: Args) -> dict:
-    return dict(
+    kw = dict(
         action_mode=args.action_mode,
         inner_controller=args.inner_controller,
         episode_seconds=args.episode_seconds,
         control_period=args.control_period,
     )
+    if args.obs_history:
+        kw["obs_history"] = args.obs_history
+    if args.observe_fault:
+        kw["observe_fault"] = True
+    k0 = k0_of(args)
+    if k0 is not None:
+        kw["core_config"] = {"k0": k0}
+    return kw
 
 
 def make_vec_env(args: Args, seed: int):

@@ -198,8 +198,8 @@ impl PyBatch {
         self.b.max_episode_steps()
     }
     #[getter]
-    fn observation_names(&self) -> Vec<&'static str> {
-        self.b.sim(0).observation_names().to_vec()
+    fn observation_names(&self) -> Vec<String> {
+        self.b.sim(0).observation_names()
     }
     #[getter]
     fn info_names(&self) -> Vec<&'static str> {

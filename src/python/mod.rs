@@ -7,7 +7,7 @@ mod sim;
 
 use pyo3::prelude::*;
 
-use crate::scenario::{sample_ood, sample_random, Scenario, ScenarioSource};
+use crate::scenario::{sample_broad, sample_ood, sample_random, Scenario, ScenarioSource};
 use crate::sim::SimConfig;
 use errors::guard;
 
@@ -25,6 +25,7 @@ fn sample_scenario_json(kind: &str, seed: u64) -> PyResult<String> {
         match ScenarioSource::from_name(kind)? {
             ScenarioSource::Random => Ok(sample_random(&mut rng).to_json()),
             ScenarioSource::Ood => Ok(sample_ood(&mut rng).to_json()),
+            ScenarioSource::Broad => Ok(sample_broad(&mut rng).to_json()),
             ScenarioSource::Fixed(s) => Ok(s.to_json()),
         }
     })

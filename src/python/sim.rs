@@ -235,8 +235,8 @@ impl PySim {
     }
 
     #[getter]
-    fn observation_names(&self) -> Vec<&'static str> {
-        self.sim.observation_names().to_vec()
+    fn observation_names(&self) -> Vec<String> {
+        self.sim.observation_names()
     }
 
     #[getter]
