@@ -139,7 +139,7 @@ class DDMRFaultEnv(gym.Env):
     | 6-7 | v_r, w_r | reference feed-forward | m/s, rad/s ÷ 2 |
     | 8-9 | e_v, e_w | velocity errors v_c − v, w_c − w (eq. 64) | m/s, rad/s ÷ 2 |
     | 10-12 | gain_x, gain_y, gain_theta | current gains as log10(K/K0) (gains mode) | - |
-    | 10-11 | tau_R, tau_L | last applied torques ÷ max_torque (torques mode) | - |
+    | 10-11 | tau_cmd_R, tau_cmd_L | last commanded torques after the limit, before any fault, ÷ max_torque (torques mode) | - |
     | next 6 | preview_{x,y}_{0.25,0.5,1}s | reference 0.25/0.5/1 s ahead, robot frame | m ÷ 2 |
     | last | time_fraction | t / episode_seconds | - |
 

@@ -511,8 +511,8 @@ pub const OBS_NAMES_TORQUES: [&str; 19] = [
     "w_r",
     "e_v",
     "e_w",
-    "tau_R",
-    "tau_L",
+    "tau_cmd_R",
+    "tau_cmd_L",
     "preview_x_0.25s",
     "preview_y_0.25s",
     "preview_x_0.5s",
@@ -1059,8 +1059,10 @@ impl Sim {
                 j = 13;
             }
             ActionMode::Torques => {
-                o[10] = self.out.tau[0] / self.cfg.max_torque;
-                o[11] = self.out.tau[1] / self.cfg.max_torque;
+                // Commanded (after the limit), never the applied torques: those would
+                // reveal a torque fault the robot cannot measure.
+                o[10] = self.out.tau_cmd[0] / self.cfg.max_torque;
+                o[11] = self.out.tau_cmd[1] / self.cfg.max_torque;
                 j = 12;
             }
         }

@@ -90,7 +90,7 @@ def test_spaces_and_observation_names(action_mode, dim):
     if action_mode == "gains":
         assert {"gain_x", "gain_y", "gain_theta"} <= set(names)
     else:
-        assert {"tau_R", "tau_L"} <= set(names)
+        assert {"tau_cmd_R", "tau_cmd_L"} <= set(names)
 
 
 # --- determinism ---------------------------------------------------------------------

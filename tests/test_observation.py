@@ -44,6 +44,20 @@ def test_vector_env_with_history_equals_single_envs():
         np.testing.assert_array_equal(vr, np.array([o[1] for o in outs]))
 
 
+def test_torques_mode_observes_commanded_not_applied_torques():
+    # A halved torque must not show in the observation: only the commanded torques do.
+    fault = {"kind": "torque_loe", "onset": 0.0, "k_R": 0.5, "k_L": 0.5}
+    obs = []
+    for sc in ({"fault": None, "disturbance": None}, {"fault": fault, "disturbance": None}):
+        env = make(action_mode="torques", scenario=sc)
+        env.reset(seed=0)
+        o, *_ = env.step(np.array([0.3, -0.2], np.float32))
+        names = env.unwrapped.observation_names
+        obs.append(o[[names.index("tau_cmd_R"), names.index("tau_cmd_L")]])
+    np.testing.assert_allclose(obs[0], [0.3, -0.2], rtol=1e-6)
+    np.testing.assert_array_equal(obs[0], obs[1])
+
+
 def test_privileged_channel_tracks_the_paper_fault():
     env = make(observe_fault=True, scenario="paper", gain_source="tuned")
     obs, _ = env.reset(seed=0)

@@ -2,7 +2,8 @@
 
     python training/sweep.py                                  # the default grid on this machine
     python training/sweep.py --smoke                          # 2 tiny trials (< 3 min on 2 cores)
-    python training/sweep.py --algos ppo sac --action-modes gains torques --seeds 0 1 2 --budgets 300000
+    python training/sweep.py --algos ppo sac --action-modes gains torques --seeds 0 1 2 --budgets 300000 \\
+        --train-args="--num-envs 4 --obs-history 4" --name my_grid
     python training/sweep.py --address auto                   # on an existing Ray cluster
     python training/sweep.py --name my_sweep                  # run again after an interruption: resumes
     python training/sweep.py --baselines                      # also run the baseline search (tune_baselines.py)
@@ -27,6 +28,7 @@ from __future__ import annotations
 
 import glob
 import json
+import shlex
 import os
 import subprocess
 import sys
@@ -49,9 +51,8 @@ class Args:
     """training seeds"""
     budgets: List[int] = field(default_factory=lambda: [1_000_000])
     """total environment steps per training"""
-    train_args: List[str] = field(default_factory=lambda: [
-        "--num-envs", "16", "--batch-size", "512", "--target-kl", "0.02", "--eval-freq", "25000"])
-    """further train.py flags for every trial (the shipped policy's, by default)"""
+    train_args: str = "--num-envs 16 --batch-size 512 --target-kl 0.02 --eval-freq 25000"
+    """further train.py flags for every trial, as one string, given as --train-args="..." (the shipped policy's, by default)"""
     eval_suites: List[str] = field(default_factory=lambda: ["test", "ood"])
     """suites each trained policy is evaluated on"""
     name: str = "default"
@@ -173,8 +174,7 @@ def main(argv=None) -> str:
     args = tyro.cli(Args, args=argv)
     if args.smoke:
         args.algos, args.action_modes, args.seeds, args.budgets = ["ppo"], ["gains"], [0, 1], [1024]
-        args.train_args = ["--num-envs", "4", "--n-steps", "128", "--batch-size", "128", "--n-epochs", "2",
-                           "--eval-freq", "0", "--checkpoint-freq", "512"]
+        args.train_args = "--num-envs 4 --n-steps 128 --batch-size 128 --n-epochs 2 --eval-freq 0 --checkpoint-freq 512"
         args.eval_suites = ["paper"]
         if args.name == "default":
             args.name = "smoke"
@@ -203,7 +203,7 @@ def main(argv=None) -> str:
             "action_mode": tune.grid_search(list(args.action_modes)),
             "seed": tune.grid_search(list(args.seeds)),
             "budget": tune.grid_search(list(args.budgets)),
-            "train_args": list(args.train_args),
+            "train_args": shlex.split(args.train_args),
             "eval_suites": list(args.eval_suites),
             "runs_dir": runs_dir,
         }
