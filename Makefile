@@ -12,9 +12,10 @@ export VIRTUAL_ENV := $(abspath $(VENV))
 # unless a target needs less; `make demo` only runs the shipped policy (`sb3`).
 EXTRAS ?= test
 
-# The shipped policy training/models/ppo_gains is seed 2 of `make sweep` (the lowest validation
-# score of seeds 0-4, chosen by `training/sweep.py --export-best`); `make train` retrains that run alone.
-TRAIN_ARGS ?= --algo ppo --action-mode gains --seed 2 --total-timesteps 1000000 --num-envs 16 --batch-size 512 --target-kl 0.02 --eval-freq 25000
+# The shipped policy training/models/ppo_gains is seed 2 of the i13_ppo_gains sweep below (the
+# lowest validation score of seeds 0-4, chosen by `training/sweep.py --export-best`): a residual
+# gain schedule around the tuned gains; `make train` retrains that run alone.
+TRAIN_ARGS ?= --algo ppo --action-mode gains --seed 2 --total-timesteps 1000000 --num-envs 16 --scenario broad --obs-history 4 --k0 tuned --batch-size 512 --target-kl 0.02 --eval-freq 50000
 
 $(STAMP): pyproject.toml
 	python3 -m venv $(VENV)
@@ -55,17 +56,29 @@ paper: build
 tune-baselines: build
 	$(PY) training/tune_baselines.py
 
-# The default grid of trainings (PPO, gains mode, seeds 0-4, 1 M steps) on Ray Tune,
-# resumable: rerun after an interruption.
+# The training grids on Ray Tune, each resumable (rerun after an interruption): v0.2's
+# PPO on the paper's K0 (ppo_gains_1M), then the learned fault-tolerant controllers of
+# the leaderboard: residual gain schedules around the tuned gains with a 4-frame
+# diagnostic history on the `broad` distribution (PPO 5 seeds, SAC and TD3 3 seeds),
+# torques mode (PPO, SAC, 3 seeds) and the privileged PPO (2 seeds). About 2.5 h on 2 cores.
+I13 := --concurrency 1 --train-args="--obs-history 4 --scenario broad
+PPO_ARGS := --num-envs 16 --batch-size 512 --target-kl 0.02 --eval-freq 50000
+OFF_ARGS := --num-envs 4 --net-arch 256 256 --learning-starts 5000 --eval-freq 50000
+SWEEPS := ppo_gains_1M i13_ppo_gains i13_offpolicy_gains i13_ppo_torques i13_sac_torques i13_ppo_gains_privileged
 sweep: build
 	$(PY) training/sweep.py --name ppo_gains_1M
+	$(PY) training/sweep.py --name i13_ppo_gains --algos ppo --action-modes gains --seeds 0 1 2 3 4 --budgets 1000000 $(I13) $(PPO_ARGS) --k0 tuned"
+	$(PY) training/sweep.py --name i13_offpolicy_gains --algos sac td3 --action-modes gains --seeds 0 1 2 --budgets 150000 $(I13) $(OFF_ARGS) --k0 tuned"
+	$(PY) training/sweep.py --name i13_ppo_torques --algos ppo --action-modes torques --seeds 0 1 2 --budgets 1000000 $(I13) $(PPO_ARGS)"
+	$(PY) training/sweep.py --name i13_sac_torques --algos sac --action-modes torques --seeds 0 1 2 --budgets 150000 $(I13) $(OFF_ARGS)"
+	$(PY) training/sweep.py --name i13_ppo_gains_privileged --algos ppo --action-modes gains --seeds 0 1 --budgets 1000000 $(I13) $(PPO_ARGS) --k0 tuned --observe-fault true"
 
 sweep-smoke: build
 	$(PY) training/sweep.py --smoke
 
-# The README's leaderboard from the sweep above -> runs/leaderboard/leaderboard.md
+# The README's leaderboard from the sweeps above -> runs/leaderboard/leaderboard.md
 leaderboard: build
-	$(PY) training/leaderboard.py --sweeps runs/sweeps/ppo_gains_1M
+	$(PY) training/leaderboard.py --sweeps $(addprefix runs/sweeps/,$(SWEEPS))
 
 clean:
 	rm -rf $(VENV) target runs out

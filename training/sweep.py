@@ -119,6 +119,27 @@ def trial(config: dict) -> None:
     tune.report(report)
 
 
+def train_flags(saved: dict) -> str:
+    """The train.py flags that reproduce a run's saved config (those not at their default)."""
+    import dataclasses
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("ddmr_train_script", TRAIN)
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = mod
+    spec.loader.exec_module(mod)
+    skip = {"run_name", "runs_dir", "resume", "progress_bar", "export"}
+    out = []
+    for f in dataclasses.fields(mod.Args):
+        default = f.default_factory() if f.default_factory is not dataclasses.MISSING else f.default
+        v = saved.get(f.name, default)
+        if f.name in skip or v == default:
+            continue
+        flag = "--" + f.name.replace("_", "-")
+        out.append(f"{flag} {' '.join(map(str, v))}" if isinstance(v, list) else f"{flag} {str(v).lower() if isinstance(v, bool) else v}")
+    return " ".join(out)
+
+
 def export_best(exp: str, dest: str, command: str) -> str:
     """Copies the run of ``exp`` whose best model has the lowest mean validation score."""
     import shutil
@@ -152,9 +173,7 @@ def export_best(exp: str, dest: str, command: str) -> str:
              f"chosen: {os.path.basename(run)} ({os.path.relpath(model, run)}), the lowest mean validation score "
              f"of the sweep's runs",
              "validation score by run: " + ", ".join(f"{os.path.basename(r)}: {v:.4f}" for v, r in scored),
-             "reproduce this run alone: python training/train.py --algo {algo} --action-mode {action_mode} --seed {seed} "
-             "--total-timesteps {total_timesteps} --num-envs {num_envs} --batch-size {batch_size} "
-             "--target-kl {target_kl} --eval-freq {eval_freq}".format(**a)]
+             "reproduce this run alone: python training/train.py " + train_flags(a)]
     evals = os.path.join(run, "eval", "evaluations.npz")
     if os.path.exists(evals):
         import numpy as np
