@@ -52,7 +52,7 @@ paper: build
 	$(PY) training/reproduce_paper.py --out runs/paper
 
 # The classical baselines: Optuna TPE as Ray Tune trials on the validation suite
-# -> ddmr_env/baselines/tuned_gains.json (about 6 min on 2 cores).
+# -> ddmr_env/baselines/tuned_gains.json (about 4 min on 2 cores).
 tune-baselines: build
 	$(PY) training/tune_baselines.py
 
@@ -78,7 +78,7 @@ sweep-smoke: build
 
 # The README's leaderboard from the sweeps above -> runs/leaderboard/leaderboard.md
 leaderboard: build
-	$(PY) training/leaderboard.py --sweeps $(addprefix runs/sweeps/,$(SWEEPS))
+	$(PY) training/leaderboard.py --sweeps $(addprefix runs/sweeps/,$(SWEEPS)) --update-readme README.md
 
 clean:
 	rm -rf $(VENV) target runs out

@@ -42,8 +42,11 @@ def test_tuned_gains_reproduce_their_recorded_validation_score(ctrl):
 
 @pytest.mark.parametrize("ctrl", ["asmc", "smc", "pid"])
 def test_tuned_gains_are_no_worse_than_k0_on_validation(ctrl):
-    rec = baselines.load_tuned()["controllers"][ctrl]
-    assert rec["validation_score"] <= rec["k0_validation"]["score"] + 1e-12
+    # Measured now, not read from the file: a physics change that made K0 better than
+    # the shipped gains would show here (and mean the baselines need re-tuning).
+    tuned = ddmr_env.evaluate("tuned", suite="validation", progress=False, inner_controller=ctrl)
+    k0 = ddmr_env.evaluate("fixed", suite="validation", progress=False, inner_controller=ctrl)
+    assert tuned["aggregate"]["score"]["mean"] <= k0["aggregate"]["score"]["mean"] + 1e-12
 
 
 def test_gain_source_tuned_runs_the_tuned_gains():
@@ -78,6 +81,7 @@ def test_nn_tuner_starts_from_fixed_gains_and_moves_them():
         (dict(gain_source="agent", fixed_gains=(1, 2, 3)), ["fixed_gains", "agent"]),
         (dict(gain_source="fixed", fixed_gains=(1, 2)), ["fixed_gains", "three"]),
         (dict(gain_source="fixed", fixed_gains="abc"), ["fixed_gains"]),
+        (dict(gain_source="fixed", fixed_gains="123"), ["fixed_gains", "string"]),
         (dict(gain_source="fixed", fixed_gains=(1.0, -2.0, 3.0)), ["fixed_gains[1]", "-2"]),
         (dict(gain_source="fixed", fixed_gains=(1.0, float("nan"), 3.0)), ["fixed_gains"]),
         (dict(gain_source="tunned"), ["gain_source", "tunned", "nn_tuner_tuned"]),

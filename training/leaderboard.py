@@ -63,6 +63,10 @@ class Args:
     """output folder"""
     resamples: int = 2000
     """bootstrap resamples"""
+    update_readme: Optional[str] = None
+    """also replace each suite's table in this Markdown file between the markers
+    ``<!-- leaderboard:SUITE -->`` and ``<!-- /leaderboard:SUITE -->`` (how README.md's
+    tables are made)"""
     seed: int = 0
     """bootstrap seed"""
 
@@ -115,9 +119,14 @@ def sweep_rows(sweeps: List[str], suites: List[str]) -> List[Method]:
             run = os.path.dirname(cfg_path)
             with open(cfg_path) as f:
                 a = json.load(f)["args"]
-            key = (a["algo"], a["action_mode"], a.get("inner_controller", "asmc"), int(a["total_timesteps"]),
-                   a.get("scenario", "random"), int(a.get("obs_history", 0) or 0), str(a.get("k0", "paper")),
-                   bool(a.get("observe_fault", False)))
+            # One row per sweep and variant: runs of different sweeps (other hyperparameters)
+            # are never pooled.
+            key = (os.path.basename(os.path.normpath(sw)), a["algo"], a["action_mode"],
+                   a.get("inner_controller", "asmc"), int(a["total_timesteps"]), a.get("scenario", "random"),
+                   int(a.get("obs_history", 0) or 0), str(a.get("k0", "paper")), bool(a.get("observe_fault", False)))
+            if int(a["seed"]) in seeds.get(key, []):
+                print(f"skipping {run}: seed {a['seed']} of this method is already in", file=sys.stderr)
+                continue
             res = {}
             for s in suites:
                 p = os.path.join(run, "suites", s, "results.json")
@@ -133,8 +142,9 @@ def sweep_rows(sweeps: List[str], suites: List[str]) -> List[Method]:
                 continue
             print(f"skipping {run}: not evaluated on every suite of {suites}", file=sys.stderr)
     rows = []
+    labels: Dict[str, int] = {}
     for key, runs in sorted(groups.items()):
-        algo, mode, ctrl, budget, scenario, hist, k0, priv = key
+        sweep, algo, mode, ctrl, budget, scenario, hist, k0, priv = key
         label = f"{algo.upper()} {mode} / {ctrl.upper()} ({budget // 1000}k)"
         extras = [x for x in (f"K0={k0}" if k0 != "paper" and mode == "gains" else "",
                               f"H={hist}" if hist else "", scenario if scenario != "random" else "") if x]
@@ -142,7 +152,11 @@ def sweep_rows(sweeps: List[str], suites: List[str]) -> List[Method]:
             label += " " + ", ".join(extras)
         if priv:
             label += " [privileged]"
-        rows.append(Method(label, "privileged" if priv else "sweep", runs, f"seeds {sorted(seeds[key])}"))
+        labels[label] = labels.get(label, 0) + 1
+        rows.append(Method(label, "privileged" if priv else "sweep", runs, f"sweep {sweep}, seeds {sorted(seeds[key])}"))
+    for m, key in zip(rows, sorted(groups)):
+        if labels[m.label] > 1:
+            m.label += f" ({key[0]})"
     return rows
 
 
@@ -282,6 +296,21 @@ def figures(board: dict, out: str, args: Args) -> Dict[str, str]:
     return {"profile": prof, "iqm": iqm}
 
 
+def update_readme(path: str, tables: Dict[str, str], cmd: str) -> None:
+    """Replaces the text between ``<!-- leaderboard:SUITE -->`` and its closing marker."""
+    with open(path) as f:
+        text = f.read()
+    for suite, table in tables.items():
+        start, end = f"<!-- leaderboard:{suite} -->", f"<!-- /leaderboard:{suite} -->"
+        i, j = text.find(start), text.find(end)
+        if i < 0 or j < i:
+            raise SystemExit(f"{path} has no {start} … {end} markers")
+        text = text[: i + len(start)] + f"\n\n{table}\n" + text[j:]
+    with open(path, "w") as f:
+        f.write(text)
+    print(f"updated the leaderboard tables of {path} ({cmd})")
+
+
 def _jsonable(x):
     if isinstance(x, dict):
         return {k: _jsonable(v) for k, v in x.items() if not k.startswith("_")}
@@ -328,6 +357,8 @@ def main(argv=None) -> dict:
         json.dump(_jsonable({"command": cmd.strip(), "boards": boards}), f, indent=1)
     print("\n".join(md))
     print(f"wrote {path} in {time.time() - t0:.0f} s")
+    if args.update_readme:
+        update_readme(args.update_readme, {b["suite"]: markdown(b) for b in boards}, cmd.strip())
     return {"markdown": path, "boards": boards}
 
 

@@ -52,7 +52,8 @@ class Args:
     budgets: List[int] = field(default_factory=lambda: [1_000_000])
     """total environment steps per training"""
     train_args: str = "--num-envs 16 --batch-size 512 --target-kl 0.02 --eval-freq 25000"
-    """further train.py flags for every trial, as one string, given as --train-args="..." (the shipped policy's, by default)"""
+    """further train.py flags for every trial, as one string, given as --train-args="..." (default:
+    v0.2's PPO recipe on K0; the Makefile's `make sweep` has the leaderboard's grids)"""
     eval_suites: List[str] = field(default_factory=lambda: ["test", "ood"])
     """suites each trained policy is evaluated on"""
     name: str = "default"
@@ -93,7 +94,9 @@ def trial(config: dict) -> None:
     run_dir = os.path.join(runs_dir, name)
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     log = open(os.path.join(runs_dir, f"{name}.log"), "a")
-    if glob.glob(os.path.join(run_dir, "checkpoints", "model_*_steps.zip")):
+    if os.path.exists(os.path.join(run_dir, "model.zip")):
+        argv = None  # trained to the end already (interrupted during its evaluation)
+    elif glob.glob(os.path.join(run_dir, "checkpoints", "model_*_steps.zip")):
         argv = ["--resume", run_dir, "--progress-bar", "false"]
     else:
         if os.path.isdir(run_dir):  # started but never checkpointed: start over
@@ -103,7 +106,8 @@ def trial(config: dict) -> None:
         argv = ["--algo", config["algo"], "--action-mode", config["action_mode"], "--seed", str(config["seed"]),
                 "--total-timesteps", str(config["budget"]), "--runs-dir", runs_dir, "--run-name", name,
                 "--progress-bar", "false", *config["train_args"]]
-    subprocess.run([sys.executable, TRAIN, *argv], check=True, stdout=log, stderr=subprocess.STDOUT, env=env)
+    if argv is not None:
+        subprocess.run([sys.executable, TRAIN, *argv], check=True, stdout=log, stderr=subprocess.STDOUT, env=env)
     out = os.path.join(run_dir, "suites")
     subprocess.run([sys.executable, EVALUATE, "--models", best_model(run_dir), "--suites", *config["eval_suites"],
                     "--controllers", "--baselines", "--plot-episodes", "0", "--out", out],
@@ -207,7 +211,9 @@ def main(argv=None) -> str:
         import runpy
 
         tb = runpy.run_path(os.path.join(HERE, "tune_baselines.py"))
-        tb["main"](["--address", args.address] if args.address else [])
+        # On the Ray this sweep started (tune_baselines leaves it running); the shipped
+        # file is written where the package is, whatever the working directory.
+        tb["main"](["--out", os.path.join(os.path.dirname(HERE), "ddmr_env", "baselines", "tuned_gains.json")])
     storage = os.path.abspath(args.storage)
     exp = os.path.join(storage, args.name)
     runs_dir = os.path.join(exp, "runs")

@@ -133,7 +133,9 @@ def main(argv=None) -> dict:
     import ddmr_env
     from ddmr_env import _core
 
-    # "local": a new Ray on this machine, never a stale cluster left in /tmp/ray.
+    # "local": a new Ray on this machine, never a stale cluster left in /tmp/ray. A caller
+    # that already started Ray (training/sweep.py --baselines) keeps it.
+    own_ray = not ray.is_initialized()
     ray.init(address=args.address or "local", ignore_reinit_error=True, include_dashboard=False,
              log_to_driver=False, configure_logging=False)
     t0 = time.time()
@@ -156,7 +158,8 @@ def main(argv=None) -> dict:
         print(f"{c}: K = ({gains[0]:.4g}, {gains[1]:.4g}, {gains[2]:.4g}); validation score "
               f"{controllers[c]['validation_score']:.4f} (K0 {summary(k0)['score']:.4f}, "
               f"NN tuner from tuned {summary(nn)['score']:.4f}) after {found['trials']} trials", flush=True)
-    ray.shutdown()
+    if own_ray:
+        ray.shutdown()
     cmd = "python training/tune_baselines.py " + " ".join(sys.argv[1:] if argv is None else argv)
     doc = {
         "version": 1,

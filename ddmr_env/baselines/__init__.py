@@ -64,6 +64,8 @@ def resolve_gain_source(
                 f"fixed_gains is used only with gain_source 'fixed' (the gains) or 'nn_tuner' (its start); "
                 f"got gain_source={gain_source!r}"
             )
+        if isinstance(fixed_gains, (str, bytes)):
+            raise ValueError(f"fixed_gains={fixed_gains!r} must be three numbers (Kx, Ky, Ktheta), not a string")
         try:
             g = tuple(float(k) for k in fixed_gains)
         except (TypeError, ValueError):

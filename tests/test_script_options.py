@@ -1,0 +1,73 @@
+"""The training scripts' options that shape an experiment, without training: train.py's
+--k0 / --obs-history / --observe-fault, sweep.py's exported provenance flags, and the
+leaderboard's privileged rows and README update (docs/env.md "Sweeps and leaderboard")."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from ddmr_env import baselines
+from test_training import load_script
+
+
+def test_train_k0_and_observation_flags_reach_the_env_kwargs():
+    train = load_script("train")
+    args = train.parse_args(["--k0", "tuned", "--obs-history", "4", "--observe-fault", "true",
+                             "--inner-controller", "smc"])
+    kw = train.env_kwargs(args)
+    assert kw["core_config"] == {"k0": list(baselines.tuned_gains("smc"))}
+    assert kw["obs_history"] == 4 and kw["observe_fault"] is True
+    assert "core_config" not in train.env_kwargs(train.parse_args([]))
+    assert train.env_kwargs(train.parse_args(["--k0", "1,20,3"]))["core_config"] == {"k0": [1.0, 20.0, 3.0]}
+    with pytest.raises(SystemExit, match="--k0"):
+        train.env_kwargs(train.parse_args(["--k0", "fast"]))
+
+
+def test_exported_provenance_flags_rebuild_the_same_config():
+    train = load_script("train")
+    sweep = load_script("sweep")
+    argv = ["--seed", "2", "--scenario", "broad", "--obs-history", "4", "--k0", "tuned", "--net-arch", "256", "256",
+            "--target-kl", "0.02", "--observe-fault", "true"]
+    saved = json.loads(json.dumps(vars(train.parse_args(argv))))
+    flags = sweep.train_flags(saved).split()
+    again = vars(train.parse_args(flags))
+    for k in ("seed", "scenario", "obs_history", "k0", "net_arch", "target_kl", "observe_fault"):
+        assert again[k] == saved[k], k
+
+
+def _board(lb, kinds_scores):
+    """A leaderboard board over fake methods: kind -> per-entry scores."""
+    keys = [(f"e{i}", i) for i in range(4)]
+    methods = []
+    for label, kind, scores in kinds_scores:
+        run = {k: {"name": k[0], "seed": k[1], "score": s, "rmse_position": s / 10, "chattering": 1.0,
+                   "saturation": 0.0, "effort": 1.0, "diverged": False} for k, s in zip(keys, scores)}
+        methods.append(lb.Method(label, kind, {"t": [run]}))
+    args = lb.Args(resamples=200)
+    return lb.rank_suite(methods, "t", "ref", args)
+
+
+def test_privileged_rows_are_listed_after_the_fair_ones_and_unranked():
+    lb = load_script("leaderboard")
+    board = _board(lb, [("ref", "baseline", [2, 2, 2, 2]), ("cheat", "privileged", [0.1] * 4),
+                        ("agent", "sweep", [1, 1, 3, 1])])
+    assert [r["label"] for r in board["rows"]] == ["agent", "ref", "cheat"]
+    md = lb.markdown(board)
+    lines = [line for line in md.splitlines() if line.startswith("| ") and "method" not in line]
+    assert lines[0].startswith("| 1 | agent") and lines[1].startswith("| 2 | ref")
+    assert lines[2].startswith("| priv. | cheat")
+
+
+def test_leaderboard_updates_the_readme_between_markers(tmp_path):
+    lb = load_script("leaderboard")
+    readme = tmp_path / "README.md"
+    readme.write_text("intro\n<!-- leaderboard:t -->\nold table\n<!-- /leaderboard:t -->\nrest\n")
+    lb.update_readme(str(readme), {"t": "| new |\n"}, "cmd")
+    text = readme.read_text()
+    assert "old table" not in text and "| new |" in text and text.startswith("intro") and text.endswith("rest\n")
+    with pytest.raises(SystemExit, match="markers"):
+        lb.update_readme(str(readme), {"ood": "x"}, "cmd")
+    assert np.isfinite(_board(lb, [("ref", "baseline", [1, 2, 3, 4])])["rows"][0]["score_mean"]["point"])
