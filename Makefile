@@ -60,17 +60,19 @@ tune-baselines: build
 # PPO on the paper's K0 (ppo_gains_1M), then the learned fault-tolerant controllers of
 # the leaderboard: residual gain schedules around the tuned gains with a 4-frame
 # diagnostic history on the `broad` distribution (PPO 5 seeds, SAC and TD3 3 seeds),
-# torques mode (PPO, SAC, 3 seeds) and the privileged PPO (2 seeds). About 2.5 h on 2 cores.
+# torques mode (PPO, SAC, 3 seeds), PPO on `random` (3 seeds) and the privileged PPO (2 seeds).
+# About 3 h on 2 cores, one trial at a time (the README's run used two sweeps side by side).
 I13 := --concurrency 1 --train-args="--obs-history 4 --scenario broad
 PPO_ARGS := --num-envs 16 --batch-size 512 --target-kl 0.02 --eval-freq 50000
 OFF_ARGS := --num-envs 4 --net-arch 256 256 --learning-starts 5000 --eval-freq 50000
-SWEEPS := ppo_gains_1M i13_ppo_gains i13_offpolicy_gains i13_ppo_torques i13_sac_torques i13_ppo_gains_privileged
+SWEEPS := ppo_gains_1M i13_ppo_gains i13_offpolicy_gains i13_ppo_torques i13_sac_torques i13_ppo_gains_random i13_ppo_gains_privileged
 sweep: build
 	$(PY) training/sweep.py --name ppo_gains_1M
 	$(PY) training/sweep.py --name i13_ppo_gains --algos ppo --action-modes gains --seeds 0 1 2 3 4 --budgets 1000000 $(I13) $(PPO_ARGS) --k0 tuned"
 	$(PY) training/sweep.py --name i13_offpolicy_gains --algos sac td3 --action-modes gains --seeds 0 1 2 --budgets 150000 $(I13) $(OFF_ARGS) --k0 tuned"
 	$(PY) training/sweep.py --name i13_ppo_torques --algos ppo --action-modes torques --seeds 0 1 2 --budgets 1000000 $(I13) $(PPO_ARGS)"
 	$(PY) training/sweep.py --name i13_sac_torques --algos sac --action-modes torques --seeds 0 1 2 --budgets 150000 $(I13) $(OFF_ARGS)"
+	$(PY) training/sweep.py --name i13_ppo_gains_random --algos ppo --action-modes gains --seeds 0 1 2 --budgets 500000 --concurrency 1 --train-args="--obs-history 4 --scenario random $(PPO_ARGS) --k0 tuned"
 	$(PY) training/sweep.py --name i13_ppo_gains_privileged --algos ppo --action-modes gains --seeds 0 1 --budgets 1000000 $(I13) $(PPO_ARGS) --k0 tuned --observe-fault true"
 
 sweep-smoke: build

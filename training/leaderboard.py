@@ -145,7 +145,8 @@ def sweep_rows(sweeps: List[str], suites: List[str]) -> List[Method]:
     labels: Dict[str, int] = {}
     for key, runs in sorted(groups.items()):
         sweep, algo, mode, ctrl, budget, scenario, hist, k0, priv = key
-        label = f"{algo.upper()} {mode} / {ctrl.upper()} ({budget // 1000}k)"
+        # Torques mode has no velocity loop under the agent: no controller in its name.
+        label = f"{algo.upper()} {mode}{f' / {ctrl.upper()}' if mode == 'gains' else ''} ({budget // 1000}k)"
         extras = [x for x in (f"K0={k0}" if k0 != "paper" and mode == "gains" else "",
                               f"H={hist}" if hist else "", scenario if scenario != "random" else "") if x]
         if extras:
