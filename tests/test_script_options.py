@@ -20,6 +20,7 @@ def test_train_k0_and_observation_flags_reach_the_env_kwargs():
     kw = train.env_kwargs(args)
     assert kw["core_config"] == {"k0": list(baselines.tuned_gains("smc"))}
     assert kw["obs_history"] == 4 and kw["observe_fault"] is True
+    assert train.env_kwargs(train.parse_args([]))["obs_history"] == 0
     assert "core_config" not in train.env_kwargs(train.parse_args([]))
     assert train.env_kwargs(train.parse_args(["--k0", "1,20,3"]))["core_config"] == {"k0": [1.0, 20.0, 3.0]}
     with pytest.raises(SystemExit, match="--k0"):

@@ -85,6 +85,17 @@ def best_model(run_dir: str) -> str:
     return best if os.path.exists(best) else os.path.join(run_dir, "model.zip")
 
 
+def _die_with_parent() -> None:
+    """In the child: be killed when the trial's worker dies (Linux), so that a killed
+    sweep leaves no training running on its own into the run folder."""
+    if sys.platform.startswith("linux"):
+        import ctypes
+        import signal
+
+        PR_SET_PDEATHSIG = 1
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
+
+
 def trial(config: dict) -> None:
     """One Ray Tune trial: train (or resume) one run, evaluate it, report."""
     from ray import tune
@@ -94,6 +105,13 @@ def trial(config: dict) -> None:
     run_dir = os.path.join(runs_dir, name)
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     log = open(os.path.join(runs_dir, f"{name}.log"), "a")
+    # One writer per run folder: a trial of a killed sweep can outlive its driver for a
+    # few seconds (its worker notices late); the restored trial waits for it here. The
+    # children inherit the lock, so it is held until the last of them has exited.
+    import fcntl
+
+    lock = open(os.path.join(runs_dir, f"{name}.lock"), "w")
+    fcntl.flock(lock, fcntl.LOCK_EX)
     if os.path.exists(os.path.join(run_dir, "model.zip")):
         argv = None  # trained to the end already (interrupted during its evaluation)
     elif glob.glob(os.path.join(run_dir, "checkpoints", "model_*_steps.zip")):
@@ -107,11 +125,12 @@ def trial(config: dict) -> None:
                 "--total-timesteps", str(config["budget"]), "--runs-dir", runs_dir, "--run-name", name,
                 "--progress-bar", "false", *config["train_args"]]
     if argv is not None:
-        subprocess.run([sys.executable, TRAIN, *argv], check=True, stdout=log, stderr=subprocess.STDOUT, env=env)
+        subprocess.run([sys.executable, TRAIN, *argv], check=True, stdout=log, stderr=subprocess.STDOUT, env=env,
+                       preexec_fn=_die_with_parent)
     out = os.path.join(run_dir, "suites")
     subprocess.run([sys.executable, EVALUATE, "--models", best_model(run_dir), "--suites", *config["eval_suites"],
                     "--controllers", "--baselines", "--plot-episodes", "0", "--out", out],
-                   check=True, stdout=log, stderr=subprocess.STDOUT, env=env)
+                   check=True, stdout=log, stderr=subprocess.STDOUT, env=env, preexec_fn=_die_with_parent)
     report = {"run_dir": run_dir}
     for suite in config["eval_suites"]:
         with open(os.path.join(out, suite, "results.json")) as f:

@@ -145,11 +145,9 @@ def env_kwargs(args: Args) -> dict:
         inner_controller=args.inner_controller,
         episode_seconds=args.episode_seconds,
         control_period=args.control_period,
+        obs_history=args.obs_history,
+        observe_fault=args.observe_fault,
     )
-    if args.obs_history:
-        kw["obs_history"] = args.obs_history
-    if args.observe_fault:
-        kw["observe_fault"] = True
     k0 = k0_of(args)
     if k0 is not None:
         kw["core_config"] = {"k0": k0}
