@@ -188,7 +188,8 @@ def test_train_writes_config_checkpoints_and_final_model(first_run):
         (FIRST_STEPS, NUM_ENVS, N_STEPS, 64, 1, 512, 512, "ppo", None)
     assert cfg["algo"] == "ppo"
     assert cfg["env_kwargs"] == {"action_mode": "gains", "inner_controller": "asmc",
-                                 "episode_seconds": 20.0, "control_period": 0.05}
+                                 "episode_seconds": 20.0, "control_period": 0.05,
+                                 "obs_history": 0, "observe_fault": False}
     assert cfg["ddmr_env"] == ddmr_env.__version__
 
 
