@@ -27,8 +27,18 @@ pub mod score {
     pub const VERSION: u32 = 1;
 
     /// The score of one episode's metrics.
-    pub fn of(rmse_position: f64, chattering: f64, effort: f64, duration: f64, diverged: bool) -> f64 {
-        let effort_rate = if duration > 0.0 { effort / duration } else { 0.0 };
+    pub fn of(
+        rmse_position: f64,
+        chattering: f64,
+        effort: f64,
+        duration: f64,
+        diverged: bool,
+    ) -> f64 {
+        let effort_rate = if duration > 0.0 {
+            effort / duration
+        } else {
+            0.0
+        };
         rmse_position / POSITION
             + chattering / CHATTERING
             + effort_rate / EFFORT_RATE

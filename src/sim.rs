@@ -13,6 +13,8 @@ use crate::control::nn_tuner::{NnTuner, NnTunerConfig};
 use crate::control::pid::{self, PidConfig};
 use crate::control::smc::smc_law;
 use crate::control::InnerController;
+use crate::diagnostics::{history_names, Frame, History, PeriodAcc, FAULT_NAMES, FRAME_LEN};
+use crate::disturbance::SensorNoise;
 use crate::error::{require_non_negative, require_positive, steps_per, DdmrError, Result};
 use crate::fault::FaultEffect;
 use crate::integrate::{self, rk4};
@@ -21,8 +23,6 @@ use crate::metrics::{EpisodeMetrics, MetricsAcc};
 use crate::plant::{actuate, dynamics, kinematics, wheel_torques, PlantConsts, U2Gain};
 use crate::reference::{Heading, RefPoint, Reference};
 use crate::rng::{normal, stream, STREAM_NN, STREAM_NOISE, STREAM_SCENARIO};
-use crate::diagnostics::{history_names, Frame, History, PeriodAcc, FAULT_NAMES, FRAME_LEN};
-use crate::disturbance::SensorNoise;
 use crate::scenario::{InitialStateOverride, Scenario, ScenarioSource};
 use rand_chacha::ChaCha8Rng;
 
@@ -461,7 +461,12 @@ pub struct RewardTerms {
 
 impl RewardTerms {
     pub fn total(&self) -> f64 {
-        self.position + self.heading + self.torque + self.smoothness + self.torque_rate + self.divergence
+        self.position
+            + self.heading
+            + self.torque
+            + self.smoothness
+            + self.torque_rate
+            + self.divergence
     }
 }
 
@@ -980,7 +985,11 @@ impl Sim {
     pub fn observation_dim(&self) -> usize {
         self.base_dim()
             + self.cfg.obs_history * FRAME_LEN
-            + if self.cfg.observe_fault { FAULT_NAMES.len() } else { 0 }
+            + if self.cfg.observe_fault {
+                FAULT_NAMES.len()
+            } else {
+                0
+            }
     }
 
     pub fn observation_names(&self) -> Vec<String> {

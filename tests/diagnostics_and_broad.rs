@@ -50,7 +50,10 @@ fn odometry_residual_reveals_the_kinematic_loe() {
     // (After the start-up transient: v̄ averages the step-start samples, Δs integrates.)
     assert!(before < 5e-3, "residual before the fault {before}");
     let mean = ratios.iter().sum::<f64>() / ratios.len() as f64;
-    assert!((mean + 0.5).abs() < 0.03, "residual / v after the fault {mean}");
+    assert!(
+        (mean + 0.5).abs() < 0.03,
+        "residual / v after the fault {mean}"
+    );
 }
 
 #[test]
@@ -59,7 +62,10 @@ fn history_shifts_one_frame_per_control_step() {
     let base = sim.observation_dim() - 3 * FRAME_LEN;
     let mut prev = obs(&sim);
     // At reset the history is the first frame, repeated.
-    assert_eq!(prev[base..base + FRAME_LEN], prev[base + FRAME_LEN..base + 2 * FRAME_LEN]);
+    assert_eq!(
+        prev[base..base + FRAME_LEN],
+        prev[base + FRAME_LEN..base + 2 * FRAME_LEN]
+    );
     for _ in 0..30 {
         sim.step(&[0.0; 3]).unwrap();
         let o = obs(&sim);
@@ -110,7 +116,10 @@ fn obs_history_is_bounded() {
         ..SimConfig::default()
     };
     let e = Sim::new(cfg).unwrap_err();
-    assert!(matches!(&e, DdmrError::InvalidConfig { field, .. } if field == "obs_history"), "{e}");
+    assert!(
+        matches!(&e, DdmrError::InvalidConfig { field, .. } if field == "obs_history"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -126,7 +135,11 @@ fn broad_sampler_draws_every_fault_kind_within_its_ranges() {
                 assert!((1.0..=16.0).contains(&f.onset));
                 match f.kind {
                     FaultKind::KinematicLoe | FaultKind::TorqueLoe => {
-                        seen[if f.kind == FaultKind::KinematicLoe { 1 } else { 2 }] += 1;
+                        seen[if f.kind == FaultKind::KinematicLoe {
+                            1
+                        } else {
+                            2
+                        }] += 1;
                         assert!((0.2..=0.9).contains(&f.k_r) && (0.2..=0.9).contains(&f.k_l));
                     }
                     FaultKind::Stuck => seen[3] += 1,

@@ -487,7 +487,14 @@ fn reward_terms_sum_to_the_reward() {
             t.position + t.heading + t.torque + t.smoothness + t.torque_rate + t.divergence
         );
         assert_eq!(o.reward, t.total());
-        for x in [t.position, t.heading, t.torque, t.smoothness, t.torque_rate, t.divergence] {
+        for x in [
+            t.position,
+            t.heading,
+            t.torque,
+            t.smoothness,
+            t.torque_rate,
+            t.divergence,
+        ] {
             assert!(x <= 0.0 && x.is_finite(), "{t:?}");
         }
         let clipped = a.map(|x| x.clamp(-1.0, 1.0));

@@ -90,7 +90,10 @@ fn lowpass_on_exact_signals_lags_a_constant_speed_by_its_time_constant() {
     let e = sim.measurement_error();
     assert_relative_eq!(-e[0], lag, max_relative = 1e-6);
     assert_eq!(e[1], 0.0);
-    assert!(e[3].abs() < 1e-12, "a constant speed passes the filter unchanged");
+    assert!(
+        e[3].abs() < 1e-12,
+        "a constant speed passes the filter unchanged"
+    );
 }
 
 /// No noise and no filter are the exact sensors of the paper scenario, bitwise.
@@ -128,7 +131,9 @@ fn default_filter_cuts_asmc_chattering_under_random_noise() {
         gain_source: GainSource::Fixed,
         ..SimConfig::default()
     };
-    let raw = reset(cfg, noisy(None).unwrap(), 1).run_episode(&[0.0; 3]).unwrap();
+    let raw = reset(cfg, noisy(None).unwrap(), 1)
+        .run_episode(&[0.0; 3])
+        .unwrap();
     let filt = reset(cfg, noisy(Some(LowPass::DEFAULT)).unwrap(), 1)
         .run_episode(&[0.0; 3])
         .unwrap();
@@ -146,7 +151,10 @@ fn filter_cutoffs_must_be_positive() {
     let e = Scenario::paper()
         .with_overrides(r#"{"sensor_noise": {"filter": {"pose_hz": 0.0, "velocity_hz": 20.0}}}"#)
         .unwrap_err();
-    assert!(matches!(&e, DdmrError::InvalidConfig { field, .. } if field == "sensor_noise.filter.pose_hz"), "{e}");
+    assert!(
+        matches!(&e, DdmrError::InvalidConfig { field, .. } if field == "sensor_noise.filter.pose_hz"),
+        "{e}"
+    );
 }
 
 // ---------------------------------------------------------------------------------
@@ -156,7 +164,10 @@ fn filter_cutoffs_must_be_positive() {
 fn saturation_counts_steps_with_a_commanded_torque_at_the_limit() {
     let run = |limit: &str, a: [f64; 2]| {
         let sc = quiet(&format!(r#"{{"torque_limit": {limit}}}"#));
-        reset(torques_cfg(2.0), sc, 0).run_episode(&a).unwrap().saturation
+        reset(torques_cfg(2.0), sc, 0)
+            .run_episode(&a)
+            .unwrap()
+            .saturation
     };
     assert_eq!(run("10.0", [1.0, 0.2]), 1.0);
     assert_eq!(run("10.0", [0.5, -0.5]), 0.0);
@@ -233,8 +244,12 @@ fn fixed_gains_equal_to_k0_change_nothing() {
             fixed_gains: Some(base.k0),
             ..base
         };
-        let a = reset(base, Scenario::paper(), 9).run_episode(&[0.0; 3]).unwrap();
-        let b = reset(with, Scenario::paper(), 9).run_episode(&[0.0; 3]).unwrap();
+        let a = reset(base, Scenario::paper(), 9)
+            .run_episode(&[0.0; 3])
+            .unwrap();
+        let b = reset(with, Scenario::paper(), 9)
+            .run_episode(&[0.0; 3])
+            .unwrap();
         assert_eq!(a, b, "{src:?}");
     }
 }
@@ -277,11 +292,17 @@ fn fixed_gains_are_validated_by_name() {
         ..SimConfig::default()
     };
     let e = Sim::new(bad).unwrap_err();
-    assert!(matches!(&e, DdmrError::InvalidConfig { field, .. } if field == "fixed_gains[1]"), "{e}");
+    assert!(
+        matches!(&e, DdmrError::InvalidConfig { field, .. } if field == "fixed_gains[1]"),
+        "{e}"
+    );
     let agent = SimConfig {
         fixed_gains: Some([1.0, 2.0, 3.0]),
         ..SimConfig::default()
     };
     let e = Sim::new(agent).unwrap_err();
-    assert!(matches!(&e, DdmrError::InvalidConfig { field, .. } if field == "fixed_gains"), "{e}");
+    assert!(
+        matches!(&e, DdmrError::InvalidConfig { field, .. } if field == "fixed_gains"),
+        "{e}"
+    );
 }
