@@ -37,6 +37,7 @@ demo: build
 test: build rust-test py-test
 
 rust-test:
+	cargo fmt --check
 	cargo test --release
 
 py-test: build

@@ -70,6 +70,19 @@ fn right() -> Wheel {
 }
 
 impl Fault {
+    /// Per-wheel effectiveness (k_R, k_L) as the privileged observation reports it: the
+    /// LOE factors, 0 for a stuck wheel and 1 for the other, 1 for a bias fault.
+    pub fn effectiveness(&self) -> [f64; 2] {
+        match self.kind {
+            FaultKind::KinematicLoe | FaultKind::TorqueLoe => [self.k_r, self.k_l],
+            FaultKind::Stuck => match self.stuck_wheel {
+                Wheel::Right => [0.0, 1.0],
+                Wheel::Left => [1.0, 0.0],
+            },
+            FaultKind::Bias => [1.0, 1.0],
+        }
+    }
+
     /// The paper's fault: 50 % kinematic LOE on both wheels from 6 s.
     pub fn paper() -> Self {
         Fault {

@@ -256,58 +256,20 @@ pub const RANDOM_SENSOR_NOISE: SensorNoise = SensorNoise {
 /// Per-wheel torque limit of the `random` sampler [N m].
 pub const RANDOM_TORQUE_LIMIT: f64 = 10.0;
 
-/// One draw of the training distribution (ENV.md `random`). The order of the draws is
-/// part of the contract (a seed must give the same scenario forever): payload, fault,
-/// disturbance, reference, initial offset.
-pub fn sample_random<R: Rng + ?Sized>(rng: &mut R) -> Scenario {
+/// The samplers' payload change: m0 ~ U[17.51, 37.51] kg, I0 ~ U[0.57, 4.57] kg m².
+fn draw_payload<R: Rng + ?Sized>(rng: &mut R) -> RobotParams {
     let m0 = uniform(rng, 17.51, 37.51);
     let i0 = uniform(rng, 0.57, 4.57);
-    let params = RobotParams::default()
+    RobotParams::default()
         .with_m0_i0(m0, i0)
-        .expect("the sampler's m0, I0 ranges fit the paper's wheels");
-    let fault = match index(rng, 3) {
-        0 => None,
-        k => Some(Fault {
-            kind: if k == 1 {
-                FaultKind::KinematicLoe
-            } else {
-                FaultKind::TorqueLoe
-            },
-            k_r: uniform(rng, 0.3, 0.9),
-            k_l: uniform(rng, 0.3, 0.9),
-            onset: uniform(rng, 2.0, 14.0),
-            bias_r: 0.0,
-            bias_l: 0.0,
-            stuck_wheel: Wheel::Right,
-        }),
-    };
-    let disturbance = Some(random_disturbance(rng, 2.0));
-    let reference = random_reference(rng, false);
-    let initial_state = offset_start(rng, &reference, 0.5, FRAC_PI_4);
-    Scenario {
-        reference,
-        params,
-        fault,
-        disturbance,
-        sensor_noise: Some(RANDOM_SENSOR_NOISE),
-        torque_limit: Some(RANDOM_TORQUE_LIMIT),
-        initial_state,
-    }
+        .expect("the sampler's m0, I0 ranges fit the paper's wheels")
 }
 
-/// One draw of the out-of-distribution sampler (ENV.md `ood`): severe LOE
-/// (k ∈ [0.1, 0.3]), stuck and bias faults, reference parameters outside the training
-/// ranges, disturbances up to 3× the paper's.
-pub fn sample_ood<R: Rng + ?Sized>(rng: &mut R) -> Scenario {
-    let m0 = uniform(rng, 17.51, 37.51);
-    let i0 = uniform(rng, 0.57, 4.57);
-    let params = RobotParams::default()
-        .with_m0_i0(m0, i0)
-        .expect("the sampler's m0, I0 ranges fit the paper's wheels");
-    let onset = uniform(rng, 2.0, 14.0);
-    let kind = index(rng, 4);
+/// A fault of `kind` from `onset` on: LOE kinds draw k_R, k_L ~ U[k_lo, k_hi]; `stuck`
+/// draws the wheel; `bias` draws bias_R, bias_L ~ U[−2, 2] N m (in this order).
+fn draw_fault<R: Rng + ?Sized>(rng: &mut R, kind: FaultKind, onset: f64, k: [f64; 2]) -> Fault {
     let mut f = Fault {
-        kind: FaultKind::KinematicLoe,
+        kind,
         k_r: 1.0,
         k_l: 1.0,
         onset,
@@ -316,95 +278,35 @@ pub fn sample_ood<R: Rng + ?Sized>(rng: &mut R) -> Scenario {
         stuck_wheel: Wheel::Right,
     };
     match kind {
-        0 | 1 => {
-            f.kind = if kind == 0 {
-                FaultKind::KinematicLoe
-            } else {
-                FaultKind::TorqueLoe
-            };
-            f.k_r = uniform(rng, 0.1, 0.3);
-            f.k_l = uniform(rng, 0.1, 0.3);
+        FaultKind::KinematicLoe | FaultKind::TorqueLoe => {
+            f.k_r = uniform(rng, k[0], k[1]);
+            f.k_l = uniform(rng, k[0], k[1]);
         }
-        2 => {
-            f.kind = FaultKind::Stuck;
-            f.stuck_wheel = if index(rng, 2) == 0 {
-                Wheel::Right
-            } else {
-                Wheel::Left
-            };
+        FaultKind::Stuck => {
+            if index(rng, 2) != 0 {
+                f.stuck_wheel = Wheel::Left;
+            }
         }
-        _ => {
-            f.kind = FaultKind::Bias;
+        FaultKind::Bias => {
             f.bias_r = uniform(rng, -2.0, 2.0);
             f.bias_l = uniform(rng, -2.0, 2.0);
         }
     }
-    let disturbance = Some(random_disturbance(rng, 3.0));
-    let reference = random_reference(rng, true);
-    let initial_state = offset_start(rng, &reference, 0.5, FRAC_PI_4);
-    Scenario {
-        reference,
-        params,
-        fault: Some(f),
-        disturbance,
-        sensor_noise: Some(RANDOM_SENSOR_NOISE),
-        torque_limit: Some(RANDOM_TORQUE_LIMIT),
-        initial_state,
-    }
+    f
 }
 
-/// One draw of the broader training distribution `broad` (docs/env.md "Scenarios"):
-/// `random`'s payloads and references, every fault kind (none, kinematic LOE, torque
-/// LOE, stuck, bias, equally likely), LOE k ∈ U[0.2, 0.9] per wheel, bias
-/// U[−2, 2] N m per wheel, onset U[1, 16] s, disturbances U[0, 2.5] × the paper's. For
-/// training only: `test` and `ood` are unchanged. The draw order is part of the contract.
-pub fn sample_broad<R: Rng + ?Sized>(rng: &mut R) -> Scenario {
-    let m0 = uniform(rng, 17.51, 37.51);
-    let i0 = uniform(rng, 0.57, 4.57);
-    let params = RobotParams::default()
-        .with_m0_i0(m0, i0)
-        .expect("the sampler's m0, I0 ranges fit the paper's wheels");
-    let kind = index(rng, 5);
-    let onset = uniform(rng, 1.0, 16.0);
-    let mut f = Fault {
-        kind: FaultKind::KinematicLoe,
-        k_r: 1.0,
-        k_l: 1.0,
-        onset,
-        bias_r: 0.0,
-        bias_l: 0.0,
-        stuck_wheel: Wheel::Right,
-    };
-    let fault = match kind {
-        0 => None,
-        1 | 2 => {
-            f.kind = if kind == 1 {
-                FaultKind::KinematicLoe
-            } else {
-                FaultKind::TorqueLoe
-            };
-            f.k_r = uniform(rng, 0.2, 0.9);
-            f.k_l = uniform(rng, 0.2, 0.9);
-            Some(f)
-        }
-        3 => {
-            f.kind = FaultKind::Stuck;
-            f.stuck_wheel = if index(rng, 2) == 0 {
-                Wheel::Right
-            } else {
-                Wheel::Left
-            };
-            Some(f)
-        }
-        _ => {
-            f.kind = FaultKind::Bias;
-            f.bias_r = uniform(rng, -2.0, 2.0);
-            f.bias_l = uniform(rng, -2.0, 2.0);
-            Some(f)
-        }
-    };
-    let disturbance = Some(random_disturbance(rng, 2.5));
-    let reference = random_reference(rng, false);
+/// What every sampler draws after the payload and the fault: disturbances up to
+/// `dist_scale` × the paper's, a reference (`ood` ranges or not), the initial offset; plus
+/// the `random` sensors and torque limit.
+fn finish_draw<R: Rng + ?Sized>(
+    rng: &mut R,
+    params: RobotParams,
+    fault: Option<Fault>,
+    dist_scale: f64,
+    ood: bool,
+) -> Scenario {
+    let disturbance = Some(random_disturbance(rng, dist_scale));
+    let reference = random_reference(rng, ood);
     let initial_state = offset_start(rng, &reference, 0.5, FRAC_PI_4);
     Scenario {
         reference,
@@ -415,6 +317,64 @@ pub fn sample_broad<R: Rng + ?Sized>(rng: &mut R) -> Scenario {
         torque_limit: Some(RANDOM_TORQUE_LIMIT),
         initial_state,
     }
+}
+
+/// One draw of the training distribution (ENV.md `random`). The order of the draws is
+/// part of the contract (a seed must give the same scenario forever): payload, fault,
+/// disturbance, reference, initial offset.
+pub fn sample_random<R: Rng + ?Sized>(rng: &mut R) -> Scenario {
+    let params = draw_payload(rng);
+    let fault = match index(rng, 3) {
+        0 => None,
+        k => {
+            let kind = if k == 1 {
+                FaultKind::KinematicLoe
+            } else {
+                FaultKind::TorqueLoe
+            };
+            // This sampler draws the onset after k_R, k_L.
+            let mut f = draw_fault(rng, kind, 0.0, [0.3, 0.9]);
+            f.onset = uniform(rng, 2.0, 14.0);
+            Some(f)
+        }
+    };
+    finish_draw(rng, params, fault, 2.0, false)
+}
+
+/// One draw of the out-of-distribution sampler (ENV.md `ood`): severe LOE
+/// (k ∈ [0.1, 0.3]), stuck and bias faults, reference parameters outside the training
+/// ranges, disturbances up to 3× the paper's.
+pub fn sample_ood<R: Rng + ?Sized>(rng: &mut R) -> Scenario {
+    let params = draw_payload(rng);
+    let onset = uniform(rng, 2.0, 14.0);
+    let kind = [
+        FaultKind::KinematicLoe,
+        FaultKind::TorqueLoe,
+        FaultKind::Stuck,
+        FaultKind::Bias,
+    ][index(rng, 4)];
+    let fault = draw_fault(rng, kind, onset, [0.1, 0.3]);
+    finish_draw(rng, params, Some(fault), 3.0, true)
+}
+
+/// One draw of the broader training distribution `broad` (docs/env.md "Scenarios"):
+/// `random`'s payloads and references, every fault kind (none, kinematic LOE, torque
+/// LOE, stuck, bias, equally likely), LOE k ∈ U[0.2, 0.9] per wheel, bias
+/// U[−2, 2] N m per wheel, onset U[1, 16] s, disturbances U[0, 2.5] × the paper's. For
+/// training only: `test` and `ood` are unchanged. The draw order is part of the contract.
+pub fn sample_broad<R: Rng + ?Sized>(rng: &mut R) -> Scenario {
+    let params = draw_payload(rng);
+    let kind = index(rng, 5);
+    let onset = uniform(rng, 1.0, 16.0);
+    let fault = [
+        FaultKind::KinematicLoe,
+        FaultKind::TorqueLoe,
+        FaultKind::Stuck,
+        FaultKind::Bias,
+    ]
+    .get(kind.wrapping_sub(1))
+    .map(|&k| draw_fault(rng, k, onset, [0.2, 0.9]));
+    finish_draw(rng, params, fault, 2.5, false)
 }
 
 /// Amplitudes U[0, max_scale] × the paper's, each channel on its own, random phases.

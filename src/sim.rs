@@ -16,7 +16,7 @@ use crate::control::InnerController;
 use crate::diagnostics::{history_names, Frame, History, PeriodAcc, FAULT_NAMES, FRAME_LEN};
 use crate::disturbance::SensorNoise;
 use crate::error::{require_non_negative, require_positive, steps_per, DdmrError, Result};
-use crate::fault::FaultEffect;
+use crate::fault::{Fault, FaultEffect};
 use crate::integrate::{self, rk4};
 use crate::math;
 use crate::metrics::{EpisodeMetrics, MetricsAcc};
@@ -903,11 +903,13 @@ impl Sim {
                 break;
             }
             steps += 1;
-            self.period.add(
-                self.out.tau_cmd,
-                self.y[V] + self.meas_err[3],
-                self.y[W] + self.meas_err[4],
-            );
+            if !self.history.is_empty() {
+                self.period.add(
+                    self.out.tau_cmd,
+                    self.y[V] + self.meas_err[3],
+                    self.y[W] + self.meas_err[4],
+                );
+            }
             let r = &self.exo.r;
             let ex = r.x - self.y[X];
             let ey = r.y - self.y[Y];
@@ -1097,17 +1099,11 @@ impl Sim {
             }
         }
         if self.cfg.observe_fault {
-            let (kr, kl) = match &self.scenario.fault {
-                Some(f) => match f.kind {
-                    crate::fault::FaultKind::Stuck => match f.stuck_wheel {
-                        crate::fault::Wheel::Right => (0.0, 1.0),
-                        crate::fault::Wheel::Left => (1.0, 0.0),
-                    },
-                    crate::fault::FaultKind::Bias => (1.0, 1.0),
-                    _ => (f.k_r, f.k_l),
-                },
-                None => (1.0, 1.0),
-            };
+            let [kr, kl] = self
+                .scenario
+                .fault
+                .as_ref()
+                .map_or([1.0, 1.0], Fault::effectiveness);
             out[k] = kr as f32;
             out[k + 1] = kl as f32;
             out[k + 2] = self.fault_active as u8 as f32;
