@@ -106,7 +106,7 @@ def evaluate(
             ``"nn_tuner_tuned"`` (the env then runs with that ``gain_source`` and
             ignores the action; ``fixed_gains=(Kx, Ky, Kθ)`` in ``env_kwargs`` sets the
             gains of ``"fixed"`` and the start of ``"nn_tuner"``).
-        suite: ``"paper"``, ``"test"``, ``"validation"``, ``"ood"``, a suite JSON path or
+        suite: ``"paper"``, ``"test"``, ``"validation"``, ``"ood"``, ``"torque"``, a suite JSON path or
             a list of ``{"scenario", "seed"}`` entries.
         progress: a tqdm bar over the episodes.
         obs_transform: applied to each observation before the policy (e.g. a saved

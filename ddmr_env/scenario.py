@@ -14,10 +14,11 @@ from typing import Any, Mapping, Optional, Union
 
 from . import _core
 
-#: Names accepted wherever a scenario is expected. ``random`` and ``ood`` are samplers
-#: (a fresh draw every reset, from the reset's seed); the others are fixed presets.
-PRESETS = ("paper", "nominal")
-SAMPLERS = ("random", "ood", "broad")
+#: Names accepted wherever a scenario is expected. ``random``, ``ood``, ``broad`` and
+#: ``torque`` are samplers (a fresh draw every reset, from the reset's seed); the others
+#: are fixed presets.
+PRESETS = ("paper", "nominal", "paper_torque_loe")
+SAMPLERS = ("random", "ood", "broad", "torque")
 
 ScenarioLike = Union[str, "Scenario", Mapping[str, Any]]
 
@@ -112,7 +113,8 @@ class Scenario:
 
     @classmethod
     def preset(cls, name: str) -> "Scenario":
-        """``"paper"`` (MODEL.md exactly) or ``"nominal"`` (paper without the fault)."""
+        """``"paper"`` (docs/model.md exactly), ``"nominal"`` (paper without the fault) or
+        ``"paper_torque_loe"`` (the paper's 50 % LOE in the torques instead of the kinematics)."""
         if name not in PRESETS:
             raise ValueError(f"unknown scenario preset {name!r}; allowed: {list(PRESETS)}")
         return cls.from_json(_core.preset_json(name))

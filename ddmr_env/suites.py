@@ -10,6 +10,8 @@ a complete :class:`~ddmr_env.Scenario`.
   ``EvalCallback`` during training).
 * ``ood``: 100 draws of the harder ``ood`` sampler: k ∈ [0.1, 0.3], stuck and bias
   faults, reference parameters outside the training ranges, up to 3× disturbances.
+* ``torque``: 100 draws of the ``torque`` sampler: ``random``'s distribution with a torque
+  LOE (k ∈ [0.2, 0.9]) in every entry, the fault the velocity loops see.
 
 ``training/make_suites.py`` wrote them; rerunning it must reproduce the files.
 """
@@ -25,7 +27,7 @@ import gymnasium as gym
 from .scenario import Scenario
 
 SUITE_DIR = os.path.join(os.path.dirname(__file__), "suites")
-SUITES = ("paper", "test", "validation", "ood")
+SUITES = ("paper", "test", "validation", "ood", "torque")
 
 SuiteLike = Union[str, Iterable[Mapping[str, Any]]]
 

@@ -41,7 +41,7 @@ pub mod sim;
 mod python;
 
 pub use control::kinematic::Gains;
-pub use control::InnerController;
+pub use control::{InnerController, VelocityFeedback};
 pub use error::{DdmrError, Result};
 pub use fault::{Fault, FaultKind};
 pub use metrics::EpisodeMetrics;

@@ -1,5 +1,6 @@
-//! The plant: kinematics with the paper's fault (eq. 11-12), the actuator chain
-//! (torque limit, torque faults, disturbance) and the dynamic model (eq. 37, 44).
+//! The plant: the body velocities of the faulty wheels that drive the kinematics (the
+//! paper's fault, eq. 11-12), the actuator chain (torque limit, torque faults,
+//! disturbance) and the dynamic model (eq. 37, 44).
 //! Pure functions of their arguments: no state, no randomness.
 
 use serde::{Deserialize, Serialize};
@@ -56,18 +57,15 @@ impl PlantConsts {
     }
 }
 
-/// Pose rates (ẋ, ẏ, θ̇) of point A under the kinematic LOE (eq. 11-12):
-/// φ̇_R,L = (v ± L w)/R, v_k = (R/2)(k_R φ̇_R + k_L φ̇_L), w_k = (R/2L)(k_R φ̇_R − k_L φ̇_L).
-/// `s`, `co` are sin θ, cos θ.
+/// Body velocities (v_k, w_k) the faulty wheels produce (eq. 11-12): φ̇_R,L = (v ± L w)/R,
+/// v_k = (R/2)(k_R φ̇_R + k_L φ̇_L), w_k = (R/2L)(k_R φ̇_R − k_L φ̇_L).
 #[inline]
-pub fn kinematics(c: &PlantConsts, s: f64, co: f64, v: f64, w: f64, kin: [f64; 2]) -> [f64; 3] {
+pub fn wheel_velocities(c: &PlantConsts, v: f64, w: f64, kin: [f64; 2]) -> [f64; 2] {
     let phi_r = (v + c.l * w) * c.inv_r;
     let phi_l = (v - c.l * w) * c.inv_r;
     let a = kin[0] * phi_r;
     let b = kin[1] * phi_l;
-    let vk = 0.5 * c.r * (a + b);
-    let wk = c.r_over_2l * (a - b);
-    [vk * co, vk * s, wk]
+    [0.5 * c.r * (a + b), c.r_over_2l * (a - b)]
 }
 
 /// Splits (u1, u2) into wheel torques: τ_R = (u1 + u2)/2, τ_L = (u1 − u2)/2 (eq. 37).

@@ -108,6 +108,19 @@ impl Scenario {
         }
     }
 
+    /// The paper scenario with its fault in the torques instead of the kinematics:
+    /// applied τ_R,L = 0.5 × commanded from 6 s (`torque_loe`), so the velocity loops
+    /// see it (docs/model.md §4; the case where the ASMC's adaptation matters).
+    pub fn paper_torque_loe() -> Self {
+        Scenario {
+            fault: Some(Fault {
+                kind: FaultKind::TorqueLoe,
+                ..Fault::paper()
+            }),
+            ..Scenario::paper()
+        }
+    }
+
     pub fn validate(&self) -> Result<()> {
         self.reference.validate()?;
         self.params.validate()?;
@@ -133,8 +146,8 @@ impl Scenario {
 
     /// Parses and validates a scenario from JSON.
     pub fn from_json(s: &str) -> Result<Scenario> {
-        let sc: Scenario =
-            serde_json::from_str(s).map_err(|e| DdmrError::InvalidScenario(e.to_string()))?;
+        let de = &mut serde_json::Deserializer::from_str(s);
+        let sc: Scenario = serde_path_to_error::deserialize(de).map_err(scenario_error)?;
         sc.validate()?;
         Ok(sc)
     }
@@ -155,23 +168,34 @@ impl Scenario {
         }
         let mut base = serde_json::to_value(self).expect("a scenario always serialises");
         merge(&mut base, &ov);
-        let sc: Scenario =
-            serde_json::from_value(base).map_err(|e| DdmrError::InvalidScenario(e.to_string()))?;
+        let sc: Scenario = serde_path_to_error::deserialize(base).map_err(scenario_error)?;
         sc.validate()?;
         Ok(sc)
     }
 
-    /// A preset by name (`paper`, `nominal`).
+    /// A preset by name (`paper`, `nominal`, `paper_torque_loe`).
     pub fn preset(name: &str) -> Result<Scenario> {
         match name {
             "paper" => Ok(Scenario::paper()),
             "nominal" => Ok(Scenario::nominal()),
+            "paper_torque_loe" => Ok(Scenario::paper_torque_loe()),
             _ => Err(DdmrError::config(
                 "scenario",
                 format!("{name:?}"),
-                "allowed presets: \"paper\", \"nominal\", \"random\", \"ood\", \"broad\"",
+                "allowed presets: \"paper\", \"nominal\", \"paper_torque_loe\"; samplers: \"random\", \"ood\", \"broad\", \"torque\"",
             )),
         }
+    }
+}
+
+/// A scenario's deserialisation error, naming the field it is in.
+fn scenario_error<E: std::fmt::Display>(e: serde_path_to_error::Error<E>) -> DdmrError {
+    let path = e.path().to_string();
+    let inner = e.into_inner();
+    if path == "." {
+        DdmrError::InvalidScenario(inner.to_string())
+    } else {
+        DdmrError::InvalidScenario(format!("{path}: {inner}"))
     }
 }
 
@@ -211,6 +235,8 @@ pub enum ScenarioSource {
     Ood,
     /// A fresh draw of the broader training distribution (`broad`).
     Broad,
+    /// A fresh draw of `random` with a torque LOE in every episode (`torque`).
+    Torque,
 }
 
 impl ScenarioSource {
@@ -229,6 +255,7 @@ impl ScenarioSource {
             "random" => Ok(ScenarioSource::Random),
             "ood" => Ok(ScenarioSource::Ood),
             "broad" => Ok(ScenarioSource::Broad),
+            "torque" => Ok(ScenarioSource::Torque),
             other => Scenario::preset(other).map(ScenarioSource::Fixed),
         }
     }
@@ -240,6 +267,7 @@ impl ScenarioSource {
             ScenarioSource::Random => sample_random(rng),
             ScenarioSource::Ood => sample_ood(rng),
             ScenarioSource::Broad => sample_broad(rng),
+            ScenarioSource::Torque => sample_torque(rng),
         }
     }
 }
@@ -355,6 +383,18 @@ pub fn sample_ood<R: Rng + ?Sized>(rng: &mut R) -> Scenario {
     ][index(rng, 4)];
     let fault = draw_fault(rng, kind, onset, [0.1, 0.3]);
     finish_draw(rng, params, Some(fault), 3.0, true)
+}
+
+/// One draw of the torque-fault distribution `torque` (docs/env.md "Scenarios"):
+/// `random`'s payloads, disturbances, references, initial offsets, sensors and limit,
+/// with a `torque_loe` in every episode, k_R, k_L ~ U[0.2, 0.9] independently, onset
+/// U[2, 14] s (drawn first). The velocity loops see this fault, so the ASMC's adaptation
+/// has something to adapt to; the frozen suite `torque` is drawn from it.
+pub fn sample_torque<R: Rng + ?Sized>(rng: &mut R) -> Scenario {
+    let params = draw_payload(rng);
+    let onset = uniform(rng, 2.0, 14.0);
+    let fault = draw_fault(rng, FaultKind::TorqueLoe, onset, [0.2, 0.9]);
+    finish_draw(rng, params, Some(fault), 2.0, false)
 }
 
 /// One draw of the broader training distribution `broad` (docs/env.md "Scenarios"):

@@ -12,7 +12,7 @@ use crate::control::kinematic::{
 use crate::control::nn_tuner::{NnTuner, NnTunerConfig};
 use crate::control::pid::{self, PidConfig};
 use crate::control::smc::smc_law;
-use crate::control::InnerController;
+use crate::control::{InnerController, VelocityFeedback};
 use crate::diagnostics::{history_names, Frame, History, PeriodAcc, FAULT_NAMES, FRAME_LEN};
 use crate::disturbance::SensorNoise;
 use crate::error::{require_non_negative, require_positive, steps_per, DdmrError, Result};
@@ -20,7 +20,7 @@ use crate::fault::{Fault, FaultEffect};
 use crate::integrate::{self, rk4};
 use crate::math;
 use crate::metrics::{EpisodeMetrics, MetricsAcc};
-use crate::plant::{actuate, dynamics, kinematics, wheel_torques, PlantConsts, U2Gain};
+use crate::plant::{actuate, dynamics, wheel_torques, wheel_velocities, PlantConsts, U2Gain};
 use crate::reference::{Heading, RefPoint, Reference};
 use crate::rng::{normal, stream, STREAM_NN, STREAM_NOISE, STREAM_SCENARIO};
 use crate::scenario::{InitialStateOverride, Scenario, ScenarioSource};
@@ -104,6 +104,9 @@ pub struct SimConfig {
     pub nn_tuner: NnTunerConfig,
     /// How u2 enters ẇ (MODEL.md §7 switch).
     pub u2_gain: U2Gain,
+    /// What the ASMC and SMC loops feed back: the dynamic model's velocities or those of
+    /// the faulty wheels (MODEL.md §6 switch); the PID always the dynamic model's.
+    pub velocity_feedback: VelocityFeedback,
     /// Torques-mode action scale τ_max [N m] (10).
     pub max_torque: f64,
     pub reward: RewardConfig,
@@ -136,6 +139,7 @@ impl Default for SimConfig {
             pid: PidConfig::default(),
             nn_tuner: NnTunerConfig::default(),
             u2_gain: U2Gain::LOverR,
+            velocity_feedback: VelocityFeedback::Dynamic,
             max_torque: 10.0,
             reward: RewardConfig::default(),
             divergence_bound: 5.0,
@@ -311,6 +315,9 @@ struct Loop {
     alpha0: f64,
     pid: PidConfig,
     limit: f64,
+    /// The sliding-mode loops feed back the faulty wheels' velocities (eq. 11-12).
+    #[serde(default)]
+    wheel_feedback: bool,
 }
 
 impl Loop {
@@ -324,8 +331,9 @@ impl Loop {
         h: &Held,
     ) -> ([f64; N], LoopOutputs) {
         let mut dy = [0.0; N];
-        // Faulty kinematics of the true state (eq. 11-12).
-        let pose_dot = kinematics(&self.plant, s, c, y[V], y[W], h.fault.kin);
+        // Faulty kinematics of the true state (eq. 11-12): ẋ = v_k cos θ, ẏ = v_k sin θ, θ̇ = w_k.
+        let [vk, wk] = wheel_velocities(&self.plant, y[V], y[W], h.fault.kin);
+        let pose_dot = [vk * c, vk * s, wk];
         dy[X] = pose_dot[0];
         dy[Y] = pose_dot[1];
         dy[TH] = pose_dot[2];
@@ -333,8 +341,14 @@ impl Loop {
         let tau_cmd = if self.classical {
             let xm = y[X] + h.meas_err[0];
             let ym = y[Y] + h.meas_err[1];
-            let vm = y[V] + h.meas_err[3];
-            let wm = y[W] + h.meas_err[4];
+            // Healthy wheels: exactly the dynamic model's (v_k differs from v by rounding).
+            let (vf, wf) = if self.wheel_feedback && h.fault.kin != [1.0, 1.0] {
+                (vk, wk)
+            } else {
+                (y[V], y[W])
+            };
+            let vm = vf + h.meas_err[3];
+            let wm = wf + h.meas_err[4];
             let e = if h.meas_err[2] == 0.0 {
                 tracking_error_sc(xm, ym, s, c, &exo.r)
             } else {
@@ -629,6 +643,8 @@ impl Sim {
             pid: cfg.pid,
             // f64::MAX, not infinity: the state must serialise to JSON (pickling).
             limit: sc.torque_limit.unwrap_or(f64::MAX),
+            wheel_feedback: cfg.velocity_feedback == VelocityFeedback::Wheels
+                && cfg.inner_controller != InnerController::Pid,
         }
     }
 

@@ -464,8 +464,30 @@ def test_shipped_policy_beats_nn_tuner_on_paper():
 @pytest.fixture(scope="module")
 def reproduced(tmp_path_factory):
     out = tmp_path_factory.mktemp("reproduce")
-    result = load_script("reproduce_paper").main(["--out", str(out)])
+    result = load_script("reproduce_paper").main(["--out", str(out), "--adaptation-suites", "validation"])
     return out, result
+
+
+def test_reproduce_paper_writes_the_claims(reproduced):
+    """claims.md: the claims table (every claim × reading × gain source), Table 3 under
+    wheel feedback, the PID analysis and the paired ASMC-SMC comparison."""
+    out, result = reproduced
+    assert Path(result["claims"]) == out / "claims.md"
+    text = (out / "claims.md").read_text()
+    from ddmr_env import claims
+
+    header = next(line for line in text.splitlines() if line.startswith("| claim |"))
+    for reading in claims.READINGS:
+        for g in claims.GAIN_SOURCES:
+            assert f"{reading} / {g}" in header
+    for claim in claims.CLAIMS:
+        row = next(line for line in text.splitlines() if line.startswith(f"| {claims.CLAIM_TEXT[claim]} |"))
+        verdicts = [c.strip().split(":")[0] for c in row.strip("|").split("|")[1:]]
+        assert len(verdicts) == 6 and set(verdicts) <= {"**holds**", "fails", "n/a"}, row
+    assert len(result["cells"]) == len(claims.READINGS) * len(claims.GAIN_SOURCES)
+    assert "## Table 3 under `velocity_feedback = \"wheels\"`" in text
+    assert "## Why the PID diverges under `paper_torque_loe` with K0" in text
+    assert "| `validation` |" in text and "ASMC better in" in text
 
 
 def test_reproduce_paper_writes_table_and_figures(reproduced):

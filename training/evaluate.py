@@ -51,7 +51,7 @@ class Args:
     """saved SB3 models (paths to ``model.zip``); a ``config.json`` and ``vecnormalize.pkl``
     beside each are used when present"""
     suites: List[str] = field(default_factory=lambda: ["test", "ood", "paper"])
-    """suites to evaluate on: names (paper, test, validation, ood) or suite JSON paths"""
+    """suites to evaluate on: names (paper, test, validation, ood, torque) or suite JSON paths"""
     controllers: List[str] = field(default_factory=lambda: ["asmc", "smc", "pid"])
     """velocity loops (inner_controller) under which the baselines run"""
     baselines: List[str] = field(default_factory=lambda: ["fixed", "tuned", "nn_tuner", "nn_tuner_tuned"])

@@ -18,7 +18,15 @@ agree bitwise): ``fig5_trajectory.png``, ``fig6_linear_velocity.png``,
 ``fig10_rms_error.png``, ``fig11_gains.png``; plus ``traces_T20.csv`` with the series
 behind them.
 
-``main(argv)`` returns ``{"table": path, "figures": {...}, "rows": [...], "csv": path}``.
+The claims (``OUT/claims.md``, docs/model.md §12): each qualitative claim of the paper
+× each reading of its model (the fault in the kinematics with the default velocity
+feedback; the same with ``velocity_feedback="wheels"``; the fault in the torques),
+with the NN tuner and with K0, measured by :mod:`ddmr_env.claims`; Table 3 under the
+wheel-feedback reading beside the paper's; and why the PID diverges under the torque
+LOE (the linearised heading loop's growth rates and the simulated limit cycle).
+
+``main(argv)`` returns ``{"table": path, "figures": {...}, "rows": [...], "csv": path,
+"claims": path, "cells": [...]}``.
 """
 
 import argparse
@@ -31,7 +39,7 @@ import os
 import sys
 import time
 import typing
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Dict, List, Optional
 
 import numpy as np
@@ -48,6 +56,9 @@ class Args:
     """control period [s] of the Table 3 episodes (the env's default)"""
     figure_control_period: float = 0.01
     """control period [s] of the figure episodes: one sample per 10 ms"""
+    adaptation_suites: List[str] = field(default_factory=lambda: ["torque", "test"])
+    """suites on which claims.md compares the tuned ASMC with the tuned SMC, paired
+    (pass the flag with no value for none)"""
 
 
 def _field_docs(cls) -> Dict[str, str]:
@@ -71,8 +82,12 @@ def parse_args(argv: Optional[List[str]] = None) -> Args:
     docs = _field_docs(Args)
     hints = typing.get_type_hints(Args)
     for f in dataclasses.fields(Args):
-        p.add_argument("--" + f.name.replace("_", "-"), dest=f.name, type=hints[f.name], default=f.default,
-                       help=docs.get(f.name, ""))
+        kw = dict(dest=f.name, help=docs.get(f.name, ""))
+        if typing.get_origin(hints[f.name]) is list:
+            kw.update(nargs="*", type=str, default=f.default_factory())
+        else:
+            kw.update(type=hints[f.name], default=f.default)
+        p.add_argument("--" + f.name.replace("_", "-"), **kw)
     return Args(**vars(p.parse_args(argv)))
 
 
@@ -85,26 +100,31 @@ FAULT_ONSET = 6.0
 COLORS = {"asmc": "tab:blue", "smc": "tab:orange", "pid": "tab:green"}
 
 
-def make_env(controller: str, gain_source: str, episode_seconds: float, control_period: float):
-    """The paper scenario under one controller and gain source, at the given horizon."""
+def make_env(controller: str, gain_source: str, episode_seconds: float, control_period: float,
+             reading: str = "kinematic_loe"):
+    """The paper scenario (under ``reading``: ddmr_env.claims.READINGS) with one
+    controller and gain source, at the given horizon."""
     import gymnasium as gym
 
     import ddmr_env  # noqa: F401  (registers DDMRFault-v0)
 
+    from ddmr_env.claims import READINGS
+
+    preset, kw = READINGS[reading]
     steps = int(round(episode_seconds / control_period))
     return gym.make(
-        "DDMRFault-v0", scenario="paper", inner_controller=controller, gain_source=gain_source,
-        episode_seconds=episode_seconds, control_period=control_period, max_episode_steps=steps,
+        "DDMRFault-v0", scenario=preset, inner_controller=controller, gain_source=gain_source,
+        episode_seconds=episode_seconds, control_period=control_period, max_episode_steps=steps, **kw,
     )
 
 
 def run_episode(controller: str, gain_source: str, episode_seconds: float, control_period: float,
-                seed: int, record: bool = False):
+                seed: int, record: bool = False, reading: str = "kinematic_loe"):
     """One episode (the action is ignored: zeros); returns (metrics, trace or None).
 
     The trace holds t, pose, ref_pose, errors, velocity, gains, torques and the
     reference feed-forward (v_r, w_r) read from the observation (noise-free here)."""
-    env = make_env(controller, gain_source, episode_seconds, control_period)
+    env = make_env(controller, gain_source, episode_seconds, control_period, reading)
     names = env.unwrapped.observation_names
     iv, iw = names.index("v_r"), names.index("w_r")
     zero = np.zeros(env.action_space.shape, np.float32)
@@ -133,13 +153,13 @@ def pct(ours: float, paper: float) -> float:
     return 100.0 * (ours - paper) / paper
 
 
-def table3(args: Args) -> List[dict]:
+def table3(args: Args, reading: str = "kinematic_loe") -> List[dict]:
     rows = []
     for c in CONTROLLERS:
         for g in GAIN_SOURCES:
             for T in HORIZONS:
-                m, _ = run_episode(c, g, T, args.table_control_period, args.seed)
-                rows.append(dict(controller=c, gain_source=g, T=T, **m))
+                m, _ = run_episode(c, g, T, args.table_control_period, args.seed, reading=reading)
+                rows.append(dict(controller=c, gain_source=g, T=T, reading=reading, **m))
     return rows
 
 
@@ -160,6 +180,15 @@ def table_markdown(rows: List[dict], args: Args, checks: List[str]) -> str:
         "The paper's columns are its Table 3 (NN-tuned gains, horizon unstated); they are repeated on every "
         "row for comparison. diff % = (ours − paper) / paper.",
         "",
+    ]
+    out.extend(table3_body(rows))
+    out.extend(checks)
+    return "\n".join(out) + "\n"
+
+
+def table3_body(rows: List[dict]) -> List[str]:
+    """Table 3's rows beside the paper's, then the ordering on X and Y with its margins."""
+    out = [
         "| controller / gains / T | paper X | ours X | diff % | paper Y | ours Y | diff % | "
         "post-fault RMSE [m] | effort [N²m²s] | chattering [N m/s] |",
         "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
@@ -176,15 +205,17 @@ def table_markdown(rows: List[dict], args: Args, checks: List[str]) -> str:
     find = {(r["controller"], r["gain_source"], r["T"]): r for r in rows}
     for g in GAIN_SOURCES:
         for T in HORIZONS:
-            a, s, p = (find[(c, g, T)]["rmse_x"] for c in CONTROLLERS)
-            holds = a < s < p
-            out.append(
-                f"- Ordering ASMC < SMC < PID on X ({g}, T = {T:g} s): {'holds' if holds else 'does NOT hold'} "
-                f"(ASMC {a:.4f}, SMC {s:.4f}, PID {p:.4f}; SMC − ASMC = {s - a:+.2e}, PID − SMC = {p - s:+.2e}; "
-                f"paper: {PAPER['smc'][0] - PAPER['asmc'][0]:+.4f}, {PAPER['pid'][0] - PAPER['smc'][0]:+.4f})."
-            )
-    out.extend(checks)
-    return "\n".join(out) + "\n"
+            for axis, key, i in (("X", "rmse_x", 0), ("Y", "rmse_y", 1)):
+                a, s, p = (find[(c, g, T)][key] for c in CONTROLLERS)
+                paper = [PAPER[c][i] for c in CONTROLLERS]
+                holds = a < s < p
+                out.append(
+                    f"- Ordering ASMC < SMC < PID on {axis} ({g}, T = {T:g} s): "
+                    f"{'holds' if holds else 'does NOT hold'} (ASMC {a:.4f}, SMC {s:.4f}, PID {p:.4f}; "
+                    f"SMC − ASMC = {s - a:+.2e}, PID − SMC = {p - s:+.2e}; "
+                    f"paper: {paper[1] - paper[0]:+.4f}, {paper[2] - paper[1]:+.4f})."
+                )
+    return out
 
 
 # --- figures ----------------------------------------------------------------------------
@@ -320,6 +351,118 @@ def write_traces_csv(path: str, traces: Dict[str, dict]) -> None:
                             *tr["gains"][k], R[0] - P[0], R[1] - P[1], tr["errors"][k][2]])
 
 
+# --- claims -----------------------------------------------------------------------------
+def claims_report(args: Args, wheel_rows: List[dict]):
+    """OUT/claims.md: the claims table, Table 3 under wheel feedback, the PID's divergence."""
+    from ddmr_env import claims
+
+    cells = claims.evaluate_claims(seed=args.seed)
+    f = claims.pid_divergence_facts(seed=args.seed)
+    out = [
+        "# The paper's claims, each checked under each reading",
+        "",
+        "Paper scenario, T = 20 s, 10 ms samples, `env.reset(seed=%d)`; produced by "
+        "`python training/reproduce_paper.py` (`ddmr_env.claims`, docs/model.md §12). Readings: "
+        "`kinematic_loe` = the default (the 50 %% LOE in the kinematics, every velocity loop feeds back "
+        "the dynamic model's v, w); `wheel_feedback` = the same fault with "
+        "`core_config={\"velocity_feedback\": \"wheels\"}` (ASMC and SMC feed back the faulty wheels' "
+        "velocities, PID the dynamic model's, as the paper's block diagram has it); `torque_loe` = the "
+        "preset `paper_torque_loe` (applied torque = 0.5 × commanded from 6 s). Each cell: the verdict, "
+        "then the numbers it compares." % args.seed,
+        "",
+        claims.claims_markdown(cells),
+        "## Table 3 under `velocity_feedback = \"wheels\"`",
+        "",
+        "The same episodes as `table.md` with the sliding-mode loops fed the faulty wheels' velocities. "
+        "The PID rows equal `table.md`'s: its feedback does not change.",
+        "",
+        *table3_body(wheel_rows),
+        "",
+        "## Why the PID diverges under `paper_torque_loe` with K0",
+        "",
+        "The angular PID loop alone (w tracking a constant w_c) is stable for every torque effectiveness "
+        "k > 0; its slowest poles: "
+        + "; ".join(f"k = {k:g}: {_slowest(p)}" for k, p in f["inner_poles"].items()) + ".",
+        "",
+        "The heading loop around it is not. Linearised about straight-line tracking at the path's speed "
+        "v_r (`ddmr_env.claims.heading_cascade_matrix`: ẏ_e = v_r θ_e, θ̇_e = −w, w_c = v_r (Ky y_e + Kθ θ_e), "
+        "the angular PID, ẇ = k (L/R) u2 / I0), the eigenvalue with the largest real part, at "
+        f"v_r = 1 and √2 m/s (the paper path's range):",
+        "",
+        "| gains (Kx, Ky, Kθ) | k = 1 | k = 0.5 | k = 0.2 |",
+        "|---|---|---|---|",
+    ]
+    for name in ("k0", "tuned"):
+        g = f[name]
+        cells_ = [" / ".join(f"{e.real:+.2f} ± {abs(e.imag):.1f}j" for e in f["growth"][(name, k)])
+                  for k in (1.0, 0.5, 0.2)]
+        label = "K0 (2, 150, 5)" if name == "k0" else "tuned PID (%.2f, %.1f, %.2f)" % g
+        out.append(f"| {label} | " + " | ".join(cells_) + " |")
+    sim = f["sim"]
+    out += [
+        "",
+        "With K0 the heading loop is linearly unstable even without a fault: Ky = 150 puts the outer loop's "
+        "natural frequency v_r √Ky ≈ 12-17 rad/s at the angular PID's own bandwidth (≈ (L/R) Kp / I0 ≈ 20 rad/s), "
+        "and the lag destabilises it. The nonlinearity (sin θ_e) bounds it in a limit cycle: on `nominal`, "
+        f"max |θ_e| over [2, 6) s is {sim[('nominal', 'pid')]['max_theta_e_2_6']:.3f} rad for PID against "
+        f"{sim[('nominal', 'asmc')]['max_theta_e_2_6']:.4f} (ASMC) and {sim[('nominal', 'smc')]['max_theta_e_2_6']:.4f} "
+        f"(SMC), at {f['limit_cycle_hz']:.1f} Hz. This is also why the PID never settles within 0.01 m before "
+        "the fault (the `pid_settles_later` claim). Halving the torque gain raises the growth rate (at v_r = 1 "
+        f"from {f['growth'][('k0', 1.0)][0].real:.2f} to {f['growth'][('k0', 0.5)][0].real:.2f} 1/s) and the "
+        "cycle leaves its basin: under `paper_torque_loe`, max |θ_e| over [6, 10) s is "
+        f"{sim[('paper_torque_loe', 'k0')]['max_theta_e_6_10']:.2f} rad and the episode ends diverged at "
+        f"t = {sim[('paper_torque_loe', 'k0')]['end']:.2f} s. Physics, not a bug: with the tuned PID gains, "
+        "linearly stable at k = 1 (and at k = 0.5 for the slower half of the path), the same scenario "
+        f"{'diverges' if sim[('paper_torque_loe', 'tuned')]['diverged'] else 'does not diverge'} (RMSE x "
+        f"{sim[('paper_torque_loe', 'tuned')]['rmse_x']:.4f} m). Pinned by tests/test_paper_claims.py.",
+    ]
+    if args.adaptation_suites:
+        out += ["", *adaptation_section(args.adaptation_suites)]
+    path = os.path.join(args.out, "claims.md")
+    with open(path, "w") as fh:
+        fh.write("\n".join(out) + "\n")
+    return path, cells
+
+
+def adaptation_section(suites: List[str]) -> List[str]:
+    """The tuned ASMC against the tuned SMC on ``suites``, paired on identical entries."""
+    from ddmr_env import evaluate
+    from ddmr_env.evaluation import paired
+
+    out = [
+        "## Where adaptation matters: tuned ASMC vs tuned SMC",
+        "",
+        "`ddmr_env.evaluate(\"tuned\", suite, inner_controller=...)`; score and post-fault RMSE as mean "
+        "[95 % bootstrap CI]; paired = ASMC − SMC over the same entries, with the entries where ASMC is "
+        "lower (better). The `torque` suite puts a torque LOE, which the velocity loops see, in every entry.",
+        "",
+        "| suite | ASMC score | SMC score | paired score | ASMC post-fault RMSE [m] | SMC post-fault RMSE [m] | "
+        "paired post-fault RMSE [m] | chattering ASMC / SMC [N m/s] |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    for suite in suites:
+        a = evaluate("tuned", suite, progress=False, inner_controller="asmc")
+        b = evaluate("tuned", suite, progress=False, inner_controller="smc")
+        ga, gb = a["aggregate"], b["aggregate"]
+
+        def ci(g, k):
+            return f"{g[k]['mean']:.3f} [{g[k]['lo']:.3f}, {g[k]['hi']:.3f}]"
+
+        def pd(k):
+            d = paired(a, b, k)
+            return f"{d['mean']:+.3f} [{d['lo']:+.3f}, {d['hi']:+.3f}], ASMC better in {d['wins']}/{d['n']}"
+
+        out.append(f"| `{suite}` | {ci(ga, 'score')} | {ci(gb, 'score')} | {pd('score')} | "
+                   f"{ci(ga, 'post_fault_rmse')} | {ci(gb, 'post_fault_rmse')} | {pd('post_fault_rmse')} | "
+                   f"{ga['chattering']['mean']:.0f} / {gb['chattering']['mean']:.0f} |")
+    return out
+
+
+def _slowest(poles) -> str:
+    p = sorted(poles, key=lambda z: -z.real)[0]
+    return f"{p.real:.2f}" + (f" ± {abs(p.imag):.2f}j" if abs(p.imag) > 1e-9 else "")
+
+
 # --- main -------------------------------------------------------------------------------
 def main(argv: Optional[List[str]] = None) -> dict:
     args = parse_args(argv)
@@ -361,15 +504,23 @@ def main(argv: Optional[List[str]] = None) -> dict:
     write_traces_csv(csv_path, traces)
     t_fig = time.perf_counter() - t2
 
+    t3 = time.perf_counter()
+    claims_path, cells = claims_report(args, table3(args, reading="wheel_feedback"))
+    t_claims = time.perf_counter() - t3
+
     md = table_markdown(rows, args, checks)
     table_path = os.path.join(args.out, "table.md")
     with open(table_path, "w") as f:
         f.write(md)
     print(md)
-    print(f"table episodes {t_table:.2f} s, figure episodes {t_sim:.2f} s, figures + CSV {t_fig:.2f} s")
-    print(f"wrote {table_path}, {csv_path}")
+    with open(claims_path) as fh:
+        print(fh.read())
+    print(f"table episodes {t_table:.2f} s, figure episodes {t_sim:.2f} s, figures + CSV {t_fig:.2f} s, "
+          f"claims {t_claims:.2f} s")
+    print(f"wrote {table_path}, {claims_path}, {csv_path}")
     print("      " + ", ".join(figs.values()))
-    return {"table": table_path, "figures": figs, "rows": rows, "csv": csv_path}
+    return {"table": table_path, "figures": figs, "rows": rows, "csv": csv_path, "claims": claims_path,
+            "cells": cells}
 
 
 if __name__ == "__main__":

@@ -32,3 +32,19 @@ impl InnerController {
         }
     }
 }
+
+/// What the ASMC and SMC velocity loops feed back as (v_m, w_m) (MODEL.md §6 switch).
+/// The PID always feeds back the dynamic model's velocities: "unlike ASMC, the PID
+/// controller generates the control signal without using wheel angular velocities".
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum VelocityFeedback {
+    /// The body velocities (v, w) of the dynamic model (eq. 44): a kinematic LOE stays
+    /// invisible to every velocity loop.
+    #[default]
+    Dynamic,
+    /// The body velocities reconstructed from the faulty wheel speeds of the kinematic
+    /// model (eq. 11-12): v_k = (R/2)(k_R φ̇_R + k_L φ̇_L), w_k = (R/2L)(k_R φ̇_R − k_L φ̇_L),
+    /// the paper's block diagram ("wheel angular velocities from the kinematic model").
+    Wheels,
+}

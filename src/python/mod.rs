@@ -7,17 +7,20 @@ mod sim;
 
 use pyo3::prelude::*;
 
-use crate::scenario::{sample_broad, sample_ood, sample_random, Scenario, ScenarioSource};
+use crate::scenario::{
+    sample_broad, sample_ood, sample_random, sample_torque, Scenario, ScenarioSource,
+};
 use crate::sim::SimConfig;
 use errors::guard;
 
-/// JSON of a preset scenario (`paper`, `nominal`).
+/// JSON of a preset scenario (`paper`, `nominal`, `paper_torque_loe`).
 #[pyfunction]
 fn preset_json(name: &str) -> PyResult<String> {
     guard(|| Ok(Scenario::preset(name)?.to_json()))
 }
 
-/// JSON of one draw of the `random` or `ood` sampler for `seed` (what `reset(seed)` uses).
+/// JSON of one draw of a sampler (`random`, `ood`, `broad`, `torque`) for `seed` (what
+/// `reset(seed)` uses).
 #[pyfunction]
 fn sample_scenario_json(kind: &str, seed: u64) -> PyResult<String> {
     guard(|| {
@@ -26,6 +29,7 @@ fn sample_scenario_json(kind: &str, seed: u64) -> PyResult<String> {
             ScenarioSource::Random => Ok(sample_random(&mut rng).to_json()),
             ScenarioSource::Ood => Ok(sample_ood(&mut rng).to_json()),
             ScenarioSource::Broad => Ok(sample_broad(&mut rng).to_json()),
+            ScenarioSource::Torque => Ok(sample_torque(&mut rng).to_json()),
             ScenarioSource::Fixed(s) => Ok(s.to_json()),
         }
     })

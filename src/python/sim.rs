@@ -12,10 +12,15 @@ use crate::sim::{Sim, SimConfig, StepOut};
 
 /// SimConfig from JSON (unknown fields rejected, then validated).
 pub fn parse_config(json: &str) -> Result<SimConfig> {
-    let cfg: SimConfig = serde_json::from_str(json).map_err(|e| DdmrError::InvalidConfig {
-        field: "config".into(),
-        value: json.chars().take(200).collect(),
-        reason: e.to_string(),
+    let de = &mut serde_json::Deserializer::from_str(json);
+    let cfg: SimConfig = serde_path_to_error::deserialize(de).map_err(|e| {
+        let path = e.path().to_string();
+        DdmrError::InvalidConfig {
+            // The field the error is in ("." when it is the object itself).
+            field: if path == "." { "config".into() } else { path },
+            value: json.chars().take(200).collect(),
+            reason: e.into_inner().to_string(),
+        }
     })?;
     cfg.validate()?;
     Ok(cfg)
