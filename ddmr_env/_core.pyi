@@ -13,10 +13,11 @@ __version__: str
 SCORE: dict
 
 def preset_json(name: str) -> str:
-    """JSON of a preset scenario (`paper`, `nominal`)."""
+    """JSON of a preset scenario (`paper`, `nominal`, `paper_torque_loe`)."""
 
 def sample_scenario_json(kind: str, seed: int) -> str:
-    """JSON of one draw of the `random` or `ood` sampler for `seed` (what `reset(seed)` uses)."""
+    """JSON of one draw of a sampler (`random`, `ood`, `broad`, `torque`) for `seed` (what
+    `reset(seed)` uses)."""
 
 def normalize_scenario_json(json: str) -> str:
     """Parses, validates and re-serialises a scenario JSON (canonical form)."""
