@@ -1,0 +1,93 @@
+"""Bit-for-bit pins across refactors: Table 3's episodes (every controller × gain source
+× horizon, through ``gymnasium.make``) and the shipped policy's metrics on the ``paper``
+suite and the first 20 ``test`` entries, compared with ``tests/pinned_metrics.json``.
+
+A change that alters any of these numbers, by one ulp, fails here. When a change is
+meant to alter the physics, regenerate the file and say why in the commit:
+
+    python tests/test_pinned_metrics.py --write
+"""
+
+import json
+import math
+import sys
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+PINS = HERE / "pinned_metrics.json"
+ROOT = HERE.parent
+SHIPPED = ROOT / "training" / "models" / "ppo_gains" / "model.zip"
+TEST_ENTRIES = 20
+
+
+def table3():
+    import gymnasium as gym
+    import numpy as np
+
+    import ddmr_env  # noqa: F401
+
+    rows = {}
+    for c in ("asmc", "smc", "pid"):
+        for g in ("fixed", "nn_tuner"):
+            for T in (15.0, 20.0):
+                env = gym.make("DDMRFault-v0", scenario="paper", inner_controller=c, gain_source=g,
+                               episode_seconds=T, max_episode_steps=int(round(T / 0.05)))
+                env.reset(seed=0)
+                zero = np.zeros(env.action_space.shape, np.float32)
+                while True:
+                    _, _, term, trunc, _ = env.step(zero)
+                    if term or trunc:
+                        break
+                rows[f"{c}/{g}/{T:g}"] = dict(env.unwrapped.metrics())
+                env.close()
+    return rows
+
+
+def shipped_policy():
+    import importlib.util
+
+    import ddmr_env
+    from ddmr_env import load_suite
+
+    spec_ = importlib.util.spec_from_file_location("evaluate_script", ROOT / "training" / "evaluate.py")
+    ev = importlib.util.module_from_spec(spec_)
+    sys.modules["evaluate_script"] = ev
+    spec_.loader.exec_module(ev)
+    spec = ev.load_model(str(SHIPPED), ev.parse_args([]))
+    out = {}
+    for suite in ("paper", load_suite("test")[:TEST_ENTRIES]):
+        res = ddmr_env.evaluate(spec.policy, suite, progress=False, obs_transform=spec.obs_transform,
+                                **spec.env_kwargs)
+        for e in res["episodes"]:
+            out[e["name"]] = {k: v for k, v in e.items() if isinstance(v, (int, float, bool))}
+    return out
+
+
+def compute():
+    return {"table3": table3(), "shipped_policy": shipped_policy()}
+
+
+def _same(a, b):
+    if isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b):
+        return True
+    return a == b and type(a) is type(b)
+
+
+def test_table3_and_shipped_policy_are_bitwise_pinned():
+    pins = json.loads(PINS.read_text())
+    got = compute()
+    diffs = []
+    for part, rows in pins.items():
+        assert set(got[part]) == set(rows), part
+        for name, metrics in rows.items():
+            for k, v in metrics.items():
+                if not _same(got[part][name].get(k), v):
+                    diffs.append((part, name, k, got[part][name].get(k), v))
+    assert not diffs, f"{len(diffs)} pinned numbers changed (part, row, metric, now, pinned): {diffs[:10]}"
+
+
+if __name__ == "__main__":
+    if sys.argv[1:] != ["--write"]:
+        sys.exit("usage: python tests/test_pinned_metrics.py --write")
+    PINS.write_text(json.dumps(compute(), indent=1, sort_keys=True) + "\n")
+    print(f"wrote {PINS}")
