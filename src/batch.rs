@@ -5,7 +5,7 @@
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::error::{DdmrError, Result};
+use crate::error::{require_index, require_len, DdmrError, Result};
 use crate::scenario::ScenarioSource;
 use crate::sim::{Sim, SimConfig, StepOut};
 
@@ -74,6 +74,10 @@ pub struct BatchOut<'a> {
     pub final_info: &'a mut [f64],
 }
 
+/// The most envs one batch holds (about 3 KB of state each): more raises a ValueError
+/// naming the limit instead of exhausting memory.
+pub const MAX_ENVS: usize = 1 << 20;
+
 /// Below this many envs a step runs on the calling thread.
 pub const PARALLEL_MIN_ENVS: usize = 4;
 
@@ -124,6 +128,13 @@ impl Batch {
         if n == 0 {
             return Err(DdmrError::config("num_envs", 0, "must be at least 1"));
         }
+        if n > MAX_ENVS {
+            return Err(DdmrError::config(
+                "num_envs",
+                n,
+                format!("at most {MAX_ENVS} envs per batch"),
+            ));
+        }
         let sim = Sim::new(cfg)?;
         let horizon = sim.control_steps_per_episode();
         let max_steps = match max_episode_steps {
@@ -145,8 +156,16 @@ impl Batch {
             pending_reset: false,
             last: StepOut::default(),
         };
+        let mut slots = Vec::new();
+        slots.try_reserve_exact(n).map_err(|_| {
+            DdmrError::OutOfMemory(format!(
+                "{n} envs need {} MB of state",
+                n * std::mem::size_of::<Slot>() >> 20
+            ))
+        })?;
+        slots.resize(n, slot);
         let mut b = Batch {
-            slots: vec![slot; n],
+            slots,
             source_spec,
             source,
             mode,
@@ -190,8 +209,15 @@ impl Batch {
     pub fn max_episode_steps(&self) -> u64 {
         self.max_episode_steps
     }
+    /// Env `i`'s loop; panics if `i` is out of range (see [`Batch::try_sim`]).
     pub fn sim(&self, i: usize) -> &Sim {
         &self.slots[i].sim
+    }
+
+    /// Env `i`'s loop, or an error naming the index.
+    pub fn try_sim(&self, i: usize) -> Result<&Sim> {
+        require_index("i", i, self.num_envs())?;
+        Ok(&self.slots[i].sim)
     }
 
     /// Resets env `i` with `seed`, writing its observation (and info row, if `info` is
@@ -203,6 +229,11 @@ impl Batch {
         obs: &mut [f32],
         info: &mut [f64],
     ) -> Result<()> {
+        require_index("i", i, self.num_envs())?;
+        require_len("obs_row", obs, self.obs_dim)?;
+        if !info.is_empty() {
+            require_len("info_row", info, INFO_WIDTH)?;
+        }
         let source = self.source;
         let slot = &mut self.slots[i];
         slot.sim.reset(seed, &source, None)?;
@@ -219,11 +250,10 @@ impl Batch {
     /// Resets every env; `seeds[i]` seeds env i.
     pub fn reset_all(&mut self, seeds: &[u64], obs: &mut [f32], info: &mut [f64]) -> Result<()> {
         let n = self.num_envs();
-        if seeds.len() != n || obs.len() != n * self.obs_dim {
-            return Err(DdmrError::InvalidAction(format!(
-                "reset needs {n} seeds and an observation buffer of {n}×{}",
-                self.obs_dim
-            )));
+        require_len("seeds", seeds, n)?;
+        require_len("obs", obs, n * self.obs_dim)?;
+        if !info.is_empty() {
+            require_len("info", info, n * INFO_WIDTH)?;
         }
         let d = self.obs_dim;
         for i in 0..n {
@@ -257,19 +287,16 @@ impl Batch {
                 actions[k]
             )));
         }
-        let lens_ok = next_seeds.len() == n
-            && out.obs.len() == n * d
-            && out.reward.len() == n
-            && out.terminated.len() == n
-            && out.truncated.len() == n
-            && out.reset.len() == n
-            && out.final_obs.len() == n * d
-            && (!want_info || out.info.len() == n * INFO_WIDTH)
-            && (!want_info || out.final_info.len() == n * INFO_WIDTH);
-        if !lens_ok {
-            return Err(DdmrError::InvalidAction(
-                "batch buffers have the wrong sizes".into(),
-            ));
+        require_len("next_seeds", next_seeds, n)?;
+        require_len("obs", out.obs, n * d)?;
+        require_len("reward", out.reward, n)?;
+        require_len("terminated", out.terminated, n)?;
+        require_len("truncated", out.truncated, n)?;
+        require_len("reset", out.reset, n)?;
+        require_len("final_obs", out.final_obs, n * d)?;
+        if want_info {
+            require_len("info", out.info, n * INFO_WIDTH)?;
+            require_len("final_info", out.final_info, n * INFO_WIDTH)?;
         }
         let ctx = StepCtx {
             source: self.source,
@@ -393,8 +420,8 @@ impl Batch {
 
     /// Restores a batch saved by [`Batch::to_json`].
     pub fn from_json(s: &str) -> Result<Batch> {
-        let mut b: Batch = serde_json::from_str(s)
-            .map_err(|e| DdmrError::InvalidScenario(format!("bad saved batch state: {e}")))?;
+        let mut b: Batch =
+            serde_json::from_str(s).map_err(|e| DdmrError::InvalidState(format!("batch: {e}")))?;
         b.source = crate::scenario::ScenarioSource::parse(&b.source_spec)?;
         b.build_pool()?;
         Ok(b)

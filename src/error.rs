@@ -22,6 +22,15 @@ pub enum DdmrError {
     /// `step` was called before `reset`.
     #[error("the simulation must be reset before it is stepped")]
     NotReset,
+    /// A caller-provided buffer, index or seed list does not fit the simulation.
+    #[error("invalid argument `{name}`: {reason}")]
+    InvalidArgument { name: String, reason: String },
+    /// A saved state (pickle) could not be restored.
+    #[error("invalid saved state: {0}")]
+    InvalidState(String),
+    /// Memory for the requested number of environments could not be allocated.
+    #[error("out of memory: {0}")]
+    OutOfMemory(String),
 }
 
 impl DdmrError {
@@ -32,6 +41,41 @@ impl DdmrError {
             value: value.to_string(),
             reason: reason.into(),
         }
+    }
+}
+
+impl DdmrError {
+    /// Shorthand for [`DdmrError::InvalidArgument`].
+    pub fn argument(name: &str, reason: impl Into<String>) -> Self {
+        DdmrError::InvalidArgument {
+            name: name.to_string(),
+            reason: reason.into(),
+        }
+    }
+}
+
+/// Fails with [`DdmrError::InvalidArgument`] unless `buf` (named `name`) holds exactly
+/// `want` values.
+pub fn require_len<T>(name: &str, buf: &[T], want: usize) -> Result<()> {
+    if buf.len() == want {
+        Ok(())
+    } else {
+        Err(DdmrError::argument(
+            name,
+            format!("needs {want} values, got {}", buf.len()),
+        ))
+    }
+}
+
+/// Fails with [`DdmrError::InvalidArgument`] unless `i < n` (env index `name`).
+pub fn require_index(name: &str, i: usize, n: usize) -> Result<()> {
+    if i < n {
+        Ok(())
+    } else {
+        Err(DdmrError::argument(
+            name,
+            format!("env index {i} out of range for {n} envs"),
+        ))
     }
 }
 

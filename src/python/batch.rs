@@ -92,9 +92,6 @@ impl PyBatch {
         mut obs_row: PyReadwriteArray1<'_, f32>,
         info_row: Option<PyReadwriteArray1<'_, f64>>,
     ) -> PyResult<()> {
-        if i >= self.b.num_envs() {
-            return Err(PyValueError::new_err(format!("env index {i} out of range")));
-        }
         let obs = obs_row.as_slice_mut().map_err(|_| slice_err("obs_row"))?;
         let mut info_row = info_row;
         let info_s: &mut [f64] = match info_row.as_mut() {
@@ -157,28 +154,26 @@ impl PyBatch {
 
     /// Metrics of env `i`'s current episode.
     fn metrics<'py>(&self, py: Python<'py>, i: usize) -> PyResult<Bound<'py, PyDict>> {
-        if i >= self.b.num_envs() {
-            return Err(PyValueError::new_err(format!("env index {i} out of range")));
-        }
-        metrics_dict(py, &self.b.sim(i).metrics())
+        let m = guard(|| Ok(self.b.try_sim(i)?.metrics()))?;
+        metrics_dict(py, &m)
     }
 
     /// Env `i`'s current scenario as JSON.
     fn scenario_json(&self, i: usize) -> PyResult<String> {
-        if i >= self.b.num_envs() {
-            return Err(PyValueError::new_err(format!("env index {i} out of range")));
-        }
-        Ok(self.b.sim(i).scenario().to_json())
+        guard(|| Ok(self.b.try_sim(i)?.scenario().to_json()))
     }
 
-    /// Fault kind (or None) and stuck wheel of env `i`'s scenario.
-    fn fault_kind(&self, i: usize) -> Option<&'static str> {
-        self.b
-            .sim(i)
-            .scenario()
-            .fault
-            .as_ref()
-            .map(|f| f.kind.name())
+    /// Fault kind of env `i`'s scenario (None without a fault).
+    fn fault_kind(&self, i: usize) -> PyResult<Option<&'static str>> {
+        guard(|| {
+            Ok(self
+                .b
+                .try_sim(i)?
+                .scenario()
+                .fault
+                .as_ref()
+                .map(|f| f.kind.name()))
+        })
     }
 
     #[getter]
@@ -224,5 +219,18 @@ impl PyBatch {
     fn set_state(&mut self, state: &str) -> PyResult<()> {
         self.b = guard(|| Batch::from_json(state))?;
         Ok(())
+    }
+
+    /// A batch restored from `get_state` (what unpickling calls).
+    #[staticmethod]
+    fn from_state(state: &str) -> PyResult<Self> {
+        Ok(PyBatch {
+            b: guard(|| Batch::from_json(state))?,
+        })
+    }
+
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (String,))> {
+        let from_state = slf.get_type().getattr("from_state")?;
+        Ok((from_state, (slf.borrow().get_state(),)))
     }
 }

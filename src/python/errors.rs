@@ -2,7 +2,7 @@
 
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
-use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::exceptions::{PyMemoryError, PyRuntimeError, PyValueError};
 use pyo3::PyErr;
 
 use crate::error::DdmrError;
@@ -12,8 +12,11 @@ impl From<DdmrError> for PyErr {
         match e {
             DdmrError::InvalidConfig { .. }
             | DdmrError::InvalidAction(_)
-            | DdmrError::InvalidScenario(_) => PyValueError::new_err(e.to_string()),
+            | DdmrError::InvalidScenario(_)
+            | DdmrError::InvalidArgument { .. }
+            | DdmrError::InvalidState(_) => PyValueError::new_err(e.to_string()),
             DdmrError::NotReset => PyRuntimeError::new_err(e.to_string()),
+            DdmrError::OutOfMemory(_) => PyMemoryError::new_err(e.to_string()),
         }
     }
 }

@@ -60,6 +60,33 @@ pub fn metrics_dict<'py>(py: Python<'py>, m: &EpisodeMetrics) -> PyResult<Bound<
 }
 
 impl PySim {
+    /// The inverse of `get_state`. States saved before 0.2.1 hold the Sim as a JSON
+    /// string inside the JSON; they are read too.
+    fn restore(state: &str) -> Result<PySim> {
+        let bad = |m: String| DdmrError::InvalidState(m);
+        let v: serde_json::Value = serde_json::from_str(state).map_err(|e| bad(e.to_string()))?;
+        let sim: Sim = match &v["sim"] {
+            serde_json::Value::String(s) => Sim::from_json(s)?,
+            serde_json::Value::Null => return Err(bad("no `sim` field".into())),
+            other => serde_json::from_value(other.clone()).map_err(|e| bad(format!("sim: {e}")))?,
+        };
+        let spec = v["source"]
+            .as_str()
+            .ok_or_else(|| bad("no `source` field".into()))?
+            .to_string();
+        let last: StepOut =
+            serde_json::from_value(v["last"].clone()).map_err(|e| bad(format!("last: {e}")))?;
+        let source = ScenarioSource::parse(&spec)?;
+        let n = sim.observation_dim();
+        Ok(PySim {
+            sim,
+            source,
+            source_spec: spec,
+            last,
+            obs: vec![0.0; n],
+        })
+    }
+
     fn obs_array<'py>(&mut self, py: Python<'py>) -> Bound<'py, PyArray1<f32>> {
         self.sim.observe(&mut self.obs);
         PyArray1::from_slice(py, &self.obs)
@@ -272,36 +299,28 @@ impl PySim {
     /// Everything, as JSON: restoring it continues the same trajectory bitwise.
     fn get_state(&self) -> String {
         serde_json::json!({
-            "sim": self.sim.to_json(),
+            "sim": self.sim,
             "source": self.source_spec,
             "last": self.last,
         })
         .to_string()
     }
 
+    /// Replaces this simulation by one saved with `get_state`.
     fn set_state(&mut self, state: &str) -> PyResult<()> {
-        guard(|| {
-            let bad = |m: String| DdmrError::InvalidScenario(format!("bad saved state: {m}"));
-            let v: serde_json::Value =
-                serde_json::from_str(state).map_err(|e| bad(e.to_string()))?;
-            let sim = Sim::from_json(v["sim"].as_str().ok_or_else(|| bad("no sim".into()))?)?;
-            let spec = v["source"]
-                .as_str()
-                .ok_or_else(|| bad("no source".into()))?
-                .to_string();
-            let last: StepOut =
-                serde_json::from_value(v["last"].clone()).map_err(|e| bad(e.to_string()))?;
-            let source = ScenarioSource::parse(&spec)?;
-            let n = sim.observation_dim();
-            *self = PySim {
-                sim,
-                source,
-                source_spec: spec,
-                last,
-                obs: vec![0.0; n],
-            };
-            Ok(())
-        })
+        *self = guard(|| PySim::restore(state))?;
+        Ok(())
+    }
+
+    /// A simulation restored from `get_state` (what unpickling calls).
+    #[staticmethod]
+    fn from_state(state: &str) -> PyResult<Self> {
+        guard(|| PySim::restore(state))
+    }
+
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (String,))> {
+        let from_state = slf.get_type().getattr("from_state")?;
+        Ok((from_state, (slf.borrow().get_state(),)))
     }
 
     fn __getstate__(&self) -> String {
