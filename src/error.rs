@@ -79,17 +79,68 @@ pub fn require_index(name: &str, i: usize, n: usize) -> Result<()> {
     }
 }
 
+/// The largest magnitude any number of a scenario or a configuration may have. Far
+/// beyond anything physical, it keeps every product the loop forms (gains × speeds ×
+/// errors, squares) finite, so a validated input can never turn an observation into
+/// NaN through inf − inf.
+pub const MAGNITUDE_LIMIT: f64 = 1e6;
+
+/// Fails with [`DdmrError::InvalidConfig`] naming the first number in `v` (a serialised
+/// scenario or config; `what` names it) whose magnitude exceeds [`MAGNITUDE_LIMIT`].
+pub fn require_magnitudes(what: &str, v: &serde_json::Value) -> Result<()> {
+    fn walk(v: &serde_json::Value, path: &mut String) -> Option<(String, f64)> {
+        match v {
+            serde_json::Value::Number(n) => {
+                let x = n.as_f64().unwrap_or(f64::INFINITY);
+                (x.abs() > MAGNITUDE_LIMIT).then(|| (path.clone(), x))
+            }
+            serde_json::Value::Array(a) => a.iter().enumerate().find_map(|(i, c)| {
+                let len = path.len();
+                path.push_str(&format!("[{i}]"));
+                let r = walk(c, path);
+                path.truncate(len);
+                r
+            }),
+            serde_json::Value::Object(m) => m.iter().find_map(|(k, c)| {
+                let len = path.len();
+                if !path.is_empty() {
+                    path.push('.');
+                }
+                path.push_str(k);
+                let r = walk(c, path);
+                path.truncate(len);
+                r
+            }),
+            _ => None,
+        }
+    }
+    match walk(v, &mut String::new()) {
+        None => Ok(()),
+        Some((path, x)) => Err(DdmrError::config(
+            &format!("{what}.{path}"),
+            x,
+            format!("magnitude must be at most {MAGNITUDE_LIMIT:e}"),
+        )),
+    }
+}
+
 pub type Result<T> = std::result::Result<T, DdmrError>;
 
-/// Fails with a [`DdmrError::InvalidConfig`] unless `value` is finite and > 0.
+/// The smallest value a field that must be positive may take. Such fields are scales
+/// and denominators (masses, lengths, speeds, periods, gains): below this their
+/// reciprocals overflow the products the loop forms.
+pub const POSITIVE_MIN: f64 = 1e-9;
+
+/// Fails with a [`DdmrError::InvalidConfig`] unless `value` is finite and at least
+/// [`POSITIVE_MIN`].
 pub(crate) fn require_positive(field: &str, value: f64) -> Result<()> {
-    if value.is_finite() && value > 0.0 {
+    if value.is_finite() && value >= POSITIVE_MIN {
         Ok(())
     } else {
         Err(DdmrError::config(
             field,
             value,
-            "must be a finite number > 0",
+            format!("must be a finite number > 0 (at least {POSITIVE_MIN:e})"),
         ))
     }
 }

@@ -8,8 +8,9 @@ use rand::Rng;
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
+use crate::control::asmc::AsmcConfig;
 use crate::disturbance::{Disturbance, SensorNoise};
-use crate::error::{require_finite, require_positive, DdmrError, Result};
+use crate::error::{require_finite, require_magnitudes, require_positive, DdmrError, Result};
 use crate::fault::{Fault, FaultKind, Wheel};
 use crate::params::RobotParams;
 use crate::reference::Reference;
@@ -122,6 +123,10 @@ impl Scenario {
     }
 
     pub fn validate(&self) -> Result<()> {
+        require_magnitudes(
+            "scenario",
+            &serde_json::to_value(self).expect("a scenario always serialises"),
+        )?;
         self.reference.validate()?;
         self.params.validate()?;
         if let Some(f) = &self.fault {
@@ -284,10 +289,16 @@ pub const RANDOM_SENSOR_NOISE: SensorNoise = SensorNoise {
 /// Per-wheel torque limit of the `random` sampler [N m].
 pub const RANDOM_TORQUE_LIMIT: f64 = 10.0;
 
-/// The samplers' payload change: m0 ~ U[17.51, 37.51] kg, I0 ~ U[0.57, 4.57] kg m².
+/// The samplers' payload change: m0 and I0 uniform over the paper's ranges, the ASMC's
+/// default projection bounds (m0 ~ U[17.51, 37.51] kg, I0 ~ U[0.57, 4.57] kg m²).
 fn draw_payload<R: Rng + ?Sized>(rng: &mut R) -> RobotParams {
-    let m0 = uniform(rng, 17.51, 37.51);
-    let i0 = uniform(rng, 0.57, 4.57);
+    let AsmcConfig {
+        m0_bounds,
+        i0_bounds,
+        ..
+    } = AsmcConfig::default();
+    let m0 = uniform(rng, m0_bounds[0], m0_bounds[1]);
+    let i0 = uniform(rng, i0_bounds[0], i0_bounds[1]);
     RobotParams::default()
         .with_m0_i0(m0, i0)
         .expect("the sampler's m0, I0 ranges fit the paper's wheels")

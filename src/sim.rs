@@ -15,7 +15,9 @@ use crate::control::smc::smc_law;
 use crate::control::{InnerController, VelocityFeedback};
 use crate::diagnostics::{history_names, Frame, History, PeriodAcc, FAULT_NAMES, FRAME_LEN};
 use crate::disturbance::SensorNoise;
-use crate::error::{require_non_negative, require_positive, steps_per, DdmrError, Result};
+use crate::error::{
+    require_magnitudes, require_non_negative, require_positive, steps_per, DdmrError, Result,
+};
 use crate::fault::{Fault, FaultEffect};
 use crate::integrate::{self, rk4};
 use crate::math;
@@ -151,6 +153,11 @@ impl Default for SimConfig {
     }
 }
 
+/// The most physics steps one control step may take (a 1 s control period at 1 µs).
+pub const MAX_PHYSICS_STEPS_PER_CONTROL: usize = 1_000_000;
+/// The most control steps one episode may have.
+pub const MAX_CONTROL_STEPS: u64 = 10_000_000;
+
 /// Step counts derived from a validated [`SimConfig`].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 struct Periods {
@@ -167,6 +174,10 @@ impl SimConfig {
     }
 
     fn periods(&self) -> Result<Periods> {
+        require_magnitudes(
+            "config",
+            &serde_json::to_value(self).expect("a config always serialises"),
+        )?;
         require_positive("physics_dt", self.physics_dt)?;
         require_positive("control_period", self.control_period)?;
         require_positive("episode_seconds", self.episode_seconds)?;
@@ -185,6 +196,25 @@ impl SimConfig {
             "control_period",
             self.control_period,
         )? as u64;
+        // Bounded work per call: no step or episode that would run for hours.
+        if per_control > MAX_PHYSICS_STEPS_PER_CONTROL {
+            return Err(DdmrError::config(
+                "physics_dt",
+                dt,
+                format!(
+                    "control_period / physics_dt = {per_control} physics steps per control step; at most {MAX_PHYSICS_STEPS_PER_CONTROL}"
+                ),
+            ));
+        }
+        if control_steps > MAX_CONTROL_STEPS {
+            return Err(DdmrError::config(
+                "episode_seconds",
+                self.episode_seconds,
+                format!(
+                    "episode_seconds / control_period = {control_steps} control steps; at most {MAX_CONTROL_STEPS}"
+                ),
+            ));
+        }
         for (i, k) in self.k0.iter().enumerate() {
             require_positive(&format!("k0[{i}]"), *k)?;
         }
