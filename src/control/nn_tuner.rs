@@ -175,11 +175,6 @@ impl NnTuner {
         }
     }
 
-    /// The current Jacobian estimate (eq. 62).
-    pub fn jacobian(&self) -> [[f64; 2]; 3] {
-        self.jac
-    }
-
     /// One tuner sample (MODEL.md §8 steps 1-6). `vc`, `wc` are the kinematic command
     /// computed with the current gains, `pose` the measured pose, `e` the tracking
     /// error, `v_r` the reference speed. Returns the gains for the next interval.

@@ -1,0 +1,557 @@
+//! One closed loop (MODEL.md, ENV.md): plant + faults + disturbances + the paper's
+//! control stack, stepped at the agent's control period with RK4 underneath.
+//!
+//! - [`config`]: the configuration ([`SimConfig`]) and the step counts it implies;
+//! - [`closed_loop`]: the continuous state (indices [`X`] … [`N`]) and the loop's
+//!   right-hand side;
+//! - [`sensors`]: what the controllers measure;
+//! - [`reward`]: the reward terms and their sums over a control period;
+//! - [`observation`]: the agent's observation;
+//! - here: [`Sim`], the episode (what `reset` fixes) and the state that steps.
+//!
+//! The hot path (`physics_step`) allocates nothing and dispatches on plain enums.
+
+mod closed_loop;
+mod config;
+mod observation;
+mod reward;
+mod sensors;
+
+use std::sync::LazyLock;
+
+use serde::{Deserialize, Serialize};
+
+pub use closed_loop::{LoopOutputs, ALP, GAM, IEV, IEW, N, TH, V, W, X, XF1, XF2, Y};
+pub use config::{ActionMode, GainSource, RewardConfig, SimConfig};
+pub use observation::{OBS_CLIP, OBS_NAMES_GAINS, OBS_NAMES_TORQUES, PREVIEW};
+pub use reward::{RewardTerms, StepOut};
+
+use crate::control::kinematic::{command, tracking_error, Gains};
+use crate::control::nn_tuner::NnTuner;
+use crate::diagnostics::{History, PeriodAcc};
+use crate::disturbance::SensorNoise;
+use crate::error::{DdmrError, Result};
+use crate::fault::FaultEffect;
+use crate::integrate::rk4;
+use crate::math;
+use crate::metrics::{EpisodeMetrics, MetricsAcc};
+use crate::plant::PlantConsts;
+use crate::reference::{RefPoint, Reference};
+use crate::rng::{stream, STREAM_NN, STREAM_SCENARIO};
+use crate::scenario::{InitialStateOverride, Scenario, ScenarioSource};
+use closed_loop::{exo_at, Exo, Held, Loop, StepRhs};
+use config::Periods;
+use reward::RewardAcc;
+use sensors::Sensors;
+
+/// What the accessors read before the first reset: the paper's scenario.
+static NO_EPISODE_SCENARIO: LazyLock<Scenario> = LazyLock::new(Scenario::paper);
+
+/// What `reset` fixes for one episode.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct Episode {
+    /// The drawn (and validated) scenario.
+    scenario: Scenario,
+    /// The closed loop's constants under this scenario.
+    closed_loop: Loop,
+    /// The sensor filter's per-step coefficients α, `None` without a filter.
+    filter_alpha: Option<[f64; 5]>,
+}
+
+impl Episode {
+    fn new(cfg: &SimConfig, scenario: Scenario) -> Episode {
+        Episode {
+            closed_loop: Loop::new(cfg, &scenario),
+            filter_alpha: match &scenario.sensor_noise {
+                Some(SensorNoise {
+                    filter: Some(f), ..
+                }) => Some(f.alphas(cfg.physics_dt)),
+                _ => None,
+            },
+            scenario,
+        }
+    }
+
+    /// The fault's onset [s], `None` without a fault.
+    #[inline]
+    fn onset(&self) -> Option<f64> {
+        self.scenario.fault.as_ref().map(|f| f.onset)
+    }
+}
+
+/// What changes as the loop runs: the continuous state and everything else stepped
+/// with it.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct Run {
+    /// The continuous state (indices [`X`] … [`XF2`]).
+    state: [f64; N],
+    /// Physics steps taken this episode.
+    physics_steps: u64,
+    /// Control steps taken this episode.
+    control_steps: u64,
+    /// The kinematic gains in use.
+    gains: Gains,
+    /// The NN gain tuner (gain_source = nn_tuner with a classical loop).
+    nn_tuner: Option<NnTuner>,
+    sensors: Sensors,
+    /// The exogenous signals at the current time.
+    exo_now: Exo,
+    /// sin θ, cos θ of the current state[TH]: the reward's and the next step's first stage.
+    trig: (f64, f64),
+    /// The loop's algebraic outputs at the start of the last physics step.
+    outputs: LoopOutputs,
+    /// The last clipped action (zero-padded to 3).
+    last_action: [f64; 3],
+    /// The agent's torques (torques mode).
+    tau_agent: [f64; 2],
+    /// The current control period's sums for its diagnostic frame.
+    period: PeriodAcc,
+    /// The last `obs_history` diagnostic frames.
+    history: History,
+    fault_active: bool,
+    diverged: bool,
+    metrics: MetricsAcc,
+}
+
+impl Run {
+    /// The state of a Sim that has never been reset: at rest at the origin, gains K0.
+    fn idle(k0: Gains) -> Run {
+        Run {
+            state: [0.0; N],
+            physics_steps: 0,
+            control_steps: 0,
+            gains: k0,
+            nn_tuner: None,
+            sensors: Sensors::new(0),
+            exo_now: Exo::default(),
+            trig: (0.0, 1.0),
+            outputs: LoopOutputs::default(),
+            last_action: [0.0; 3],
+            tau_agent: [0.0; 2],
+            period: PeriodAcc::default(),
+            history: History::default(),
+            fault_active: false,
+            diverged: false,
+            metrics: MetricsAcc::default(),
+        }
+    }
+
+    /// The start of episode `ep` with `seed` (the NN tuner's weights from stream 1,
+    /// sensor noise from stream 2), its outputs at t = 0 and the first metric sample;
+    /// the diagnostic period and history are the caller's.
+    fn start(cfg: &SimConfig, k0: Gains, k_start: Gains, ep: &Episode, seed: u64) -> Run {
+        let (g0, a0) = cfg.asmc.initial_estimates();
+        let s = &ep.scenario.initial_state;
+        let mut state = [0.0; N];
+        state[X] = s.x;
+        state[Y] = s.y;
+        state[TH] = s.theta;
+        state[V] = s.v;
+        state[W] = s.w;
+        state[GAM] = g0;
+        state[ALP] = a0;
+        let mut run = Run {
+            state,
+            physics_steps: 0,
+            control_steps: 0,
+            gains: match cfg.gain_source {
+                GainSource::Agent => k0,
+                GainSource::Fixed | GainSource::NnTuner => k_start,
+            },
+            nn_tuner: match cfg.gain_source {
+                GainSource::NnTuner if cfg.classical() => {
+                    Some(NnTuner::new(&cfg.nn_tuner, &mut stream(seed, STREAM_NN)))
+                }
+                _ => None,
+            },
+            sensors: Sensors::new(seed),
+            exo_now: exo_at(&ep.scenario, 0.0),
+            trig: (0.0, 1.0),
+            outputs: LoopOutputs::default(),
+            last_action: [0.0; 3],
+            tau_agent: [0.0; 2],
+            period: PeriodAcc::default(),
+            history: History::default(),
+            fault_active: false,
+            diverged: false,
+            metrics: MetricsAcc::default(),
+        };
+        run.measure(ep, true);
+        // Outputs at t = 0 (for info and the first observation).
+        let held = run.held(ep);
+        run.trig = math::sin_cos(run.state[TH]);
+        run.outputs = ep
+            .closed_loop
+            .rhs(&run.exo_now, &run.state, run.trig, &held)
+            .1;
+        run.sample_metrics(cfg, ep.onset());
+        run
+    }
+
+    /// Current time [s].
+    #[inline]
+    fn time(&self, physics_dt: f64) -> f64 {
+        self.physics_steps as f64 * physics_dt
+    }
+
+    /// The sensors' measurement of the current state.
+    #[inline]
+    fn measure(&mut self, ep: &Episode, first: bool) {
+        self.sensors.measure(
+            ep.scenario.sensor_noise.as_ref(),
+            ep.filter_alpha.as_ref(),
+            &self.state,
+            first,
+        );
+    }
+
+    #[inline]
+    fn held(&self, ep: &Episode) -> Held {
+        let meas_err = self.sensors.error;
+        Held {
+            gains: self.gains,
+            fault: FaultEffect::of(ep.scenario.fault.as_ref(), self.fault_active),
+            tau_agent: self.tau_agent,
+            meas_err,
+            meas_err_trig: if meas_err[2] == 0.0 {
+                (0.0, 1.0)
+            } else {
+                math::sin_cos(meas_err[2])
+            },
+        }
+    }
+
+    #[inline]
+    fn sample_metrics(&mut self, cfg: &SimConfig, onset: Option<f64>) {
+        let r = &self.exo_now.r;
+        let ex = r.x - self.state[X];
+        let ey = r.y - self.state[Y];
+        let the =
+            crate::control::kinematic::wrap_angle(self.exo_now.heading.theta() - self.state[TH]);
+        let t = self.time(cfg.physics_dt);
+        self.metrics
+            .sample(t, ex, ey, the, onset, cfg.recovery_band);
+    }
+
+    /// One RK4 step. Returns the step's torque variation |Δτ_R| + |Δτ_L|, or `None` if
+    /// the state went non-finite (then left unchanged).
+    #[inline]
+    fn physics_step(
+        &mut self,
+        cfg: &SimConfig,
+        periods: &Periods,
+        k_start: &Gains,
+        ep: &Episode,
+    ) -> Option<f64> {
+        let dt = cfg.physics_dt;
+        let t0 = self.time(dt);
+        self.fault_active = matches!(ep.onset(), Some(t) if t0 >= t);
+        if let Some(nn) = self.nn_tuner.as_mut() {
+            if self.physics_steps.is_multiple_of(periods.per_nn as u64) {
+                let pose = self.sensors.pose(&self.state);
+                let r = &self.exo_now.r;
+                let e = tracking_error(pose[0], pose[1], pose[2], r);
+                let (vc, wc) = command(&e, r, &self.gains);
+                self.gains = nn.update(&cfg.nn_tuner, &self.gains, k_start, vc, wc, pose, &e, r.v);
+            }
+        }
+        let t1 = (self.physics_steps + 1) as f64 * dt;
+        let mut stages = StepRhs {
+            closed_loop: &ep.closed_loop,
+            scenario: &ep.scenario,
+            held: self.held(ep),
+            t_half: t0 + 0.5 * dt,
+            t1,
+            exo: [self.exo_now; 3],
+            trig0: self.trig,
+            out0: LoopOutputs::default(),
+        };
+        let y1 = rk4(&mut stages, t0, &self.state, dt);
+        let out0 = stages.out0;
+        let e1 = stages.exo[2];
+        if !y1.iter().all(|v| v.is_finite()) {
+            // The step is discarded: state, outputs and metrics stay at the last finite step.
+            return None;
+        }
+        self.outputs = out0;
+        let torque_variation = self.metrics.torque(out0.tau, dt, out0.saturated);
+        self.state = y1;
+        // Keep the estimates inside their projection bounds (MODEL.md §6).
+        let b = &ep.closed_loop.bounds;
+        self.state[GAM] = self.state[GAM].clamp(b.gamma[0], b.gamma[1]);
+        self.state[ALP] = self.state[ALP].clamp(b.alpha[0], b.alpha[1]);
+        self.physics_steps += 1;
+        self.exo_now = e1;
+        self.trig = math::sin_cos(self.state[TH]);
+        self.measure(ep, false);
+        if self.physics_steps.is_multiple_of(periods.per_metric as u64) {
+            self.sample_metrics(cfg, ep.onset());
+        }
+        Some(torque_variation)
+    }
+}
+
+/// One closed loop. `reset` then `step` repeatedly.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Sim {
+    cfg: SimConfig,
+    periods: Periods,
+    /// Nominal gains K0: a = 0 of the gains action.
+    k0: Gains,
+    /// The baselines' gains: `fixed_gains`, else K0.
+    k_start: Gains,
+    /// The current episode; `None` before the first reset and after a rejected one.
+    episode: Option<Episode>,
+    run: Run,
+}
+
+impl Sim {
+    /// A simulation with a validated configuration (not yet reset).
+    pub fn new(cfg: SimConfig) -> Result<Sim> {
+        let periods = cfg.periods()?;
+        let k0 = Gains::from_array(cfg.k0);
+        Ok(Sim {
+            cfg,
+            periods,
+            k0,
+            k_start: cfg.fixed_gains.map_or(k0, Gains::from_array),
+            episode: None,
+            run: Run::idle(k0),
+        })
+    }
+
+    pub fn config(&self) -> &SimConfig {
+        &self.cfg
+    }
+
+    /// Starts an episode: the scenario is `source` drawn with `seed` (stream 0), the NN
+    /// tuner's weights come from stream 1, sensor noise from stream 2.
+    pub fn reset(
+        &mut self,
+        seed: u64,
+        source: &ScenarioSource,
+        init: Option<&InitialStateOverride>,
+    ) -> Result<()> {
+        let mut sc = source.draw(&mut stream(seed, STREAM_SCENARIO));
+        if let Some(o) = init {
+            o.apply(&mut sc.initial_state);
+        }
+        // A rejected reset leaves no usable episode behind.
+        self.episode = None;
+        sc.validate()?;
+        let ep = Episode::new(&self.cfg, sc);
+        self.run = Run::start(&self.cfg, self.k0, self.k_start, &ep, seed);
+        self.episode = Some(ep);
+        let pose = self.measured_pose();
+        self.run.period = PeriodAcc::start(pose);
+        self.run.history = History::filled(self.cfg.obs_history, self.frame(pose));
+        Ok(())
+    }
+
+    /// Advances one control period under `action` (length [`SimConfig::action_dim`],
+    /// finite; clipped into [−1, 1]).
+    pub fn step(&mut self, action: &[f64]) -> Result<StepOut> {
+        // Borrowed apart: the episode once per control step, the run mutably.
+        let Sim {
+            cfg,
+            periods,
+            k0,
+            k_start,
+            episode,
+            run,
+        } = self;
+        let Some(ep) = episode.as_ref() else {
+            return Err(DdmrError::NotReset);
+        };
+        let a = clip_action(cfg, action)?;
+        let mut sums = RewardAcc::new(cfg.reward);
+        if cfg.gain_source == GainSource::Agent {
+            match cfg.action_mode {
+                ActionMode::Gains => run.gains = Gains::from_action(k0, a),
+                ActionMode::Torques => {
+                    run.tau_agent = [a[0] * cfg.max_torque, a[1] * cfg.max_torque]
+                }
+            }
+            sums.action_change(&a, &run.last_action, cfg.action_dim());
+            run.last_action = a;
+        }
+        let mut diverged = false;
+        for _ in 0..periods.per_control {
+            let Some(torque_variation) = run.physics_step(cfg, periods, k_start, ep) else {
+                diverged = true;
+                break;
+            };
+            if !run.history.is_empty() {
+                let (vm, wm) = run.sensors.velocity(&run.state);
+                run.period.add(run.outputs.tau_cmd, vm, wm);
+            }
+            let pos2 = sums.physics_step(
+                &run.exo_now.r,
+                &run.state,
+                run.trig,
+                run.outputs.tau,
+                torque_variation,
+            );
+            if pos2 > cfg.divergence_bound * cfg.divergence_bound {
+                diverged = true;
+                break;
+            }
+        }
+        run.control_steps += 1;
+        let mut terms = sums.terms(cfg.control_period);
+        if diverged {
+            run.diverged = true;
+            let remaining = periods.control_steps.saturating_sub(run.control_steps);
+            terms.divergence = sums.divergence(remaining, cfg.divergence_bound);
+        }
+        let truncated = !diverged && run.control_steps >= periods.control_steps;
+        if !self.run.history.is_empty() {
+            let pose = self.measured_pose();
+            let f = self.frame(pose);
+            self.run.history.push(f);
+            self.run.period = PeriodAcc::start(pose);
+        }
+        let total = terms.total();
+        self.run.metrics.ret += total;
+        Ok(StepOut {
+            reward: total,
+            terms,
+            terminated: diverged,
+            truncated,
+        })
+    }
+
+    /// Runs a whole episode from the current state with a constant action and returns
+    /// its metrics (the baselines' use: the action is ignored unless gain_source = agent).
+    pub fn run_episode(&mut self, action: &[f64]) -> Result<EpisodeMetrics> {
+        loop {
+            let o = self.step(action)?;
+            if o.terminated || o.truncated {
+                return Ok(self.metrics());
+            }
+        }
+    }
+
+    /// Metrics of the episode so far.
+    pub fn metrics(&self) -> EpisodeMetrics {
+        let t = self.time();
+        let onset = self.scenario().fault.as_ref().map(|f| f.onset);
+        self.run
+            .metrics
+            .finish(t, onset.filter(|o| *o <= t), self.run.diverged)
+    }
+
+    // --- read access for info dicts, metrics and tests -------------------------------
+
+    /// Current time [s].
+    #[inline]
+    pub fn time(&self) -> f64 {
+        self.run.time(self.cfg.physics_dt)
+    }
+
+    /// The episode's scenario (before the first reset: the paper's).
+    pub fn scenario(&self) -> &Scenario {
+        match &self.episode {
+            Some(ep) => &ep.scenario,
+            None => &NO_EPISODE_SCENARIO,
+        }
+    }
+    /// The full continuous state (indices X, Y, TH, V, W, IEV, IEW, GAM, ALP, XF1, XF2).
+    pub fn state(&self) -> &[f64; N] {
+        &self.run.state
+    }
+    pub fn pose(&self) -> [f64; 3] {
+        let y = &self.run.state;
+        [y[X], y[Y], y[TH]]
+    }
+    pub fn velocity(&self) -> [f64; 2] {
+        let y = &self.run.state;
+        [y[V], y[W]]
+    }
+    pub fn reference_point(&self) -> RefPoint {
+        let exo = &self.run.exo_now;
+        RefPoint {
+            theta: exo.heading.theta(),
+            ..exo.r
+        }
+    }
+    pub fn reference(&self) -> &Reference {
+        &self.scenario().reference
+    }
+    /// True (noise-free) tracking error (x_e, y_e, θ_e) of eq. 45.
+    pub fn errors(&self) -> [f64; 3] {
+        let y = &self.run.state;
+        let e = tracking_error(y[X], y[Y], y[TH], &self.run.exo_now.r);
+        [e.xe, e.ye, e.the()]
+    }
+    pub fn gains(&self) -> Gains {
+        self.run.gains
+    }
+    /// Applied wheel torques at the start of the last physics step.
+    pub fn torques(&self) -> [f64; 2] {
+        self.run.outputs.tau
+    }
+    /// What the sensors report minus the truth on (x, y, θ, v, w), held over the
+    /// current physics step: the noise sample, or the filtered measurement's offset.
+    pub fn measurement_error(&self) -> [f64; 5] {
+        self.run.sensors.error
+    }
+    pub fn fault_active(&self) -> bool {
+        self.run.fault_active
+    }
+    pub fn diverged(&self) -> bool {
+        self.run.diverged
+    }
+    pub fn control_steps_taken(&self) -> u64 {
+        self.run.control_steps
+    }
+    pub fn control_steps_per_episode(&self) -> u64 {
+        self.periods.control_steps
+    }
+    /// The whole simulation state as JSON (bitwise round trip): pickling.
+    pub fn to_json(&self) -> String {
+        serde_json::to_string(self).expect("a Sim always serialises")
+    }
+
+    /// Restores a simulation saved by [`Sim::to_json`].
+    pub fn from_json(s: &str) -> Result<Sim> {
+        serde_json::from_str(s)
+            .map_err(|e| DdmrError::InvalidScenario(format!("bad saved state: {e}")))
+    }
+
+    /// Kinetic energy ½ m0 v² + ½ I0 w² of the true robot.
+    pub fn kinetic_energy(&self) -> f64 {
+        let y = &self.run.state;
+        match &self.episode {
+            Some(ep) => crate::plant::kinetic_energy(&ep.closed_loop.plant, y[V], y[W]),
+            None => {
+                let plant = PlantConsts::new(&self.scenario().params, self.cfg.u2_gain);
+                crate::plant::kinetic_energy(&plant, y[V], y[W])
+            }
+        }
+    }
+}
+
+/// `action` checked (length [`SimConfig::action_dim`], finite), clipped into [−1, 1]
+/// and zero-padded to 3.
+fn clip_action(cfg: &SimConfig, action: &[f64]) -> Result<[f64; 3]> {
+    let dim = cfg.action_dim();
+    if action.len() != dim {
+        return Err(DdmrError::InvalidAction(format!(
+            "expected {dim} values for action_mode={:?}, got {}",
+            cfg.action_mode,
+            action.len()
+        )));
+    }
+    if let Some(i) = action.iter().position(|a| !a.is_finite()) {
+        return Err(DdmrError::InvalidAction(format!(
+            "action[{i}] = {} is not finite",
+            action[i]
+        )));
+    }
+    let mut a = [0.0; 3];
+    for i in 0..dim {
+        a[i] = action[i].clamp(-1.0, 1.0);
+    }
+    Ok(a)
+}
