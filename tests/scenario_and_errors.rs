@@ -525,3 +525,52 @@ fn reward_terms_sum_to_the_reward() {
         assert_eq!(o.reward, o.terms.total());
     }
 }
+
+// ---------------------------------------------------------------------------------
+// the episode-less Sim and saved state
+
+#[test]
+fn a_sim_without_an_episode_reads_the_paper_and_rest_and_saves() {
+    let mut sim = Sim::new(SimConfig::default()).unwrap();
+    // Before the first reset: the paper's scenario, at rest at the origin, t = 0.
+    assert_eq!(*sim.scenario(), Scenario::paper());
+    assert_eq!(*sim.state(), [0.0; ddmr::sim::N]);
+    assert_eq!(sim.time(), 0.0);
+    assert_eq!(sim.kinetic_energy(), 0.0);
+    let mut obs = vec![0.0f32; sim.observation_dim()];
+    sim.observe(&mut obs);
+    assert!(obs.iter().all(|v| v.is_finite()));
+    // Saved and restored, it is still waiting for a reset.
+    let mut restored = Sim::from_json(&sim.to_json()).unwrap();
+    assert_eq!(restored.step(&[0.0; 3]).unwrap_err(), DdmrError::NotReset);
+
+    // Mid-episode, a restored copy continues bit for bit.
+    let source = ScenarioSource::Random;
+    sim.reset(7, &source, None).unwrap();
+    for _ in 0..30 {
+        sim.step(&[0.3, -0.2, 0.1]).unwrap();
+    }
+    let mut copy = Sim::from_json(&sim.to_json()).unwrap();
+    for _ in 0..30 {
+        let a = sim.step(&[-0.5, 0.4, 0.0]).unwrap();
+        let b = copy.step(&[-0.5, 0.4, 0.0]).unwrap();
+        assert_eq!(a.reward.to_bits(), b.reward.to_bits());
+        assert_eq!(
+            sim.state().map(f64::to_bits),
+            copy.state().map(f64::to_bits)
+        );
+    }
+
+    // A rejected reset leaves no episode: stepping is refused until the next reset.
+    let bad = Scenario {
+        params: RobotParams {
+            mc: -1.0,
+            ..RobotParams::default()
+        },
+        ..Scenario::paper()
+    };
+    assert!(sim.reset(0, &ScenarioSource::Fixed(bad), None).is_err());
+    assert_eq!(sim.step(&[0.0; 3]).unwrap_err(), DdmrError::NotReset);
+    sim.reset(7, &source, None).unwrap();
+    sim.step(&[0.0; 3]).unwrap();
+}

@@ -1,12 +1,12 @@
 //! One closed loop (MODEL.md, ENV.md): plant + faults + disturbances + the paper's
 //! control stack, stepped at the agent's control period with RK4 underneath.
 //!
-//! - [`config`]: the configuration ([`SimConfig`]) and the step counts it implies;
-//! - [`closed_loop`]: the continuous state (indices [`X`] … [`N`]) and the loop's
+//! - `config`: the configuration ([`SimConfig`]) and the step counts it implies;
+//! - `closed_loop`: the continuous state (indices [`X`] … [`N`]) and the loop's
 //!   right-hand side;
-//! - [`sensors`]: what the controllers measure;
-//! - [`reward`]: the reward terms and their sums over a control period;
-//! - [`observation`]: the agent's observation;
+//! - `sensors`: what the controllers measure;
+//! - `reward`: the reward terms and their sums over a control period;
+//! - `observation`: the agent's observation;
 //! - here: [`Sim`], the episode (what `reset` fixes) and the state that steps.
 //!
 //! The hot path (`physics_step`) allocates nothing and dispatches on plain enums.
