@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import io
 import itertools
+import json
 import math
 import os
 import subprocess
@@ -18,6 +19,7 @@ from gymnasium.utils.env_checker import check_env as gym_check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import ddmr_env
+from ddmr_env import _core
 from conftest import (
     ACTION_MODES,
     ENV_ID,
@@ -337,10 +339,15 @@ def test_step_before_reset_raises():
 
 
 def test_non_finite_state_terminates_cleanly():
-    """A torque so large that one RK4 step overflows: the step is discarded, the
-    episode terminates as diverged, obs and reward stay finite (nothing silently NaN)."""
-    env = make(action_mode="torques", scenario="paper", max_torque=1e100)
+    """A state so large that one RK4 step overflows: the step is discarded, the episode
+    terminates as diverged, obs and reward stay finite (nothing silently NaN). Validated
+    input cannot get there (every number is bounded), so the state is planted through
+    the pickled state: w = 1e300 rad/s."""
+    env = make(action_mode="torques", scenario="paper")
     obs0, _ = env.reset(seed=0)
+    state = json.loads(env.unwrapped.core.get_state())
+    state["sim"]["run"]["state"][4] = 1e300
+    env.unwrapped._sim = _core.Sim.from_state(json.dumps(state))
     obs, r, term, trunc, info = env.step(np.ones(2, np.float32))
     assert term and not trunc and info["diverged"] is True
     assert np.all(np.isfinite(obs)) and env.observation_space.contains(obs)

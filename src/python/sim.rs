@@ -68,7 +68,7 @@ impl PySim {
         let sim: Sim = match &v["sim"] {
             serde_json::Value::String(s) => Sim::from_json(s)?,
             serde_json::Value::Null => return Err(bad("no `sim` field".into())),
-            other => serde_json::from_value(other.clone()).map_err(|e| bad(format!("sim: {e}")))?,
+            other => Sim::from_value(other.clone())?,
         };
         let spec = v["source"]
             .as_str()
