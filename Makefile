@@ -38,6 +38,7 @@ test: build rust-test py-test
 
 rust-test:
 	cargo fmt --check
+	cargo clippy --release --all-targets --features python -- -D warnings
 	cargo test --release
 
 py-test: build

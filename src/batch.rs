@@ -160,7 +160,7 @@ impl Batch {
         slots.try_reserve_exact(n).map_err(|_| {
             DdmrError::OutOfMemory(format!(
                 "{n} envs need {} MB of state",
-                n * std::mem::size_of::<Slot>() >> 20
+                (n * std::mem::size_of::<Slot>()) >> 20
             ))
         })?;
         slots.resize(n, slot);

@@ -230,6 +230,9 @@ fn kind_changes(base: &Value, ov: &Value) -> bool {
 }
 
 /// Where a reset takes its scenario from.
+// `Fixed` is as large as a scenario (about 320 bytes) and the others are empty: kept
+// unboxed, the source stays `Copy` and a reset draws from it without an allocation.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum ScenarioSource {
     /// The same scenario every episode.

@@ -63,7 +63,7 @@ fn adaptive_estimates_never_leave_their_bounds() {
                 let mut actions = rng::stream(seed, 99);
                 let mut a = [0.0; 3];
                 loop {
-                    if sim.control_steps_taken() % 500 == 0 {
+                    if sim.control_steps_taken().is_multiple_of(500) {
                         a = [(); 3].map(|_| rng::uniform(&mut actions, -1.0, 1.0));
                     }
                     let o = sim.step(&a).unwrap();
@@ -348,14 +348,13 @@ fn nn_tuner_gains_stay_in_their_box_and_adapt() {
         loop {
             let o = sim.step(&[0.0; 3]).unwrap();
             let k = sim.gains().as_array();
-            for i in 0..3 {
+            for (i, (&ki, &k0i)) in k.iter().zip(cfg.k0.iter()).enumerate() {
                 assert!(
-                    k[i] >= lo * cfg.k0[i] && k[i] <= hi * cfg.k0[i],
-                    "seed {seed}: K[{i}] = {} outside the box at t = {}",
-                    k[i],
+                    ki >= lo * k0i && ki <= hi * k0i,
+                    "seed {seed}: K[{i}] = {ki} outside the box at t = {}",
                     sim.time()
                 );
-                moved |= (k[i] - cfg.k0[i]).abs() > 1e-6 * cfg.k0[i];
+                moved |= (ki - k0i).abs() > 1e-6 * k0i;
             }
             if o.terminated || o.truncated {
                 break;

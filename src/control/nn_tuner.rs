@@ -137,6 +137,16 @@ pub struct NnTuner {
     jac: [[f64; 2]; 3],
 }
 
+/// What one tuner sample reads: the kinematic command (v_c, w_c) computed with the
+/// current gains, the measured pose, the tracking error and the reference speed v_r.
+#[derive(Debug, Clone, Copy)]
+pub struct Sample<'a> {
+    pub command: [f64; 2],
+    pub pose: [f64; 3],
+    pub error: &'a TrackingError,
+    pub v_r: f64,
+}
+
 impl NnTuner {
     /// Fresh network with weights drawn U(−r, r) from `rng` (the episode's seeded stream).
     pub fn new<R: Rng + ?Sized>(cfg: &NnTunerConfig, rng: &mut R) -> NnTuner {
@@ -175,20 +185,11 @@ impl NnTuner {
         }
     }
 
-    /// One tuner sample (MODEL.md §8 steps 1-6). `vc`, `wc` are the kinematic command
-    /// computed with the current gains, `pose` the measured pose, `e` the tracking
-    /// error, `v_r` the reference speed. Returns the gains for the next interval.
-    pub fn update(
-        &mut self,
-        cfg: &NnTunerConfig,
-        k: &Gains,
-        k0: &Gains,
-        vc: f64,
-        wc: f64,
-        pose: [f64; 3],
-        e: &TrackingError,
-        v_r: f64,
-    ) -> Gains {
+    /// One tuner sample (MODEL.md §8 steps 1-6) at what `s` measured, from the gains
+    /// `k` (started from `k0`). Returns the gains for the next interval.
+    pub fn update(&mut self, cfg: &NnTunerConfig, k: &Gains, k0: &Gains, s: &Sample) -> Gains {
+        let [vc, wc] = s.command;
+        let (pose, e, v_r) = (s.pose, s.error, s.v_r);
         // 1. Input and normalised target.
         let input = [cfg.input_scale[0] * vc, cfg.input_scale[1] * wc];
         let pose_w = [pose[0], pose[1], wrap_angle(pose[2])];

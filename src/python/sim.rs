@@ -26,6 +26,15 @@ pub fn parse_config(json: &str) -> Result<SimConfig> {
     Ok(cfg)
 }
 
+/// What `Sim.step` returns: (observation, reward, terminated, truncated, info).
+type StepTuple<'py> = (
+    Bound<'py, PyArray1<f32>>,
+    f64,
+    bool,
+    bool,
+    Bound<'py, PyDict>,
+);
+
 /// One closed loop (plant, faults, controllers) of the ddmr core.
 ///
 /// Sim(config_json="{}", scenario="paper"): `config_json` holds SimConfig fields
@@ -154,13 +163,7 @@ impl PySim {
         &mut self,
         py: Python<'py>,
         action: PyReadonlyArray1<'py, f64>,
-    ) -> PyResult<(
-        Bound<'py, PyArray1<f32>>,
-        f64,
-        bool,
-        bool,
-        Bound<'py, PyDict>,
-    )> {
+    ) -> PyResult<StepTuple<'py>> {
         let a = action.as_slice()?;
         let out = guard(|| self.sim.step(a))?;
         self.last = out;

@@ -27,7 +27,7 @@ pub use observation::{OBS_CLIP, OBS_NAMES_GAINS, OBS_NAMES_TORQUES, PREVIEW};
 pub use reward::{RewardTerms, StepOut};
 
 use crate::control::kinematic::{command, tracking_error, Gains};
-use crate::control::nn_tuner::NnTuner;
+use crate::control::nn_tuner::{NnTuner, Sample};
 use crate::diagnostics::{History, PeriodAcc};
 use crate::disturbance::SensorNoise;
 use crate::error::{DdmrError, Result};
@@ -252,7 +252,13 @@ impl Run {
                 let r = &self.exo_now.r;
                 let e = tracking_error(pose[0], pose[1], pose[2], r);
                 let (vc, wc) = command(&e, r, &self.gains);
-                self.gains = nn.update(&cfg.nn_tuner, &self.gains, k_start, vc, wc, pose, &e, r.v);
+                let sample = Sample {
+                    command: [vc, wc],
+                    pose,
+                    error: &e,
+                    v_r: r.v,
+                };
+                self.gains = nn.update(&cfg.nn_tuner, &self.gains, k_start, &sample);
             }
         }
         let t1 = (self.physics_steps + 1) as f64 * dt;
