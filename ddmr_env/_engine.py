@@ -11,7 +11,11 @@ import numpy as np
 from gymnasium.utils import seeding
 
 from . import _core
-from .env import build_config
+from .env import build_config, warn_short_limit
+from .render import BatchRenderer
+
+#: render_mode values of the vector envs: no rendering, or one RGB frame per env.
+RENDER_MODES = (None, "rgb_array")
 from .scenario import ScenarioLike, resolve_scenario
 
 # Columns of the Rust info rows (ddmr::batch::INFO_NAMES).
@@ -45,13 +49,24 @@ class BatchEngine:
         if not isinstance(num_threads, (int, np.integer)) or num_threads < 0:
             raise ValueError(f"num_threads={num_threads!r} must be an integer >= 0 (0: all cores)")
         render_mode = env_kwargs.pop("render_mode", None)
-        if render_mode is not None:
-            raise ValueError("the native vector env does not render; use a single env with render_mode")
+        if render_mode not in RENDER_MODES:
+            raise ValueError(f"render_mode={render_mode!r} is not allowed; choose one of {list(RENDER_MODES)}")
+        self.render_mode: Optional[str] = render_mode
         self.config_json = build_config(**env_kwargs)
+        cfg = json.loads(self.config_json)
+        #: Control steps of a whole episode, episode_seconds / control_period.
+        self.horizon_steps = int(round(cfg["episode_seconds"] / cfg["control_period"]))
+        #: Seconds per control step (a video's frame period).
+        self.control_period = float(cfg["control_period"])
+        if max_episode_steps is None:
+            max_episode_steps = self.horizon_steps
+        elif max_episode_steps < self.horizon_steps:
+            warn_short_limit(int(max_episode_steps), self.horizon_steps, "max_episode_steps")
+        self.max_episode_steps = int(max_episode_steps)
         self.scenario_spec = resolve_scenario(scenario)
         self.core = _core.Batch(
             self.config_json, self.scenario_spec, int(num_envs), autoreset_mode,
-            None if max_episode_steps is None else int(max_episode_steps), int(num_threads),
+            self.max_episode_steps, int(num_threads),
         )
         n, d, a = int(num_envs), self.core.observation_dim, self.core.action_dim
         self.n, self.obs_dim, self.act_dim = n, d, a
@@ -63,8 +78,11 @@ class BatchEngine:
         self.terminated = np.zeros(n, bool)
         self.truncated = np.zeros(n, bool)
         self.reset_flags = np.zeros(n, bool)
-        self.info = np.zeros((n, w), np.float64) if full_info else None
-        self.final_info = np.zeros((n, w), np.float64) if full_info else None
+        # The info rows are also what a frame is drawn from.
+        rows = full_info or render_mode is not None
+        self.info = np.zeros((n, w), np.float64) if rows else None
+        self.final_info = np.zeros((n, w), np.float64) if rows else None
+        self.renderer: Optional[BatchRenderer] = None
         self.next_seeds = np.zeros(n, np.uint64)
         self.rngs: list = [seeding.np_random(None)[0] for _ in range(n)]
         self._primed = False
@@ -98,6 +116,10 @@ class BatchEngine:
             self.next_seeds[i] = _core_seed(self.rngs[i])
         self._primed = True
         self.faults = [self._fault(i) for i in range(self.n)]
+        if self.render_mode is not None:
+            if self.renderer is None:
+                self.renderer = BatchRenderer(self)
+            self.renderer.start_all()
 
     def step(self, actions) -> np.ndarray:
         a = np.asarray(actions, dtype=np.float64)
@@ -117,7 +139,17 @@ class BatchEngine:
         for i in done:
             self.next_seeds[i] = _core_seed(self.rngs[i])
             self.faults[i] = self._fault(int(i))
+        if self.renderer is not None:
+            self.renderer.after_step(self.reset_flags)
         return done
+
+    def frames(self) -> list:
+        """One RGB frame per env (``render_mode="rgb_array"``), as the single env draws it."""
+        if self.render_mode is None:
+            raise ValueError("this vector env was built without render_mode; pass render_mode='rgb_array'")
+        if self.renderer is None:
+            self.renderer = BatchRenderer(self)
+        return self.renderer.frames()
 
     def _fault(self, i: int) -> tuple:
         kind = self.core.fault_kind(i)
@@ -190,6 +222,7 @@ class BatchEngine:
     def __getstate__(self):
         d = self.__dict__.copy()
         d["core"] = self.core.get_state()
+        d["renderer"] = None  # rebuilt at the next reset; a restored batch draws from then on
         return d
 
     def __setstate__(self, d):

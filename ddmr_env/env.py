@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 from typing import Any, Optional
 
 import gymnasium as gym
@@ -35,6 +36,44 @@ def _positive(name: str, value: Any) -> float:
     if not np.isfinite(v) or v <= 0:
         raise ValueError(f"{name}={value!r} must be a finite number > 0")
     return v
+
+
+def _time_limit_around(env: gym.Env) -> Optional[int]:
+    """``max_episode_steps`` of the ``TimeLimit`` wrapping ``env``, if the reset being run
+    came through one; else None.
+
+    ``gymnasium.make`` leaves the unwrapped env's ``spec.max_episode_steps`` at None and
+    puts the limit (the registered one or the ``max_episode_steps`` it was given) only
+    in the ``TimeLimit`` it wraps around the env, which the env cannot see. But every
+    wrapper's ``reset`` calls the inner one's, so the ``TimeLimit`` is on the call stack
+    of the env's ``reset``: a few frames up, at most one per wrapper."""
+    from gymnasium.wrappers import TimeLimit
+
+    frame = sys._getframe(2)  # the caller of DDMRFaultEnv.reset
+    for _ in range(_WRAPPER_FRAMES):
+        if frame is None:
+            break
+        obj = frame.f_locals.get("self")
+        if isinstance(obj, TimeLimit) and obj.unwrapped is env:
+            limit = getattr(obj, "_max_episode_steps", None)
+            if limit is None and obj.spec is not None:
+                limit = obj.spec.max_episode_steps
+            return None if limit is None else int(limit)
+        frame = frame.f_back
+    return None
+
+
+#: How far up the stack of a reset ``_time_limit_around`` looks (wrappers stack a
+#: frame or two each: Gymnasium's own make adds four).
+_WRAPPER_FRAMES = 48
+
+
+def warn_short_limit(limit: int, steps: int, where: str) -> None:
+    """The one warning for a step limit that cuts episodes short of the horizon."""
+    gym.logger.warn(
+        f"episode_seconds / control_period = {steps} control steps, but the {where} is {limit}: "
+        f"episodes end after {limit} steps; pass max_episode_steps={steps} for full episodes"
+    )
 
 
 def build_config(
@@ -206,6 +245,8 @@ class DDMRFaultEnv(gym.Env):
       ``gain_source`` "tuned" / "nn_tuner_tuned", ``fixed_gains``.
     """
 
+    #: Class defaults; each instance sets ``render_fps`` to 1 / control_period, so a
+    #: recorded video plays in real time.
     metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 20}
 
     def __init__(
@@ -262,6 +303,7 @@ class DDMRFaultEnv(gym.Env):
         self.inner_controller = inner_controller
         self.episode_seconds = float(episode_seconds)
         self.control_period = float(control_period)
+        self.metadata = {**type(self).metadata, "render_fps": 1.0 / self.control_period}
         dim = self._sim.action_dim
         self._action_dim = dim
         self.action_space = spaces.Box(-1.0, 1.0, (dim,), np.float32)
@@ -277,16 +319,13 @@ class DDMRFaultEnv(gym.Env):
     def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
         super().reset(seed=seed)
         if not self._horizon_checked:
-            # gymnasium.make sets self.spec after __init__: warn once if its TimeLimit is
-            # shorter than the episode.
+            # Warn once if a TimeLimit around this env (gymnasium.make's, or one the user
+            # wrapped) ends episodes before episode_seconds.
             self._horizon_checked = True
             steps = self._sim.control_steps_per_episode
-            limit = getattr(self.spec, "max_episode_steps", None) if self.spec is not None else None
+            limit = _time_limit_around(self)
             if limit is not None and limit < steps:
-                gym.logger.warn(
-                    f"episode_seconds / control_period = {steps} control steps, but the TimeLimit is "
-                    f"{limit}: pass max_episode_steps={steps} to gymnasium.make for full episodes"
-                )
+                warn_short_limit(limit, steps, "TimeLimit (max_episode_steps)")
         core_seed = int(self.np_random.integers(0, 2**63 - 1, dtype=np.int64))
         init_json = None
         source = None
@@ -347,7 +386,7 @@ class DDMRFaultEnv(gym.Env):
             self._renderer = Renderer()
         frame = self._renderer.draw(self)
         if self.render_mode == "human":
-            self._renderer.show(frame, 1.0 / self.metadata["render_fps"])
+            self._renderer.show(frame, self.control_period)
             return None
         return frame
 
@@ -375,9 +414,10 @@ class DDMRFaultEnv(gym.Env):
         return self._sim
 
     def _start_render_episode(self, info):
+        from .render import reference_path
+
         self._trail = [info["pose"][:2]]
-        ts = np.arange(0.0, self.episode_seconds + 1e-9, 0.05)
-        self._ref_path = np.array([self._sim.reference_at(float(t))[:2] for t in ts])
+        self._ref_path = reference_path(self._sim, self.episode_seconds)
 
     # --- pickling / deepcopy ---------------------------------------------------------
     def __getstate__(self):

@@ -4,10 +4,15 @@ matplotlib dependency) at about a millisecond per frame."""
 
 from __future__ import annotations
 
+import json
 import math
+from typing import TYPE_CHECKING, Any, Dict, List, Optional, Tuple
 
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
+
+if TYPE_CHECKING:
+    from ._engine import BatchEngine
 
 BG = (250, 250, 247)
 REF = (150, 150, 150)
@@ -24,10 +29,10 @@ class Renderer:
         self.margin = margin_m
         self._font = ImageFont.load_default()
         self._fig = None
-        self._bounds_key = None
-        self._view = None
+        self._bounds_ref: Optional[np.ndarray] = None
+        self._view: Optional[Tuple[np.ndarray, float]] = None
 
-    def _fit(self, pts: np.ndarray):
+    def _fit(self, pts: np.ndarray) -> Tuple[np.ndarray, float]:
         lo = pts.min(axis=0) - self.margin
         hi = pts.max(axis=0) + self.margin
         span = float(max(hi[0] - lo[0], hi[1] - lo[1], 1.0))
@@ -35,13 +40,17 @@ class Renderer:
         scale = (self.size - 20) / span
         return center, scale
 
-    def draw(self, env) -> np.ndarray:
+    def draw(self, env: Any) -> np.ndarray:
+        """One frame of ``env``'s episode so far. ``env`` is a ``DDMRFaultEnv`` or an
+        :class:`EpisodeView`: anything with ``_last_info``, ``_ref_path``, ``_trail``
+        and ``scenario``."""
         info = env._last_info
         ref = env._ref_path if env._ref_path is not None else np.zeros((1, 2))
-        key = id(ref)
-        if key != self._bounds_key:
+        # A new episode brings a new reference path: fit the view to it. (Holding the
+        # array, not its id, so a freed path's id reused by the next cannot match.)
+        if ref is not self._bounds_ref or self._view is None:
             self._view = self._fit(np.vstack([ref, np.array(env._trail[:1] or [[0, 0]])]))
-            self._bounds_key = key
+            self._bounds_ref = ref
         center, scale = self._view
         s = self.size
 
@@ -108,3 +117,80 @@ class Renderer:
 
             plt.close(self._fig)
             self._fig = None
+
+
+#: Seconds between the points of the drawn reference path.
+REF_PATH_STEP = 0.05
+
+
+def reference_path(core_sim: Any, episode_seconds: float) -> np.ndarray:
+    """(x_r, y_r) every ``REF_PATH_STEP`` s over the episode, from a reset
+    ``ddmr_env._core.Sim``."""
+    ts = np.arange(0.0, episode_seconds + 1e-9, REF_PATH_STEP)
+    return np.array([core_sim.reference_at(float(t))[:2] for t in ts])
+
+
+class EpisodeView:
+    """What :meth:`Renderer.draw` reads, for one env of a batch: its episode's
+    reference path, the trail of poses so far, the last info and the scenario."""
+
+    def __init__(self, info: Dict[str, Any], ref_path: np.ndarray, scenario: Any) -> None:
+        self._last_info = info
+        self._ref_path = ref_path
+        self._trail: List[Tuple[float, float]] = [tuple(info["pose"][:2])]
+        self.scenario = scenario
+
+
+class BatchRenderer:
+    """Frames of every env of a :class:`ddmr_env._engine.BatchEngine`, as the single
+    env draws them: one :class:`Renderer` and one :class:`EpisodeView` per env, a new
+    view (reference path, empty trail) whenever that env resets."""
+
+    def __init__(self, engine: "BatchEngine", size: int = 512) -> None:
+        from . import _core
+
+        self._engine = engine
+        # One plain Sim evaluates each episode's reference path from its drawn scenario.
+        self._core = _core
+        self._renderers = [Renderer(size) for _ in range(engine.n)]
+        self._views: List[Optional[EpisodeView]] = [None] * engine.n
+        cfg = json.loads(engine.config_json)
+        self._episode_seconds = float(cfg["episode_seconds"])
+
+    def start(self, i: int) -> None:
+        """Env i has just reset: a new episode view."""
+        from .scenario import Scenario
+
+        e = self._engine
+        assert e.info is not None
+        scenario_json = e.core.scenario_json(i)
+        sim = self._core.Sim(e.config_json, scenario_json)
+        sim.reset(0)
+        path = reference_path(sim, self._episode_seconds)
+        self._views[i] = EpisodeView(e.row_info(e.info, i), path, Scenario.from_json(scenario_json))
+
+    def start_all(self) -> None:
+        for i in range(self._engine.n):
+            self.start(i)
+
+    def after_step(self, reset: np.ndarray) -> None:
+        """Extends every trail by the step's pose; envs in ``reset`` start anew."""
+        e = self._engine
+        assert e.info is not None
+        for i in range(e.n):
+            view = self._views[i]
+            if reset[i] or view is None:
+                self.start(i)
+            else:
+                view._last_info = e.row_info(e.info, i)
+                view._trail.append(tuple(view._last_info["pose"][:2]))
+
+    def frames(self) -> List[np.ndarray]:
+        """One (size, size, 3) uint8 frame per env; blank before the first reset."""
+        out = []
+        for r, view in zip(self._renderers, self._views):
+            if view is None:
+                out.append(np.full((r.size, r.size, 3), BG, np.uint8))
+            else:
+                out.append(r.draw(view))
+        return out

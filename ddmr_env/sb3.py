@@ -5,6 +5,7 @@ Importing this module needs stable-baselines3 (``pip install ddmr-env[sb3]``).
 
 from __future__ import annotations
 
+import warnings
 from typing import Any, List, Optional, Sequence
 
 import numpy as np
@@ -22,7 +23,11 @@ class DDMRVecEnv(VecEnv):
     time-limit end. ``seed(s)`` seeds env i with ``s + i`` for the next ``reset()``.
 
     ``DDMRVecEnv(num_envs, **env_kwargs)`` takes every ``DDMRFaultEnv`` kwarg plus
-    ``max_episode_steps`` (400), ``num_threads`` (1 = serial on the calling thread, the
+    ``max_episode_steps`` (default None: the whole episode, ``round(episode_seconds /
+    control_period)`` steps; a shorter limit warns), ``render_mode`` (None or
+    ``"rgb_array"``: ``get_images()`` gives each env's frame and ``render()`` tiles them,
+    so SB3's ``VecVideoRecorder`` records at ``metadata["render_fps"]`` = 1 /
+    control_period), ``num_threads`` (1 = serial on the calling thread, the
     default: SB3 alternates env steps with policy inference, and at SB3's usual 4-16
     envs a sleeping thread pool's wake-up costs more than parallel stepping saves;
     0 = all cores, for large N) and ``full_info``
@@ -33,7 +38,7 @@ class DDMRVecEnv(VecEnv):
     def __init__(
         self,
         num_envs: int = 1,
-        max_episode_steps: Optional[int] = 400,
+        max_episode_steps: Optional[int] = None,
         num_threads: int = 1,
         full_info: bool = False,
         **env_kwargs,
@@ -43,11 +48,13 @@ class DDMRVecEnv(VecEnv):
         obs_space = spaces.Box(-OBS_CLIP, OBS_CLIP, (e.obs_dim,), np.float32)
         act_space = spaces.Box(-1.0, 1.0, (e.act_dim,), np.float32)
         # Set before VecEnv.__init__, which queries get_attr("render_mode").
-        self.render_mode = None
+        self.render_mode = e.render_mode
         self.observation_names = list(e.core.observation_names)
-        self._kwargs = dict(env_kwargs, max_episode_steps=max_episode_steps)
+        self._kwargs = dict(env_kwargs, max_episode_steps=e.max_episode_steps, render_mode=e.render_mode)
         super().__init__(e.n, obs_space, act_space)
-        self.metadata = {"render_modes": []}
+        # VecEnv.__init__ set render_modes from render_mode (SB3 shows rgb_array frames
+        # in "human" through OpenCV); VecVideoRecorder reads the frame rate here.
+        self.metadata["render_fps"] = 1.0 / e.control_period
         self._actions: Optional[np.ndarray] = None
         self._pending_seed: Any = None
         self._episode_returns = np.zeros(e.n)
@@ -94,11 +101,13 @@ class DDMRVecEnv(VecEnv):
     def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> List[Any]:
         idx = self._get_indices(indices)
         known = {
-            "render_mode": None,
+            "render_mode": self.render_mode,
             "observation_names": self.observation_names,
             "observation_space": self.observation_space,
             "action_space": self.action_space,
         }
+        if attr_name == "metadata":
+            return [self.metadata for _ in idx]
         if attr_name in known:
             return [known[attr_name] for _ in idx]
         if attr_name in self._kwargs:
@@ -123,5 +132,13 @@ class DDMRVecEnv(VecEnv):
     def env_is_wrapped(self, wrapper_class, indices: VecEnvIndices = None) -> List[bool]:
         return [False for _ in self._get_indices(indices)]
 
-    def get_images(self):
-        return [None for _ in range(self.num_envs)]
+    def get_images(self) -> Sequence[Optional[np.ndarray]]:
+        """Each env's (512, 512, 3) uint8 frame with ``render_mode="rgb_array"``; else
+        None per env (with a warning), as SB3's ``DummyVecEnv``."""
+        if self.render_mode != "rgb_array":
+            warnings.warn(
+                f"the render_mode must be 'rgb_array' to get images, not {self.render_mode!r}; "
+                "pass render_mode='rgb_array' to DDMRVecEnv"
+            )
+            return [None for _ in range(self.num_envs)]
+        return self._engine.frames()

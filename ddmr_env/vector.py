@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from typing import Optional
 
+import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
@@ -25,7 +26,12 @@ class DDMRFaultVectorEnv(VectorEnv):
       ends returns the reset observation with reward 0) or ``"same_step"`` (the reset
       observation comes at once; the last one is ``info["final_obs"]``, its info
       ``info["final_info"]``).
-    * ``max_episode_steps``: truncation, as the single env's TimeLimit (400 by default).
+    * ``max_episode_steps``: truncation, as the single env's TimeLimit; default (None)
+      the whole episode, ``round(episode_seconds / control_period)`` steps. A shorter
+      limit warns. ``gymnasium.make_vec`` passes the registered limit (400) unless
+      given one, as ``gymnasium.make`` does.
+    * ``render_mode``: None or ``"rgb_array"``: ``render()`` then returns a tuple of
+      N frames, each env's as the single env draws it (Gymnasium's vector convention).
     * ``num_threads``: 0 = all cores; 1 = serial (for benchmarks).
     * ``full_info``: build the batched info dict every step (default True); False gives
       ``{}`` and the highest throughput.
@@ -38,7 +44,7 @@ class DDMRFaultVectorEnv(VectorEnv):
         self,
         num_envs: int = 1,
         autoreset_mode: str = "next_step",
-        max_episode_steps: Optional[int] = 400,
+        max_episode_steps: Optional[int] = None,
         num_threads: int = 0,
         full_info: bool = True,
         **env_kwargs,
@@ -54,8 +60,12 @@ class DDMRFaultVectorEnv(VectorEnv):
         self._engine = BatchEngine(num_envs, autoreset_mode, max_episode_steps, num_threads, full_info, **env_kwargs)
         e = self._engine
         self.num_envs = e.n
-        self.metadata = {"autoreset_mode": modes[autoreset_mode], "render_modes": []}
-        self.render_mode = None
+        self.metadata = {
+            "autoreset_mode": modes[autoreset_mode],
+            "render_modes": ["rgb_array"],
+            "render_fps": 1.0 / e.control_period,
+        }
+        self.render_mode = e.render_mode
         self.single_action_space = spaces.Box(-1.0, 1.0, (e.act_dim,), np.float32)
         self.single_observation_space = spaces.Box(-OBS_CLIP, OBS_CLIP, (e.obs_dim,), np.float32)
         self.action_space = batch_space(self.single_action_space, e.n)
@@ -95,6 +105,14 @@ class DDMRFaultVectorEnv(VectorEnv):
                 info["final_info"] = fin
                 info["_final_info"] = mask
         return e.obs.copy(), e.reward.copy(), e.terminated.copy(), e.truncated.copy(), info
+
+    def render(self):
+        """A tuple of N (512, 512, 3) uint8 frames with ``render_mode="rgb_array"``, else
+        None (with a warning), as Gymnasium's vector envs."""
+        if self.render_mode is None:
+            gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array'")
+            return None
+        return tuple(self._engine.frames())
 
     def metrics(self, i: int) -> dict:
         """Per-episode metrics of env i's current episode."""

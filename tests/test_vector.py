@@ -828,12 +828,12 @@ def test_core_batch_rejects_bad_mode_and_size():
         ddmr_env._core.Batch(cfg, "random", 0)
 
 
-def test_vector_reset_options_and_render_mode_rejected():
+def test_vector_reset_options_and_unknown_render_mode_rejected():
     vec = DDMRFaultVectorEnv(2)
     with pytest.raises(ValueError, match="options"):
         vec.reset(seed=0, options={"scenario": "paper"})
     with pytest.raises(ValueError, match="render"):
-        DDMRFaultVectorEnv(2, render_mode="rgb_array")
+        DDMRFaultVectorEnv(2, render_mode="human")  # rgb_array renders: test_episode_length_render.py
     with pytest.raises(ValueError, match="action_mode"):
         DDMRFaultVectorEnv(2, action_mode="speeds")
 
