@@ -6,10 +6,11 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.ddmr-deps
 export VIRTUAL_ENV := $(abspath $(VENV))
 
-.PHONY: demo test rust-test py-test build bench train paper tune-baselines sweep sweep-smoke leaderboard clean
+.PHONY: demo test rust-test py-test build bench train export-policy paper tune-baselines sweep sweep-smoke leaderboard clean
 
 # Python extras the build installs: `test` (SB3 + torch, Ray Tune, Optuna, RLlib, pytest)
-# unless a target needs less; `make demo` only runs the shipped policy (`sb3`).
+# unless a target needs less; `make demo` only runs the shipped policy, from its exported
+# policy.json in NumPy (`demo`: the base dependencies, no torch).
 EXTRAS ?= test
 
 # The shipped policy training/models/ppo_gains is seed 2 of the i13_ppo_gains sweep below (the
@@ -29,7 +30,7 @@ build: $(STAMP)
 
 # The main job: the shipped PPO gain scheduler against fixed gains and the NN tuner
 # (under ASMC, SMC, PID) on the paper, test and ood suites, plus a rendered episode.
-demo: EXTRAS := sb3
+demo: EXTRAS := demo
 demo: build
 	$(PY) -m ddmr_env.demo --out runs/demo/render
 	$(PY) training/evaluate.py --models training/models/ppo_gains/model.zip --suites paper test ood --out runs/demo
@@ -48,6 +49,12 @@ bench:
 
 train: build
 	$(PY) training/train.py $(TRAIN_ARGS) --export training/models/ppo_gains
+	$(PY) training/export_policy.py --model training/models/ppo_gains/model.zip
+
+# The shipped model as framework-free JSON (NumPy: ddmr_env.policy; Rust: examples/policy.rs),
+# checked against SB3's deterministic actions.
+export-policy: build
+	$(PY) training/export_policy.py --model training/models/ppo_gains/model.zip
 
 paper: build
 	$(PY) training/reproduce_paper.py --out runs/paper

@@ -49,7 +49,9 @@ import numpy as np
 class Args:
     models: List[str] = field(default_factory=list)
     """saved SB3 models (paths to ``model.zip``); a ``config.json`` and ``vecnormalize.pkl``
-    beside each are used when present"""
+    beside each are used when present. An exported ``policy.json``
+    (training/export_policy.py) runs in NumPy; so does a ``model.zip`` with a
+    ``policy.json`` beside it when stable-baselines3 is not installed"""
     suites: List[str] = field(default_factory=lambda: ["test", "ood", "paper"])
     """suites to evaluate on: names (paper, test, validation, ood) or suite JSON paths"""
     controllers: List[str] = field(default_factory=lambda: ["asmc", "smc", "pid"])
@@ -189,16 +191,59 @@ def _zip_algo(model_path: str) -> Optional[str]:
     return None
 
 
+def _sb3_available() -> bool:
+    try:
+        import stable_baselines3  # noqa: F401
+        import torch  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def _label(path: str) -> str:
+    d = os.path.dirname(os.path.abspath(path))
+    run = os.path.basename(os.path.dirname(d)) + "/" + os.path.basename(d) if os.path.basename(d) == "checkpoints" \
+        else os.path.basename(d)
+    stem = os.path.splitext(os.path.basename(path))[0]
+    return run if stem in ("model", "policy") else f"{run}/{stem}"
+
+
+def load_exported(path: str, args: Args) -> PolicySpec:
+    """An exported policy.json, run by ``ddmr_env.policy`` in NumPy (its observation
+    normalisation is inside the policy)."""
+    from ddmr_env.policy import load_policy
+
+    pol = load_policy(path)
+    env_kwargs = {"action_mode": args.action_mode}
+    env_kwargs.update({k: v for k, v in pol.env_kwargs.items() if k in ENV_KWARGS and v is not None})
+    return PolicySpec(
+        label=_label(path), policy=pol, env_kwargs=env_kwargs, kind="model",
+        controller=env_kwargs.get("inner_controller", "asmc"), gain_source="agent",
+        source=os.path.abspath(path),
+    )
+
+
 def load_model(path: str, args: Args) -> PolicySpec:
-    """A saved model with its config.json env kwargs and frozen VecNormalize."""
+    """A saved model with its config.json env kwargs and frozen VecNormalize; or an
+    exported policy.json (in NumPy), also in place of a model.zip when SB3 is missing."""
+    if os.path.isdir(path):
+        path = os.path.join(path, "model.zip")
+    if path.endswith(".json"):
+        return load_exported(path, args)
+    exported = os.path.join(os.path.dirname(os.path.abspath(path)), "policy.json")
+    if not _sb3_available():
+        if os.path.exists(exported):
+            print(f"stable-baselines3/torch not installed: running {exported} (the exported policy, NumPy) "
+                  f"in place of {path}")
+            return load_exported(exported, args)
+        raise SystemExit(f"{path} needs stable-baselines3 (pip install 'ddmr-env[sb3]'), and no exported "
+                         f"policy.json is beside it (training/export_policy.py writes one)")
     import stable_baselines3 as sb3
     import torch
     from stable_baselines3.common.vec_env import VecNormalize
 
     from ddmr_env.sb3 import DDMRVecEnv
 
-    if os.path.isdir(path):
-        path = os.path.join(path, "model.zip")
     if not os.path.exists(path):
         raise FileNotFoundError(f"no model at {path}")
     cfg = _read_config(path)
@@ -219,13 +264,8 @@ def load_model(path: str, args: Args) -> PolicySpec:
         vn.training = False
         vn.norm_reward = False
         obs_transform = vn.normalize_obs
-    d = os.path.dirname(os.path.abspath(path))
-    run = os.path.basename(os.path.dirname(d)) + "/" + os.path.basename(d) if os.path.basename(d) == "checkpoints" \
-        else os.path.basename(d)
-    stem = os.path.splitext(os.path.basename(path))[0]
-    label = run if stem == "model" else f"{run}/{stem}"
     return PolicySpec(
-        label=label, policy=model, env_kwargs=env_kwargs, kind="model",
+        label=_label(path), policy=model, env_kwargs=env_kwargs, kind="model",
         controller=env_kwargs.get("inner_controller", "asmc"), gain_source="agent",
         obs_transform=obs_transform, source=os.path.abspath(path),
     )  # vn_path, if any, is where obs_transform's statistics came from

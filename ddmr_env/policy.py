@@ -1,0 +1,140 @@
+"""Run an exported policy in NumPy: no torch, no stable-baselines3.
+
+``training/export_policy.py`` writes an SB3 PPO model with its ``VecNormalize``
+statistics as one JSON file (format ``ddmr-mlp-policy/1``, docs/env.md "Exported
+policies"); the shipped agent is ``training/models/ppo_gains/policy.json``::
+
+    from ddmr_env.policy import load_policy
+    pol = load_policy("training/models/ppo_gains/policy.json")
+    env = ddmr_env.DDMRFaultEnv(scenario="paper", **pol.env_kwargs)
+    action, _ = pol.predict(obs)                    # SB3's deterministic action
+    ddmr_env.evaluate(pol, suite="test", **pol.env_kwargs)
+
+The action is SB3's ``predict(obs, deterministic=True)``:
+``clip(MLP(clip((obs − mean) / sqrt(var + ε), −c, c)), low, high)``, computed in
+float64 from the float32 weights (within 1e-6 of SB3's float32 arithmetic; the Rust
+example ``examples/policy.rs`` computes the same float64 values).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from typing import Any, Dict, List, Mapping, Optional, Tuple, Union
+
+import numpy as np
+import numpy.typing as npt
+
+FORMAT = "ddmr-mlp-policy/1"
+ACTIVATIONS = ("tanh", "relu", "identity")
+
+Array = npt.NDArray[np.float64]
+
+
+def _array(data: Mapping[str, Any], key: str, where: str, ndim: int) -> Array:
+    if key not in data:
+        raise ValueError(f"{where}: missing {key!r}")
+    a = np.asarray(data[key], dtype=np.float64)
+    if a.ndim != ndim or not np.all(np.isfinite(a)):
+        raise ValueError(f"{where}.{key}: expected a finite {ndim}-D array, got shape {a.shape}")
+    return a
+
+
+class MlpPolicy:
+    """A deterministic MLP policy with observation normalisation (see the module doc).
+
+    Attributes:
+        env_kwargs: the ``DDMRFaultEnv`` kwargs it was trained with (action mode,
+            velocity loop, observation history, K0, ...): pass them to the env.
+        source: provenance (the SB3 model, its sha256, the SB3 version).
+        obs_dim, act_dim: input and output sizes.
+    """
+
+    def __init__(self, data: Mapping[str, Any]) -> None:
+        if data.get("format") != FORMAT:
+            raise ValueError(f"not an exported policy: format {data.get('format')!r}, expected {FORMAT!r}")
+        obs = data.get("observation")
+        if not isinstance(obs, Mapping):
+            raise ValueError("missing 'observation'")
+        self.obs_dim = int(obs["dim"])
+        self._mean = _array(obs, "mean", "observation", 1)
+        var = _array(obs, "var", "observation", 1)
+        eps = float(obs.get("epsilon", 0.0))
+        if self._mean.shape != (self.obs_dim,) or var.shape != (self.obs_dim,) or np.any(var + eps <= 0):
+            raise ValueError(f"observation: mean and var must have {self.obs_dim} entries and var + epsilon > 0")
+        self._scale = np.sqrt(var + eps)
+        self._clip: Optional[float] = None if obs.get("clip") is None else float(obs["clip"])
+        self._layers: List[Tuple[Array, Array, str]] = []
+        width = self.obs_dim
+        for k, layer in enumerate(data.get("layers") or []):
+            w = _array(layer, "weight", f"layers[{k}]", 2)
+            b = _array(layer, "bias", f"layers[{k}]", 1)
+            act = layer.get("activation")
+            if act not in ACTIVATIONS:
+                raise ValueError(f"layers[{k}].activation = {act!r}; allowed: {list(ACTIVATIONS)}")
+            if w.shape != (b.size, width):
+                raise ValueError(f"layers[{k}]: weight shape {w.shape}, expected ({b.size}, {width})")
+            self._layers.append((w, b, act))
+            width = b.size
+        if not self._layers:
+            raise ValueError("the policy has no layers")
+        action = data.get("action") or {}
+        self.act_dim = int(action.get("dim", width))
+        self._low = _array(action, "low", "action", 1)
+        self._high = _array(action, "high", "action", 1)
+        if width != self.act_dim or self._low.shape != (width,) or self._high.shape != (width,):
+            raise ValueError(f"the last layer gives {width} outputs; action.dim/low/high say {self.act_dim}")
+        self.env_kwargs: Dict[str, Any] = dict(data.get("env_kwargs") or {})
+        self.source: Dict[str, Any] = dict(data.get("source") or {})
+
+    def normalize(self, obs: npt.ArrayLike) -> Array:
+        """The frozen VecNormalize: clip((obs − mean) / sqrt(var + ε), −clip, clip)."""
+        x = (np.asarray(obs, dtype=np.float64) - self._mean) / self._scale
+        return x if self._clip is None else np.clip(x, -self._clip, self._clip)
+
+    def action(self, obs: npt.ArrayLike) -> Array:
+        """The action for one observation (shape (obs_dim,)) or a batch (n, obs_dim)."""
+        o = np.asarray(obs, dtype=np.float64)
+        if o.shape[-1:] != (self.obs_dim,) or o.ndim not in (1, 2):
+            raise ValueError(f"observation has shape {o.shape}; expected ({self.obs_dim},) or (n, {self.obs_dim})")
+        if not np.all(np.isfinite(o)):
+            raise ValueError("observation has NaN or inf entries")
+        x = self.normalize(o)
+        for w, b, act in self._layers:
+            x = x @ w.T + b
+            if act == "tanh":
+                x = np.tanh(x)
+            elif act == "relu":
+                x = np.maximum(x, 0.0)
+        return np.clip(x, self._low, self._high)
+
+    def predict(
+        self,
+        observation: npt.ArrayLike,
+        state: Any = None,
+        episode_start: Any = None,
+        deterministic: bool = True,
+    ) -> Tuple[npt.NDArray[np.float32], None]:
+        """SB3's ``predict`` signature, so ``ddmr_env.evaluate`` and SB3-style loops take
+        it as a model. Only the deterministic action exists here."""
+        if not deterministic:
+            raise ValueError("an exported policy is deterministic only (its Gaussian's std is not exported)")
+        return self.action(observation).astype(np.float32), None
+
+    def __call__(self, obs: npt.ArrayLike) -> npt.NDArray[np.float32]:
+        return self.predict(obs)[0]
+
+
+def load_policy(path: Union[str, "os.PathLike[str]"]) -> MlpPolicy:
+    """An exported policy from its JSON file, or from a directory holding ``policy.json``."""
+    p = os.fspath(path)
+    if os.path.isdir(p):
+        p = os.path.join(p, "policy.json")
+    if not os.path.exists(p):
+        raise FileNotFoundError(f"no exported policy at {p} (training/export_policy.py writes one)")
+    with open(p) as f:
+        try:
+            data = json.load(f)
+        except json.JSONDecodeError as e:
+            raise ValueError(f"{p}: not JSON ({e})") from None
+    return MlpPolicy(data)

@@ -1,0 +1,161 @@
+"""The shipped policy exported as plain JSON (training/export_policy.py): the NumPy
+runner gives SB3's deterministic actions, the Rust example gives NumPy's, and both fly
+the same episode."""
+
+import copy
+import json
+import os
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import ddmr_env
+from ddmr_env.policy import MlpPolicy, load_policy
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+MODEL_DIR = os.path.join(ROOT, "training", "models", "ppo_gains")
+POLICY = os.path.join(MODEL_DIR, "policy.json")
+sys.path.insert(0, os.path.join(ROOT, "training"))
+
+
+@pytest.fixture(scope="module")
+def pol():
+    return load_policy(POLICY)
+
+
+@pytest.fixture(scope="module")
+def observations(pol):
+    import export_policy
+
+    return export_policy.gather_observations(pol.env_kwargs, 3000, seed=11)
+
+
+def test_the_shipped_export_is_of_the_shipped_model(pol):
+    import hashlib
+
+    with open(os.path.join(MODEL_DIR, "model.zip"), "rb") as f:
+        assert pol.source["sha256"] == hashlib.sha256(f.read()).hexdigest(), "re-run training/export_policy.py"
+    with open(os.path.join(MODEL_DIR, "config.json")) as f:
+        assert pol.env_kwargs == json.load(f)["env_kwargs"]
+    assert (pol.obs_dim, pol.act_dim) == (56, 3)
+
+
+def test_numpy_actions_equal_sb3_deterministic_actions(pol, observations):
+    pytest.importorskip("stable_baselines3")
+    import pickle
+
+    from stable_baselines3 import PPO
+
+    model = PPO.load(os.path.join(MODEL_DIR, "model.zip"), device="cpu")
+    with open(os.path.join(MODEL_DIR, "vecnormalize.pkl"), "rb") as f:
+        vn = pickle.load(f)
+    vn.training = False
+    ref, _ = model.predict(vn.normalize_obs(observations), deterministic=True)
+    mine, _ = pol.predict(observations)
+    assert mine.shape == ref.shape == (len(observations), 3)
+    np.testing.assert_allclose(mine, ref, rtol=0, atol=1e-6)
+    # the observations exercise the policy: varied actions, some at the box's bounds,
+    # and normalised inputs that reach VecNormalize's clip
+    assert np.ptp(ref, axis=0).min() > 0.1
+    assert np.abs(pol.normalize(observations)).max() == pytest.approx(10.0)
+    # one observation at a time, as evaluate() calls it
+    for o, r in zip(observations[:50], ref[:50]):
+        np.testing.assert_allclose(pol(o), r, rtol=0, atol=1e-6)
+
+
+def test_re_export_reproduces_the_committed_file(tmp_path):
+    pytest.importorskip("stable_baselines3")
+    import export_policy
+
+    out = tmp_path / "policy.json"
+    data = export_policy.export(os.path.join(MODEL_DIR, "model.zip"), str(out))
+    with open(POLICY) as f:
+        committed = json.load(f)
+    for key in ("format", "env_kwargs", "observation", "layers", "action"):
+        assert data[key] == committed[key], key
+    assert data["source"]["sha256"] == committed["source"]["sha256"]
+
+
+def test_evaluate_runs_the_exported_policy(pol):
+    r = ddmr_env.evaluate(pol, suite="paper", progress=False, **pol.env_kwargs)
+    env = ddmr_env.DDMRFaultEnv(scenario="paper", **pol.env_kwargs)
+    obs, _ = env.reset(seed=0)
+    while True:
+        obs, _, term, trunc, _ = env.step(pol(obs))
+        if term or trunc:
+            break
+    assert r["episodes"][0]["score"] == pytest.approx(env.metrics()["score"], rel=1e-12)
+    # it flies better than holding the action at 0 (the tuned gains it was trained around)
+    base = ddmr_env.evaluate(lambda o: np.zeros(3), suite="paper", progress=False, **pol.env_kwargs)
+    assert r["episodes"][0]["rmse_position"] < base["episodes"][0]["rmse_position"]
+
+
+def test_invalid_policies_and_inputs_raise_clear_errors(tmp_path, pol):
+    with pytest.raises(FileNotFoundError, match="export_policy"):
+        load_policy(tmp_path / "nothing.json")
+    with open(POLICY) as f:
+        good = json.load(f)
+    bad = copy.deepcopy(good)
+    bad["format"] = "something-else"
+    with pytest.raises(ValueError, match="format"):
+        MlpPolicy(bad)
+    bad = copy.deepcopy(good)
+    bad["layers"][1]["weight"] = bad["layers"][1]["weight"][:-1]
+    with pytest.raises(ValueError, match=r"layers\[1\]: weight shape"):
+        MlpPolicy(bad)
+    bad = copy.deepcopy(good)
+    bad["layers"][0]["activation"] = "gelu"
+    with pytest.raises(ValueError, match="activation"):
+        MlpPolicy(bad)
+    with pytest.raises(ValueError, match=r"expected \(56,\)"):
+        pol.predict(np.zeros(20))
+    with pytest.raises(ValueError, match="NaN"):
+        pol.predict(np.full(56, np.nan))
+    with pytest.raises(ValueError, match="deterministic"):
+        pol.predict(np.zeros(56), deterministic=False)
+
+
+# --- the Rust example ------------------------------------------------------------------
+def _cargo_example(*args, check=True):
+    if shutil.which("cargo") is None:
+        pytest.skip("cargo not installed")
+    return subprocess.run(
+        ["cargo", "run", "--quiet", "--release", "--example", "policy", "--", *args],
+        cwd=ROOT, capture_output=True, text=True, check=check, timeout=900,
+    )
+
+
+def test_rust_example_actions_equal_numpy(tmp_path, pol, observations):
+    obs = observations[::6]
+    path = tmp_path / "obs.json"
+    path.write_text(json.dumps(obs.astype(np.float64).tolist()))
+    out = _cargo_example("--actions", str(path))
+    rust = np.array(json.loads(out.stdout))
+    np.testing.assert_allclose(rust, pol.action(obs), rtol=0, atol=1e-12)
+
+
+def test_rust_example_flies_the_paper_episode_python_flies(pol):
+    out = _cargo_example("--json")
+    res = json.loads(out.stdout)
+    env = ddmr_env.DDMRFaultEnv(scenario="paper", **pol.env_kwargs)
+    # float64 actions, as Rust computes them (predict() returns float32, as SB3 does)
+    for key, act in (("policy", pol.action), ("zero_action", lambda o: np.zeros(3))):
+        obs, _ = env.reset(seed=0)
+        while True:
+            obs, _, term, trunc, _ = env.step(act(obs))
+            if term or trunc:
+                break
+        m = env.metrics()
+        for k in ("rmse_x", "rmse_y", "rmse_position", "effort", "chattering", "score"):
+            assert res[key][k] == pytest.approx(m[k], rel=1e-9), (key, k)
+    assert res["policy"]["score"] < res["zero_action"]["score"]
+
+
+def test_rust_example_rejects_a_bad_policy_file(tmp_path):
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"format": "nope"}))
+    out = _cargo_example("--policy", str(bad), check=False)
+    assert out.returncode == 1 and "not an exported policy" in out.stderr
