@@ -6,7 +6,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.ddmr-deps
 export VIRTUAL_ENV := $(abspath $(VENV))
 
-.PHONY: demo test rust-test py-test build bench train export-policy paper tune-baselines sweep sweep-smoke leaderboard clean
+.PHONY: demo test rust-test py-test wheel-test build bench train export-policy paper tune-baselines sweep sweep-smoke leaderboard clean
 
 # Python extras the build installs: `test` (SB3 + torch, Ray Tune, Optuna, RLlib, pytest)
 # unless a target needs less; `make demo` only runs the shipped policy, from its exported
@@ -35,7 +35,7 @@ demo: build
 	$(PY) -m ddmr_env.demo --out runs/demo/render
 	$(PY) training/evaluate.py --models training/models/ppo_gains/model.zip --suites paper test ood --out runs/demo
 
-test: build rust-test py-test
+test: build rust-test py-test wheel-test
 
 rust-test:
 	cargo fmt --check
@@ -43,6 +43,17 @@ rust-test:
 
 py-test: build
 	$(PY) -m pytest tests
+
+# The abi3 wheel as a user gets it: built by maturin, installed with only its base
+# dependencies into a fresh venv, smoke-tested from outside the source tree
+# (tests/wheel_smoke.py: gym.make, one episode, evaluate on one suite entry).
+WHEEL_DIR := target/wheel-test
+wheel-test: build
+	rm -rf $(WHEEL_DIR)
+	$(VENV)/bin/maturin build --release --quiet --out $(WHEEL_DIR)/dist
+	python3 -m venv $(WHEEL_DIR)/venv
+	$(WHEEL_DIR)/venv/bin/python -m pip install --quiet $(WHEEL_DIR)/dist/ddmr_env-*-abi3-*.whl
+	cd $(WHEEL_DIR) && venv/bin/python $(abspath tests/wheel_smoke.py)
 
 bench:
 	cargo bench --bench episode
