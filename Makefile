@@ -6,7 +6,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.ddmr-deps
 export VIRTUAL_ENV := $(abspath $(VENV))
 
-.PHONY: demo test rust-test py-test wheel-test build bench train export-policy paper tune-baselines sweep sweep-smoke leaderboard clean
+.PHONY: demo test rust-test py-test wheel-test docs build bench train export-policy paper tune-baselines sweep sweep-smoke leaderboard clean
 
 # Python extras the build installs: `test` (SB3 + torch, Ray Tune, Optuna, RLlib, pytest)
 # unless a target needs less; `make demo` only runs the shipped policy, from its exported
@@ -54,6 +54,13 @@ wheel-test: build
 	python3 -m venv $(WHEEL_DIR)/venv
 	$(WHEEL_DIR)/venv/bin/python -m pip install --quiet $(WHEEL_DIR)/dist/ddmr_env-*-abi3-*.whl
 	cd $(WHEEL_DIR) && venv/bin/python $(abspath tests/wheel_smoke.py)
+
+# The docs site (mkdocs.yml): docs/*.md and the API reference from the docstrings, into
+# site/; --strict makes a broken link or anchor fail the build (tests/test_docs.py runs
+# it in make test).
+docs: EXTRAS := docs
+docs: build
+	$(VENV)/bin/mkdocs build --strict
 
 bench:
 	cargo bench --bench episode

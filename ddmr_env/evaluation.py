@@ -95,7 +95,7 @@ def evaluate(
     progress: bool = True,
     obs_transform: Optional[Callable[[np.ndarray], np.ndarray]] = None,
     record: bool = False,
-    **env_kwargs,
+    **env_kwargs: Any,
 ) -> dict:
     """Runs ``policy`` over every episode of ``suite`` and returns
     ``{"episodes": [...], "aggregate": {...}, "suite": name, "env_kwargs": {...}}``.

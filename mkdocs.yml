@@ -1,0 +1,43 @@
+# The docs site: docs/*.md plus the API reference from the docstrings (mkdocstrings).
+# `make docs` builds it into site/ with --strict, so a broken link or anchor fails.
+site_name: ddmr-env
+site_description: Gymnasium environment for fault-tolerant trajectory tracking of a differential-drive robot, on a Rust core
+docs_dir: docs
+site_dir: site
+theme:
+  name: readthedocs
+nav:
+  - Home: README.md
+  - The model: model.md
+  - The environment: env.md
+  - API reference: api.md
+markdown_extensions:
+  - tables
+  - admonition
+  - toc:
+      permalink: true
+  - pymdownx.superfences
+plugins:
+  - search
+  - mkdocstrings:
+      default_handler: python
+      handlers:
+        python:
+          paths: [.]
+          options:
+            docstring_style: google
+            show_source: false
+            show_root_heading: true
+            show_root_full_path: true
+            heading_level: 2
+            members_order: source
+            filters: ["!^_"]
+            merge_init_into_class: true
+validation:
+  omitted_files: warn
+  absolute_links: warn
+  unrecognized_links: warn
+  anchors: warn
+  links:
+    not_found: warn
+    anchors: warn

@@ -1,0 +1,52 @@
+"""The docs site (mkdocs.yml: docs/ plus the API reference from the docstrings) builds
+with --strict, and --strict does fail on a broken link or anchor."""
+
+import os
+import shutil
+import subprocess
+import sys
+
+import pytest
+
+yaml = pytest.importorskip("yaml")
+pytest.importorskip("mkdocs")
+pytest.importorskip("mkdocstrings")
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def _build(config, site):
+    return subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "-f", str(config), "-d", str(site)],
+                          capture_output=True, text=True, timeout=300)
+
+
+def _config(tmp_path, docs_dir):
+    with open(os.path.join(ROOT, "mkdocs.yml")) as f:
+        cfg = yaml.safe_load(f)
+    cfg["docs_dir"] = str(docs_dir)
+    cfg["plugins"][1]["mkdocstrings"]["handlers"]["python"]["paths"] = [ROOT]
+    path = tmp_path / "mkdocs.yml"
+    path.write_text(yaml.safe_dump(cfg))
+    return path
+
+
+def test_docs_build_strict_with_the_api_reference(tmp_path):
+    out = _build(os.path.join(ROOT, "mkdocs.yml"), tmp_path / "site")
+    assert out.returncode == 0, out.stderr[-3000:]
+    api = (tmp_path / "site" / "api" / "index.html").read_text()
+    for name in ("DDMRFaultEnv", "DDMRFaultVectorEnv", "DDMRVecEnv", "load_policy", "evaluate"):
+        assert name in api, name
+    assert "Fault-tolerant trajectory tracking of a differential-drive mobile robot" in api  # a docstring
+    for page in ("model", "env"):
+        assert (tmp_path / "site" / page / "index.html").exists()
+
+
+@pytest.mark.parametrize("broken", ["[gone](nowhere.md)", "[gone](#no-such-section)"])
+def test_strict_build_fails_on_a_broken_link(tmp_path, broken):
+    docs = tmp_path / "docs"
+    shutil.copytree(os.path.join(ROOT, "docs"), docs)
+    with open(docs / "env.md", "a") as f:
+        f.write(f"\nSee {broken}.\n")
+    out = _build(_config(tmp_path, docs), tmp_path / "site")
+    assert out.returncode != 0
+    assert broken.split("(")[1].rstrip(")") in out.stderr
