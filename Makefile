@@ -6,7 +6,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.ddmr-deps
 export VIRTUAL_ENV := $(abspath $(VENV))
 
-.PHONY: demo test rust-test py-test wheel-test docs build bench train export-policy paper tune-baselines sweep sweep-smoke leaderboard clean
+.PHONY: demo test rust-test py-test typecheck wheel-test docs build bench train export-policy paper tune-baselines sweep sweep-smoke leaderboard clean
 
 # Python extras the build installs: `test` (SB3 + torch, Ray Tune, Optuna, RLlib, pytest)
 # unless a target needs less; `make demo` only runs the shipped policy, from its exported
@@ -35,7 +35,7 @@ demo: build
 	$(PY) -m ddmr_env.demo --out runs/demo/render
 	$(PY) training/evaluate.py --models training/models/ppo_gains/model.zip --suites paper test ood --out runs/demo
 
-test: build rust-test py-test wheel-test
+test: build rust-test py-test typecheck wheel-test
 
 rust-test:
 	cargo fmt --check
@@ -43,6 +43,12 @@ rust-test:
 
 py-test: build
 	$(PY) -m pytest tests
+
+# mypy --strict on the package (config: pyproject.toml [tool.mypy]) and stubtest: the
+# stubs ddmr_env/_core.pyi against the compiled module.
+typecheck: build
+	$(VENV)/bin/mypy
+	$(PY) -m mypy.stubtest ddmr_env._core
 
 # The abi3 wheel as a user gets it: built by maturin, installed with only its base
 # dependencies into a fresh venv, smoke-tested from outside the source tree

@@ -1,16 +1,30 @@
 """Type stubs for the compiled module ``ddmr_env._core`` (src/python/). Keep in step
 with the ``#[pymethods]`` there."""
 
-from typing import Optional
+from typing import Any, Optional, final
 
 import numpy as np
 import numpy.typing as npt
+from typing_extensions import Self
+
+__all__ = [
+    "Sim",
+    "Batch",
+    "preset_json",
+    "sample_scenario_json",
+    "normalize_scenario_json",
+    "scenario_with_overrides",
+    "default_config_json",
+    "normalize_config_json",
+    "__version__",
+    "SCORE",
+]
 
 __version__: str
 #: The episode score's definition: version and scales (position [m], chattering
 #: [N m/s], effort_rate [N² m²], divergence); score = rmse_position/position +
 #: chattering/chattering + (effort/duration)/effort_rate + divergence·diverged.
-SCORE: dict
+SCORE: dict[str, Any]
 
 def preset_json(name: str) -> str:
     """JSON of a preset scenario (`paper`, `nominal`)."""
@@ -30,6 +44,7 @@ def default_config_json() -> str:
 def normalize_config_json(json: str) -> str:
     """Validates a configuration JSON and returns it in canonical form."""
 
+@final
 class Sim:
     """One closed loop (plant, faults, controllers) of the ddmr core.
 
@@ -38,18 +53,18 @@ class Sim:
     `scenario` is "random", "ood", "paper", "nominal" or a scenario JSON object.
     """
 
-    def __init__(self, config_json: str = "{}", scenario: str = "paper") -> None: ...
+    def __new__(cls, config_json: str = "{}", scenario: str = "paper") -> Self: ...
     def set_scenario(self, scenario: str) -> None:
         """Replaces the scenario source used by the next `reset`."""
-    def reset(self, seed: int, initial_state_json: Optional[str] = None) -> tuple[npt.NDArray[np.float32], dict]:
+    def reset(self, seed: int, initial_state_json: Optional[str] = None) -> tuple[npt.NDArray[np.float32], dict[str, Any]]:
         """Starts an episode; returns (observation, info)."""
-    def step(self, action: npt.NDArray[np.float64]) -> tuple[npt.NDArray[np.float32], float, bool, bool, dict]:
+    def step(self, action: npt.NDArray[np.float64]) -> tuple[npt.NDArray[np.float32], float, bool, bool, dict[str, Any]]:
         """One control step: (observation, reward, terminated, truncated, info)."""
-    def run_episode(self, action: list[float]) -> dict:
+    def run_episode(self, action: list[float]) -> dict[str, Any]:
         """Runs to the end of the episode under a constant action; returns the metrics."""
-    def info(self) -> dict:
+    def info(self) -> dict[str, Any]:
         """The info dict of ENV.md for the current state."""
-    def metrics(self) -> dict:
+    def metrics(self) -> dict[str, Any]:
         """Per-episode metrics so far (ENV.md)."""
     def scenario_json(self) -> str:
         """The episode's scenario as JSON (after any random draw)."""
@@ -78,6 +93,7 @@ class Sim:
     def __getstate__(self) -> str: ...
     def __setstate__(self, state: str) -> None: ...
 
+@final
 class Batch:
     """N independent closed loops with autoreset (see `ddmr_env.DDMRFaultVectorEnv`).
 
@@ -85,15 +101,15 @@ class Batch:
           max_episode_steps=None, num_threads=0)
     """
 
-    def __init__(
-        self,
+    def __new__(
+        cls,
         config_json: str,
         scenario: str,
         num_envs: int,
         autoreset_mode: str = "next_step",
         max_episode_steps: Optional[int] = None,
         num_threads: int = 0,
-    ) -> None: ...
+    ) -> Self: ...
     def reset_all(
         self,
         seeds: npt.NDArray[np.uint64],
@@ -124,7 +140,7 @@ class Batch:
         final_info: Optional[npt.NDArray[np.float64]] = None,
     ) -> None:
         """One control step of every env, in place. The GIL is released for N >= 4."""
-    def metrics(self, i: int) -> dict:
+    def metrics(self, i: int) -> dict[str, Any]:
         """Metrics of env `i`'s current episode."""
     def scenario_json(self, i: int) -> str:
         """Env `i`'s current scenario as JSON."""

@@ -5,9 +5,10 @@ Shared by :class:`ddmr_env.DDMRFaultVectorEnv` and :class:`ddmr_env.sb3.DDMRVecE
 from __future__ import annotations
 
 import json
-from typing import Optional, Sequence, Union
+from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
+import numpy.typing as npt
 from gymnasium.utils import seeding
 
 from . import _core
@@ -40,8 +41,8 @@ class BatchEngine:
         num_threads: int,
         full_info: bool,
         scenario: ScenarioLike = "random",
-        **env_kwargs,
-    ):
+        **env_kwargs: Any,
+    ) -> None:
         if not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs={num_envs!r} must be an integer >= 1")
         if max_episode_steps is not None and (not isinstance(max_episode_steps, (int, np.integer)) or max_episode_steps < 1):
@@ -84,14 +85,14 @@ class BatchEngine:
         self.final_info = np.zeros((n, w), np.float64) if rows else None
         self.renderer: Optional[BatchRenderer] = None
         self.next_seeds = np.zeros(n, np.uint64)
-        self.rngs: list = [seeding.np_random(None)[0] for _ in range(n)]
+        self.rngs: List[Any] = [seeding.np_random(None)[0] for _ in range(n)]
         self._primed = False
         # Per env: the fault's (kind, k_R, k_L, onset) of the current / just-ended episode.
-        self.faults: list = [_NO_FAULT] * n
-        self.final_faults: list = [_NO_FAULT] * n
+        self.faults: List[Any] = [_NO_FAULT] * n
+        self.final_faults: List[Any] = [_NO_FAULT] * n
 
     # --- seeding ---------------------------------------------------------------------
-    def seed(self, seed: Union[None, int, Sequence[Optional[int]]]) -> list:
+    def seed(self, seed: Union[None, int, Sequence[Optional[int]]]) -> List[Any]:
         if seed is None or isinstance(seed, (int, np.integer)):
             seeds = [None if seed is None else int(seed) + i for i in range(self.n)]
         else:
@@ -101,7 +102,7 @@ class BatchEngine:
         self.rngs = [seeding.np_random(s)[0] for s in seeds]
         return seeds
 
-    def reset(self, seed=None) -> None:
+    def reset(self, seed: Union[None, int, Sequence[Optional[int]]] = None) -> None:
         if seed is not None:
             self.seed(seed)
             self._primed = False
@@ -121,7 +122,7 @@ class BatchEngine:
                 self.renderer = BatchRenderer(self)
             self.renderer.start_all()
 
-    def step(self, actions) -> np.ndarray:
+    def step(self, actions: npt.ArrayLike) -> npt.NDArray[np.intp]:
         a = np.asarray(actions, dtype=np.float64)
         if a.shape != (self.n, self.act_dim):
             if a.shape == (self.n,) and self.act_dim == 1:
@@ -143,7 +144,7 @@ class BatchEngine:
             self.renderer.after_step(self.reset_flags)
         return done
 
-    def frames(self) -> list:
+    def frames(self) -> List[npt.NDArray[np.uint8]]:
         """One RGB frame per env (``render_mode="rgb_array"``), as the single env draws it."""
         if self.render_mode is None:
             raise ValueError("this vector env was built without render_mode; pass render_mode='rgb_array'")
@@ -151,7 +152,7 @@ class BatchEngine:
             self.renderer = BatchRenderer(self)
         return self.renderer.frames()
 
-    def _fault(self, i: int) -> tuple:
+    def _fault(self, i: int) -> Tuple[Any, ...]:
         kind = self.core.fault_kind(i)
         if kind is None:
             return _NO_FAULT
@@ -159,8 +160,10 @@ class BatchEngine:
         return (kind, float(f["k_R"]), float(f["k_L"]), float(f["onset"]))
 
     # --- info ------------------------------------------------------------------------
-    def info_dict(self, rows: np.ndarray, final: bool = False, with_masks: bool = True) -> dict:
+    def info_dict(self, rows: Optional[npt.NDArray[np.float64]], final: bool = False,
+                  with_masks: bool = True) -> Dict[str, Any]:
         """The single env's info keys as batched arrays (Gymnasium vector style)."""
+        assert rows is not None, "the info rows are kept only with full_info or a render_mode"
         c = _I
         n = rows.shape[0]
         faults = self.final_faults if final else self.faults
@@ -196,8 +199,9 @@ class BatchEngine:
                 out["_" + k] = ones
         return out
 
-    def row_info(self, rows: np.ndarray, i: int, final: bool = False) -> dict:
+    def row_info(self, rows: Optional[npt.NDArray[np.float64]], i: int, final: bool = False) -> Dict[str, Any]:
         """Env i's info as the single env gives it (tuples and nested dicts)."""
+        assert rows is not None, "the info rows are kept only with full_info or a render_mode"
         c = _I
         r = rows[i]
         kind, k_r, k_l, onset = (self.final_faults if final else self.faults)[i]
@@ -219,13 +223,13 @@ class BatchEngine:
         }
 
     # --- pickling --------------------------------------------------------------------
-    def __getstate__(self):
+    def __getstate__(self) -> Dict[str, Any]:
         d = self.__dict__.copy()
         d["core"] = self.core.get_state()
         d["renderer"] = None  # rebuilt at the next reset; a restored batch draws from then on
         return d
 
-    def __setstate__(self, d):
+    def __setstate__(self, d: Dict[str, Any]) -> None:
         state = d.pop("core")
         self.__dict__.update(d)
         self.core = _core.Batch(self.config_json, self.scenario_spec, self.n)

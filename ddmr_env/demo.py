@@ -7,6 +7,8 @@ the episode's metrics.
 
 from __future__ import annotations
 
+from typing import Any, Dict, List, Optional, Sequence, Tuple
+
 import argparse
 import json
 import os
@@ -15,7 +17,7 @@ import gymnasium as gym
 import numpy as np
 
 
-def main(argv=None) -> dict:
+def main(argv: Optional[List[str]] = None) -> Dict[str, Any]:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--out", default="runs/demo")
     p.add_argument("--gain-source", default="nn_tuner", choices=["fixed", "nn_tuner"])
@@ -23,6 +25,7 @@ def main(argv=None) -> dict:
     p.add_argument("--seed", type=int, default=0)
     args = p.parse_args(argv)
     import ddmr_env  # noqa: F401  (registers the env)
+    from ddmr_env.env import DDMRFaultEnv
     from PIL import Image
 
     os.makedirs(args.out, exist_ok=True)
@@ -33,7 +36,7 @@ def main(argv=None) -> dict:
     obs, info = env.reset(seed=args.seed)
     poses, refs = [info["pose"]], [info["ref_pose"]]
     frames = 0
-    frame = None
+    frame: Any = None
     while True:
         obs, r, term, trunc, info = env.step(np.zeros(env.action_space.shape, np.float32))
         poses.append(info["pose"])
@@ -45,8 +48,10 @@ def main(argv=None) -> dict:
         if term or trunc:
             break
     Image.fromarray(frame).save(os.path.join(args.out, "frame_final.png"))
-    m = env.unwrapped.metrics()
-    env.close()
+    base = env.unwrapped
+    assert isinstance(base, DDMRFaultEnv)
+    m = base.metrics()
+    env.close()  # type: ignore[no-untyped-call]  # (gymnasium leaves Env.close unannotated)
 
     import matplotlib
 

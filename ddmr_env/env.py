@@ -3,15 +3,25 @@
 from __future__ import annotations
 
 import sys
-from typing import Any, Optional
+from types import FrameType
+from typing import TYPE_CHECKING, Any, Dict, List, Mapping, Optional, Sequence, Tuple
 
 import gymnasium as gym
 import numpy as np
+import numpy.typing as npt
 from gymnasium import spaces
 
 from . import _core
 from .baselines import BASELINES, resolve_gain_source
 from .scenario import ScenarioLike, resolve_scenario, to_json
+
+if TYPE_CHECKING:
+    from .render import Renderer
+    from .scenario import Scenario
+
+#: Observation and action arrays: float32 vectors (``gym.Env[ObsType, ActType]``).
+ObsType = npt.NDArray[np.float32]
+ActType = npt.NDArray[np.float32]
 
 ACTION_MODES = ("gains", "torques")
 INNER_CONTROLLERS = ("asmc", "smc", "pid")
@@ -22,10 +32,10 @@ REWARD_KEYS = ("w_theta", "w_tau", "tau_ref", "w_delta", "w_rate")
 OBS_CLIP = 10.0
 
 
-def _choice(name: str, value: Any, allowed: tuple) -> str:
+def _choice(name: str, value: Any, allowed: Tuple[str, ...]) -> str:
     if value not in allowed:
         raise ValueError(f"{name}={value!r} is not allowed; choose one of {list(allowed)}")
-    return value
+    return str(value)
 
 
 def _positive(name: str, value: Any) -> float:
@@ -38,7 +48,7 @@ def _positive(name: str, value: Any) -> float:
     return v
 
 
-def _time_limit_around(env: gym.Env) -> Optional[int]:
+def _time_limit_around(env: "gym.Env[Any, Any]") -> Optional[int]:
     """``max_episode_steps`` of the ``TimeLimit`` wrapping ``env``, if the reset being run
     came through one; else None.
 
@@ -49,7 +59,7 @@ def _time_limit_around(env: gym.Env) -> Optional[int]:
     of the env's ``reset``: a few frames up, at most one per wrapper."""
     from gymnasium.wrappers import TimeLimit
 
-    frame = sys._getframe(2)  # the caller of DDMRFaultEnv.reset
+    frame: Optional[FrameType] = sys._getframe(2)  # the caller of DDMRFaultEnv.reset
     for _ in range(_WRAPPER_FRAMES):
         if frame is None:
             break
@@ -83,11 +93,11 @@ def build_config(
     episode_seconds: float = 20.0,
     control_period: float = 0.05,
     physics_dt: float = 0.001,
-    reward_weights: Optional[dict] = None,
+    reward_weights: Optional[Mapping[str, float]] = None,
     divergence_bound: float = 5.0,
     max_torque: float = 10.0,
-    core_config: Optional[dict] = None,
-    fixed_gains: Optional[tuple] = None,
+    core_config: Optional[Mapping[str, Any]] = None,
+    fixed_gains: Optional[Sequence[float]] = None,
     obs_history: int = 0,
     observe_fault: bool = False,
 ) -> str:
@@ -98,7 +108,7 @@ def build_config(
     ``fixed_gains`` (:mod:`ddmr_env.baselines`)."""
     inner = _choice("inner_controller", inner_controller, INNER_CONTROLLERS)
     core_source, gains = resolve_gain_source(gain_source, inner, fixed_gains)
-    cfg: dict = {
+    cfg: Dict[str, Any] = {
         "action_mode": _choice("action_mode", action_mode, ACTION_MODES),
         "inner_controller": inner,
         "gain_source": core_source,
@@ -131,7 +141,7 @@ def build_config(
     return _core.normalize_config_json(to_json(cfg, ""))
 
 
-class DDMRFaultEnv(gym.Env):
+class DDMRFaultEnv(gym.Env[ObsType, ActType]):
     """Fault-tolerant trajectory tracking of a differential-drive mobile robot.
 
     ## Description
@@ -247,7 +257,7 @@ class DDMRFaultEnv(gym.Env):
 
     #: Class defaults; each instance sets ``render_fps`` to 1 / control_period, so a
     #: recorded video plays in real time.
-    metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 20}
+    metadata: Dict[str, Any] = {"render_modes": ["rgb_array", "human"], "render_fps": 20}
 
     def __init__(
         self,
@@ -259,15 +269,15 @@ class DDMRFaultEnv(gym.Env):
         control_period: float = 0.05,
         physics_dt: float = 0.001,
         render_mode: Optional[str] = None,
-        reward_weights: Optional[dict] = None,
+        reward_weights: Optional[Mapping[str, float]] = None,
         divergence_bound: float = 5.0,
         max_torque: float = 10.0,
-        core_config: Optional[dict] = None,
-        fixed_gains: Optional[tuple] = None,
+        core_config: Optional[Mapping[str, Any]] = None,
+        fixed_gains: Optional[Sequence[float]] = None,
         obs_history: int = 0,
         observe_fault: bool = False,
-    ):
-        self._kwargs = dict(
+    ) -> None:
+        self._kwargs: Dict[str, Any] = dict(
             action_mode=action_mode,
             inner_controller=inner_controller,
             gain_source=gain_source,
@@ -310,13 +320,15 @@ class DDMRFaultEnv(gym.Env):
         n = self._sim.observation_dim
         self.observation_space = spaces.Box(-OBS_CLIP, OBS_CLIP, (n,), np.float32)
         self.observation_names = list(self._sim.observation_names)
-        self._renderer = None
-        self._trail: list = []
-        self._ref_path = None
-        self._last_info: dict = {}
+        self._renderer: Optional["Renderer"] = None
+        self._trail: List[Any] = []
+        self._ref_path: Optional[npt.NDArray[np.float64]] = None
+        self._last_info: Dict[str, Any] = {}
 
     # --- Gymnasium API ---------------------------------------------------------------
-    def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
+    def reset(
+        self, *, seed: Optional[int] = None, options: Optional[Dict[str, Any]] = None
+    ) -> Tuple[ObsType, Dict[str, Any]]:
         super().reset(seed=seed)
         if not self._horizon_checked:
             # Warn once if a TimeLimit around this env (gymnasium.make's, or one the user
@@ -362,7 +374,7 @@ class DDMRFaultEnv(gym.Env):
             self.render()
         return obs, info
 
-    def step(self, action):
+    def step(self, action: ActType) -> Tuple[ObsType, float, bool, bool, Dict[str, Any]]:
         a = np.asarray(action, dtype=np.float64)
         if a.shape != (self._action_dim,):
             raise ValueError(
@@ -376,7 +388,7 @@ class DDMRFaultEnv(gym.Env):
             self.render()
         return obs, reward, terminated, truncated, info
 
-    def render(self):
+    def render(self) -> Optional[npt.NDArray[np.uint8]]:  # type: ignore[override]
         if self.render_mode is None:
             gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array' or 'human'")
             return None
@@ -390,43 +402,43 @@ class DDMRFaultEnv(gym.Env):
             return None
         return frame
 
-    def close(self):
+    def close(self) -> None:
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
 
     # --- extras ----------------------------------------------------------------------
-    def metrics(self) -> dict:
-        """Per-episode metrics so far (ENV.md): RMSEs, post-fault RMSE, recovery time,
+    def metrics(self) -> Dict[str, Any]:
+        """Per-episode metrics so far (docs/env.md, docs/model.md "Metrics"): RMSEs, post-fault RMSE, recovery time,
         effort, chattering, return, diverged."""
         return self._sim.metrics()
 
     @property
-    def scenario(self):
+    def scenario(self) -> "Scenario":
         """The current episode's scenario (after the random draw)."""
         from .scenario import Scenario
 
         return Scenario.from_json(self._sim.scenario_json())
 
     @property
-    def core(self):
+    def core(self) -> _core.Sim:
         """The underlying ``ddmr_env._core.Sim``."""
         return self._sim
 
-    def _start_render_episode(self, info):
+    def _start_render_episode(self, info: Dict[str, Any]) -> None:
         from .render import reference_path
 
         self._trail = [info["pose"][:2]]
         self._ref_path = reference_path(self._sim, self.episode_seconds)
 
     # --- pickling / deepcopy ---------------------------------------------------------
-    def __getstate__(self):
+    def __getstate__(self) -> Dict[str, Any]:
         d = self.__dict__.copy()
         d["_renderer"] = None
         d["_sim"] = self._sim.get_state()
         return d
 
-    def __setstate__(self, d):
+    def __setstate__(self, d: Dict[str, Any]) -> None:
         state = d.pop("_sim")
         self.__dict__.update(d)
         self._sim = _core.Sim(self._config_json, self._scenario_spec)

@@ -1,9 +1,9 @@
-"""``ddmr_env.evaluate``: a policy over a frozen suite, with ENV.md's metrics."""
+"""``ddmr_env.evaluate``: a policy over a frozen suite, with the metrics of docs/env.md "Evaluation and statistics"."""
 
 from __future__ import annotations
 
 import math
-from typing import Any, Callable, Dict, List, Optional, Union
+from typing import Any, Callable, Dict, Iterable, List, Optional, Union
 
 import numpy as np
 
@@ -32,12 +32,12 @@ METRICS: Dict[str, bool] = {
 PolicyLike = Union[str, Callable[[np.ndarray], Any], Any]
 
 
-def aggregate(episodes: List[dict], confidence: float = 0.95, seed: int = 0) -> dict:
+def aggregate(episodes: List[Dict[str, Any]], confidence: float = 0.95, seed: int = 0) -> Dict[str, Any]:
     """Per metric over the episodes where it is defined (post-fault metrics need a
     fault): ``mean``, the bootstrap (BCa) ``confidence`` interval ``lo``, ``hi`` of the
     mean (``ddmr_env.stats.mean_ci``), ``ci95`` = (hi − lo) / 2, ``worst`` and ``n``;
     plus ``diverged`` = {count, n}."""
-    agg: dict = {}
+    agg: Dict[str, Any] = {}
     for key, larger_is_worse in METRICS.items():
         vals = np.array([e[key] for e in episodes if e.get(key) is not None and not math.isnan(e[key])], float)
         n = len(vals)
@@ -54,7 +54,7 @@ def aggregate(episodes: List[dict], confidence: float = 0.95, seed: int = 0) -> 
     return agg
 
 
-def paired(result: dict, reference: dict, metric: str = "score", confidence: float = 0.95, seed: int = 0) -> dict:
+def paired(result: Dict[str, Any], reference: Dict[str, Any], metric: str = "score", confidence: float = 0.95, seed: int = 0) -> Dict[str, Any]:
     """Paired difference ``result − reference`` of ``metric`` over the suite entries both
     ran (matched on entry name and seed): mean, bootstrap CI ``lo``/``hi``, wins/losses
     (lower is better), Wilcoxon p-value (``ddmr_env.stats.paired_difference``).
@@ -72,9 +72,12 @@ def paired(result: dict, reference: dict, metric: str = "score", confidence: flo
     return paired_difference(np.array(a), np.array(b), confidence=confidence, seed=seed)
 
 
-def _as_callable(policy: PolicyLike, obs_transform: Optional[Callable]) -> Callable[[np.ndarray], np.ndarray]:
+ObsTransform = Callable[[np.ndarray], np.ndarray]
+
+
+def _as_callable(policy: PolicyLike, obs_transform: Optional[ObsTransform]) -> Callable[[np.ndarray], Any]:
     if hasattr(policy, "predict"):
-        def act(obs):
+        def act(obs: np.ndarray) -> Any:
             o = obs_transform(obs) if obs_transform is not None else obs
             a, _ = policy.predict(o, deterministic=True)
             return a
@@ -96,7 +99,7 @@ def evaluate(
     obs_transform: Optional[Callable[[np.ndarray], np.ndarray]] = None,
     record: bool = False,
     **env_kwargs: Any,
-) -> dict:
+) -> Dict[str, Any]:
     """Runs ``policy`` over every episode of ``suite`` and returns
     ``{"episodes": [...], "aggregate": {...}, "suite": name, "env_kwargs": {...}}``.
 
@@ -132,9 +135,11 @@ def evaluate(
     gain_source = baseline if baseline is not None else "agent"
     act = None if baseline is not None else _as_callable(policy, obs_transform)
     env = DDMRFaultEnv(scenario="paper", gain_source=gain_source, **env_kwargs)
-    zero = np.zeros(env.action_space.shape, np.float64)
+    shape = env.action_space.shape
+    assert shape is not None
+    zero = np.zeros(shape, np.float64)
     episodes, traces = [], []
-    it = entries
+    it: Iterable[Dict[str, Any]] = entries
     if progress:
         from tqdm.auto import tqdm
 
@@ -142,7 +147,9 @@ def evaluate(
         it = tqdm(entries, desc=f"evaluate {label} on {name}", unit="ep", leave=False)
     for e in it:
         obs, info = env.reset(seed=e["seed"], options={"scenario": Scenario.from_dict(e["scenario"])})
-        trace = {k: [info[k]] for k in ("t", "pose", "ref_pose", "errors", "velocity", "gains", "torques")} if record else None
+        trace: Dict[str, List[Any]] = (
+            {k: [info[k]] for k in ("t", "pose", "ref_pose", "errors", "velocity", "gains", "torques")} if record else {}
+        )
         steps = 0
         if baseline is not None and not record:
             m = env.core.run_episode(list(zero))
@@ -150,8 +157,8 @@ def evaluate(
             steps = math.ceil(m["duration"] / env.control_period - 1e-9)
         else:
             while True:
-                a = zero if act is None else np.asarray(act(obs), dtype=np.float64).reshape(env.action_space.shape)
-                obs, r, term, trunc, info = env.step(a)
+                a = zero if act is None else np.asarray(act(obs), dtype=np.float64).reshape(shape)
+                obs, r, term, trunc, info = env.step(a)  # type: ignore[arg-type]  # the env takes float64 too
                 steps += 1
                 if record:
                     for k in trace:

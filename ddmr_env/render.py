@@ -28,7 +28,8 @@ class Renderer:
         self.size = size
         self.margin = margin_m
         self._font = ImageFont.load_default()
-        self._fig = None
+        self._fig: Any = None
+        self._im: Any = None
         self._bounds_ref: Optional[np.ndarray] = None
         self._view: Optional[Tuple[np.ndarray, float]] = None
 
@@ -54,7 +55,7 @@ class Renderer:
         center, scale = self._view
         s = self.size
 
-        def px(x, y):
+        def px(x: float, y: float) -> Tuple[float, float]:
             return (s / 2 + (x - center[0]) * scale, s / 2 - (y - center[1]) * scale)
 
         img = Image.new("RGB", (s, s), BG)
@@ -73,7 +74,7 @@ class Renderer:
         k = max(1.0, 14.0 / (2 * half_l * scale))
         c, sn = math.cos(th), math.sin(th)
 
-        def body(lx, ly):
+        def body(lx: float, ly: float) -> Tuple[float, float]:
             lx, ly = lx * k, ly * k
             return px(x + c * lx - sn * ly, y + sn * lx + c * ly)
 
@@ -98,7 +99,7 @@ class Renderer:
         d.multiline_text((8, 6), text, fill=(0, 0, 0), font=self._font)
         return np.asarray(img, dtype=np.uint8)
 
-    def show(self, frame: np.ndarray, pause: float):
+    def show(self, frame: np.ndarray, pause: float) -> None:
         import matplotlib.pyplot as plt
 
         if self._fig is None:
@@ -111,7 +112,7 @@ class Renderer:
         self._fig.canvas.draw_idle()
         plt.pause(pause)
 
-    def close(self):
+    def close(self) -> None:
         if self._fig is not None:
             import matplotlib.pyplot as plt
 

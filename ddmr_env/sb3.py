@@ -6,11 +6,13 @@ Importing this module needs stable-baselines3 (``pip install ddmr-env[sb3]``).
 from __future__ import annotations
 
 import warnings
-from typing import Any, List, Optional, Sequence
+from typing import Any, Dict, List, Optional, Sequence, Type
 
+import gymnasium as gym
 import numpy as np
+import numpy.typing as npt
 from gymnasium import spaces
-from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices
+from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn
 
 from ._engine import BatchEngine
 from .env import OBS_CLIP
@@ -41,8 +43,8 @@ class DDMRVecEnv(VecEnv):
         max_episode_steps: Optional[int] = None,
         num_threads: int = 1,
         full_info: bool = False,
-        **env_kwargs,
-    ):
+        **env_kwargs: Any,
+    ) -> None:
         self._engine = BatchEngine(num_envs, "same_step", max_episode_steps, num_threads, full_info, **env_kwargs)
         e = self._engine
         obs_space = spaces.Box(-OBS_CLIP, OBS_CLIP, (e.obs_dim,), np.float32)
@@ -54,31 +56,35 @@ class DDMRVecEnv(VecEnv):
         super().__init__(e.n, obs_space, act_space)
         # VecEnv.__init__ set render_modes from render_mode (SB3 shows rgb_array frames
         # in "human" through OpenCV); VecVideoRecorder reads the frame rate here.
-        self.metadata["render_fps"] = 1.0 / e.control_period
+        # (SB3 annotates metadata as dict[str, list[str]], yet reads render_fps from it.)
+        self.metadata["render_fps"] = 1.0 / e.control_period  # type: ignore[assignment]
         self._actions: Optional[np.ndarray] = None
         self._pending_seed: Any = None
         self._episode_returns = np.zeros(e.n)
         self._episode_lengths = np.zeros(e.n, dtype=np.int64)
 
     # --- VecEnv API ------------------------------------------------------------------
-    def reset(self) -> np.ndarray:
+    def reset(self) -> npt.NDArray[np.float32]:
         e = self._engine
         e.reset(self._pending_seed)
         self._pending_seed = None
         self.reset_infos = [{} for _ in range(e.n)]
         self._episode_returns[:] = 0
         self._episode_lengths[:] = 0
-        return e.obs.copy()
+        obs: npt.NDArray[np.float32] = e.obs.copy()
+        return obs
 
     def step_async(self, actions: np.ndarray) -> None:
         self._actions = actions
 
-    def step_wait(self):
+    def step_wait(self) -> VecEnvStepReturn:
         e = self._engine
+        if self._actions is None:
+            raise ValueError("step_wait() before step_async(actions)")
         done_idx = e.step(self._actions)
         dones = e.terminated | e.truncated
         if e.full_info:
-            infos: List[dict] = [e.row_info(e.info, i) for i in range(e.n)]
+            infos: List[Dict[str, Any]] = [e.row_info(e.info, i) for i in range(e.n)]
         else:
             infos = [{} for _ in range(e.n)]
         for i in done_idx:
@@ -119,7 +125,8 @@ class DDMRVecEnv(VecEnv):
             f"DDMRVecEnv cannot set {attr_name!r} on its native sub-envs; build a new DDMRVecEnv"
         )
 
-    def env_method(self, method_name: str, *method_args, indices: VecEnvIndices = None, **method_kwargs) -> List[Any]:
+    def env_method(self, method_name: str, *method_args: Any, indices: VecEnvIndices = None,
+                   **method_kwargs: Any) -> List[Any]:
         idx = self._get_indices(indices)
         if method_name == "metrics":
             return [self._engine.core.metrics(int(i)) for i in idx]
@@ -129,7 +136,8 @@ class DDMRVecEnv(VecEnv):
             f"DDMRVecEnv sub-envs have no method {method_name!r}; available: 'metrics', 'scenario_json'"
         )
 
-    def env_is_wrapped(self, wrapper_class, indices: VecEnvIndices = None) -> List[bool]:
+    def env_is_wrapped(self, wrapper_class: Type[gym.Wrapper[Any, Any, Any, Any]],
+                       indices: VecEnvIndices = None) -> List[bool]:
         return [False for _ in self._get_indices(indices)]
 
     def get_images(self) -> Sequence[Optional[np.ndarray]]:

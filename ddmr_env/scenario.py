@@ -1,4 +1,4 @@
-"""Scenarios: everything about one episode's world (ENV.md "Scenarios").
+"""Scenarios: everything about one episode's world (docs/env.md "Scenarios").
 
 :class:`Scenario` mirrors the Rust ``ddmr::Scenario`` struct field for field; the Rust
 side validates it, so an unknown or out-of-range field raises ``ValueError`` naming it.
@@ -10,7 +10,7 @@ import copy
 import json
 import math
 from dataclasses import dataclass, field
-from typing import Any, Mapping, Optional, Union
+from typing import Any, Dict, Mapping, Optional, Union
 
 from . import _core
 
@@ -77,7 +77,7 @@ class Scenario:
         for k, v in canon.items():
             object.__setattr__(self, k, v)
 
-    def _raw(self) -> dict:
+    def _raw(self) -> Dict[str, Any]:
         return {
             "reference": copy.deepcopy(dict(self.reference)),
             "params": copy.deepcopy(dict(self.params)),
@@ -89,7 +89,7 @@ class Scenario:
         }
 
     # --- conversions -----------------------------------------------------------------
-    def to_dict(self) -> dict:
+    def to_dict(self) -> Dict[str, Any]:
         """A deep copy as plain JSON-able dicts."""
         return self._raw()
 
@@ -112,7 +112,7 @@ class Scenario:
 
     @classmethod
     def preset(cls, name: str) -> "Scenario":
-        """``"paper"`` (MODEL.md exactly) or ``"nominal"`` (paper without the fault)."""
+        """``"paper"`` (docs/model.md exactly) or ``"nominal"`` (paper without the fault)."""
         if name not in PRESETS:
             raise ValueError(f"unknown scenario preset {name!r}; allowed: {list(PRESETS)}")
         return cls.from_json(_core.preset_json(name))

@@ -333,7 +333,8 @@ def performance_profile(
         hit = flat[None, :] <= t[:, None]
     else:
         hit = flat[None, :] >= t[:, None]
-    return hit.mean(axis=1)
+    out: np.ndarray = hit.mean(axis=1)
+    return out
 
 
 def performance_profile_ci(
@@ -352,7 +353,7 @@ def performance_profile_ci(
     t = np.asarray(taus, dtype=float).ravel()
     res = stratified_bootstrap_ci(
         scores,
-        statistic=lambda m: performance_profile(m, t, lower_is_better=lower_is_better),
+        statistic=lambda m: performance_profile(m, list(t), lower_is_better=lower_is_better),
         confidence=confidence,
         n_resamples=n_resamples,
         seed=seed,

@@ -1,4 +1,4 @@
-"""Frozen evaluation suites (ENV.md "Evaluation suites"), shipped as data in
+"""Frozen evaluation suites (docs/env.md "Suites"), shipped as data in
 ``ddmr_env/suites/*.json`` so that a change to the sampler never changes a published
 number. Each entry is ``{"name", "seed", "scenario"}``: ``seed`` is the env's
 ``reset(seed=...)`` (it fixes the NN tuner's weights and the sensor noise), ``scenario``
@@ -18,10 +18,11 @@ from __future__ import annotations
 
 import json
 import os
-from typing import Any, Iterable, List, Mapping, Optional, Union
+from typing import Any, Dict, Iterable, List, Mapping, Optional, Tuple, Union
 
 import gymnasium as gym
 
+from .env import ActType, ObsType
 from .scenario import Scenario
 
 SUITE_DIR = os.path.join(os.path.dirname(__file__), "suites")
@@ -30,7 +31,7 @@ SUITES = ("paper", "test", "validation", "ood")
 SuiteLike = Union[str, Iterable[Mapping[str, Any]]]
 
 
-def load_suite(suite: SuiteLike) -> List[dict]:
+def load_suite(suite: SuiteLike) -> List[Dict[str, Any]]:
     """A suite by name, from a JSON file path, or as given (a list of entries)."""
     if isinstance(suite, str):
         path = suite
@@ -53,12 +54,12 @@ def load_suite(suite: SuiteLike) -> List[dict]:
     return out
 
 
-class SuiteEnv(gym.Wrapper):
+class SuiteEnv(gym.Wrapper[ObsType, ActType, ObsType, ActType]):
     """A ``DDMRFaultEnv`` whose successive resets walk through a suite (entry i uses its
     own scenario and seed), so that SB3's ``EvalCallback(SuiteEnv(...),
     n_eval_episodes=len(suite))`` evaluates exactly that suite every time."""
 
-    def __init__(self, suite: SuiteLike = "validation", **env_kwargs):
+    def __init__(self, suite: SuiteLike = "validation", **env_kwargs: Any) -> None:
         from .env import DDMRFaultEnv
 
         self.entries = load_suite(suite)
@@ -66,7 +67,9 @@ class SuiteEnv(gym.Wrapper):
         super().__init__(DDMRFaultEnv(**env_kwargs))
         self._next = 0
 
-    def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
+    def reset(
+        self, *, seed: Optional[int] = None, options: Optional[Dict[str, Any]] = None
+    ) -> Tuple[ObsType, Dict[str, Any]]:
         e = self.entries[self._next % len(self.entries)]
         self._next += 1
         opts = dict(options or {})
@@ -74,10 +77,10 @@ class SuiteEnv(gym.Wrapper):
         return self.env.reset(seed=e["seed"], options=opts)
 
 
-def suite_summary(entries: List[dict]) -> dict:
+def suite_summary(entries: List[Dict[str, Any]]) -> Dict[str, Any]:
     """Counts of fault kinds and reference kinds (for reports)."""
-    faults: dict = {}
-    refs: dict = {}
+    faults: Dict[str, Any] = {}
+    refs: Dict[str, Any] = {}
     for e in entries:
         f = e["scenario"].get("fault")
         k = "none" if f is None else f["kind"]

@@ -2,19 +2,20 @@
 
 from __future__ import annotations
 
-from typing import Optional
+from typing import Any, Dict, Optional, Sequence, Tuple, Union
 
 import gymnasium as gym
 import numpy as np
+import numpy.typing as npt
 from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from ._engine import BatchEngine
-from .env import OBS_CLIP
+from .env import OBS_CLIP, ActType, ObsType
 
 
-class DDMRFaultVectorEnv(VectorEnv):
+class DDMRFaultVectorEnv(VectorEnv[ObsType, ActType, npt.NDArray[Any]]):
     """N independent ``DDMRFault-v0`` envs, all stepped in one call into the Rust core,
     in parallel across cores for N >= 4 (the GIL is released meanwhile).
 
@@ -47,8 +48,8 @@ class DDMRFaultVectorEnv(VectorEnv):
         max_episode_steps: Optional[int] = None,
         num_threads: int = 0,
         full_info: bool = True,
-        **env_kwargs,
-    ):
+        **env_kwargs: Any,
+    ) -> None:
         modes = {"next_step": AutoresetMode.NEXT_STEP, "same_step": AutoresetMode.SAME_STEP}
         # Also Gymnasium's enum and its string values ("NextStep", "SameStep").
         aliases = {AutoresetMode.NEXT_STEP: "next_step", AutoresetMode.SAME_STEP: "same_step",
@@ -73,7 +74,12 @@ class DDMRFaultVectorEnv(VectorEnv):
         self.observation_names = list(e.core.observation_names)
         self._kwargs = dict(env_kwargs)
 
-    def reset(self, *, seed=None, options: Optional[dict] = None):
+    def reset(
+        self,
+        *,
+        seed: Union[None, int, Sequence[Optional[int]]] = None,
+        options: Optional[Dict[str, Any]] = None,
+    ) -> Tuple[ObsType, Dict[str, Any]]:
         if options:
             raise ValueError(
                 f"DDMRFaultVectorEnv.reset takes no options (got {sorted(options)}); "
@@ -84,10 +90,12 @@ class DDMRFaultVectorEnv(VectorEnv):
         info = e.info_dict(e.info) if e.full_info else {}
         return e.obs.copy(), info
 
-    def step(self, actions):
+    def step(
+        self, actions: ActType
+    ) -> Tuple[ObsType, npt.NDArray[Any], npt.NDArray[Any], npt.NDArray[Any], Dict[str, Any]]:
         e = self._engine
         done = e.step(actions)
-        info: dict = {}
+        info: Dict[str, Any] = {}
         if e.full_info:
             info = e.info_dict(e.info)
         if self.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP and len(done):
@@ -106,7 +114,7 @@ class DDMRFaultVectorEnv(VectorEnv):
                 info["_final_info"] = mask
         return e.obs.copy(), e.reward.copy(), e.terminated.copy(), e.truncated.copy(), info
 
-    def render(self):
+    def render(self) -> Optional[Tuple[Any, ...]]:
         """A tuple of N (512, 512, 3) uint8 frames with ``render_mode="rgb_array"``, else
         None (with a warning), as Gymnasium's vector envs."""
         if self.render_mode is None:
@@ -114,9 +122,9 @@ class DDMRFaultVectorEnv(VectorEnv):
             return None
         return tuple(self._engine.frames())
 
-    def metrics(self, i: int) -> dict:
+    def metrics(self, i: int) -> Dict[str, Any]:
         """Per-episode metrics of env i's current episode."""
         return self._engine.core.metrics(int(i))
 
-    def close_extras(self, **kwargs):
+    def close_extras(self, **kwargs: Any) -> None:
         pass

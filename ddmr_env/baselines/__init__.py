@@ -17,7 +17,7 @@ from __future__ import annotations
 import json
 import os
 from functools import lru_cache
-from typing import Optional, Tuple
+from typing import Any, Dict, Optional, Sequence, Tuple
 
 #: Baseline names accepted by ``gain_source`` and ``ddmr_env.evaluate``.
 BASELINES = ("fixed", "nn_tuner", "tuned", "nn_tuner_tuned")
@@ -28,7 +28,7 @@ TUNED_GAINS_PATH = os.path.join(os.path.dirname(__file__), "tuned_gains.json")
 
 
 @lru_cache(maxsize=None)
-def load_tuned(path: str = TUNED_GAINS_PATH) -> dict:
+def load_tuned(path: str = TUNED_GAINS_PATH) -> Dict[str, Any]:
     """The tuned-gains file: ``{"version", "score_version", "provenance", "controllers":
     {name: {"gains": [Kx, Ky, Ktheta], "validation_score": ..., ...}}}``."""
     if not os.path.exists(path):
@@ -36,7 +36,8 @@ def load_tuned(path: str = TUNED_GAINS_PATH) -> dict:
             f"no tuned gains at {path}: run `python training/tune_baselines.py` to make them"
         )
     with open(path) as f:
-        return json.load(f)
+        data: Dict[str, Any] = json.load(f)
+    return data
 
 
 def tuned_gains(inner_controller: str, path: str = TUNED_GAINS_PATH) -> Tuple[float, float, float]:
@@ -52,7 +53,7 @@ def tuned_gains(inner_controller: str, path: str = TUNED_GAINS_PATH) -> Tuple[fl
 
 
 def resolve_gain_source(
-    gain_source: str, inner_controller: str, fixed_gains: Optional[tuple]
+    gain_source: str, inner_controller: str, fixed_gains: Optional[Sequence[float]]
 ) -> Tuple[str, Optional[Tuple[float, float, float]]]:
     """``(core gain_source, fixed_gains)`` for a public ``gain_source`` name."""
     allowed = ("agent",) + BASELINES
