@@ -20,8 +20,8 @@ class DDMRFaultVectorEnv(VectorEnv[ObsType, ActType, npt.NDArray[Any]]):
     in parallel across cores for N >= 4 (the GIL is released meanwhile).
 
     ``gymnasium.make_vec("DDMRFault-v0", num_envs=N, vectorization_mode="vector_entry_point",
-    **env_kwargs)`` builds it; it accepts every ``DDMRFaultEnv`` kwarg (except rendering)
-    plus:
+    **env_kwargs)`` builds it; it accepts every ``DDMRFaultEnv`` kwarg (``render_mode`` only
+    None or ``"rgb_array"``) plus:
 
     * ``autoreset_mode``: ``"next_step"`` (Gymnasium's default: the step after an episode
       ends returns the reset observation with reward 0) or ``"same_step"`` (the reset
