@@ -231,7 +231,8 @@ class DDMRFaultEnv(gym.Env[ObsType, ActType]):
     Terminated (``info["diverged"] = True``) when the position error exceeds
     ``divergence_bound`` [m] or the state turns non-finite (the observation stays
     finite). Truncated at ``episode_seconds`` (the registered TimeLimit is 400 steps:
-    for longer episodes pass ``max_episode_steps`` to ``gymnasium.make``).
+    for longer episodes pass ``max_episode_steps`` to ``gymnasium.make``; the env warns
+    at its first reset when a TimeLimit around it is shorter than the episode).
 
     ## Arguments
 
@@ -252,7 +253,9 @@ class DDMRFaultEnv(gym.Env[ObsType, ActType]):
 
     * v0: initial release. Since 0.2: measurement low-pass filter (default on for noisy
       sensors), torque-rate reward term, ``saturation`` and ``score`` metrics,
-      ``gain_source`` "tuned" / "nn_tuner_tuned", ``fixed_gains``.
+      ``gain_source`` "tuned" / "nn_tuner_tuned", ``fixed_gains``. Then:
+      ``metadata["render_fps"]`` = 1 / ``control_period`` (was 20 whatever the period),
+      the TimeLimit warning fires.
     """
 
     #: Class defaults; each instance sets ``render_fps`` to 1 / control_period, so a
