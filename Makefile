@@ -52,7 +52,9 @@ typecheck: build
 
 # The abi3 wheel as a user gets it: built by maturin, installed with only its base
 # dependencies into a fresh venv, smoke-tested from outside the source tree
-# (tests/wheel_smoke.py: gym.make, one episode, evaluate on one suite entry).
+# (tests/wheel_smoke.py: gym.make, one episode, evaluate on one suite entry); then, with
+# moviepy added, Gymnasium's vector RecordVideo over the native vector env
+# (tests/wheel_video_smoke.py: the fresh venv has the newest gymnasium, which has it).
 WHEEL_DIR := target/wheel-test
 wheel-test: build
 	rm -rf $(WHEEL_DIR)
@@ -60,6 +62,8 @@ wheel-test: build
 	python3 -m venv $(WHEEL_DIR)/venv
 	$(WHEEL_DIR)/venv/bin/python -m pip install --quiet $(WHEEL_DIR)/dist/ddmr_env-*-abi3-*.whl
 	cd $(WHEEL_DIR) && venv/bin/python $(abspath tests/wheel_smoke.py)
+	$(WHEEL_DIR)/venv/bin/python -m pip install --quiet "moviepy>=1.0"
+	cd $(WHEEL_DIR) && venv/bin/python $(abspath tests/wheel_video_smoke.py)
 
 # The docs site (mkdocs.yml): docs/*.md and the API reference from the docstrings, into
 # site/; --strict makes a broken link or anchor fail the build (tests/test_docs.py runs
