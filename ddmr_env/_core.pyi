@@ -27,10 +27,11 @@ __version__: str
 SCORE: dict[str, Any]
 
 def preset_json(name: str) -> str:
-    """JSON of a preset scenario (`paper`, `nominal`)."""
+    """JSON of a preset scenario (`paper`, `nominal`, `paper_torque_loe`)."""
 
 def sample_scenario_json(kind: str, seed: int) -> str:
-    """JSON of one draw of the `random` or `ood` sampler for `seed` (what `reset(seed)` uses)."""
+    """JSON of one draw of a sampler (`random`, `ood`, `broad`, `torque`) for `seed` (what
+    `reset(seed)` uses)."""
 
 def normalize_scenario_json(json: str) -> str:
     """Parses, validates and re-serialises a scenario JSON (canonical form)."""
@@ -89,7 +90,12 @@ class Sim:
     def scenario_spec(self) -> str: ...
     def get_state(self) -> str:
         """Everything, as JSON: restoring it continues the same trajectory bitwise."""
-    def set_state(self, state: str) -> None: ...
+    def set_state(self, state: str) -> None:
+        """Replaces this simulation by one saved with `get_state`."""
+    @staticmethod
+    def from_state(state: str) -> "Sim":
+        """A simulation restored from `get_state` (what unpickling calls)."""
+    def __reduce__(self) -> tuple: ...
     def __getstate__(self) -> str: ...
     def __setstate__(self, state: str) -> None: ...
 
@@ -145,7 +151,7 @@ class Batch:
     def scenario_json(self, i: int) -> str:
         """Env `i`'s current scenario as JSON."""
     def fault_kind(self, i: int) -> Optional[str]:
-        """Fault kind (or None) and stuck wheel of env `i`'s scenario."""
+        """Fault kind of env `i`'s scenario (None without a fault)."""
     @property
     def num_envs(self) -> int: ...
     @property
@@ -164,3 +170,7 @@ class Batch:
     def autoreset_mode(self) -> str: ...
     def get_state(self) -> str: ...
     def set_state(self, state: str) -> None: ...
+    @staticmethod
+    def from_state(state: str) -> "Batch":
+        """A batch restored from `get_state` (what unpickling calls)."""
+    def __reduce__(self) -> tuple: ...

@@ -53,7 +53,7 @@ class Args:
     (training/export_policy.py) runs in NumPy; so does a ``model.zip`` with a
     ``policy.json`` beside it when stable-baselines3 is not installed"""
     suites: List[str] = field(default_factory=lambda: ["test", "ood", "paper"])
-    """suites to evaluate on: names (paper, test, validation, ood) or suite JSON paths"""
+    """suites to evaluate on: names (paper, test, validation, ood, torque) or suite JSON paths"""
     controllers: List[str] = field(default_factory=lambda: ["asmc", "smc", "pid"])
     """velocity loops (inner_controller) under which the baselines run"""
     baselines: List[str] = field(default_factory=lambda: ["fixed", "tuned", "nn_tuner", "nn_tuner_tuned"])
