@@ -52,14 +52,19 @@ from __future__ import annotations
 import json
 import math
 from dataclasses import dataclass, field
-from typing import Dict, List, Mapping, Optional, Tuple
+from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
+
+from .scenario import ScenarioLike
+
+#: Table 2's angular PID (kp, ki, kd, n) and the paper robot's (R, L, I0).
+Constants = Tuple[Tuple[float, float, float, float], Tuple[float, float, float]]
 
 CONTROLLERS = ("asmc", "smc", "pid")
 GAIN_SOURCES = ("nn_tuner", "fixed")
 #: reading name -> (scenario preset, extra env kwargs)
-READINGS: Dict[str, Tuple[str, dict]] = {
+READINGS: Dict[str, Tuple[str, Dict[str, Any]]] = {
     "kinematic_loe": ("paper", {}),
     "wheel_feedback": ("paper", {"core_config": {"velocity_feedback": "wheels"}}),
     "torque_loe": ("paper_torque_loe", {}),
@@ -99,13 +104,14 @@ class Run:
 
 
 def run(controller: str, gain_source: str, scenario: str, seed: int = 0, episode_seconds: float = 20.0,
-        control_period: float = 0.01, **kwargs) -> Run:
+        control_period: float = 0.01, **kwargs: Any) -> Run:
     """One episode of ``scenario`` (the action is ignored: zeros), sampled every
     ``control_period`` (the physics does not depend on it under a classical gain source)."""
     import gymnasium as gym  # DDMRFault-v0 is registered by the package's __init__
 
     steps = int(round(episode_seconds / control_period))
-    env = gym.make("DDMRFault-v0", scenario=scenario, inner_controller=controller, gain_source=gain_source,
+    # (Any: gymnasium.make returns Env[Any, Any], whose close() is unannotated)
+    env: Any = gym.make("DDMRFault-v0", scenario=scenario, inner_controller=controller, gain_source=gain_source,
                    episode_seconds=episode_seconds, control_period=control_period, max_episode_steps=steps,
                    **kwargs)
     zero = np.zeros(env.action_space.shape, np.float32)
@@ -124,7 +130,7 @@ def run(controller: str, gain_source: str, scenario: str, seed: int = 0, episode
     return Run(m, np.asarray(t), np.asarray(err), np.asarray(v), np.asarray(k, float))
 
 
-def _perr(info: Mapping) -> float:
+def _perr(info: Mapping[str, Any]) -> float:
     p, r = info["pose"], info["ref_pose"]
     return math.hypot(r[0] - p[0], r[1] - p[1])
 
@@ -216,7 +222,7 @@ def judge(cell: Cell, k0: Tuple[float, float, float] = (2.0, 150.0, 5.0)) -> Dic
     return v
 
 
-def evaluate_claims(seed: int = 0, readings=tuple(READINGS), gain_sources=GAIN_SOURCES,
+def evaluate_claims(seed: int = 0, readings: Sequence[str] = tuple(READINGS), gain_sources: Sequence[str] = GAIN_SOURCES,
                     episode_seconds: float = 20.0) -> List[Cell]:
     """Every claim under every reading × gain source: the cells of the claims table."""
     cells = []
@@ -247,7 +253,7 @@ def claims_markdown(cells: List[Cell]) -> str:
 
 
 # --- why the PID diverges under a torque LOE (docs/model.md §12) --------------------------
-def table_constants() -> Tuple[Tuple[float, float, float, float], Tuple[float, float, float]]:
+def table_constants() -> Constants:
     """Table 2's angular PID (kp, ki, kd, n) and the paper robot's (R, L, I0), read from
     the core (its default config and the ``paper`` preset's info)."""
     import gymnasium as gym
@@ -255,7 +261,7 @@ def table_constants() -> Tuple[Tuple[float, float, float, float], Tuple[float, f
     from . import _core
 
     pid = json.loads(_core.default_config_json())["pid"]["angular"]
-    env = gym.make("DDMRFault-v0", scenario="paper")
+    env: Any = gym.make("DDMRFault-v0", scenario="paper")
     _, info = env.reset(seed=0)
     env.close()
     params = json.loads(_core.preset_json("paper"))["params"]
@@ -291,7 +297,7 @@ def heading_cascade_matrix(k: float, gains: Tuple[float, float, float], v_r: flo
 
 
 def heading_cascade_growth(k: float, gains: Tuple[float, float, float], v_r: float,
-                           constants=None) -> complex:
+                           constants: Optional[Constants] = None) -> complex:
     """The eigenvalue of :func:`heading_cascade_matrix` with the largest real part:
     positive real part = the linearised heading loop grows, at |imag| rad/s.
     ``constants``: :func:`table_constants`'s result (read from the core if None)."""
@@ -300,7 +306,7 @@ def heading_cascade_growth(k: float, gains: Tuple[float, float, float], v_r: flo
     return complex(e[np.argmax(e.real)])
 
 
-def inner_loop_poles(k: float, constants=None) -> np.ndarray:
+def inner_loop_poles(k: float, constants: Optional[Constants] = None) -> np.ndarray:
     """Poles of the angular PID loop alone (w tracking a constant w_c; states w, ∫e_w,
     x_f) under a torque LOE ``k``."""
     (kp, ki, kd, n), (r, l, i0) = constants or table_constants()
@@ -312,14 +318,14 @@ def inner_loop_poles(k: float, constants=None) -> np.ndarray:
     return np.linalg.eigvals(a)
 
 
-def heading_error_trace(controller: str, scenario, k0: Optional[Tuple[float, float, float]] = None,
-                        seed: int = 0, episode_seconds: float = 20.0):
+def heading_error_trace(controller: str, scenario: ScenarioLike, k0: Optional[Tuple[float, float, float]] = None,
+                        seed: int = 0, episode_seconds: float = 20.0) -> Tuple[np.ndarray, np.ndarray, Dict[str, Any]]:
     """(t, θ_e, metrics) of one fixed-gain episode at 10 ms samples; ``k0`` overrides K0."""
     import gymnasium as gym
 
-    kw = {} if k0 is None else {"core_config": {"k0": list(k0)}}
+    kw: Dict[str, Any] = {} if k0 is None else {"core_config": {"k0": list(k0)}}
     steps = int(round(episode_seconds / 0.01))
-    env = gym.make("DDMRFault-v0", scenario=scenario, inner_controller=controller, gain_source="fixed",
+    env: Any = gym.make("DDMRFault-v0", scenario=scenario, inner_controller=controller, gain_source="fixed",
                    control_period=0.01, episode_seconds=episode_seconds, max_episode_steps=steps, **kw)
     zero = np.zeros(env.action_space.shape, np.float32)
     _, info = env.reset(seed=seed)
@@ -335,7 +341,7 @@ def heading_error_trace(controller: str, scenario, k0: Optional[Tuple[float, flo
     return np.asarray(t), np.asarray(th), m
 
 
-def pid_divergence_facts(seed: int = 0) -> dict:
+def pid_divergence_facts(seed: int = 0) -> Dict[str, Any]:
     """The numbers behind docs/model.md §12's explanation of the PID's divergence under
     ``paper_torque_loe`` with K0: linear growth rates, the simulated limit cycle, the
     divergence time, and the tuned PID gains for contrast."""
@@ -343,9 +349,9 @@ def pid_divergence_facts(seed: int = 0) -> dict:
 
     const = table_constants()
     k0 = (2.0, 150.0, 5.0)
-    tuned = tuple(tuned_gains("pid"))
+    tuned = tuned_gains("pid")
     v_range = (1.0, math.sqrt(2.0))  # the paper path's v_r = √(1 + cos² t)
-    facts: dict = {"k0": k0, "tuned": tuned, "v_r": v_range, "inner_poles": {}, "growth": {}, "sim": {}}
+    facts: Dict[str, Any] = {"k0": k0, "tuned": tuned, "v_r": v_range, "inner_poles": {}, "growth": {}, "sim": {}}
     for k in (1.0, 0.5, 0.2):
         facts["inner_poles"][k] = inner_loop_poles(k, const)
         for name, g in (("k0", k0), ("tuned", tuned)):
@@ -354,8 +360,9 @@ def pid_divergence_facts(seed: int = 0) -> dict:
         t, th, m = heading_error_trace(c, "nominal", seed=seed)
         facts["sim"][("nominal", c)] = {"max_theta_e_2_6": float(np.max(np.abs(th[(t >= 2) & (t < 6)]))),
                                         "diverged": bool(m["diverged"])}
-    for name, g in (("k0", None), ("tuned", tuned)):
-        t, th, m = heading_error_trace("pid", "paper_torque_loe", k0=g, seed=seed)
+    overrides: Tuple[Tuple[str, Optional[Tuple[float, float, float]]], ...] = (("k0", None), ("tuned", tuned))
+    for name, k0_override in overrides:
+        t, th, m = heading_error_trace("pid", "paper_torque_loe", k0=k0_override, seed=seed)
         late = (t >= 6) & (t < 10)
         facts["sim"][("paper_torque_loe", name)] = {
             "max_theta_e_2_6": float(np.max(np.abs(th[(t >= 2) & (t < 6)]))),
