@@ -6,10 +6,11 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.ddmr-deps
 export VIRTUAL_ENV := $(abspath $(VENV))
 
-.PHONY: demo test rust-test py-test build bench train paper tune-baselines sweep sweep-smoke leaderboard clean
+.PHONY: demo test rust-test py-test typecheck wheel-test docs build bench train export-policy paper tune-baselines sweep sweep-smoke leaderboard clean
 
 # Python extras the build installs: `test` (SB3 + torch, Ray Tune, Optuna, RLlib, pytest)
-# unless a target needs less; `make demo` only runs the shipped policy (`sb3`).
+# unless a target needs less; `make demo` only runs the shipped policy, from its exported
+# policy.json in NumPy (`demo`: the base dependencies, no torch).
 EXTRAS ?= test
 
 # The shipped policy training/models/ppo_gains is seed 2 of the i13_ppo_gains sweep below (the
@@ -29,12 +30,12 @@ build: $(STAMP)
 
 # The main job: the shipped PPO gain scheduler against fixed gains and the NN tuner
 # (under ASMC, SMC, PID) on the paper, test and ood suites, plus a rendered episode.
-demo: EXTRAS := sb3
+demo: EXTRAS := demo
 demo: build
 	$(PY) -m ddmr_env.demo --out runs/demo/render
 	$(PY) training/evaluate.py --models training/models/ppo_gains/model.zip --suites paper test ood --out runs/demo
 
-test: build rust-test py-test
+test: build rust-test py-test typecheck wheel-test
 
 rust-test:
 	cargo fmt --check
@@ -44,11 +45,45 @@ rust-test:
 py-test: build
 	$(PY) -m pytest tests
 
+# mypy --strict on the package (config: pyproject.toml [tool.mypy]) and stubtest: the
+# stubs ddmr_env/_core.pyi against the compiled module.
+typecheck: build
+	$(VENV)/bin/mypy
+	$(PY) -m mypy.stubtest ddmr_env._core
+
+# The abi3 wheel as a user gets it: built by maturin, installed with only its base
+# dependencies into a fresh venv, smoke-tested from outside the source tree
+# (tests/wheel_smoke.py: gym.make, one episode, evaluate on one suite entry); then, with
+# moviepy added, Gymnasium's vector RecordVideo over the native vector env
+# (tests/wheel_video_smoke.py: the fresh venv has the newest gymnasium, which has it).
+WHEEL_DIR := target/wheel-test
+wheel-test: build
+	rm -rf $(WHEEL_DIR)
+	$(VENV)/bin/maturin build --release --quiet --out $(WHEEL_DIR)/dist
+	python3 -m venv $(WHEEL_DIR)/venv
+	$(WHEEL_DIR)/venv/bin/python -m pip install --quiet $(WHEEL_DIR)/dist/ddmr_env-*-abi3-*.whl
+	cd $(WHEEL_DIR) && venv/bin/python $(abspath tests/wheel_smoke.py)
+	$(WHEEL_DIR)/venv/bin/python -m pip install --quiet "moviepy>=1.0"
+	cd $(WHEEL_DIR) && venv/bin/python $(abspath tests/wheel_video_smoke.py)
+
+# The docs site (mkdocs.yml): docs/*.md and the API reference from the docstrings, into
+# site/; --strict makes a broken link or anchor fail the build (tests/test_docs.py runs
+# it in make test).
+docs: EXTRAS := docs
+docs: build
+	$(VENV)/bin/mkdocs build --strict
+
 bench:
 	cargo bench --bench episode
 
 train: build
 	$(PY) training/train.py $(TRAIN_ARGS) --export training/models/ppo_gains
+	$(PY) training/export_policy.py --model training/models/ppo_gains/model.zip
+
+# The shipped model as framework-free JSON (NumPy: ddmr_env.policy; Rust: examples/policy.rs),
+# checked against SB3's deterministic actions.
+export-policy: build
+	$(PY) training/export_policy.py --model training/models/ppo_gains/model.zip
 
 paper: build
 	$(PY) training/reproduce_paper.py --out runs/paper

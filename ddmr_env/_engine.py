@@ -5,13 +5,18 @@ Shared by :class:`ddmr_env.DDMRFaultVectorEnv` and :class:`ddmr_env.sb3.DDMRVecE
 from __future__ import annotations
 
 import json
-from typing import Optional, Sequence, Union
+from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
+import numpy.typing as npt
 from gymnasium.utils import seeding
 
 from . import _core
-from .env import build_config
+from .env import build_config, warn_short_limit
+from .render import BatchRenderer
+
+#: render_mode values of the vector envs: no rendering, or one RGB frame per env.
+RENDER_MODES = (None, "rgb_array")
 from .scenario import ScenarioLike, resolve_scenario
 
 # Columns of the Rust info rows (ddmr::batch::INFO_NAMES).
@@ -36,8 +41,8 @@ class BatchEngine:
         num_threads: int,
         full_info: bool,
         scenario: ScenarioLike = "random",
-        **env_kwargs,
-    ):
+        **env_kwargs: Any,
+    ) -> None:
         if not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs={num_envs!r} must be an integer >= 1")
         if max_episode_steps is not None and (not isinstance(max_episode_steps, (int, np.integer)) or max_episode_steps < 1):
@@ -45,13 +50,24 @@ class BatchEngine:
         if not isinstance(num_threads, (int, np.integer)) or num_threads < 0:
             raise ValueError(f"num_threads={num_threads!r} must be an integer >= 0 (0: all cores)")
         render_mode = env_kwargs.pop("render_mode", None)
-        if render_mode is not None:
-            raise ValueError("the native vector env does not render; use a single env with render_mode")
+        if render_mode not in RENDER_MODES:
+            raise ValueError(f"render_mode={render_mode!r} is not allowed; choose one of {list(RENDER_MODES)}")
+        self.render_mode: Optional[str] = render_mode
         self.config_json = build_config(**env_kwargs)
+        cfg = json.loads(self.config_json)
+        #: Control steps of a whole episode, episode_seconds / control_period.
+        self.horizon_steps = int(round(cfg["episode_seconds"] / cfg["control_period"]))
+        #: Seconds per control step (a video's frame period).
+        self.control_period = float(cfg["control_period"])
+        if max_episode_steps is None:
+            max_episode_steps = self.horizon_steps
+        elif max_episode_steps < self.horizon_steps:
+            warn_short_limit(int(max_episode_steps), self.horizon_steps, "max_episode_steps")
+        self.max_episode_steps = int(max_episode_steps)
         self.scenario_spec = resolve_scenario(scenario)
         self.core = _core.Batch(
             self.config_json, self.scenario_spec, int(num_envs), autoreset_mode,
-            None if max_episode_steps is None else int(max_episode_steps), int(num_threads),
+            self.max_episode_steps, int(num_threads),
         )
         n, d, a = int(num_envs), self.core.observation_dim, self.core.action_dim
         self.n, self.obs_dim, self.act_dim = n, d, a
@@ -63,17 +79,20 @@ class BatchEngine:
         self.terminated = np.zeros(n, bool)
         self.truncated = np.zeros(n, bool)
         self.reset_flags = np.zeros(n, bool)
-        self.info = np.zeros((n, w), np.float64) if full_info else None
-        self.final_info = np.zeros((n, w), np.float64) if full_info else None
+        # The info rows are also what a frame is drawn from.
+        rows = full_info or render_mode is not None
+        self.info = np.zeros((n, w), np.float64) if rows else None
+        self.final_info = np.zeros((n, w), np.float64) if rows else None
+        self.renderer: Optional[BatchRenderer] = None
         self.next_seeds = np.zeros(n, np.uint64)
-        self.rngs: list = [seeding.np_random(None)[0] for _ in range(n)]
+        self.rngs: List[Any] = [seeding.np_random(None)[0] for _ in range(n)]
         self._primed = False
         # Per env: the fault's (kind, k_R, k_L, onset) of the current / just-ended episode.
-        self.faults: list = [_NO_FAULT] * n
-        self.final_faults: list = [_NO_FAULT] * n
+        self.faults: List[Any] = [_NO_FAULT] * n
+        self.final_faults: List[Any] = [_NO_FAULT] * n
 
     # --- seeding ---------------------------------------------------------------------
-    def seed(self, seed: Union[None, int, Sequence[Optional[int]]]) -> list:
+    def seed(self, seed: Union[None, int, Sequence[Optional[int]]]) -> List[Any]:
         if seed is None or isinstance(seed, (int, np.integer)):
             seeds = [None if seed is None else int(seed) + i for i in range(self.n)]
         else:
@@ -83,7 +102,7 @@ class BatchEngine:
         self.rngs = [seeding.np_random(s)[0] for s in seeds]
         return seeds
 
-    def reset(self, seed=None) -> None:
+    def reset(self, seed: Union[None, int, Sequence[Optional[int]]] = None) -> None:
         if seed is not None:
             self.seed(seed)
             self._primed = False
@@ -98,8 +117,12 @@ class BatchEngine:
             self.next_seeds[i] = _core_seed(self.rngs[i])
         self._primed = True
         self.faults = [self._fault(i) for i in range(self.n)]
+        if self.render_mode is not None:
+            if self.renderer is None:
+                self.renderer = BatchRenderer(self)
+            self.renderer.start_all()
 
-    def step(self, actions) -> np.ndarray:
+    def step(self, actions: npt.ArrayLike) -> npt.NDArray[np.intp]:
         a = np.asarray(actions, dtype=np.float64)
         if a.shape != (self.n, self.act_dim):
             if a.shape == (self.n,) and self.act_dim == 1:
@@ -117,9 +140,19 @@ class BatchEngine:
         for i in done:
             self.next_seeds[i] = _core_seed(self.rngs[i])
             self.faults[i] = self._fault(int(i))
+        if self.renderer is not None:
+            self.renderer.after_step(self.reset_flags)
         return done
 
-    def _fault(self, i: int) -> tuple:
+    def frames(self) -> List[npt.NDArray[np.uint8]]:
+        """One RGB frame per env (``render_mode="rgb_array"``), as the single env draws it."""
+        if self.render_mode is None:
+            raise ValueError("this vector env was built without render_mode; pass render_mode='rgb_array'")
+        if self.renderer is None:
+            self.renderer = BatchRenderer(self)
+        return self.renderer.frames()
+
+    def _fault(self, i: int) -> Tuple[Any, ...]:
         kind = self.core.fault_kind(i)
         if kind is None:
             return _NO_FAULT
@@ -127,8 +160,10 @@ class BatchEngine:
         return (kind, float(f["k_R"]), float(f["k_L"]), float(f["onset"]))
 
     # --- info ------------------------------------------------------------------------
-    def info_dict(self, rows: np.ndarray, final: bool = False, with_masks: bool = True) -> dict:
+    def info_dict(self, rows: Optional[npt.NDArray[np.float64]], final: bool = False,
+                  with_masks: bool = True) -> Dict[str, Any]:
         """The single env's info keys as batched arrays (Gymnasium vector style)."""
+        assert rows is not None, "the info rows are kept only with full_info or a render_mode"
         c = _I
         n = rows.shape[0]
         faults = self.final_faults if final else self.faults
@@ -164,8 +199,9 @@ class BatchEngine:
                 out["_" + k] = ones
         return out
 
-    def row_info(self, rows: np.ndarray, i: int, final: bool = False) -> dict:
+    def row_info(self, rows: Optional[npt.NDArray[np.float64]], i: int, final: bool = False) -> Dict[str, Any]:
         """Env i's info as the single env gives it (tuples and nested dicts)."""
+        assert rows is not None, "the info rows are kept only with full_info or a render_mode"
         c = _I
         r = rows[i]
         kind, k_r, k_l, onset = (self.final_faults if final else self.faults)[i]
@@ -187,12 +223,13 @@ class BatchEngine:
         }
 
     # --- pickling --------------------------------------------------------------------
-    def __getstate__(self):
+    def __getstate__(self) -> Dict[str, Any]:
         d = self.__dict__.copy()
         d["core"] = self.core.get_state()
+        d["renderer"] = None  # rebuilt at the next reset; a restored batch draws from then on
         return d
 
-    def __setstate__(self, d):
+    def __setstate__(self, d: Dict[str, Any]) -> None:
         state = d.pop("core")
         self.__dict__.update(d)
         self.core = _core.Batch(self.config_json, self.scenario_spec, self.n)

@@ -2,15 +2,26 @@
 
 from __future__ import annotations
 
-from typing import Any, Optional
+import sys
+from types import FrameType
+from typing import TYPE_CHECKING, Any, Dict, List, Mapping, Optional, Sequence, Tuple
 
 import gymnasium as gym
 import numpy as np
+import numpy.typing as npt
 from gymnasium import spaces
 
 from . import _core
 from .baselines import BASELINES, resolve_gain_source
 from .scenario import ScenarioLike, resolve_scenario, to_json
+
+if TYPE_CHECKING:
+    from .render import Renderer
+    from .scenario import Scenario
+
+#: Observation and action arrays: float32 vectors (``gym.Env[ObsType, ActType]``).
+ObsType = npt.NDArray[np.float32]
+ActType = npt.NDArray[np.float32]
 
 ACTION_MODES = ("gains", "torques")
 INNER_CONTROLLERS = ("asmc", "smc", "pid")
@@ -21,10 +32,10 @@ REWARD_KEYS = ("w_theta", "w_tau", "tau_ref", "w_delta", "w_rate")
 OBS_CLIP = 10.0
 
 
-def _choice(name: str, value: Any, allowed: tuple) -> str:
+def _choice(name: str, value: Any, allowed: Tuple[str, ...]) -> str:
     if value not in allowed:
         raise ValueError(f"{name}={value!r} is not allowed; choose one of {list(allowed)}")
-    return value
+    return str(value)
 
 
 def _positive(name: str, value: Any) -> float:
@@ -37,6 +48,44 @@ def _positive(name: str, value: Any) -> float:
     return v
 
 
+def _time_limit_around(env: "gym.Env[Any, Any]") -> Optional[int]:
+    """``max_episode_steps`` of the ``TimeLimit`` wrapping ``env``, if the reset being run
+    came through one; else None.
+
+    ``gymnasium.make`` leaves the unwrapped env's ``spec.max_episode_steps`` at None and
+    puts the limit (the registered one or the ``max_episode_steps`` it was given) only
+    in the ``TimeLimit`` it wraps around the env, which the env cannot see. But every
+    wrapper's ``reset`` calls the inner one's, so the ``TimeLimit`` is on the call stack
+    of the env's ``reset``: a few frames up, at most one per wrapper."""
+    from gymnasium.wrappers import TimeLimit
+
+    frame: Optional[FrameType] = sys._getframe(2)  # the caller of DDMRFaultEnv.reset
+    for _ in range(_WRAPPER_FRAMES):
+        if frame is None:
+            break
+        obj = frame.f_locals.get("self")
+        if isinstance(obj, TimeLimit) and obj.unwrapped is env:
+            limit = getattr(obj, "_max_episode_steps", None)
+            if limit is None and obj.spec is not None:
+                limit = obj.spec.max_episode_steps
+            return None if limit is None else int(limit)
+        frame = frame.f_back
+    return None
+
+
+#: How far up the stack of a reset ``_time_limit_around`` looks (wrappers stack a
+#: frame or two each: Gymnasium's own make adds four).
+_WRAPPER_FRAMES = 48
+
+
+def warn_short_limit(limit: int, steps: int, where: str) -> None:
+    """The one warning for a step limit that cuts episodes short of the horizon."""
+    gym.logger.warn(
+        f"episode_seconds / control_period = {steps} control steps, but the {where} is {limit}: "
+        f"episodes end after {limit} steps; pass max_episode_steps={steps} for full episodes"
+    )
+
+
 def build_config(
     action_mode: str = "gains",
     inner_controller: str = "asmc",
@@ -44,11 +93,11 @@ def build_config(
     episode_seconds: float = 20.0,
     control_period: float = 0.05,
     physics_dt: float = 0.001,
-    reward_weights: Optional[dict] = None,
+    reward_weights: Optional[Mapping[str, float]] = None,
     divergence_bound: float = 5.0,
     max_torque: float = 10.0,
-    core_config: Optional[dict] = None,
-    fixed_gains: Optional[tuple] = None,
+    core_config: Optional[Mapping[str, Any]] = None,
+    fixed_gains: Optional[Sequence[float]] = None,
     obs_history: int = 0,
     observe_fault: bool = False,
 ) -> str:
@@ -59,7 +108,7 @@ def build_config(
     ``fixed_gains`` (:mod:`ddmr_env.baselines`)."""
     inner = _choice("inner_controller", inner_controller, INNER_CONTROLLERS)
     core_source, gains = resolve_gain_source(gain_source, inner, fixed_gains)
-    cfg: dict = {
+    cfg: Dict[str, Any] = {
         "action_mode": _choice("action_mode", action_mode, ACTION_MODES),
         "inner_controller": inner,
         "gain_source": core_source,
@@ -92,7 +141,7 @@ def build_config(
     return _core.normalize_config_json(to_json(cfg, ""))
 
 
-class DDMRFaultEnv(gym.Env):
+class DDMRFaultEnv(gym.Env[ObsType, ActType]):
     """Fault-tolerant trajectory tracking of a differential-drive mobile robot.
 
     ## Description
@@ -182,7 +231,8 @@ class DDMRFaultEnv(gym.Env):
     Terminated (``info["diverged"] = True``) when the position error exceeds
     ``divergence_bound`` [m] or the state turns non-finite (the observation stays
     finite). Truncated at ``episode_seconds`` (the registered TimeLimit is 400 steps:
-    for longer episodes pass ``max_episode_steps`` to ``gymnasium.make``).
+    for longer episodes pass ``max_episode_steps`` to ``gymnasium.make``; the env warns
+    at its first reset when a TimeLimit around it is shorter than the episode).
 
     ## Arguments
 
@@ -203,10 +253,14 @@ class DDMRFaultEnv(gym.Env):
 
     * v0: initial release. Since 0.2: measurement low-pass filter (default on for noisy
       sensors), torque-rate reward term, ``saturation`` and ``score`` metrics,
-      ``gain_source`` "tuned" / "nn_tuner_tuned", ``fixed_gains``.
+      ``gain_source`` "tuned" / "nn_tuner_tuned", ``fixed_gains``. Then:
+      ``metadata["render_fps"]`` = 1 / ``control_period`` (was 20 whatever the period),
+      the TimeLimit warning fires.
     """
 
-    metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 20}
+    #: Class defaults; each instance sets ``render_fps`` to 1 / control_period, so a
+    #: recorded video plays in real time.
+    metadata: Dict[str, Any] = {"render_modes": ["rgb_array", "human"], "render_fps": 20}
 
     def __init__(
         self,
@@ -218,15 +272,15 @@ class DDMRFaultEnv(gym.Env):
         control_period: float = 0.05,
         physics_dt: float = 0.001,
         render_mode: Optional[str] = None,
-        reward_weights: Optional[dict] = None,
+        reward_weights: Optional[Mapping[str, float]] = None,
         divergence_bound: float = 5.0,
         max_torque: float = 10.0,
-        core_config: Optional[dict] = None,
-        fixed_gains: Optional[tuple] = None,
+        core_config: Optional[Mapping[str, Any]] = None,
+        fixed_gains: Optional[Sequence[float]] = None,
         obs_history: int = 0,
         observe_fault: bool = False,
-    ):
-        self._kwargs = dict(
+    ) -> None:
+        self._kwargs: Dict[str, Any] = dict(
             action_mode=action_mode,
             inner_controller=inner_controller,
             gain_source=gain_source,
@@ -262,31 +316,31 @@ class DDMRFaultEnv(gym.Env):
         self.inner_controller = inner_controller
         self.episode_seconds = float(episode_seconds)
         self.control_period = float(control_period)
+        self.metadata = {**type(self).metadata, "render_fps": 1.0 / self.control_period}
         dim = self._sim.action_dim
         self._action_dim = dim
         self.action_space = spaces.Box(-1.0, 1.0, (dim,), np.float32)
         n = self._sim.observation_dim
         self.observation_space = spaces.Box(-OBS_CLIP, OBS_CLIP, (n,), np.float32)
         self.observation_names = list(self._sim.observation_names)
-        self._renderer = None
-        self._trail: list = []
-        self._ref_path = None
-        self._last_info: dict = {}
+        self._renderer: Optional["Renderer"] = None
+        self._trail: List[Any] = []
+        self._ref_path: Optional[npt.NDArray[np.float64]] = None
+        self._last_info: Dict[str, Any] = {}
 
     # --- Gymnasium API ---------------------------------------------------------------
-    def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
+    def reset(
+        self, *, seed: Optional[int] = None, options: Optional[Dict[str, Any]] = None
+    ) -> Tuple[ObsType, Dict[str, Any]]:
         super().reset(seed=seed)
         if not self._horizon_checked:
-            # gymnasium.make sets self.spec after __init__: warn once if its TimeLimit is
-            # shorter than the episode.
+            # Warn once if a TimeLimit around this env (gymnasium.make's, or one the user
+            # wrapped) ends episodes before episode_seconds.
             self._horizon_checked = True
             steps = self._sim.control_steps_per_episode
-            limit = getattr(self.spec, "max_episode_steps", None) if self.spec is not None else None
+            limit = _time_limit_around(self)
             if limit is not None and limit < steps:
-                gym.logger.warn(
-                    f"episode_seconds / control_period = {steps} control steps, but the TimeLimit is "
-                    f"{limit}: pass max_episode_steps={steps} to gymnasium.make for full episodes"
-                )
+                warn_short_limit(limit, steps, "TimeLimit (max_episode_steps)")
         core_seed = int(self.np_random.integers(0, 2**63 - 1, dtype=np.int64))
         init_json = None
         source = None
@@ -323,7 +377,7 @@ class DDMRFaultEnv(gym.Env):
             self.render()
         return obs, info
 
-    def step(self, action):
+    def step(self, action: ActType) -> Tuple[ObsType, float, bool, bool, Dict[str, Any]]:
         a = np.asarray(action, dtype=np.float64)
         if a.shape != (self._action_dim,):
             raise ValueError(
@@ -337,7 +391,7 @@ class DDMRFaultEnv(gym.Env):
             self.render()
         return obs, reward, terminated, truncated, info
 
-    def render(self):
+    def render(self) -> Optional[npt.NDArray[np.uint8]]:  # type: ignore[override]
         if self.render_mode is None:
             gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array' or 'human'")
             return None
@@ -347,46 +401,47 @@ class DDMRFaultEnv(gym.Env):
             self._renderer = Renderer()
         frame = self._renderer.draw(self)
         if self.render_mode == "human":
-            self._renderer.show(frame, 1.0 / self.metadata["render_fps"])
+            self._renderer.show(frame, self.control_period)
             return None
         return frame
 
-    def close(self):
+    def close(self) -> None:
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
 
     # --- extras ----------------------------------------------------------------------
-    def metrics(self) -> dict:
-        """Per-episode metrics so far (ENV.md): RMSEs, post-fault RMSE, recovery time,
+    def metrics(self) -> Dict[str, Any]:
+        """Per-episode metrics so far (docs/env.md, docs/model.md "Metrics"): RMSEs, post-fault RMSE, recovery time,
         effort, chattering, return, diverged."""
         return self._sim.metrics()
 
     @property
-    def scenario(self):
+    def scenario(self) -> "Scenario":
         """The current episode's scenario (after the random draw)."""
         from .scenario import Scenario
 
         return Scenario.from_json(self._sim.scenario_json())
 
     @property
-    def core(self):
+    def core(self) -> _core.Sim:
         """The underlying ``ddmr_env._core.Sim``."""
         return self._sim
 
-    def _start_render_episode(self, info):
+    def _start_render_episode(self, info: Dict[str, Any]) -> None:
+        from .render import reference_path
+
         self._trail = [info["pose"][:2]]
-        ts = np.arange(0.0, self.episode_seconds + 1e-9, 0.05)
-        self._ref_path = np.array([self._sim.reference_at(float(t))[:2] for t in ts])
+        self._ref_path = reference_path(self._sim, self.episode_seconds)
 
     # --- pickling / deepcopy ---------------------------------------------------------
-    def __getstate__(self):
+    def __getstate__(self) -> Dict[str, Any]:
         d = self.__dict__.copy()
         d["_renderer"] = None
         d["_sim"] = self._sim.get_state()
         return d
 
-    def __setstate__(self, d):
+    def __setstate__(self, d: Dict[str, Any]) -> None:
         state = d.pop("_sim")
         self.__dict__.update(d)
         self._sim = _core.Sim(self._config_json, self._scenario_spec)

@@ -5,11 +5,14 @@ Importing this module needs stable-baselines3 (``pip install ddmr-env[sb3]``).
 
 from __future__ import annotations
 
-from typing import Any, List, Optional, Sequence
+import warnings
+from typing import Any, Dict, List, Optional, Sequence, Type
 
+import gymnasium as gym
 import numpy as np
+import numpy.typing as npt
 from gymnasium import spaces
-from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices
+from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn
 
 from ._engine import BatchEngine
 from .env import OBS_CLIP
@@ -22,7 +25,11 @@ class DDMRVecEnv(VecEnv):
     time-limit end. ``seed(s)`` seeds env i with ``s + i`` for the next ``reset()``.
 
     ``DDMRVecEnv(num_envs, **env_kwargs)`` takes every ``DDMRFaultEnv`` kwarg plus
-    ``max_episode_steps`` (400), ``num_threads`` (1 = serial on the calling thread, the
+    ``max_episode_steps`` (default None: the whole episode, ``round(episode_seconds /
+    control_period)`` steps; a shorter limit warns), ``render_mode`` (None or
+    ``"rgb_array"``: ``get_images()`` gives each env's frame and ``render()`` tiles them,
+    so SB3's ``VecVideoRecorder`` records at ``metadata["render_fps"]`` = 1 /
+    control_period), ``num_threads`` (1 = serial on the calling thread, the
     default: SB3 alternates env steps with policy inference, and at SB3's usual 4-16
     envs a sleeping thread pool's wake-up costs more than parallel stepping saves;
     0 = all cores, for large N) and ``full_info``
@@ -33,45 +40,51 @@ class DDMRVecEnv(VecEnv):
     def __init__(
         self,
         num_envs: int = 1,
-        max_episode_steps: Optional[int] = 400,
+        max_episode_steps: Optional[int] = None,
         num_threads: int = 1,
         full_info: bool = False,
-        **env_kwargs,
-    ):
+        **env_kwargs: Any,
+    ) -> None:
         self._engine = BatchEngine(num_envs, "same_step", max_episode_steps, num_threads, full_info, **env_kwargs)
         e = self._engine
         obs_space = spaces.Box(-OBS_CLIP, OBS_CLIP, (e.obs_dim,), np.float32)
         act_space = spaces.Box(-1.0, 1.0, (e.act_dim,), np.float32)
         # Set before VecEnv.__init__, which queries get_attr("render_mode").
-        self.render_mode = None
+        self.render_mode = e.render_mode
         self.observation_names = list(e.core.observation_names)
-        self._kwargs = dict(env_kwargs, max_episode_steps=max_episode_steps)
+        self._kwargs = dict(env_kwargs, max_episode_steps=e.max_episode_steps, render_mode=e.render_mode)
         super().__init__(e.n, obs_space, act_space)
-        self.metadata = {"render_modes": []}
+        # VecEnv.__init__ set render_modes from render_mode (SB3 shows rgb_array frames
+        # in "human" through OpenCV); VecVideoRecorder reads the frame rate here.
+        # (SB3 annotates metadata as dict[str, list[str]], yet reads render_fps from it.)
+        self.metadata["render_fps"] = 1.0 / e.control_period  # type: ignore[assignment]
         self._actions: Optional[np.ndarray] = None
         self._pending_seed: Any = None
         self._episode_returns = np.zeros(e.n)
         self._episode_lengths = np.zeros(e.n, dtype=np.int64)
 
     # --- VecEnv API ------------------------------------------------------------------
-    def reset(self) -> np.ndarray:
+    def reset(self) -> npt.NDArray[np.float32]:
         e = self._engine
         e.reset(self._pending_seed)
         self._pending_seed = None
         self.reset_infos = [{} for _ in range(e.n)]
         self._episode_returns[:] = 0
         self._episode_lengths[:] = 0
-        return e.obs.copy()
+        obs: npt.NDArray[np.float32] = e.obs.copy()
+        return obs
 
     def step_async(self, actions: np.ndarray) -> None:
         self._actions = actions
 
-    def step_wait(self):
+    def step_wait(self) -> VecEnvStepReturn:
         e = self._engine
+        if self._actions is None:
+            raise ValueError("step_wait() before step_async(actions)")
         done_idx = e.step(self._actions)
         dones = e.terminated | e.truncated
         if e.full_info:
-            infos: List[dict] = [e.row_info(e.info, i) for i in range(e.n)]
+            infos: List[Dict[str, Any]] = [e.row_info(e.info, i) for i in range(e.n)]
         else:
             infos = [{} for _ in range(e.n)]
         for i in done_idx:
@@ -94,11 +107,13 @@ class DDMRVecEnv(VecEnv):
     def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> List[Any]:
         idx = self._get_indices(indices)
         known = {
-            "render_mode": None,
+            "render_mode": self.render_mode,
             "observation_names": self.observation_names,
             "observation_space": self.observation_space,
             "action_space": self.action_space,
         }
+        if attr_name == "metadata":
+            return [self.metadata for _ in idx]
         if attr_name in known:
             return [known[attr_name] for _ in idx]
         if attr_name in self._kwargs:
@@ -110,7 +125,8 @@ class DDMRVecEnv(VecEnv):
             f"DDMRVecEnv cannot set {attr_name!r} on its native sub-envs; build a new DDMRVecEnv"
         )
 
-    def env_method(self, method_name: str, *method_args, indices: VecEnvIndices = None, **method_kwargs) -> List[Any]:
+    def env_method(self, method_name: str, *method_args: Any, indices: VecEnvIndices = None,
+                   **method_kwargs: Any) -> List[Any]:
         idx = self._get_indices(indices)
         if method_name == "metrics":
             return [self._engine.core.metrics(int(i)) for i in idx]
@@ -120,8 +136,17 @@ class DDMRVecEnv(VecEnv):
             f"DDMRVecEnv sub-envs have no method {method_name!r}; available: 'metrics', 'scenario_json'"
         )
 
-    def env_is_wrapped(self, wrapper_class, indices: VecEnvIndices = None) -> List[bool]:
+    def env_is_wrapped(self, wrapper_class: Type[gym.Wrapper[Any, Any, Any, Any]],
+                       indices: VecEnvIndices = None) -> List[bool]:
         return [False for _ in self._get_indices(indices)]
 
-    def get_images(self):
-        return [None for _ in range(self.num_envs)]
+    def get_images(self) -> Sequence[Optional[np.ndarray]]:
+        """Each env's (512, 512, 3) uint8 frame with ``render_mode="rgb_array"``; else
+        None per env (with a warning), as SB3's ``DummyVecEnv``."""
+        if self.render_mode != "rgb_array":
+            warnings.warn(
+                f"the render_mode must be 'rgb_array' to get images, not {self.render_mode!r}; "
+                "pass render_mode='rgb_array' to DDMRVecEnv"
+            )
+            return [None for _ in range(self.num_envs)]
+        return self._engine.frames()

@@ -1,4 +1,4 @@
-"""Scenarios: everything about one episode's world (ENV.md "Scenarios").
+"""Scenarios: everything about one episode's world (docs/env.md "Scenarios").
 
 :class:`Scenario` mirrors the Rust ``ddmr::Scenario`` struct field for field; the Rust
 side validates it, so an unknown or out-of-range field raises ``ValueError`` naming it.
@@ -10,7 +10,7 @@ import copy
 import json
 import math
 from dataclasses import dataclass, field
-from typing import Any, Mapping, Optional, Union
+from typing import Any, Dict, Mapping, Optional, Union
 
 from . import _core
 
@@ -78,7 +78,7 @@ class Scenario:
         for k, v in canon.items():
             object.__setattr__(self, k, v)
 
-    def _raw(self) -> dict:
+    def _raw(self) -> Dict[str, Any]:
         return {
             "reference": copy.deepcopy(dict(self.reference)),
             "params": copy.deepcopy(dict(self.params)),
@@ -90,7 +90,7 @@ class Scenario:
         }
 
     # --- conversions -----------------------------------------------------------------
-    def to_dict(self) -> dict:
+    def to_dict(self) -> Dict[str, Any]:
         """A deep copy as plain JSON-able dicts."""
         return self._raw()
 
