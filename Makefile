@@ -6,7 +6,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.ddmr-deps
 export VIRTUAL_ENV := $(abspath $(VENV))
 
-.PHONY: demo test rust-test py-test typecheck wheel-test docs build bench train export-policy paper tune-baselines sweep sweep-smoke leaderboard clean
+.PHONY: demo test rust-test py-test typecheck lint wheel-test docs build bench train export-policy paper tune-baselines sweep sweep-smoke leaderboard clean
 
 # Python extras the build installs: `test` (SB3 + torch, Ray Tune, Optuna, RLlib, pytest)
 # unless a target needs less; `make demo` only runs the shipped policy, from its exported
@@ -35,7 +35,7 @@ demo: build
 	$(PY) -m ddmr_env.demo --out runs/demo/render
 	$(PY) training/evaluate.py --models training/models/ppo_gains/model.zip --suites paper test ood --out runs/demo
 
-test: build rust-test py-test typecheck wheel-test
+test: build rust-test lint py-test typecheck wheel-test
 
 rust-test:
 	cargo fmt --check
@@ -44,6 +44,11 @@ rust-test:
 
 py-test: build
 	$(PY) -m pytest tests
+
+# ruff (config: pyproject.toml [tool.ruff]): lint, and the format check.
+lint: build
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check .
 
 # mypy --strict on the package (config: pyproject.toml [tool.mypy]) and stubtest: the
 # stubs ddmr_env/_core.pyi against the compiled module.

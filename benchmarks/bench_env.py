@@ -113,8 +113,7 @@ def cpu_model() -> str:
     return platform.processor() or "unknown"
 
 
-def interleaved_rates(fns: dict, items_per_call: int, repeats: int, target_s: float,
-                      warmup_s: float) -> dict:
+def interleaved_rates(fns: dict, items_per_call: int, repeats: int, target_s: float, warmup_s: float) -> dict:
     """Rates (items/s) of several step functions measured in interleaved blocks, so that
     load drift hits them alike: warm each up for ``warmup_s`` (which also calibrates a
     block of about ``target_s``), then ``repeats`` rounds of one timed block per function
@@ -133,7 +132,7 @@ def interleaved_rates(fns: dict, items_per_call: int, repeats: int, target_s: fl
     rates = {name: [] for name in fns}
     names = list(fns)
     for rep in range(repeats):
-        for name in (names if rep % 2 == 0 else names[::-1]):
+        for name in names if rep % 2 == 0 else names[::-1]:
             fn, k = fns[name], n_calls[name]
             items = 0
             t = time.perf_counter()
@@ -147,8 +146,14 @@ def interleaved_rates(fns: dict, items_per_call: int, repeats: int, target_s: fl
 def kernel_episode_fn(scenario: str, gain_source: str):
     """A step function for ``interleaved_rates``: one bare-kernel episode
     (``Sim.run_episode``) per call, returning the control steps it simulated."""
-    cfg = json.dumps({"gain_source": gain_source, "episode_seconds": EPISODE_SECONDS,
-                      "physics_dt": PHYSICS_DT, "control_period": CONTROL_PERIOD})
+    cfg = json.dumps(
+        {
+            "gain_source": gain_source,
+            "episode_seconds": EPISODE_SECONDS,
+            "physics_dt": PHYSICS_DT,
+            "control_period": CONTROL_PERIOD,
+        }
+    )
     sim = _core.Sim(cfg, scenario)
     state = {"seed": 10_000}
 
@@ -174,8 +179,14 @@ def med_ratio(a, b) -> float:
 # 1. Rust loop
 # ----------------------------------------------------------------------------------
 def _kernel_sim(gain_source: str, scenario: str):
-    cfg = json.dumps({"gain_source": gain_source, "episode_seconds": EPISODE_SECONDS,
-                      "physics_dt": PHYSICS_DT, "control_period": CONTROL_PERIOD})
+    cfg = json.dumps(
+        {
+            "gain_source": gain_source,
+            "episode_seconds": EPISODE_SECONDS,
+            "physics_dt": PHYSICS_DT,
+            "control_period": CONTROL_PERIOD,
+        }
+    )
     return _core.Sim(cfg, scenario)
 
 
@@ -204,8 +215,9 @@ def bench_rust_kernels(variants: dict, episodes: int, warmup: int) -> dict:
             if ep >= warmup:
                 ns[k].append(x)
                 div[k] += d
-    return {k: {"min": min(v), "median": med(v), "episodes": episodes, "diverged": div[k], "ns": v}
-            for k, v in ns.items()}
+    return {
+        k: {"min": min(v), "median": med(v), "episodes": episodes, "diverged": div[k], "ns": v} for k, v in ns.items()
+    }
 
 
 # ----------------------------------------------------------------------------------
@@ -227,16 +239,21 @@ def bench_pure_python(seconds: float, repeats: int, rust_episodes: int, numpy_st
     for rep in range(repeats):
         if rep % 2:
             rs_ns.append(rust())
-        r = pure_python_loop.run_episode("asmc", seconds, PHYSICS_DT, gain_source="fixed",
-                                         numpy_state=numpy_state)
+        r = pure_python_loop.run_episode("asmc", seconds, PHYSICS_DT, gain_source="fixed", numpy_state=numpy_state)
         py_ns.append(r["wall_seconds"] * 1e9 / r["physics_steps"])
         sps.append(r["physics_steps"] / r["wall_seconds"])
         if rep % 2 == 0:
             rs_ns.append(rust())
-    return {"min": min(py_ns), "median": med(py_ns), "sps": med(sps), "repeats": repeats,
-            "seconds": seconds, "rust_ns": med(rs_ns),
-            "speedup": med([p / r for p, r in zip(py_ns, rs_ns)]),
-            "speedup_min": min(py_ns) / min(rs_ns)}
+    return {
+        "min": min(py_ns),
+        "median": med(py_ns),
+        "sps": med(sps),
+        "repeats": repeats,
+        "seconds": seconds,
+        "rust_ns": med(rs_ns),
+        "speedup": med([p / r for p, r in zip(py_ns, rs_ns)]),
+        "speedup_min": min(py_ns) / min(rs_ns),
+    }
 
 
 # ----------------------------------------------------------------------------------
@@ -280,15 +297,18 @@ def bench_single_env(pairs: int, warmup: int) -> dict:
             f(k)
     res: dict = {f: [] for f in fns}
     for k in range(pairs):
-        order = fns[k % 3:] + fns[:k % 3]
+        order = fns[k % 3 :] + fns[: k % 3]
         for f in order:
             res[f].append(f(k))
     env.close()
     full_us, core_us, kern_us = res[full_episode], res[core_episode], res[kernel_episode]
     return {
-        "full_us": med(full_us), "full_us_min": min(full_us),
-        "core_us": med(core_us), "core_us_min": min(core_us),
-        "kern_us": med(kern_us), "kern_us_min": min(kern_us),
+        "full_us": med(full_us),
+        "full_us_min": min(full_us),
+        "core_us": med(core_us),
+        "core_us_min": min(core_us),
+        "kern_us": med(kern_us),
+        "kern_us_min": min(kern_us),
         "overhead_us": med([f - c for f, c in zip(full_us, core_us)]),
         "overhead_us_minpair": min(full_us) - min(core_us),
         "binding_us": med([c - k for c, k in zip(core_us, kern_us)]),
@@ -309,7 +329,7 @@ def bench_vector(n: int, variants: dict, repeats: int, target_s: float, warmup_s
         venv = ddmr_env.DDMRFaultVectorEnv(n, scenario="random", **kw)
         venv.reset(seed=0)
         actions = np.zeros((n, venv.single_action_space.shape[0]), np.float32)
-        fns[name] = (lambda step, act: (lambda: step(act)))(venv.step, actions)
+        fns[name] = (lambda step, act: lambda: step(act))(venv.step, actions)
         envs.append(venv)
     fns["kernel"] = kernel_episode_fn("random", "agent")  # the bare kernel, same blocks
     r = interleaved_rates(fns, n, repeats, target_s, warmup_s)
@@ -327,7 +347,7 @@ def bench_sync_vs_native(n: int, repeats: int, target_s: float, warmup_s: float)
     for name, venv in (("sync", sync), ("t1", nat1), ("t2", nat2)):
         venv.reset(seed=0)
         actions = np.zeros((n, venv.single_action_space.shape[0]), np.float32)
-        fns[name] = (lambda step, act: (lambda: step(act)))(venv.step, actions)
+        fns[name] = (lambda step, act: lambda: step(act))(venv.step, actions)
     r = interleaved_rates(fns, n, repeats, target_s, warmup_s)
     for venv in (sync, nat1, nat2):
         venv.close()
@@ -471,8 +491,9 @@ def main(argv=None) -> int:
     PPO_STEPS, PPO_REPS = (PPO_KW["n_steps"] * PPO_ENVS, 1) if q else (8 * PPO_KW["n_steps"] * PPO_ENVS, 3)
 
     log("1. Rust kernel ...")
-    kern = bench_rust_kernels({"fixed": ("fixed", "paper"), "nn": ("nn_tuner", "paper"),
-                               "random": ("agent", "random")}, K_EPIS, 2)
+    kern = bench_rust_kernels(
+        {"fixed": ("fixed", "paper"), "nn": ("nn_tuner", "paper"), "random": ("agent", "random")}, K_EPIS, 2
+    )
     k_fixed, k_nn, k_rand = kern["fixed"], kern["nn"], kern["random"]
     log(f"   fixed {k_fixed['median']:.1f} ns, nn {k_nn['median']:.1f} ns, random {k_rand['median']:.1f} ns")
 
@@ -484,24 +505,40 @@ def main(argv=None) -> int:
 
     log("3. single env ...")
     se = bench_single_env(SE_EPIS, 2)
-    log(f"   env.step {se['full_us']:.2f} us, core.step {se['core_us']:.2f} us, kernel {se['kern_us']:.2f} us, "
-        f"overhead {se['overhead_us']:.2f} us")
+    log(
+        f"   env.step {se['full_us']:.2f} us, core.step {se['core_us']:.2f} us, kernel {se['kern_us']:.2f} us, "
+        f"overhead {se['overhead_us']:.2f} us"
+    )
 
     log("4. DDMRFaultVectorEnv ...")
     vec = {}
     for n in (1, 16, 256, 4096):
-        vec[n] = bench_vector(n, {"t1": dict(num_threads=1, full_info=False),
-                                  "t2": dict(num_threads=2, full_info=False)}, V_REPS, V_TARGET, V_WARM)
-        log(f"   N={n:5d}: T=1 {med(vec[n]['t1']):,.0f}, T=2 {med(vec[n]['t2']):,.0f}, "
-            f"kernel {med(vec[n]['kernel']):,.0f} env-steps/s")
-    vec_fi = bench_vector(256, {f"{fi}{t}": dict(num_threads=t, full_info=fi == "fi")
-                                for t in (1, 2) for fi in ("no", "fi")}, V_REPS, V_TARGET, V_WARM)
+        vec[n] = bench_vector(
+            n,
+            {"t1": dict(num_threads=1, full_info=False), "t2": dict(num_threads=2, full_info=False)},
+            V_REPS,
+            V_TARGET,
+            V_WARM,
+        )
+        log(
+            f"   N={n:5d}: T=1 {med(vec[n]['t1']):,.0f}, T=2 {med(vec[n]['t2']):,.0f}, "
+            f"kernel {med(vec[n]['kernel']):,.0f} env-steps/s"
+        )
+    vec_fi = bench_vector(
+        256,
+        {f"{fi}{t}": dict(num_threads=t, full_info=fi == "fi") for t in (1, 2) for fi in ("no", "fi")},
+        V_REPS,
+        V_TARGET,
+        V_WARM,
+    )
     log("   N=256 full_info: " + ", ".join(f"{k} {med(v):,.0f}" for k, v in vec_fi.items()))
 
     log("5. SyncVectorEnv ...")
     sync16 = bench_sync_vs_native(16, V_REPS, V_TARGET, V_WARM)
-    log(f"   N=16: sync {med(sync16['sync']):,.0f}, native T=1 {med(sync16['t1']):,.0f}, "
-        f"T=2 {med(sync16['t2']):,.0f} env-steps/s")
+    log(
+        f"   N=16: sync {med(sync16['sync']):,.0f}, native T=1 {med(sync16['t1']):,.0f}, "
+        f"T=2 {med(sync16['t2']):,.0f} env-steps/s"
+    )
 
     log("6. SB3 PPO ...")
     ppo = bench_ppo(PPO_STEPS, PPO_REPS, args.torch_threads)
@@ -528,9 +565,11 @@ def main(argv=None) -> int:
     import stable_baselines3
     import torch
 
-    versions = (f"Python {platform.python_version()}, numpy {np.__version__}, torch {torch.__version__}, "
-                f"stable-baselines3 {stable_baselines3.__version__}, gymnasium {gym.__version__}, "
-                f"ddmr_env {ddmr_env.__version__}")
+    versions = (
+        f"Python {platform.python_version()}, numpy {np.__version__}, torch {torch.__version__}, "
+        f"stable-baselines3 {stable_baselines3.__version__}, gymnasium {gym.__version__}, "
+        f"ddmr_env {ddmr_env.__version__}"
+    )
     cmd = shlex.join(getattr(sys, "orig_argv", [sys.executable] + sys.argv))
     mode = "quick: `--quick` smoke test, few repeats, short runs" if q else "full"
     # The load average counts this benchmark itself: judge by the other processes and the probe.
@@ -539,27 +578,39 @@ def main(argv=None) -> int:
     lines = []
     lines.append(f"## ddmr_env throughput ({mode})")
     lines.append("")
-    lines.append(f"- Command: `{cmd}` (cwd `{os.getcwd()}`), {time.strftime('%Y-%m-%d %H:%M:%S %Z')}, "
-                 f"whole run {total_s:.0f} s")
-    lines.append(f"- Machine: {cpu_model()}, {ncpu} logical cores ({naff} usable), {platform.system()} "
-                 f"{platform.release()} {platform.machine()}")
+    lines.append(
+        f"- Command: `{cmd}` (cwd `{os.getcwd()}`), {time.strftime('%Y-%m-%d %H:%M:%S %Z')}, whole run {total_s:.0f} s"
+    )
+    lines.append(
+        f"- Machine: {cpu_model()}, {ncpu} logical cores ({naff} usable), {platform.system()} "
+        f"{platform.release()} {platform.machine()}"
+    )
     lines.append(f"- Software: {versions}")
-    lines.append(f"- Load: os.getloadavg() (1/5/15 min) start {load0[0]:.2f}/{load0[1]:.2f}/{load0[2]:.2f}, "
-                 f"end {load1[0]:.2f}/{load1[1]:.2f}/{load1[2]:.2f}; other processes used {others:.2f} of the "
-                 f"{ncpu} cores on average during the run (/proc/stat minus this process); 2 busy GIL-free "
-                 f"threads obtained {probe0:.2f} (start) / {probe1:.2f} (end) cores"
-                 + (" — **machine busy: numbers noisy, 2-thread rows least reliable**" if busy else ""))
-    lines.append(f"- Setup: episode {EPISODE_SECONDS:g} s, RK4 dt = {PHYSICS_DT * 1e3:g} ms, control period "
-                 f"{CONTROL_PERIOD * 1e3:g} ms (= {PHYS_PER_CONTROL} physics steps per env-step / control step); "
-                 "time.perf_counter; warm-ups first; medians of repeats, compared quantities measured in "
-                 "interleaved rounds and their ratios/differences taken per round (median); targets judged on "
-                 "those medians; minima shown for reference.")
-    lines.append(f"- PPO: torch.set_num_threads({args.torch_threads}), `PPO(\"MlpPolicy\", venv, device=\"cpu\", "
-                 "seed=0, " + ", ".join(f"{k}={v}" for k, v in PPO_KW.items())
-                 + f")` for every row, {PPO_ENVS} envs, timed `learn({PPO_STEPS})` × {PPO_REPS} (fresh model each, "
-                 "rows interleaved, after one untimed warm-up rollout each); frames/s = model.num_timesteps / wall.")
-    lines.append("- Bare kernel rate per thread = 1 / (50 × ns per physics step): `Sim.run_episode` on the `random` "
-                 "scenario, timed in blocks interleaved with each vector env's blocks (one thread).")
+    lines.append(
+        f"- Load: os.getloadavg() (1/5/15 min) start {load0[0]:.2f}/{load0[1]:.2f}/{load0[2]:.2f}, "
+        f"end {load1[0]:.2f}/{load1[1]:.2f}/{load1[2]:.2f}; other processes used {others:.2f} of the "
+        f"{ncpu} cores on average during the run (/proc/stat minus this process); 2 busy GIL-free "
+        f"threads obtained {probe0:.2f} (start) / {probe1:.2f} (end) cores"
+        + (" — **machine busy: numbers noisy, 2-thread rows least reliable**" if busy else "")
+    )
+    lines.append(
+        f"- Setup: episode {EPISODE_SECONDS:g} s, RK4 dt = {PHYSICS_DT * 1e3:g} ms, control period "
+        f"{CONTROL_PERIOD * 1e3:g} ms (= {PHYS_PER_CONTROL} physics steps per env-step / control step); "
+        "time.perf_counter; warm-ups first; medians of repeats, compared quantities measured in "
+        "interleaved rounds and their ratios/differences taken per round (median); targets judged on "
+        "those medians; minima shown for reference."
+    )
+    lines.append(
+        f'- PPO: torch.set_num_threads({args.torch_threads}), `PPO("MlpPolicy", venv, device="cpu", '
+        "seed=0, "
+        + ", ".join(f"{k}={v}" for k, v in PPO_KW.items())
+        + f")` for every row, {PPO_ENVS} envs, timed `learn({PPO_STEPS})` × {PPO_REPS} (fresh model each, "
+        "rows interleaved, after one untimed warm-up rollout each); frames/s = model.num_timesteps / wall."
+    )
+    lines.append(
+        "- Bare kernel rate per thread = 1 / (50 × ns per physics step): `Sim.run_episode` on the `random` "
+        "scenario, timed in blocks interleaved with each vector env's blocks (one thread)."
+    )
     lines.append("")
     lines.append("| # | Measurement | Result | Target | Status |")
     lines.append("|---|---|---|---|---|")
@@ -567,81 +618,139 @@ def main(argv=None) -> int:
     def row(num, what, result, target="", st=""):
         lines.append(f"| {num} | {what} | {result} | {target} | {st} |")
 
-    row("1a", f"Rust loop, ASMC, fixed gains K0, 1 ms RK4, paper scenario (`Sim(cfg, \"paper\")` + reset + "
+    row(
+        "1a",
+        f'Rust loop, ASMC, fixed gains K0, 1 ms RK4, paper scenario (`Sim(cfg, "paper")` + reset + '
         f"`run_episode([0,0,0])`, {K_EPIS} × 20 s episodes)",
         f"**{k_fixed['median']:.1f} ns/step** median (min {k_fixed['min']:.1f}); "
         f"{sig(1e9 / k_fixed['median'])} physics steps/s",
-        f"≤ {T_NS_PER_STEP:g} ns/step", status(k_fixed["median"] <= T_NS_PER_STEP))
-    row("1b", "… same, gain_source=nn_tuner",
+        f"≤ {T_NS_PER_STEP:g} ns/step",
+        status(k_fixed["median"] <= T_NS_PER_STEP),
+    )
+    row(
+        "1b",
+        "… same, gain_source=nn_tuner",
         f"**{k_nn['median']:.1f} ns/step** median (min {k_nn['min']:.1f}); "
-        f"{med_ratio(k_nn['ns'], k_fixed['ns']):.2f}× row 1a")
-    row("1c", "… ASMC, agent gains a = 0, `random` scenario (different draw each episode; the vector env's kernel)",
+        f"{med_ratio(k_nn['ns'], k_fixed['ns']):.2f}× row 1a",
+    )
+    row(
+        "1c",
+        "… ASMC, agent gains a = 0, `random` scenario (different draw each episode; the vector env's kernel)",
         f"{k_rand['median']:.1f} ns/step median (min {k_rand['min']:.1f}); "
         f"{med_ratio(k_rand['ns'], k_fixed['ns']):.2f}× row 1a"
-        + (f"; {k_rand['diverged']} of {k_rand['episodes']} episodes diverged early" if k_rand["diverged"] else ""))
-    row("2", f"Pure-Python loop (pure_python_loop.py, ASMC fixed, {py['seconds']:g} s episodes × {py['repeats']}, "
+        + (f"; {k_rand['diverged']} of {k_rand['episodes']} episodes diverged early" if k_rand["diverged"] else ""),
+    )
+    row(
+        "2",
+        f"Pure-Python loop (pure_python_loop.py, ASMC fixed, {py['seconds']:g} s episodes × {py['repeats']}, "
         f"each paired with {PY_RUST} Rust episodes)",
         f"{sig(py['sps'])} physics steps/s, {sig(py['median'])} ns/step (min {sig(py['min'])}); Rust alongside "
         f"{py['rust_ns']:.0f} ns/step; Rust/Python speed-up **{py['speedup']:.0f}×** (min/min {py['speedup_min']:.0f}×)",
-        f"≥ {T_SPEEDUP:g}×", status(py["speedup"] >= T_SPEEDUP))
-    row("2b", f"… the same loop with its RK4 state in a NumPy array (a straightforward NumPy implementation; "
+        f"≥ {T_SPEEDUP:g}×",
+        status(py["speedup"] >= T_SPEEDUP),
+    )
+    row(
+        "2b",
+        f"… the same loop with its RK4 state in a NumPy array (a straightforward NumPy implementation; "
         f"{pyn['seconds']:g} s episodes × {pyn['repeats']})",
         f"{sig(pyn['sps'])} physics steps/s, {sig(pyn['median'])} ns/step (min {sig(pyn['min'])}); Rust alongside "
         f"{pyn['rust_ns']:.0f} ns/step; Rust/Python speed-up **{pyn['speedup']:.0f}×** (min/min {pyn['speedup_min']:.0f}×)",
-        f"≥ {T_SPEEDUP:g}×", status(pyn["speedup"] >= T_SPEEDUP))
-    row("3a", "Single env `gym.make(\"DDMRFault-v0\", scenario=\"paper\", gain_source=\"fixed\")`, "
-        "`env.step(float32 zeros)`",
+        f"≥ {T_SPEEDUP:g}×",
+        status(pyn["speedup"] >= T_SPEEDUP),
+    )
+    row(
+        "3a",
+        'Single env `gym.make("DDMRFault-v0", scenario="paper", gain_source="fixed")`, `env.step(float32 zeros)`',
         f"{sig(1e6 / se['full_us'])} control steps/s ({se['full_us']:.2f} µs/step, min {se['full_us_min']:.2f}); "
-        f"{sig(CONTROL_PERIOD * 1e6 / se['full_us'])} simulated s per wall s")
-    row("3b", "… `env.unwrapped.core.step(float64 array)` alone; bare kernel (`run_episode`/400) alongside",
+        f"{sig(CONTROL_PERIOD * 1e6 / se['full_us'])} simulated s per wall s",
+    )
+    row(
+        "3b",
+        "… `env.unwrapped.core.step(float64 array)` alone; bare kernel (`run_episode`/400) alongside",
         f"core.step {se['core_us']:.2f} µs (min {se['core_us_min']:.2f}); kernel {se['kern_us']:.2f} µs per "
         f"control step (min {se['kern_us_min']:.2f}); binding + obs/reward/info dict = "
-        f"{se['binding_us']:.2f} µs (min−min {se['binding_us_minpair']:.2f})")
-    row("3c", f"… Python overhead of one gym.make step = 3a − 3b (per interleaved 400-step episode, median of "
-        f"{se['pairs']})",
+        f"{se['binding_us']:.2f} µs (min−min {se['binding_us_minpair']:.2f})",
+    )
+    row(
+        "3c",
+        f"… Python overhead of one gym.make step = 3a − 3b (per interleaved 400-step episode, median of {se['pairs']})",
         f"**{se['overhead_us']:.2f} µs** (min−min {se['overhead_us_minpair']:.2f}); whole env.step − kernel = "
         f"{se['total_us']:.2f} µs",
-        f"≤ {T_OVERHEAD_US:g} µs", status(se["overhead_us"] <= T_OVERHEAD_US))
+        f"≤ {T_OVERHEAD_US:g} µs",
+        status(se["overhead_us"] <= T_OVERHEAD_US),
+    )
     for n in (1, 16, 256, 4096):
-        res = (f"T=1: {sig(rate(n, 1))} env-steps/s ({eff(n, 1) * 100:.0f} % of kernel); "
-               f"T=2: {sig(rate(n, 2))} ({eff(n, 2) * 100:.0f} % of kernel per thread); "
-               f"2-vs-1 **{scal(n):.2f}×**; kernel alongside {sig(med(vec[n]['kernel']))}/s per thread")
-        row(f"4 N={n}", f"`DDMRFaultVectorEnv({n}, num_threads=T, full_info=False, scenario=\"random\")`", res)
-    row("4 sc", "… N = 4096: 2-thread scaling", f"**{scal(4096):.2f}×**",
-        f"≥ {T_SCALING:g}×", status(scal(4096) >= T_SCALING))
+        res = (
+            f"T=1: {sig(rate(n, 1))} env-steps/s ({eff(n, 1) * 100:.0f} % of kernel); "
+            f"T=2: {sig(rate(n, 2))} ({eff(n, 2) * 100:.0f} % of kernel per thread); "
+            f"2-vs-1 **{scal(n):.2f}×**; kernel alongside {sig(med(vec[n]['kernel']))}/s per thread"
+        )
+        row(f"4 N={n}", f'`DDMRFaultVectorEnv({n}, num_threads=T, full_info=False, scenario="random")`', res)
+    row(
+        "4 sc",
+        "… N = 4096: 2-thread scaling",
+        f"**{scal(4096):.2f}×**",
+        f"≥ {T_SCALING:g}×",
+        status(scal(4096) >= T_SCALING),
+    )
     e1, e2 = eff(4096, 1), eff(4096, 2)
-    row("4 eff", "… N = 4096: per-thread rate / bare kernel rate (T=1 and T=2; both must pass)",
+    row(
+        "4 eff",
+        "… N = 4096: per-thread rate / bare kernel rate (T=1 and T=2; both must pass)",
         f"**{e1 * 100:.0f} %** (T=1), **{e2 * 100:.0f} %** (T=2)",
-        f"≥ {T_KERNEL_FRAC * 100:.0f} %", status(min(e1, e2) >= T_KERNEL_FRAC))
+        f"≥ {T_KERNEL_FRAC * 100:.0f} %",
+        status(min(e1, e2) >= T_KERNEL_FRAC),
+    )
     parts = []
     for t in (1, 2):
         fi, no = vec_fi[f"fi{t}"], vec_fi[f"no{t}"]
         cost_us = (1 / med(fi) - 1 / med(no)) * 1e6 * 256
-        parts.append(f"T={t}: {sig(med(fi))} env-steps/s vs {sig(med(no))} without = "
-                     f"{med_ratio(fi, no):.2f}× ({cost_us:+.0f} µs per 256-env step)")
-    row("4 info", "… N = 256 with full_info=True (batched info dict every step), interleaved with full_info=False",
-        "; ".join(parts))
+        parts.append(
+            f"T={t}: {sig(med(fi))} env-steps/s vs {sig(med(no))} without = "
+            f"{med_ratio(fi, no):.2f}× ({cost_us:+.0f} µs per 256-env step)"
+        )
+    row(
+        "4 info",
+        "… N = 256 with full_info=True (batched info dict every step), interleaved with full_info=False",
+        "; ".join(parts),
+    )
     s16 = med(sync16["sync"])
-    row("5", "`gym.make_vec(\"DDMRFault-v0\", num_envs=16, vectorization_mode=\"sync\")` (scenario random)",
+    row(
+        "5",
+        '`gym.make_vec("DDMRFault-v0", num_envs=16, vectorization_mode="sync")` (scenario random)',
         f"{sig(s16)} env-steps/s; DDMRFaultVectorEnv(16) alongside: {sig(med(sync16['t1']))} (T=1, "
         f"{med_ratio(sync16['t1'], sync16['sync']):.2f}× sync), {sig(med(sync16['t2']))} (T=2, "
-        f"{med_ratio(sync16['t2'], sync16['sync']):.2f}× sync)")
+        f"{med_ratio(sync16['t2'], sync16['sync']):.2f}× sync)",
+    )
     z = ppo["zero"]
-    row("6a", f"SB3 PPO, zero-cost env (same Box spaces, zeros, 400-step episodes), DummyVecEnv of {PPO_ENVS}",
-        f"{sig(z)} frames/s")
-    row("6b", f"SB3 PPO, DummyVecEnv of {PPO_ENVS} `gym.make(\"DDMRFault-v0\")`",
-        f"{sig(ppo['dummy'])} frames/s ({ppo['ratio_median']['dummy'] * 100:.0f} % of zero-cost)")
-    row("6c", f"SB3 PPO, `DDMRVecEnv({PPO_ENVS}, num_threads=0)` (all cores: the pool's threads sleep "
+    row(
+        "6a",
+        f"SB3 PPO, zero-cost env (same Box spaces, zeros, 400-step episodes), DummyVecEnv of {PPO_ENVS}",
+        f"{sig(z)} frames/s",
+    )
+    row(
+        "6b",
+        f'SB3 PPO, DummyVecEnv of {PPO_ENVS} `gym.make("DDMRFault-v0")`',
+        f"{sig(ppo['dummy'])} frames/s ({ppo['ratio_median']['dummy'] * 100:.0f} % of zero-cost)",
+    )
+    row(
+        "6c",
+        f"SB3 PPO, `DDMRVecEnv({PPO_ENVS}, num_threads=0)` (all cores: the pool's threads sleep "
         "during inference and pay a wake-up each step)",
-        f"{sig(ppo['ddmr_t0'])} frames/s ({ppo['ratio_median']['ddmr_t0'] * 100:.0f} % of zero-cost)")
+        f"{sig(ppo['ddmr_t0'])} frames/s ({ppo['ratio_median']['ddmr_t0'] * 100:.0f} % of zero-cost)",
+    )
     pr = ppo["ratio_median"]["ddmr"]
     per_rep = ", ".join(f"{x * 100:.0f}" for x in ppo["ratios"]["ddmr"])
     krate = med(vec[16]["kernel"] + vec[256]["kernel"])
-    row("6d", f"SB3 PPO, `DDMRVecEnv({PPO_ENVS})` (default num_threads=1: serial on the calling thread) / zero-cost",
+    row(
+        "6d",
+        f"SB3 PPO, `DDMRVecEnv({PPO_ENVS})` (default num_threads=1: serial on the calling thread) / zero-cost",
         f"{sig(ppo['ddmr'])} frames/s = **{pr * 100:.0f} %** of zero-cost (per repeat: {per_rep} %); "
         f"{med_ratio(ppo['fps']['ddmr'], ppo['fps']['dummy']):.2f}× DummyVecEnv; ceiling if the env cost only "
         f"the bare kernel (row 4) on 1 / 2 threads: {100 / (1 + z / krate):.0f} / {100 / (1 + z / (2 * krate)):.0f} %",
-        f"≥ {T_PPO_FRAC * 100:.0f} %", status(pr >= T_PPO_FRAC))
+        f"≥ {T_PPO_FRAC * 100:.0f} %",
+        status(pr >= T_PPO_FRAC),
+    )
 
     text = "\n".join(lines) + "\n"
     print(text)

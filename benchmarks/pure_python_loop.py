@@ -57,12 +57,12 @@ import numpy as np
 # ---------------------------------------------------------------------------------
 MC, MW, R, L, D = 17.0, 0.5, 0.095, 0.24, 0.05
 IC, IM, IW = 0.537, 0.0011, 0.0023
-M = MC + 2.0 * MW                                        # eq. 26
-I = IC + MC * D * D + 2.0 * MW * L * L + 2.0 * IM        # eq. 27
-M0 = M + 2.0 * IW / (R * R)                              # eq. 44
-I0 = I + 2.0 * L * L * IW / (R * R)                      # eq. 44
-MCD = MC * D                                             # coupling coefficient m_c d
-U2_GAIN = L / R                                          # §7: L/R on u2 (not printed 1/R)
+M = MC + 2.0 * MW  # eq. 26
+I = IC + MC * D * D + 2.0 * MW * L * L + 2.0 * IM  # eq. 27
+M0 = M + 2.0 * IW / (R * R)  # eq. 44
+I0 = I + 2.0 * L * L * IW / (R * R)  # eq. 44
+MCD = MC * D  # coupling coefficient m_c d
+U2_GAIN = L / R  # §7: L/R on u2 (not printed 1/R)
 
 # MODEL.md §5: nominal kinematic gains K0 = (Kx, Ky, Kθ)
 K0 = (2.0, 150.0, 5.0)
@@ -75,14 +75,14 @@ DIST_A1, DIST_W1, DIST_A2, DIST_W2 = 0.25, 3.0, 0.75, 2.0
 
 # MODEL.md §6: ASMC / SMC constants
 BETA, K1, K2, EPS, A_RATE, B_RATE, ETA1, ETA2 = 5.0, 0.171, 0.171, 0.05, 0.5, 0.5, 4.0, 4.0
-GAMMA_LO, GAMMA_HI = 17.51 * R, 37.51 * R                # γ ∈ [17.51, 37.51]·R
-ALPHA_LO, ALPHA_HI = 0.57 * R / L, 4.57 * R / L          # α ∈ [0.57, 4.57]·R/L
-GAMMA0 = M0 * R                                          # γ̂(0) = m0 R
-ALPHA0 = I0 * R / L                                      # α̂(0) = I0 R / L
+GAMMA_LO, GAMMA_HI = 17.51 * R, 37.51 * R  # γ ∈ [17.51, 37.51]·R
+ALPHA_LO, ALPHA_HI = 0.57 * R / L, 4.57 * R / L  # α ∈ [0.57, 4.57]·R/L
+GAMMA0 = M0 * R  # γ̂(0) = m0 R
+ALPHA0 = I0 * R / L  # α̂(0) = I0 R / L
 
 # MODEL.md §6: PID (eq. 77, Table 2): (Kp, Ki, Kd, N) per channel
-PID1 = (77.18, 35.64, -0.01, 54.8)     # e_v -> u1
-PID2 = (5.32, 21.86, -0.06, 77.51)     # e_w -> u2
+PID1 = (77.18, 35.64, -0.01, 54.8)  # e_v -> u1
+PID2 = (5.32, 21.86, -0.06, 77.51)  # e_w -> u2
 
 # MODEL.md §8: NN tuner constants
 NN_TS = 0.01
@@ -118,15 +118,15 @@ def reference(t):
     q = 1.0 + c * c
     v_r = math.sqrt(q)
     return (
-        t,                                   # x_r
-        s,                                   # y_r
-        math.atan2(c, 1.0),                  # θ_r = atan2(cos t, 1)
-        v_r,                                 # v_r = √(1 + cos² t)
-        -s / q,                              # w_r = −sin t / (1 + cos² t)
-        -s * c / v_r,                        # v̇_r = −sin t cos t / v_r
-        -c * (3.0 - c * c) / (q * q),        # ẇ_r = −cos t (3 − cos² t) / (1 + cos² t)²
-        1.0,                                 # ẋ_r
-        c,                                   # ẏ_r
+        t,  # x_r
+        s,  # y_r
+        math.atan2(c, 1.0),  # θ_r = atan2(cos t, 1)
+        v_r,  # v_r = √(1 + cos² t)
+        -s / q,  # w_r = −sin t / (1 + cos² t)
+        -s * c / v_r,  # v̇_r = −sin t cos t / v_r
+        -c * (3.0 - c * c) / (q * q),  # ẇ_r = −cos t (3 − cos² t) / (1 + cos² t)²
+        1.0,  # ẋ_r
+        c,  # ẏ_r
     )
 
 
@@ -219,8 +219,7 @@ def closed_loop_rhs(y, ref, dist, gains, kin, controller):
         y_e_dot = -th_dot * x_e - s * dxd + c * dyd
         th_e_dot = w_r - th_dot
         v_c_dot = v_r_dot * cos_the - v_r * sin_the * th_e_dot + kx * x_e_dot
-        w_c_dot = (w_r_dot + v_r_dot * (ky * y_e + kth * sin_the)
-                   + v_r * (ky * y_e_dot + kth * cos_the * th_e_dot))
+        w_c_dot = w_r_dot + v_r_dot * (ky * y_e + kth * sin_the) + v_r * (ky * y_e_dot + kth * cos_the * th_e_dot)
 
         # Eq. 65, 69: PI sliding surfaces and φ.
         s1 = e_v + BETA * iev
@@ -289,8 +288,11 @@ def _rotl32(v, n):
 
 def _chacha_block(key, counter, nonce, double_rounds=4):
     """One ChaCha block (16 u32 words); ChaCha8 = 4 double rounds."""
-    st = [0x61707865, 0x3320646E, 0x79622D32, 0x6B206574] + list(key) + [
-        counter & _MASK32, counter >> 32, nonce & _MASK32, nonce >> 32]
+    st = (
+        [0x61707865, 0x3320646E, 0x79622D32, 0x6B206574]
+        + list(key)
+        + [counter & _MASK32, counter >> 32, nonce & _MASK32, nonce >> 32]
+    )
     x = list(st)
 
     def qr(a, b, c, d):
@@ -361,7 +363,10 @@ class NNTuner:
 
     def __init__(self, seed=0):
         rng = ChaCha8Stream(seed, 1)  # the episode's NN stream (src/rng.rs STREAM_NN)
-        u = lambda: rng.uniform(-NN_INIT, NN_INIT)
+
+        def u():
+            return rng.uniform(-NN_INIT, NN_INIT)
+
         # Draw order as the Rust core: V (row-major), v0, W (row-major), w0.
         self.V = np.array([[u(), u()] for _ in range(NN_HIDDEN)])
         self.v0 = np.array([u() for _ in range(NN_HIDDEN)])
@@ -371,8 +376,8 @@ class NNTuner:
         self.dv0 = np.zeros_like(self.v0)
         self.dW = np.zeros_like(self.W)
         self.dw0 = np.zeros_like(self.w0)
-        self.prev = None                  # (ŷ_{k−1}, u_{k−1})
-        self.jac = np.zeros((3, 2))       # eq. 62
+        self.prev = None  # (ŷ_{k−1}, u_{k−1})
+        self.jac = np.zeros((3, 2))  # eq. 62
 
     def update(self, gains, v_c, w_c, pose, err, v_r):
         """One sample (MODEL.md §8 steps 1-6); returns the gains for the next interval."""
@@ -419,8 +424,7 @@ class NNTuner:
 # ---------------------------------------------------------------------------------
 # One episode
 # ---------------------------------------------------------------------------------
-def run_episode(controller="asmc", seconds=20.0, dt=1e-3, gain_source="fixed", seed=0,
-                numpy_state=False):
+def run_episode(controller="asmc", seconds=20.0, dt=1e-3, gain_source="fixed", seed=0, numpy_state=False):
     """Simulate the paper scenario for `seconds` with RK4 at `dt`.
 
     controller: "asmc" | "smc" | "pid"; gain_source: "fixed" (K = K0) | "nn_tuner".
@@ -460,7 +464,7 @@ def run_episode(controller="asmc", seconds=20.0, dt=1e-3, gain_source="fixed", s
     start = time.perf_counter()
     for n in range(n_steps):
         t0 = n * dt
-        kin = faulty if t0 >= T_FAULT else healthy      # fault flag held over the step
+        kin = faulty if t0 >= T_FAULT else healthy  # fault flag held over the step
         if tuner is not None and n % per_nn == 0:
             # §8: sample with the gains of the previous interval.
             err = tracking_error(y[0], y[1], y[2], ex0[0])
@@ -514,19 +518,22 @@ def main(argv):
             for gs in ("fixed", "nn_tuner"):
                 for T in (15.0, 20.0):
                     r = run_episode(ctrl, T, gain_source=gs)
-                    print(f"{ctrl:4s} {gs:8s} T={T:4.0f} rmse_x={r['rmse_x']:.17e} "
-                          f"rmse_y={r['rmse_y']:.17e} steps={r['physics_steps']} "
-                          f"K=({r['gains'][0]:.15g}, {r['gains'][1]:.15g}, {r['gains'][2]:.15g}) "
-                          f"steps/s={r['steps_per_second']:.0f}")
+                    print(
+                        f"{ctrl:4s} {gs:8s} T={T:4.0f} rmse_x={r['rmse_x']:.17e} "
+                        f"rmse_y={r['rmse_y']:.17e} steps={r['physics_steps']} "
+                        f"K=({r['gains'][0]:.15g}, {r['gains'][1]:.15g}, {r['gains'][2]:.15g}) "
+                        f"steps/s={r['steps_per_second']:.0f}"
+                    )
         return
     r = run_episode("asmc", 20.0, 1e-3, numpy_state="--numpy-state" in argv)
-    print(f"ASMC, fixed gains K0, paper scenario, T = 20 s, RK4 dt = 1 ms"
-          f"{' (NumPy state)' if '--numpy-state' in argv else ''}")
+    print(
+        f"ASMC, fixed gains K0, paper scenario, T = 20 s, RK4 dt = 1 ms"
+        f"{' (NumPy state)' if '--numpy-state' in argv else ''}"
+    )
     print(f"rmse_x = {r['rmse_x']:.12f} m")
     print(f"rmse_y = {r['rmse_y']:.12f} m")
     print(f"physics steps = {r['physics_steps']}, diverged = {r['diverged']}")
-    print(f"wall time = {r['wall_seconds']:.3f} s, "
-          f"{r['steps_per_second']:.0f} physics steps/s (time.perf_counter)")
+    print(f"wall time = {r['wall_seconds']:.3f} s, {r['steps_per_second']:.0f} physics steps/s (time.perf_counter)")
 
 
 if __name__ == "__main__":

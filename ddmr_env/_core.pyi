@@ -18,6 +18,11 @@ __all__ = [
     "normalize_config_json",
     "__version__",
     "SCORE",
+    "INFO_NAMES",
+    "PRESETS",
+    "SAMPLERS",
+    "MAX_ENVS",
+    "MAGNITUDE_LIMIT",
 ]
 
 __version__: str
@@ -25,6 +30,15 @@ __version__: str
 #: [N m/s], effort_rate [N² m²], divergence); score = rmse_position/position +
 #: chattering/chattering + (effort/duration)/effort_rate + divergence·diverged.
 SCORE: dict[str, Any]
+#: Columns of the vector envs' info rows (ddmr::batch::INFO_NAMES).
+INFO_NAMES: list[str]
+#: Fixed scenarios by name, and samplers (a fresh draw every reset).
+PRESETS: list[str]
+SAMPLERS: list[str]
+#: The most envs one Batch holds.
+MAX_ENVS: int
+#: The largest magnitude any config or scenario number may have.
+MAGNITUDE_LIMIT: float
 
 def preset_json(name: str) -> str:
     """JSON of a preset scenario (`paper`, `nominal`, `paper_torque_loe`)."""
@@ -57,9 +71,13 @@ class Sim:
     def __new__(cls, config_json: str = "{}", scenario: str = "paper") -> Self: ...
     def set_scenario(self, scenario: str) -> None:
         """Replaces the scenario source used by the next `reset`."""
-    def reset(self, seed: int, initial_state_json: Optional[str] = None) -> tuple[npt.NDArray[np.float32], dict[str, Any]]:
+    def reset(
+        self, seed: int, initial_state_json: Optional[str] = None
+    ) -> tuple[npt.NDArray[np.float32], dict[str, Any]]:
         """Starts an episode; returns (observation, info)."""
-    def step(self, action: npt.NDArray[np.float64]) -> tuple[npt.NDArray[np.float32], float, bool, bool, dict[str, Any]]:
+    def step(
+        self, action: npt.NDArray[np.float64]
+    ) -> tuple[npt.NDArray[np.float32], float, bool, bool, dict[str, Any]]:
         """One control step: (observation, reward, terminated, truncated, info)."""
     def run_episode(self, action: list[float]) -> dict[str, Any]:
         """Runs to the end of the episode under a constant action; returns the metrics."""

@@ -15,12 +15,13 @@ from . import _core
 from .env import build_config, warn_short_limit
 from .render import BatchRenderer
 
-#: render_mode values of the vector envs: no rendering, or one RGB frame per env.
-RENDER_MODES = (None, "rgb_array")
 from .scenario import ScenarioLike, resolve_scenario
 
+#: render_mode values of the vector envs: no rendering, or one RGB frame per env.
+RENDER_MODES = (None, "rgb_array")
+
 # Columns of the Rust info rows (ddmr::batch::INFO_NAMES).
-_I = {name: k for k, name in enumerate(_core.Batch("{}", "paper", 1).info_names)}
+_I = {name: k for k, name in enumerate(_core.INFO_NAMES)}
 
 
 # What the single env reports without a fault.
@@ -45,7 +46,9 @@ class BatchEngine:
     ) -> None:
         if not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs={num_envs!r} must be an integer >= 1")
-        if max_episode_steps is not None and (not isinstance(max_episode_steps, (int, np.integer)) or max_episode_steps < 1):
+        if max_episode_steps is not None and (
+            not isinstance(max_episode_steps, (int, np.integer)) or max_episode_steps < 1
+        ):
             raise ValueError(f"max_episode_steps={max_episode_steps!r} must be an integer >= 1 or None")
         if not isinstance(num_threads, (int, np.integer)) or num_threads < 0:
             raise ValueError(f"num_threads={num_threads!r} must be an integer >= 0 (0: all cores)")
@@ -66,8 +69,12 @@ class BatchEngine:
         self.max_episode_steps = int(max_episode_steps)
         self.scenario_spec = resolve_scenario(scenario)
         self.core = _core.Batch(
-            self.config_json, self.scenario_spec, int(num_envs), autoreset_mode,
-            self.max_episode_steps, int(num_threads),
+            self.config_json,
+            self.scenario_spec,
+            int(num_envs),
+            autoreset_mode,
+            self.max_episode_steps,
+            int(num_threads),
         )
         n, d, a = int(num_envs), self.core.observation_dim, self.core.action_dim
         self.n, self.obs_dim, self.act_dim = n, d, a
@@ -131,8 +138,16 @@ class BatchEngine:
                 raise ValueError(f"actions have shape {a.shape}; expected ({self.n}, {self.act_dim})")
         a = np.ascontiguousarray(a)
         self.core.step(
-            a, self.next_seeds, self.obs, self.reward, self.terminated, self.truncated,
-            self.reset_flags, self.final_obs, self.info, self.final_info,
+            a,
+            self.next_seeds,
+            self.obs,
+            self.reward,
+            self.terminated,
+            self.truncated,
+            self.reset_flags,
+            self.final_obs,
+            self.info,
+            self.final_info,
         )
         done = np.flatnonzero(self.reset_flags)
         # Faults of the episodes that just ended (for final_info / terminal infos).
@@ -160,8 +175,9 @@ class BatchEngine:
         return (kind, float(f["k_R"]), float(f["k_L"]), float(f["onset"]))
 
     # --- info ------------------------------------------------------------------------
-    def info_dict(self, rows: Optional[npt.NDArray[np.float64]], final: bool = False,
-                  with_masks: bool = True) -> Dict[str, Any]:
+    def info_dict(
+        self, rows: Optional[npt.NDArray[np.float64]], final: bool = False, with_masks: bool = True
+    ) -> Dict[str, Any]:
         """The single env's info keys as batched arrays (Gymnasium vector style)."""
         assert rows is not None, "the info rows are kept only with full_info or a render_mode"
         c = _I
@@ -169,12 +185,12 @@ class BatchEngine:
         faults = self.final_faults if final else self.faults
         out = {
             "t": rows[:, c["t"]].copy(),
-            "pose": rows[:, c["pose_x"]:c["pose_theta"] + 1].copy(),
-            "ref_pose": rows[:, c["ref_x"]:c["ref_theta"] + 1].copy(),
-            "errors": rows[:, c["x_e"]:c["theta_e"] + 1].copy(),
-            "velocity": rows[:, c["v"]:c["w"] + 1].copy(),
-            "gains": rows[:, c["K_x"]:c["K_theta"] + 1].copy(),
-            "torques": rows[:, c["tau_R"]:c["tau_L"] + 1].copy(),
+            "pose": rows[:, c["pose_x"] : c["pose_theta"] + 1].copy(),
+            "ref_pose": rows[:, c["ref_x"] : c["ref_theta"] + 1].copy(),
+            "errors": rows[:, c["x_e"] : c["theta_e"] + 1].copy(),
+            "velocity": rows[:, c["v"] : c["w"] + 1].copy(),
+            "gains": rows[:, c["K_x"] : c["K_theta"] + 1].copy(),
+            "torques": rows[:, c["tau_R"] : c["tau_L"] + 1].copy(),
             "fault": {
                 "kind": np.array([f[0] for f in faults], dtype=object),
                 "k_R": np.array([f[1] for f in faults]),
@@ -207,17 +223,17 @@ class BatchEngine:
         kind, k_r, k_l, onset = (self.final_faults if final else self.faults)[i]
         return {
             "t": float(r[c["t"]]),
-            "pose": tuple(float(x) for x in r[c["pose_x"]:c["pose_theta"] + 1]),
-            "ref_pose": tuple(float(x) for x in r[c["ref_x"]:c["ref_theta"] + 1]),
-            "errors": tuple(float(x) for x in r[c["x_e"]:c["theta_e"] + 1]),
-            "velocity": tuple(float(x) for x in r[c["v"]:c["w"] + 1]),
-            "gains": tuple(float(x) for x in r[c["K_x"]:c["K_theta"] + 1]),
-            "torques": tuple(float(x) for x in r[c["tau_R"]:c["tau_L"] + 1]),
-            "fault": {"kind": kind, "k_R": k_r, "k_L": k_l, "onset": onset,
-                      "active": bool(r[c["fault_active"]] > 0.5)},
+            "pose": tuple(float(x) for x in r[c["pose_x"] : c["pose_theta"] + 1]),
+            "ref_pose": tuple(float(x) for x in r[c["ref_x"] : c["ref_theta"] + 1]),
+            "errors": tuple(float(x) for x in r[c["x_e"] : c["theta_e"] + 1]),
+            "velocity": tuple(float(x) for x in r[c["v"] : c["w"] + 1]),
+            "gains": tuple(float(x) for x in r[c["K_x"] : c["K_theta"] + 1]),
+            "torques": tuple(float(x) for x in r[c["tau_R"] : c["tau_L"] + 1]),
+            "fault": {"kind": kind, "k_R": k_r, "k_L": k_l, "onset": onset, "active": bool(r[c["fault_active"]] > 0.5)},
             "params": {"m0": float(r[c["m0"]]), "I0": float(r[c["I0"]])},
             "reward_terms": {
-                k: float(r[c["rt_" + k]]) for k in ("position", "heading", "torque", "smoothness", "torque_rate", "divergence")
+                k: float(r[c["rt_" + k]])
+                for k in ("position", "heading", "torque", "smoothness", "torque_rate", "divergence")
             },
             "diverged": bool(r[c["diverged"]] > 0.5),
         }

@@ -69,8 +69,15 @@ READINGS: Dict[str, Tuple[str, Dict[str, Any]]] = {
     "wheel_feedback": ("paper", {"core_config": {"velocity_feedback": "wheels"}}),
     "torque_loe": ("paper_torque_loe", {}),
 }
-CLAIMS = ("rmse_x_order", "rmse_x_margins", "rmse_y_best", "asmc_smoothest", "velocity_rises", "gains_change_little",
-          "pid_settles_later")
+CLAIMS = (
+    "rmse_x_order",
+    "rmse_x_margins",
+    "rmse_y_best",
+    "asmc_smoothest",
+    "velocity_rises",
+    "gains_change_little",
+    "pid_settles_later",
+)
 CLAIM_TEXT = {
     "rmse_x_order": "RMSE x: ASMC < SMC < PID (Table 3)",
     "rmse_x_margins": "RMSE x margins SMC − ASMC, PID − ASMC within 2× of Table 3's (0.056, 0.079 m)",
@@ -103,17 +110,31 @@ class Run:
         return bool(self.metrics["diverged"])
 
 
-def run(controller: str, gain_source: str, scenario: str, seed: int = 0, episode_seconds: float = 20.0,
-        control_period: float = 0.01, **kwargs: Any) -> Run:
+def run(
+    controller: str,
+    gain_source: str,
+    scenario: str,
+    seed: int = 0,
+    episode_seconds: float = 20.0,
+    control_period: float = 0.01,
+    **kwargs: Any,
+) -> Run:
     """One episode of ``scenario`` (the action is ignored: zeros), sampled every
     ``control_period`` (the physics does not depend on it under a classical gain source)."""
     import gymnasium as gym  # DDMRFault-v0 is registered by the package's __init__
 
     steps = int(round(episode_seconds / control_period))
     # (Any: gymnasium.make returns Env[Any, Any], whose close() is unannotated)
-    env: Any = gym.make("DDMRFault-v0", scenario=scenario, inner_controller=controller, gain_source=gain_source,
-                   episode_seconds=episode_seconds, control_period=control_period, max_episode_steps=steps,
-                   **kwargs)
+    env: Any = gym.make(
+        "DDMRFault-v0",
+        scenario=scenario,
+        inner_controller=controller,
+        gain_source=gain_source,
+        episode_seconds=episode_seconds,
+        control_period=control_period,
+        max_episode_steps=steps,
+        **kwargs,
+    )
     zero = np.zeros(env.action_space.shape, np.float32)
     _, info = env.reset(seed=seed)
     t, err, v, k = [info["t"]], [_perr(info)], [info["velocity"][0]], [info["gains"]]
@@ -189,10 +210,13 @@ def judge(cell: Cell, k0: Tuple[float, float, float] = (2.0, 150.0, 5.0)) -> Dic
     v["rmse_x_order"] = Verdict("rmse_x_order", m > 0, m, d(rx))
     paper = {c: PAPER_TABLE3[c][0] - PAPER_TABLE3["asmc"][0] for c in ("smc", "pid")}
     ours = {c: rx[c] - rx["asmc"] for c in ("smc", "pid")}
-    m = min(math.log(2.0) - abs(math.log(ours[c] / paper[c])) if ours[c] > 0 else -math.inf
-            for c in ("smc", "pid"))
-    v["rmse_x_margins"] = Verdict("rmse_x_margins", m > 0, m, ", ".join(
-        f"{c.upper()} − ASMC {_fmt(ours[c])} (paper {paper[c]:.4f})" for c in ("smc", "pid")))
+    m = min(math.log(2.0) - abs(math.log(ours[c] / paper[c])) if ours[c] > 0 else -math.inf for c in ("smc", "pid"))
+    v["rmse_x_margins"] = Verdict(
+        "rmse_x_margins",
+        m > 0,
+        m,
+        ", ".join(f"{c.upper()} − ASMC {_fmt(ours[c])} (paper {paper[c]:.4f})" for c in ("smc", "pid")),
+    )
     m = min(ry["smc"], ry["pid"]) - ry["asmc"]
     v["rmse_y_best"] = Verdict("rmse_y_best", m > 0, m, d(ry))
     m = min(ch["smc"], ch["pid"]) - ch["asmc"]
@@ -205,8 +229,7 @@ def judge(cell: Cell, k0: Tuple[float, float, float] = (2.0, 150.0, 5.0)) -> Dic
         k = min(late_f.sum(), late_n.sum())
         ratio[c] = float(np.mean(f.v[late_f][:k]) / np.mean(n.v[late_n][:k])) if k else math.nan
     m = min(ratio.values()) - 1.0 - VELOCITY_RISE
-    v["velocity_rises"] = Verdict("velocity_rises", m > 0, m,
-                                  "mean v after 6 s ÷ fault-free: " + d(ratio, 3))
+    v["velocity_rises"] = Verdict("velocity_rises", m > 0, m, "mean v after 6 s ÷ fault-free: " + d(ratio, 3))
 
     if cell.gain_source == "fixed":
         v["gains_change_little"] = Verdict("gains_change_little", None, math.nan, "fixed gains")
@@ -217,13 +240,16 @@ def judge(cell: Cell, k0: Tuple[float, float, float] = (2.0, 150.0, 5.0)) -> Dic
 
     st = {c: settling_time(R[c]) for c in CONTROLLERS}
     m = st["pid"] - max(st["asmc"], st["smc"])
-    v["pid_settles_later"] = Verdict("pid_settles_later", m > 0 if not math.isnan(m) else False, m,
-                                     d(st, 2) + " s")
+    v["pid_settles_later"] = Verdict("pid_settles_later", m > 0 if not math.isnan(m) else False, m, d(st, 2) + " s")
     return v
 
 
-def evaluate_claims(seed: int = 0, readings: Sequence[str] = tuple(READINGS), gain_sources: Sequence[str] = GAIN_SOURCES,
-                    episode_seconds: float = 20.0) -> List[Cell]:
+def evaluate_claims(
+    seed: int = 0,
+    readings: Sequence[str] = tuple(READINGS),
+    gain_sources: Sequence[str] = GAIN_SOURCES,
+    episode_seconds: float = 20.0,
+) -> List[Cell]:
     """Every claim under every reading × gain source: the cells of the claims table."""
     cells = []
     for reading in readings:
@@ -268,9 +294,13 @@ def table_constants() -> Constants:
     return (pid["kp"], pid["ki"], pid["kd"], pid["n"]), (params["R"], params["L"], info["params"]["I0"])
 
 
-def heading_cascade_matrix(k: float, gains: Tuple[float, float, float], v_r: float,
-                           pid: Tuple[float, float, float, float], r_l_i0: Tuple[float, float, float]
-                           ) -> np.ndarray:
+def heading_cascade_matrix(
+    k: float,
+    gains: Tuple[float, float, float],
+    v_r: float,
+    pid: Tuple[float, float, float, float],
+    r_l_i0: Tuple[float, float, float],
+) -> np.ndarray:
     """The heading loop linearised about straight-line tracking at speed ``v_r``
     (w_r = 0, x_e = y_e = θ_e = 0), with the angular PID under a torque LOE ``k``.
 
@@ -296,8 +326,9 @@ def heading_cascade_matrix(k: float, gains: Tuple[float, float, float], v_r: flo
     return a
 
 
-def heading_cascade_growth(k: float, gains: Tuple[float, float, float], v_r: float,
-                           constants: Optional[Constants] = None) -> complex:
+def heading_cascade_growth(
+    k: float, gains: Tuple[float, float, float], v_r: float, constants: Optional[Constants] = None
+) -> complex:
     """The eigenvalue of :func:`heading_cascade_matrix` with the largest real part:
     positive real part = the linearised heading loop grows, at |imag| rad/s.
     ``constants``: :func:`table_constants`'s result (read from the core if None)."""
@@ -318,15 +349,28 @@ def inner_loop_poles(k: float, constants: Optional[Constants] = None) -> np.ndar
     return np.linalg.eigvals(a)
 
 
-def heading_error_trace(controller: str, scenario: ScenarioLike, k0: Optional[Tuple[float, float, float]] = None,
-                        seed: int = 0, episode_seconds: float = 20.0) -> Tuple[np.ndarray, np.ndarray, Dict[str, Any]]:
+def heading_error_trace(
+    controller: str,
+    scenario: ScenarioLike,
+    k0: Optional[Tuple[float, float, float]] = None,
+    seed: int = 0,
+    episode_seconds: float = 20.0,
+) -> Tuple[np.ndarray, np.ndarray, Dict[str, Any]]:
     """(t, θ_e, metrics) of one fixed-gain episode at 10 ms samples; ``k0`` overrides K0."""
     import gymnasium as gym
 
     kw: Dict[str, Any] = {} if k0 is None else {"core_config": {"k0": list(k0)}}
     steps = int(round(episode_seconds / 0.01))
-    env: Any = gym.make("DDMRFault-v0", scenario=scenario, inner_controller=controller, gain_source="fixed",
-                   control_period=0.01, episode_seconds=episode_seconds, max_episode_steps=steps, **kw)
+    env: Any = gym.make(
+        "DDMRFault-v0",
+        scenario=scenario,
+        inner_controller=controller,
+        gain_source="fixed",
+        control_period=0.01,
+        episode_seconds=episode_seconds,
+        max_episode_steps=steps,
+        **kw,
+    )
     zero = np.zeros(env.action_space.shape, np.float32)
     _, info = env.reset(seed=seed)
     t, th = [info["t"]], [info["errors"][2]]
@@ -358,8 +402,10 @@ def pid_divergence_facts(seed: int = 0) -> Dict[str, Any]:
             facts["growth"][(name, k)] = [heading_cascade_growth(k, g, v, const) for v in v_range]
     for c in CONTROLLERS:
         t, th, m = heading_error_trace(c, "nominal", seed=seed)
-        facts["sim"][("nominal", c)] = {"max_theta_e_2_6": float(np.max(np.abs(th[(t >= 2) & (t < 6)]))),
-                                        "diverged": bool(m["diverged"])}
+        facts["sim"][("nominal", c)] = {
+            "max_theta_e_2_6": float(np.max(np.abs(th[(t >= 2) & (t < 6)]))),
+            "diverged": bool(m["diverged"]),
+        }
     overrides: Tuple[Tuple[str, Optional[Tuple[float, float, float]]], ...] = (("k0", None), ("tuned", tuned))
     for name, k0_override in overrides:
         t, th, m = heading_error_trace("pid", "paper_torque_loe", k0=k0_override, seed=seed)
@@ -367,7 +413,9 @@ def pid_divergence_facts(seed: int = 0) -> Dict[str, Any]:
         facts["sim"][("paper_torque_loe", name)] = {
             "max_theta_e_2_6": float(np.max(np.abs(th[(t >= 2) & (t < 6)]))),
             "max_theta_e_6_10": float(np.max(np.abs(th[late]))) if late.any() else math.nan,
-            "diverged": bool(m["diverged"]), "end": float(t[-1]), "rmse_x": m["rmse_x"],
+            "diverged": bool(m["diverged"]),
+            "end": float(t[-1]),
+            "rmse_x": m["rmse_x"],
         }
     # The limit cycle's frequency: the dominant line of θ_e over [1, 6) s without fault.
     t, th, _ = heading_error_trace("pid", "nominal", seed=seed)

@@ -7,7 +7,7 @@ the episode's metrics.
 
 from __future__ import annotations
 
-from typing import Any, Dict, List, Optional, Sequence, Tuple
+from typing import Any, Dict, List, Optional
 
 import argparse
 import json
@@ -30,8 +30,11 @@ def main(argv: Optional[List[str]] = None) -> Dict[str, Any]:
 
     os.makedirs(args.out, exist_ok=True)
     env = gym.make(
-        "DDMRFault-v0", scenario="paper", gain_source=args.gain_source,
-        inner_controller=args.controller, render_mode="rgb_array",
+        "DDMRFault-v0",
+        scenario="paper",
+        gain_source=args.gain_source,
+        inner_controller=args.controller,
+        render_mode="rgb_array",
     )
     obs, info = env.reset(seed=args.seed)
     poses, refs = [info["pose"]], [info["ref_pose"]]

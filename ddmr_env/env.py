@@ -129,9 +129,7 @@ def build_config(
     if reward_weights is not None:
         unknown = set(reward_weights) - set(REWARD_KEYS)
         if unknown:
-            raise ValueError(
-                f"reward_weights has unknown key(s) {sorted(unknown)}; allowed: {list(REWARD_KEYS)}"
-            )
+            raise ValueError(f"reward_weights has unknown key(s) {sorted(unknown)}; allowed: {list(REWARD_KEYS)}")
         cfg["reward"] = {k: float(v) for k, v in reward_weights.items()}
     if core_config:
         clash = set(core_config) & set(cfg)
@@ -299,14 +297,23 @@ class DDMRFaultEnv(gym.Env[ObsType, ActType]):
         )
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
-                f"render_mode={render_mode!r} is not allowed; choose one of "
-                f"{[None] + self.metadata['render_modes']}"
+                f"render_mode={render_mode!r} is not allowed; choose one of {[None] + self.metadata['render_modes']}"
             )
         self.render_mode = render_mode
         self._config_json = build_config(
-            action_mode, inner_controller, gain_source, episode_seconds, control_period,
-            physics_dt, reward_weights, divergence_bound, max_torque, core_config, fixed_gains,
-            obs_history, observe_fault,
+            action_mode,
+            inner_controller,
+            gain_source,
+            episode_seconds,
+            control_period,
+            physics_dt,
+            reward_weights,
+            divergence_bound,
+            max_torque,
+            core_config,
+            fixed_gains,
+            obs_history,
+            observe_fault,
         )
         self._scenario_spec = resolve_scenario(scenario)
         self._sim = _core.Sim(self._config_json, self._scenario_spec)
@@ -347,9 +354,7 @@ class DDMRFaultEnv(gym.Env[ObsType, ActType]):
         if options:
             unknown = set(options) - {"scenario", "initial_state"}
             if unknown:
-                raise ValueError(
-                    f"unknown reset option(s) {sorted(unknown)}; allowed: ['initial_state', 'scenario']"
-                )
+                raise ValueError(f"unknown reset option(s) {sorted(unknown)}; allowed: ['initial_state', 'scenario']")
             if options.get("scenario") is not None:
                 source = resolve_scenario(options["scenario"])
             if options.get("initial_state") is not None:

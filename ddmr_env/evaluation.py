@@ -42,19 +42,33 @@ def aggregate(episodes: List[Dict[str, Any]], confidence: float = 0.95, seed: in
         vals = np.array([e[key] for e in episodes if e.get(key) is not None and not math.isnan(e[key])], float)
         n = len(vals)
         if n == 0:
-            agg[key] = {"mean": float("nan"), "lo": float("nan"), "hi": float("nan"),
-                        "ci95": float("nan"), "worst": float("nan"), "n": 0}
+            agg[key] = {
+                "mean": float("nan"),
+                "lo": float("nan"),
+                "hi": float("nan"),
+                "ci95": float("nan"),
+                "worst": float("nan"),
+                "n": 0,
+            }
             continue
         ci = mean_ci(vals, confidence=confidence, seed=seed)
         worst = float(vals.max() if larger_is_worse else vals.min())
         half = (ci["hi"] - ci["lo"]) / 2 if n > 1 else float("nan")
-        agg[key] = {"mean": float(ci["mean"]), "lo": float(ci["lo"]), "hi": float(ci["hi"]),
-                    "ci95": float(half), "worst": worst, "n": n}
+        agg[key] = {
+            "mean": float(ci["mean"]),
+            "lo": float(ci["lo"]),
+            "hi": float(ci["hi"]),
+            "ci95": float(half),
+            "worst": worst,
+            "n": n,
+        }
     agg["diverged"] = {"count": int(sum(bool(e["diverged"]) for e in episodes)), "n": len(episodes)}
     return agg
 
 
-def paired(result: Dict[str, Any], reference: Dict[str, Any], metric: str = "score", confidence: float = 0.95, seed: int = 0) -> Dict[str, Any]:
+def paired(
+    result: Dict[str, Any], reference: Dict[str, Any], metric: str = "score", confidence: float = 0.95, seed: int = 0
+) -> Dict[str, Any]:
     """Paired difference ``result − reference`` of ``metric`` over the suite entries both
     ran (matched on entry name and seed): mean, bootstrap CI ``lo``/``hi``, wins/losses
     (lower is better), Wilcoxon p-value (``ddmr_env.stats.paired_difference``).
@@ -77,10 +91,12 @@ ObsTransform = Callable[[np.ndarray], np.ndarray]
 
 def _as_callable(policy: PolicyLike, obs_transform: Optional[ObsTransform]) -> Callable[[np.ndarray], Any]:
     if hasattr(policy, "predict"):
+
         def act(obs: np.ndarray) -> Any:
             o = obs_transform(obs) if obs_transform is not None else obs
             a, _ = policy.predict(o, deterministic=True)
             return a
+
         return act
     if callable(policy):
         if obs_transform is None:
@@ -148,7 +164,9 @@ def evaluate(
     for e in it:
         obs, info = env.reset(seed=e["seed"], options={"scenario": Scenario.from_dict(e["scenario"])})
         trace: Dict[str, List[Any]] = (
-            {k: [info[k]] for k in ("t", "pose", "ref_pose", "errors", "velocity", "gains", "torques")} if record else {}
+            {k: [info[k]] for k in ("t", "pose", "ref_pose", "errors", "velocity", "gains", "torques")}
+            if record
+            else {}
         )
         steps = 0
         if baseline is not None and not record:
@@ -169,7 +187,9 @@ def evaluate(
         sc = e["scenario"]
         m = dict(m)
         m.update(
-            name=e["name"], seed=e["seed"], steps=steps,
+            name=e["name"],
+            seed=e["seed"],
+            steps=steps,
             fault=None if sc.get("fault") is None else sc["fault"]["kind"],
             reference=sc["reference"]["kind"],
         )

@@ -78,8 +78,10 @@ class Renderer:
             lx, ly = lx * k, ly * k
             return px(x + c * lx - sn * ly, y + sn * lx + c * ly)
 
-        d.polygon([body(-0.2, -half_l * 0.8), body(0.25, -half_l * 0.8), body(0.25, half_l * 0.8),
-                   body(-0.2, half_l * 0.8)], fill=BODY)
+        d.polygon(
+            [body(-0.2, -half_l * 0.8), body(0.25, -half_l * 0.8), body(0.25, half_l * 0.8), body(-0.2, half_l * 0.8)],
+            fill=BODY,
+        )
         d.line([body(0, 0), body(0.45, 0)], fill=TARGET, width=2)
         fault = info["fault"]
         active = fault["active"]

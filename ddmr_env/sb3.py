@@ -121,12 +121,11 @@ class DDMRVecEnv(VecEnv):
         raise AttributeError(f"DDMRVecEnv sub-envs have no attribute {attr_name!r}")
 
     def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
-        raise AttributeError(
-            f"DDMRVecEnv cannot set {attr_name!r} on its native sub-envs; build a new DDMRVecEnv"
-        )
+        raise AttributeError(f"DDMRVecEnv cannot set {attr_name!r} on its native sub-envs; build a new DDMRVecEnv")
 
-    def env_method(self, method_name: str, *method_args: Any, indices: VecEnvIndices = None,
-                   **method_kwargs: Any) -> List[Any]:
+    def env_method(
+        self, method_name: str, *method_args: Any, indices: VecEnvIndices = None, **method_kwargs: Any
+    ) -> List[Any]:
         idx = self._get_indices(indices)
         if method_name == "metrics":
             return [self._engine.core.metrics(int(i)) for i in idx]
@@ -136,8 +135,9 @@ class DDMRVecEnv(VecEnv):
             f"DDMRVecEnv sub-envs have no method {method_name!r}; available: 'metrics', 'scenario_json'"
         )
 
-    def env_is_wrapped(self, wrapper_class: Type[gym.Wrapper[Any, Any, Any, Any]],
-                       indices: VecEnvIndices = None) -> List[bool]:
+    def env_is_wrapped(
+        self, wrapper_class: Type[gym.Wrapper[Any, Any, Any, Any]], indices: VecEnvIndices = None
+    ) -> List[bool]:
         return [False for _ in self._get_indices(indices)]
 
     def get_images(self) -> Sequence[Optional[np.ndarray]]:

@@ -17,8 +17,8 @@ from . import _core
 #: Names accepted wherever a scenario is expected. ``random``, ``ood``, ``broad`` and
 #: ``torque`` are samplers (a fresh draw every reset, from the reset's seed); the others
 #: are fixed presets.
-PRESETS = ("paper", "nominal", "paper_torque_loe")
-SAMPLERS = ("random", "ood", "broad", "torque")
+PRESETS = tuple(_core.PRESETS)
+SAMPLERS = tuple(_core.SAMPLERS)
 
 ScenarioLike = Union[str, "Scenario", Mapping[str, Any]]
 
@@ -153,6 +153,4 @@ def resolve_scenario(spec: ScenarioLike) -> str:
         )
     if isinstance(spec, Mapping):
         return _core.scenario_with_overrides(_core.preset_json("paper"), to_json(dict(spec), ""))
-    raise ValueError(
-        f"scenario must be a name, a ddmr_env.Scenario or a dict, got {type(spec).__name__}"
-    )
+    raise ValueError(f"scenario must be a name, a ddmr_env.Scenario or a dict, got {type(spec).__name__}")

@@ -72,9 +72,7 @@ def _check_n_resamples(n_resamples: int) -> int:
 def _as_matrix(scores: Any, name: str = "scores") -> np.ndarray:
     arr = np.asarray(scores, dtype=float)
     if arr.ndim != 2:
-        raise ValueError(
-            f"{name} must be a 2-D array (n_runs x n_tasks), got shape {arr.shape}"
-        )
+        raise ValueError(f"{name} must be a 2-D array (n_runs x n_tasks), got shape {arr.shape}")
     if arr.shape[0] < 1 or arr.shape[1] < 1:
         raise ValueError(f"{name} must have at least one run and one task, got shape {arr.shape}")
     return arr

@@ -52,8 +52,12 @@ class DDMRFaultVectorEnv(VectorEnv[ObsType, ActType, npt.NDArray[Any]]):
     ) -> None:
         modes = {"next_step": AutoresetMode.NEXT_STEP, "same_step": AutoresetMode.SAME_STEP}
         # Also Gymnasium's enum and its string values ("NextStep", "SameStep").
-        aliases = {AutoresetMode.NEXT_STEP: "next_step", AutoresetMode.SAME_STEP: "same_step",
-                   "NextStep": "next_step", "SameStep": "same_step"}
+        aliases = {
+            AutoresetMode.NEXT_STEP: "next_step",
+            AutoresetMode.SAME_STEP: "same_step",
+            "NextStep": "next_step",
+            "SameStep": "same_step",
+        }
         if isinstance(autoreset_mode, (AutoresetMode, str)) and autoreset_mode in aliases:
             autoreset_mode = aliases[autoreset_mode]
         if autoreset_mode not in modes:

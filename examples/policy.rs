@@ -81,7 +81,7 @@ impl Policy {
         let mean = floats(field(obs, "mean", "observation")?, "observation.mean")?;
         let var = floats(field(obs, "var", "observation")?, "observation.var")?;
         let eps = obs.get("epsilon").and_then(Value::as_f64).unwrap_or(0.0);
-        if var.len() != mean.len() || var.iter().any(|s| !(s + eps > 0.0)) {
+        if var.len() != mean.len() || var.iter().any(|s| (s + eps).is_nan() || s + eps <= 0.0) {
             return Err("observation: mean and var differ in length, or var + epsilon <= 0".into());
         }
         let scale = var.iter().map(|s| (s + eps).sqrt()).collect();

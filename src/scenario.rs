@@ -178,7 +178,7 @@ impl Scenario {
         Ok(sc)
     }
 
-    /// A preset by name (`paper`, `nominal`, `paper_torque_loe`).
+    /// A preset by name (one of [`PRESETS`]).
     pub fn preset(name: &str) -> Result<Scenario> {
         match name {
             "paper" => Ok(Scenario::paper()),
@@ -187,7 +187,7 @@ impl Scenario {
             _ => Err(DdmrError::config(
                 "scenario",
                 format!("{name:?}"),
-                "allowed presets: \"paper\", \"nominal\", \"paper_torque_loe\"; samplers: \"random\", \"ood\", \"broad\", \"torque\"",
+                format!("allowed presets: {PRESETS:?}; samplers: {SAMPLERS:?}"),
             )),
         }
     }
@@ -228,6 +228,11 @@ fn kind_changes(base: &Value, ov: &Value) -> bool {
         _ => false,
     }
 }
+
+/// The fixed scenarios by name ([`Scenario::preset`]).
+pub const PRESETS: [&str; 3] = ["paper", "nominal", "paper_torque_loe"];
+/// The samplers by name: a fresh draw every reset ([`ScenarioSource::from_name`]).
+pub const SAMPLERS: [&str; 4] = ["random", "ood", "broad", "torque"];
 
 /// Where a reset takes its scenario from.
 // `Fixed` is as large as a scenario (about 320 bytes) and the others are empty: kept

@@ -30,8 +30,17 @@ INNER_CONTROLLERS = ("asmc", "smc", "pid")
 GAIN_SOURCES = ("agent", "fixed", "nn_tuner")
 
 INFO_KEYS = (
-    "t", "pose", "ref_pose", "errors", "velocity", "gains", "torques",
-    "fault", "params", "reward_terms", "diverged",
+    "t",
+    "pose",
+    "ref_pose",
+    "errors",
+    "velocity",
+    "gains",
+    "torques",
+    "fault",
+    "params",
+    "reward_terms",
+    "diverged",
 )
 REWARD_TERM_ORDER = ("position", "heading", "torque", "smoothness", "torque_rate", "divergence")
 
@@ -95,9 +104,7 @@ def assert_bitwise_equal(a, b, path="root"):
     if isinstance(a, (float, np.floating)):
         assert isinstance(b, (float, np.floating)), f"{path}: {a!r} vs {b!r}"
         fa, fb = float(a), float(b)
-        same = (math.isnan(fa) and math.isnan(fb)) or (
-            np.float64(fa).tobytes() == np.float64(fb).tobytes()
-        )
+        same = (math.isnan(fa) and math.isnan(fb)) or (np.float64(fa).tobytes() == np.float64(fb).tobytes())
         assert same, f"{path}: {fa!r} != {fb!r}"
         return
     assert a == b, f"{path}: {a!r} != {b!r}"
@@ -112,9 +119,7 @@ def assert_rollouts_equal(ra, rb):
 
 # --- the Rust example's reference numbers --------------------------------------------
 
-_ROW = re.compile(
-    r"^\|\s*(?P<ctrl>[A-Z]+)\s*/\s*(?P<gs>\w+)\s*/\s*(?P<T>[\d.]+)\s*s\s*\|(?P<rest>.*)$"
-)
+_ROW = re.compile(r"^\|\s*(?P<ctrl>[A-Z]+)\s*/\s*(?P<gs>\w+)\s*/\s*(?P<T>[\d.]+)\s*s\s*\|(?P<rest>.*)$")
 
 
 def parse_table(text: str) -> dict:
@@ -158,10 +163,13 @@ def paper_reference(tmp_path_factory, paper_seed):
         pytest.skip("cargo not available: cannot compute the Rust reference numbers")
     out = tmp_path_factory.mktemp("paper")
     seed = core_seed_for(paper_seed)
-    cmd = [cargo, "run", "--release", "--quiet", "--example", "paper", "--",
-           "--out", str(out), "--seed", str(seed)]
+    cmd = [cargo, "run", "--release", "--quiet", "--example", "paper", "--", "--out", str(out), "--seed", str(seed)]
     proc = subprocess.run(
-        cmd, cwd=ROOT, capture_output=True, text=True, timeout=CARGO_TIMEOUT_S,
+        cmd,
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=CARGO_TIMEOUT_S,
         env={**os.environ, "CARGO_TERM_COLOR": "never"},
     )
     assert proc.returncode == 0, f"{' '.join(cmd)} failed:\n{proc.stdout}\n{proc.stderr}"

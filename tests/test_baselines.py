@@ -4,8 +4,6 @@
 
 from __future__ import annotations
 
-import json
-import math
 
 import numpy as np
 import pytest
@@ -19,6 +17,7 @@ K0 = (2.0, 150.0, 5.0)
 
 
 # --- names and kwargs ----------------------------------------------------------------
+
 
 @pytest.mark.parametrize("ctrl", ["asmc", "smc", "pid"])
 def test_tuned_gains_file_has_every_controller_inside_the_search_box(ctrl):
@@ -86,8 +85,10 @@ def test_nn_tuner_starts_from_fixed_gains_and_moves_them():
         (dict(gain_source="fixed", fixed_gains=(1.0, float("nan"), 3.0)), ["fixed_gains"]),
         (dict(gain_source="tunned"), ["gain_source", "tunned", "nn_tuner_tuned"]),
         (dict(reward_weights={"w_rate": -1.0}), ["reward.w_rate"]),
-        (dict(scenario={"sensor_noise": {"filter": {"pose_hz": -5.0, "velocity_hz": 20.0}}}),
-         ["sensor_noise.filter.pose_hz"]),
+        (
+            dict(scenario={"sensor_noise": {"filter": {"pose_hz": -5.0, "velocity_hz": 20.0}}}),
+            ["sensor_noise.filter.pose_hz"],
+        ),
         (dict(scenario={"sensor_noise": {"filter": {"pose_hz": 5.0}}}), ["velocity_hz"]),
     ],
     ids=lambda x: repr(x) if isinstance(x, dict) else None,
@@ -107,12 +108,17 @@ def test_evaluate_rejects_unknown_baseline_names():
 
 # --- metrics and reward ----------------------------------------------------------------
 
+
 def test_score_is_the_documented_combination_of_metrics():
     r = ddmr_env.evaluate("tuned", suite="validation", progress=False)
     S = _core.SCORE
     for e in r["episodes"]:
-        expect = (e["rmse_position"] / S["position"] + e["chattering"] / S["chattering"]
-                  + e["effort"] / e["duration"] / S["effort_rate"] + S["divergence"] * e["diverged"])
+        expect = (
+            e["rmse_position"] / S["position"]
+            + e["chattering"] / S["chattering"]
+            + e["effort"] / e["duration"] / S["effort_rate"]
+            + S["divergence"] * e["diverged"]
+        )
         assert e["score"] == pytest.approx(expect, rel=1e-12)
         assert 0.0 <= e["saturation"] <= 1.0
 
@@ -138,8 +144,9 @@ def test_paper_table3_is_unchanged_by_the_filter_and_the_reward():
     # The paper scenario has exact sensors (no filter); the reward never touches the
     # physics: changing every reward weight leaves the metrics bitwise equal.
     a = ddmr_env.evaluate("fixed", suite="paper", progress=False)["episodes"][0]
-    b = ddmr_env.evaluate("fixed", suite="paper", progress=False,
-                          reward_weights={"w_rate": 1.0, "w_tau": 0.5, "w_theta": 2.0})["episodes"][0]
+    b = ddmr_env.evaluate(
+        "fixed", suite="paper", progress=False, reward_weights={"w_rate": 1.0, "w_tau": 0.5, "w_theta": 2.0}
+    )["episodes"][0]
     for k in ("rmse_x", "rmse_y", "effort", "chattering", "score"):
         assert a[k] == b[k], k
 
@@ -148,8 +155,10 @@ def test_default_filter_cuts_k0_asmc_chattering_under_random_noise():
     from ddmr_env.suites import load_suite
 
     entries = load_suite("validation")[:5]
-    raw = [dict(e, scenario=dict(e["scenario"], sensor_noise=dict(e["scenario"]["sensor_noise"], filter=None)))
-           for e in entries]
+    raw = [
+        dict(e, scenario=dict(e["scenario"], sensor_noise=dict(e["scenario"]["sensor_noise"], filter=None)))
+        for e in entries
+    ]
     c_raw = ddmr_env.evaluate("fixed", suite=raw, progress=False)["aggregate"]["chattering"]["mean"]
     c_filt = ddmr_env.evaluate("fixed", suite=entries, progress=False)["aggregate"]["chattering"]["mean"]
     assert c_raw > 3000.0
@@ -157,6 +166,7 @@ def test_default_filter_cuts_k0_asmc_chattering_under_random_noise():
 
 
 # --- statistics of evaluate() ------------------------------------------------------------
+
 
 def test_aggregate_has_bootstrap_ci_around_the_mean():
     r = ddmr_env.evaluate("tuned", suite="validation", progress=False)

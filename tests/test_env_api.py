@@ -22,7 +22,6 @@ import ddmr_env
 from ddmr_env import _core
 from conftest import (
     ACTION_MODES,
-    ENV_ID,
     GAIN_SOURCES,
     INFO_KEYS,
     INNER_CONTROLLERS,
@@ -38,6 +37,7 @@ ALL_CONFIGS = list(itertools.product(ACTION_MODES, INNER_CONTROLLERS, GAIN_SOURC
 
 
 # --- checkers ------------------------------------------------------------------------
+
 
 @pytest.mark.parametrize("action_mode,inner_controller,gain_source", ALL_CONFIGS)
 def test_env_checkers_pass(action_mode, inner_controller, gain_source):
@@ -61,8 +61,7 @@ def test_make_in_fresh_subprocess_without_import():
         "assert env.observation_space.contains(obs)\n"
         "print('OK', env.spec.id, env.spec.max_episode_steps)\n"
     )
-    proc = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True,
-                          text=True, timeout=120)
+    proc = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.split() == ["OK", "DDMRFault-v0", "400"], proc.stdout
 
@@ -76,6 +75,7 @@ def test_registered_after_import():
 
 
 # --- spaces --------------------------------------------------------------------------
+
 
 @pytest.mark.parametrize("action_mode,dim", [("gains", 3), ("torques", 2)])
 def test_spaces_and_observation_names(action_mode, dim):
@@ -96,6 +96,7 @@ def test_spaces_and_observation_names(action_mode, dim):
 
 
 # --- determinism ---------------------------------------------------------------------
+
 
 @pytest.mark.parametrize(
     "kwargs",
@@ -152,6 +153,7 @@ def test_reset_without_seed_continues_the_rng():
 
 
 # --- info and reward -----------------------------------------------------------------
+
 
 def _check_info(info, dim_action_mode):
     missing = [k for k in INFO_KEYS if k not in info]
@@ -279,6 +281,7 @@ def test_paper_fault_becomes_active_at_onset():
 
 # --- observations --------------------------------------------------------------------
 
+
 @pytest.mark.parametrize(
     "kwargs",
     [
@@ -391,8 +394,12 @@ def test_rollout_identical_across_processes(gain_source):
     outs = set()
     for hashseed in ("0", "12345"):
         proc = subprocess.run(
-            [sys.executable, "-c", _DIGEST_CODE, gain_source], cwd=ROOT, capture_output=True,
-            text=True, timeout=120, env={**os.environ, "PYTHONHASHSEED": hashseed},
+            [sys.executable, "-c", _DIGEST_CODE, gain_source],
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+            timeout=120,
+            env={**os.environ, "PYTHONHASHSEED": hashseed},
         )
         assert proc.returncode == 0, proc.stderr
         outs.add(proc.stdout.strip())
@@ -412,6 +419,7 @@ def test_rollout_identical_across_processes(gain_source):
 
 def test_seed_sets_nn_tuner_initial_weights():
     """On the fixed paper scenario only the NN tuner depends on the seed."""
+
     def gains_trace(seed):
         env = make(scenario="paper", gain_source="nn_tuner")
         env.reset(seed=seed)

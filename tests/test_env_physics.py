@@ -15,6 +15,7 @@ PAPER_GAIN_SOURCES = ("fixed", "nn_tuner")
 
 # --- energy --------------------------------------------------------------------------
 
+
 @pytest.mark.parametrize(
     "initial_state",
     [{"v": 0.5, "w": 1.0}, {"x": 1.0, "theta": -2.0, "v": -0.3, "w": 2.5}],
@@ -32,8 +33,7 @@ def test_zero_torques_without_disturbance_conserve_kinetic_energy(initial_state)
     e0 = core.kinetic_energy()
     assert e0 > 0
     m0, i0 = info["params"]["m0"], info["params"]["I0"]
-    assert e0 == pytest.approx(0.5 * m0 * initial_state["v"] ** 2 + 0.5 * i0 * initial_state["w"] ** 2,
-                               rel=1e-14)
+    assert e0 == pytest.approx(0.5 * m0 * initial_state["v"] ** 2 + 0.5 * i0 * initial_state["w"] ** 2, rel=1e-14)
     zero = np.zeros(2, np.float32)
     worst, steps = 0.0, 0
     while True:
@@ -48,6 +48,7 @@ def test_zero_torques_without_disturbance_conserve_kinetic_energy(initial_state)
 
 
 # --- paper numbers vs the Rust example -----------------------------------------------
+
 
 def _run_env_episode(controller, gain_source, T, seed, control_period=0.05):
     steps = int(round(T / control_period))

@@ -119,11 +119,18 @@ def test_vector_envs_warn_on_a_shorter_explicit_limit_and_cut_there():
 
 
 def test_make_vec_passes_the_registered_limit_and_so_warns_like_make():
-    msgs = _limit_warnings(lambda: gym.make_vec(ENV_ID, 2, vectorization_mode="vector_entry_point",
-                                                episode_seconds=40.0))
+    msgs = _limit_warnings(
+        lambda: gym.make_vec(ENV_ID, 2, vectorization_mode="vector_entry_point", episode_seconds=40.0)
+    )
     assert msgs and "max_episode_steps=800" in msgs[0]
-    assert _limit_warnings(lambda: gym.make_vec(ENV_ID, 2, vectorization_mode="vector_entry_point",
-                                                episode_seconds=40.0, max_episode_steps=800)) == []
+    assert (
+        _limit_warnings(
+            lambda: gym.make_vec(
+                ENV_ID, 2, vectorization_mode="vector_entry_point", episode_seconds=40.0, max_episode_steps=800
+            )
+        )
+        == []
+    )
 
 
 def test_invalid_limit_and_render_mode_raise():
@@ -201,8 +208,9 @@ def test_vec_video_recorder_writes_a_video(tmp_path):
 
     from ddmr_env.sb3 import DDMRVecEnv
 
-    venv = VecVideoRecorder(DDMRVecEnv(2, **RKW), str(tmp_path), record_video_trigger=lambda s: s == 0,
-                            video_length=10, name_prefix="ddmr")
+    venv = VecVideoRecorder(
+        DDMRVecEnv(2, **RKW), str(tmp_path), record_video_trigger=lambda s: s == 0, video_length=10, name_prefix="ddmr"
+    )
     assert venv.frames_per_sec == pytest.approx(20.0)
     venv.reset()
     for _ in range(12):

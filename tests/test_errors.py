@@ -20,6 +20,7 @@ def _make_quiet(**kwargs):
 
 # --- constructor -------------------------------------------------------------------
 
+
 @pytest.mark.parametrize(
     "kwargs,must_mention",
     [
@@ -65,6 +66,7 @@ def test_physics_dt_not_dividing_control_period():
 
 
 # --- scenario fields ---------------------------------------------------------------
+
 
 @pytest.mark.parametrize(
     "scenario,must_mention",
@@ -115,6 +117,7 @@ def test_bad_scenario_dataclass_fields():
 
 # --- reset options -----------------------------------------------------------------
 
+
 @pytest.mark.parametrize(
     "options,must_mention",
     [
@@ -139,6 +142,7 @@ def test_bad_reset_options(options, must_mention):
 
 
 # --- actions -----------------------------------------------------------------------
+
 
 @pytest.mark.parametrize("gain_source", ["agent", "fixed", "nn_tuner"])
 @pytest.mark.parametrize("action_mode", ["gains", "torques"])
@@ -179,7 +183,6 @@ def test_rust_errors_are_not_panics():
         env.step(np.zeros(3))  # before reset
     assert isinstance(exc.value, Exception)
     assert "reset" in str(exc.value)
-
 
 
 NAN, INF = float("nan"), float("inf")

@@ -18,24 +18,60 @@ from conftest import assert_bitwise_equal
 # Which claim holds (True), fails (False) or does not apply (None) in each cell, as
 # measured when the switch was added (the margins are in runs/paper/claims.md).
 PINNED = {
-    ("kinematic_loe", "nn_tuner"): dict(rmse_x_order=True, rmse_x_margins=False, rmse_y_best=True,
-                                        asmc_smoothest=False, velocity_rises=True, gains_change_little=True,
-                                        pid_settles_later=True),
-    ("kinematic_loe", "fixed"): dict(rmse_x_order=True, rmse_x_margins=False, rmse_y_best=False,
-                                     asmc_smoothest=False, velocity_rises=True, gains_change_little=None,
-                                     pid_settles_later=True),
-    ("wheel_feedback", "nn_tuner"): dict(rmse_x_order=True, rmse_x_margins=False, rmse_y_best=True,
-                                         asmc_smoothest=False, velocity_rises=True, gains_change_little=True,
-                                         pid_settles_later=True),
-    ("wheel_feedback", "fixed"): dict(rmse_x_order=True, rmse_x_margins=False, rmse_y_best=True,
-                                      asmc_smoothest=False, velocity_rises=True, gains_change_little=None,
-                                      pid_settles_later=True),
-    ("torque_loe", "nn_tuner"): dict(rmse_x_order=True, rmse_x_margins=False, rmse_y_best=True,
-                                     asmc_smoothest=False, velocity_rises=False, gains_change_little=False,
-                                     pid_settles_later=True),
-    ("torque_loe", "fixed"): dict(rmse_x_order=True, rmse_x_margins=False, rmse_y_best=True,
-                                  asmc_smoothest=False, velocity_rises=False, gains_change_little=None,
-                                  pid_settles_later=True),
+    ("kinematic_loe", "nn_tuner"): dict(
+        rmse_x_order=True,
+        rmse_x_margins=False,
+        rmse_y_best=True,
+        asmc_smoothest=False,
+        velocity_rises=True,
+        gains_change_little=True,
+        pid_settles_later=True,
+    ),
+    ("kinematic_loe", "fixed"): dict(
+        rmse_x_order=True,
+        rmse_x_margins=False,
+        rmse_y_best=False,
+        asmc_smoothest=False,
+        velocity_rises=True,
+        gains_change_little=None,
+        pid_settles_later=True,
+    ),
+    ("wheel_feedback", "nn_tuner"): dict(
+        rmse_x_order=True,
+        rmse_x_margins=False,
+        rmse_y_best=True,
+        asmc_smoothest=False,
+        velocity_rises=True,
+        gains_change_little=True,
+        pid_settles_later=True,
+    ),
+    ("wheel_feedback", "fixed"): dict(
+        rmse_x_order=True,
+        rmse_x_margins=False,
+        rmse_y_best=True,
+        asmc_smoothest=False,
+        velocity_rises=True,
+        gains_change_little=None,
+        pid_settles_later=True,
+    ),
+    ("torque_loe", "nn_tuner"): dict(
+        rmse_x_order=True,
+        rmse_x_margins=False,
+        rmse_y_best=True,
+        asmc_smoothest=False,
+        velocity_rises=False,
+        gains_change_little=False,
+        pid_settles_later=True,
+    ),
+    ("torque_loe", "fixed"): dict(
+        rmse_x_order=True,
+        rmse_x_margins=False,
+        rmse_y_best=True,
+        asmc_smoothest=False,
+        velocity_rises=False,
+        gains_change_little=None,
+        pid_settles_later=True,
+    ),
 }
 
 
@@ -100,8 +136,7 @@ def test_velocity_feedback_switch_changes_nothing_without_a_kinematic_fault(cont
     for scenario in ("nominal", "paper_torque_loe", "random"):
         base = _episode(scenario=scenario, inner_controller=controller)
         for fb in ("wheels", "dynamic"):
-            got = _episode(scenario=scenario, inner_controller=controller,
-                           core_config={"velocity_feedback": fb})
+            got = _episode(scenario=scenario, inner_controller=controller, core_config={"velocity_feedback": fb})
             assert_bitwise_equal(got[1], base[1], f"{scenario} {fb} metrics")
             assert_bitwise_equal(got[0], base[0], f"{scenario} {fb} observations")
 

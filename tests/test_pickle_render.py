@@ -80,6 +80,7 @@ def test_pickled_fresh_env_and_after_reset():
 
 # --- rendering -----------------------------------------------------------------------
 
+
 def test_rgb_array_frame_changes_as_robot_moves():
     env = make(render_mode="rgb_array", scenario="paper", gain_source="fixed")
     env.reset(seed=0)

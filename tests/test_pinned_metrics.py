@@ -30,8 +30,14 @@ def table3():
     for c in ("asmc", "smc", "pid"):
         for g in ("fixed", "nn_tuner"):
             for T in (15.0, 20.0):
-                env = gym.make("DDMRFault-v0", scenario="paper", inner_controller=c, gain_source=g,
-                               episode_seconds=T, max_episode_steps=int(round(T / 0.05)))
+                env = gym.make(
+                    "DDMRFault-v0",
+                    scenario="paper",
+                    inner_controller=c,
+                    gain_source=g,
+                    episode_seconds=T,
+                    max_episode_steps=int(round(T / 0.05)),
+                )
                 env.reset(seed=0)
                 zero = np.zeros(env.action_space.shape, np.float32)
                 while True:
@@ -56,8 +62,7 @@ def shipped_policy():
     spec = ev.load_model(str(SHIPPED), ev.parse_args([]))
     out = {}
     for suite in ("paper", load_suite("test")[:TEST_ENTRIES]):
-        res = ddmr_env.evaluate(spec.policy, suite, progress=False, obs_transform=spec.obs_transform,
-                                **spec.env_kwargs)
+        res = ddmr_env.evaluate(spec.policy, suite, progress=False, obs_transform=spec.obs_transform, **spec.env_kwargs)
         for e in res["episodes"]:
             out[e["name"]] = {k: v for k, v in e.items() if isinstance(v, (int, float, bool))}
     return out

@@ -124,7 +124,11 @@ def _cargo_example(*args, check=True):
         pytest.skip("cargo not installed")
     return subprocess.run(
         ["cargo", "run", "--quiet", "--release", "--example", "policy", "--", *args],
-        cwd=ROOT, capture_output=True, text=True, check=check, timeout=900,
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        check=check,
+        timeout=900,
     )
 
 

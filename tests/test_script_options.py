@@ -15,8 +15,9 @@ from test_training import load_script
 
 def test_train_k0_and_observation_flags_reach_the_env_kwargs():
     train = load_script("train")
-    args = train.parse_args(["--k0", "tuned", "--obs-history", "4", "--observe-fault", "true",
-                             "--inner-controller", "smc"])
+    args = train.parse_args(
+        ["--k0", "tuned", "--obs-history", "4", "--observe-fault", "true", "--inner-controller", "smc"]
+    )
     kw = train.env_kwargs(args)
     assert kw["core_config"] == {"k0": list(baselines.tuned_gains("smc"))}
     assert kw["obs_history"] == 4 and kw["observe_fault"] is True
@@ -30,8 +31,23 @@ def test_train_k0_and_observation_flags_reach_the_env_kwargs():
 def test_exported_provenance_flags_rebuild_the_same_config():
     train = load_script("train")
     sweep = load_script("sweep")
-    argv = ["--seed", "2", "--scenario", "broad", "--obs-history", "4", "--k0", "tuned", "--net-arch", "256", "256",
-            "--target-kl", "0.02", "--observe-fault", "true"]
+    argv = [
+        "--seed",
+        "2",
+        "--scenario",
+        "broad",
+        "--obs-history",
+        "4",
+        "--k0",
+        "tuned",
+        "--net-arch",
+        "256",
+        "256",
+        "--target-kl",
+        "0.02",
+        "--observe-fault",
+        "true",
+    ]
     saved = json.loads(json.dumps(vars(train.parse_args(argv))))
     flags = sweep.train_flags(saved).split()
     again = vars(train.parse_args(flags))
@@ -44,8 +60,19 @@ def _board(lb, kinds_scores):
     keys = [(f"e{i}", i) for i in range(4)]
     methods = []
     for label, kind, scores in kinds_scores:
-        run = {k: {"name": k[0], "seed": k[1], "score": s, "rmse_position": s / 10, "chattering": 1.0,
-                   "saturation": 0.0, "effort": 1.0, "diverged": False} for k, s in zip(keys, scores)}
+        run = {
+            k: {
+                "name": k[0],
+                "seed": k[1],
+                "score": s,
+                "rmse_position": s / 10,
+                "chattering": 1.0,
+                "saturation": 0.0,
+                "effort": 1.0,
+                "diverged": False,
+            }
+            for k, s in zip(keys, scores)
+        }
         methods.append(lb.Method(label, kind, {"t": [run]}))
     args = lb.Args(resamples=200)
     return lb.rank_suite(methods, "t", "ref", args)
@@ -53,8 +80,9 @@ def _board(lb, kinds_scores):
 
 def test_privileged_rows_are_listed_after_the_fair_ones_and_unranked():
     lb = load_script("leaderboard")
-    board = _board(lb, [("ref", "baseline", [2, 2, 2, 2]), ("cheat", "privileged", [0.1] * 4),
-                        ("agent", "sweep", [1, 1, 3, 1])])
+    board = _board(
+        lb, [("ref", "baseline", [2, 2, 2, 2]), ("cheat", "privileged", [0.1] * 4), ("agent", "sweep", [1, 1, 3, 1])]
+    )
     assert [r["label"] for r in board["rows"]] == ["agent", "ref", "cheat"]
     md = lb.markdown(board)
     lines = [line for line in md.splitlines() if line.startswith("| ") and "method" not in line]

@@ -154,14 +154,18 @@ def test_stratified_bootstrap_resamples_within_tasks_independently():
     s = np.arange(n_tasks, dtype=float)[None, :] * 10.0 + np.arange(n_runs)[:, None]
     # every resampled entry of column j comes from column j ...
     off_task = stats.stratified_bootstrap_ci(
-        s, statistic=lambda m: float(np.max(np.abs(m // 10 - np.arange(n_tasks)))),
-        n_resamples=200, seed=0,
+        s,
+        statistic=lambda m: float(np.max(np.abs(m // 10 - np.arange(n_tasks)))),
+        n_resamples=200,
+        seed=0,
     )
     assert off_task["lo"] == off_task["hi"] == 0.0
     # ... and runs are drawn per task: resampled rows mix different original runs
     mixed = stats.stratified_bootstrap_ci(
-        s, statistic=lambda m: float(np.mean(np.ptp(m % 10, axis=1) > 0)),
-        n_resamples=200, seed=0,
+        s,
+        statistic=lambda m: float(np.mean(np.ptp(m % 10, axis=1) > 0)),
+        n_resamples=200,
+        seed=0,
     )
     assert mixed["point"] == 0.0 and mixed["lo"] > 0.5, mixed
 

@@ -22,8 +22,18 @@ SWEEP = ROOT / "training" / "sweep.py"
 
 
 def _sweep_cmd(storage, *extra):
-    return [sys.executable, str(SWEEP), "--smoke", "--concurrency", "1", "--storage", str(storage),
-            "--name", "t", *extra]
+    return [
+        sys.executable,
+        str(SWEEP),
+        "--smoke",
+        "--concurrency",
+        "1",
+        "--storage",
+        str(storage),
+        "--name",
+        "t",
+        *extra,
+    ]
 
 
 def _run_dirs(storage):
@@ -46,8 +56,14 @@ def killed_and_resumed(tmp_path_factory):
     """A smoke sweep killed (the whole process group, Ray included) once the second
     trial has written its first checkpoint, then the same command run again."""
     storage = tmp_path_factory.mktemp("sweeps")
-    proc = subprocess.Popen(_sweep_cmd(storage), cwd=ROOT, start_new_session=True,
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    proc = subprocess.Popen(
+        _sweep_cmd(storage),
+        cwd=ROOT,
+        start_new_session=True,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
     second = lambda: glob.glob(str(Path(storage) / "t" / "runs" / "*__s1__b1024" / "checkpoints" / "model_*_steps.zip"))  # noqa: E731
     reached = _wait_for(second, 300, proc)
     if proc.poll() is None:
@@ -96,15 +112,42 @@ def test_interrupted_training_continued_from_its_checkpoint(killed_and_resumed):
 
 def test_tune_baselines_smoke_and_leaderboard(tmp_path, killed_and_resumed):
     storage, _, _ = killed_and_resumed
-    res = subprocess.run([sys.executable, str(ROOT / "training" / "tune_baselines.py"), "--smoke",
-                          "--controllers", "smc", "--storage", str(tmp_path / "tb")],
-                         cwd=ROOT, capture_output=True, text=True, timeout=600)
+    res = subprocess.run(
+        [
+            sys.executable,
+            str(ROOT / "training" / "tune_baselines.py"),
+            "--smoke",
+            "--controllers",
+            "smc",
+            "--storage",
+            str(tmp_path / "tb"),
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
     assert "smc: K = (" in res.stdout and "after 2 trials" in res.stdout
     out = tmp_path / "lb"
-    res = subprocess.run([sys.executable, str(ROOT / "training" / "leaderboard.py"), "--sweeps",
-                          str(Path(storage) / "t"), "--suites", "paper", "--shipped", "None", "--out", str(out)],
-                         cwd=ROOT, capture_output=True, text=True, timeout=600)
+    res = subprocess.run(
+        [
+            sys.executable,
+            str(ROOT / "training" / "leaderboard.py"),
+            "--sweeps",
+            str(Path(storage) / "t"),
+            "--suites",
+            "paper",
+            "--shipped",
+            "None",
+            "--out",
+            str(out),
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
     md = (out / "leaderboard.md").read_text()
     assert "PPO gains / ASMC (1k)" in md and "tuned / ASMC" in md and "0 (ref)" in md

@@ -32,8 +32,12 @@ EXPORTED_FILES = ("model.zip", "vecnormalize.pkl", "config.json", "provenance.tx
 #: evaluate.py's time-series figures plus the metrics bar chart.
 EVAL_FIGURES = ("metrics", "trajectories", "errors", "torques", "gains", "velocities")
 PAPER_FIGURES = {
-    "fig5": "fig5_trajectory.png", "fig6": "fig6_linear_velocity.png", "fig7": "fig7_angular_velocity.png",
-    "fig8": "fig8_torques.png", "fig9": "fig9_errors.png", "fig10": "fig10_rms_error.png",
+    "fig5": "fig5_trajectory.png",
+    "fig6": "fig6_linear_velocity.png",
+    "fig7": "fig7_angular_velocity.png",
+    "fig8": "fig8_torques.png",
+    "fig9": "fig9_errors.png",
+    "fig10": "fig10_rms_error.png",
     "fig11": "fig11_gains.png",
 }
 
@@ -78,8 +82,10 @@ def assert_png(path) -> None:
 
 def strict_json(path):
     """json.load that rejects NaN/Infinity (results.json promises strict JSON)."""
+
     def bad(c):
         raise ValueError(f"{path}: non-standard JSON constant {c}")
+
     with open(path) as f:
         return json.load(f, parse_constant=bad)
 
@@ -97,6 +103,7 @@ def metrics_of(e: dict, keys=tuple(METRICS) + ("diverged", "duration")) -> dict:
 # train.py: train -> checkpoint -> export -> resume -> evaluate.py
 # =====================================================================================
 
+
 @pytest.fixture(scope="module")
 def first_run(tmp_path_factory):
     """A fresh 1024-step PPO run exported to `export`; everything the later tests compare
@@ -106,17 +113,42 @@ def first_run(tmp_path_factory):
     train = load_script("train")
     base = tmp_path_factory.mktemp("train")
     export_dir = base / "export"
-    argv = ["--total-timesteps", str(FIRST_STEPS), "--num-envs", str(NUM_ENVS), "--n-steps", str(N_STEPS),
-            "--batch-size", "64", "--n-epochs", "1", "--eval-freq", "512", "--checkpoint-freq", "512",
-            "--runs-dir", str(base / "runs"), "--run-name", "r", "--progress-bar", "false",
-            "--num-threads", "1", "--export", str(export_dir)]
+    argv = [
+        "--total-timesteps",
+        str(FIRST_STEPS),
+        "--num-envs",
+        str(NUM_ENVS),
+        "--n-steps",
+        str(N_STEPS),
+        "--batch-size",
+        "64",
+        "--n-epochs",
+        "1",
+        "--eval-freq",
+        "512",
+        "--checkpoint-freq",
+        "512",
+        "--runs-dir",
+        str(base / "runs"),
+        "--run-name",
+        "r",
+        "--progress-bar",
+        "false",
+        "--num-threads",
+        "1",
+        "--export",
+        str(export_dir),
+    ]
     run_dir = train.main(argv)
     run = Path(run_dir)
     snap = base / "snapshot"
     shutil.copytree(run, snap / "run")
     shutil.copytree(export_dir, snap / "export")
     return {
-        "argv": argv, "run_dir": run_dir, "export": export_dir, "snapshot": snap,
+        "argv": argv,
+        "run_dir": run_dir,
+        "export": export_dir,
+        "snapshot": snap,
         "files": sorted(str(p.relative_to(run)) for p in run.rglob("*") if p.is_file()),
         "model_steps": PPO.load(run / "model.zip", device="cpu").num_timesteps,
         "evals": eval_means(run / "eval" / "evaluations.npz"),
@@ -157,19 +189,41 @@ def resumed_run(first_run, tmp_path_factory):
         mp.setattr(PPO, "load", classmethod(recording_load))
         mp.setattr(VecNormalize, "load", staticmethod(recording_vn_load))
         mp.setattr(sb3_callbacks, "EvalCallback", RecordingEvalCallback)
-        run_dir = train.main(["--resume", first_run["run_dir"], "--total-timesteps", str(RESUMED_STEPS),
-                              "--progress-bar", "false", "--export", str(export_dir)])
+        run_dir = train.main(
+            [
+                "--resume",
+                first_run["run_dir"],
+                "--total-timesteps",
+                str(RESUMED_STEPS),
+                "--progress-bar",
+                "false",
+                "--export",
+                str(export_dir),
+            ]
+        )
     final = PPO.load(Path(run_dir) / "model.zip", device="cpu")
-    return {"run_dir": run_dir, "loads": loads, "vn_loads": vn_loads, "evals": evals,
-            "export": export_dir, "final_steps": final.num_timesteps}
+    return {
+        "run_dir": run_dir,
+        "loads": loads,
+        "vn_loads": vn_loads,
+        "evals": evals,
+        "export": export_dir,
+        "final_steps": final.num_timesteps,
+    }
 
 
 def test_train_writes_config_checkpoints_and_final_model(first_run):
     import stable_baselines3 as sb3
 
     files = set(first_run["files"])
-    want = {"config.json", "model.zip", "vecnormalize.pkl", "best/best_model.zip", "best/vecnormalize.pkl",
-            "eval/evaluations.npz"}
+    want = {
+        "config.json",
+        "model.zip",
+        "vecnormalize.pkl",
+        "best/best_model.zip",
+        "best/vecnormalize.pkl",
+        "eval/evaluations.npz",
+    }
     for n in (512, 1024):
         want |= {f"checkpoints/model_{n}_steps.zip", f"checkpoints/model_vecnormalize_{n}_steps.pkl"}
     assert want <= files, f"missing from the run directory: {sorted(want - files)}"
@@ -183,13 +237,26 @@ def test_train_writes_config_checkpoints_and_final_model(first_run):
 
     cfg = json.loads((snap / "config.json").read_text())
     args = cfg["args"]
-    assert (args["total_timesteps"], args["num_envs"], args["n_steps"], args["batch_size"], args["n_epochs"],
-            args["eval_freq"], args["checkpoint_freq"], args["algo"], args["resume"]) == \
-        (FIRST_STEPS, NUM_ENVS, N_STEPS, 64, 1, 512, 512, "ppo", None)
+    assert (
+        args["total_timesteps"],
+        args["num_envs"],
+        args["n_steps"],
+        args["batch_size"],
+        args["n_epochs"],
+        args["eval_freq"],
+        args["checkpoint_freq"],
+        args["algo"],
+        args["resume"],
+    ) == (FIRST_STEPS, NUM_ENVS, N_STEPS, 64, 1, 512, 512, "ppo", None)
     assert cfg["algo"] == "ppo"
-    assert cfg["env_kwargs"] == {"action_mode": "gains", "inner_controller": "asmc",
-                                 "episode_seconds": 20.0, "control_period": 0.05,
-                                 "obs_history": 0, "observe_fault": False}
+    assert cfg["env_kwargs"] == {
+        "action_mode": "gains",
+        "inner_controller": "asmc",
+        "episode_seconds": 20.0,
+        "control_period": 0.05,
+        "obs_history": 0,
+        "observe_fault": False,
+    }
     assert cfg["ddmr_env"] == ddmr_env.__version__
 
 
@@ -229,8 +296,9 @@ def test_resume_continues_from_last_checkpoint(first_run, resumed_run):
     path, steps = resumed_run["loads"][0]
     assert Path(path) == run / "checkpoints" / f"model_{FIRST_STEPS}_steps.zip"
     assert steps == FIRST_STEPS
-    assert [Path(p) for p in resumed_run["vn_loads"]] == \
-        [run / "checkpoints" / f"model_vecnormalize_{FIRST_STEPS}_steps.pkl"]
+    assert [Path(p) for p in resumed_run["vn_loads"]] == [
+        run / "checkpoints" / f"model_vecnormalize_{FIRST_STEPS}_steps.pkl"
+    ]
     # ... trained on to the new total, not past it by more than one rollout
     assert RESUMED_STEPS <= resumed_run["final_steps"] < RESUMED_STEPS + ROLLOUT
     # ... checkpointing beyond the interruption, at the right step counts
@@ -253,8 +321,9 @@ def test_resume_keeps_the_validation_history(first_run, resumed_run):
     """eval/evaluations.npz (and the provenance built from it) must still hold the
     evaluations from before the interruption."""
     after = eval_means(Path(resumed_run["run_dir"]) / "eval" / "evaluations.npz")
-    assert sorted(after) == list(range(512, RESUMED_STEPS + 1, 512)), \
+    assert sorted(after) == list(range(512, RESUMED_STEPS + 1, 512)), (
         f"evaluations.npz after --resume covers steps {sorted(after)}; before it covered {sorted(first_run['evals'])}"
+    )
     for t, r in first_run["evals"].items():
         assert after[t] == pytest.approx(r, rel=1e-6)
 
@@ -334,8 +403,9 @@ def test_evaluate_script_writes_tables_csv_json_report_and_figures(evaluated):
         assert metrics_of(got) == metrics_of(want), label
     ev = load_script("evaluate")
     spec = ev.load_model(evaluated["model"], ev.parse_args([]))
-    want = ddmr_env.evaluate(spec.policy, "paper", progress=False, obs_transform=spec.obs_transform,
-                             **spec.env_kwargs)["episodes"][0]
+    want = ddmr_env.evaluate(spec.policy, "paper", progress=False, obs_transform=spec.obs_transform, **spec.env_kwargs)[
+        "episodes"
+    ][0]
     assert metrics_of(res["policies"]["r"]["episodes"][0]) == metrics_of(want)
     assert float(episodes[0]["rmse_position"]) == want["rmse_position"]
 
@@ -356,6 +426,7 @@ def test_evaluate_script_writes_tables_csv_json_report_and_figures(evaluated):
 # =====================================================================================
 # ddmr_env.evaluate
 # =====================================================================================
+
 
 def _obs_policy(obs):
     """A deterministic, observation-dependent gains policy."""
@@ -428,9 +499,13 @@ def test_evaluate_paper_suite_matches_rust_example(paper_reference, paper_seed, 
     rows, _, _ = paper_reference
     row = rows[(controller, gain_source, 20.0)]
     m = ddmr_env.evaluate(gain_source, "paper", progress=False, inner_controller=controller)["episodes"][0]
-    got = {"rmse_x": f"{m['rmse_x']:.4f}", "rmse_y": f"{m['rmse_y']:.4f}",
-           "post_fault_rmse": f"{m['post_fault_rmse']:.4f}", "effort": f"{m['effort']:.2f}",
-           "chattering": f"{m['chattering']:.2f}"}
+    got = {
+        "rmse_x": f"{m['rmse_x']:.4f}",
+        "rmse_y": f"{m['rmse_y']:.4f}",
+        "post_fault_rmse": f"{m['post_fault_rmse']:.4f}",
+        "effort": f"{m['effort']:.2f}",
+        "chattering": f"{m['chattering']:.2f}",
+    }
     assert got == {k: row[k] for k in got}
     assert m["diverged"] is False and row["diverged"] is False
     assert m["steps"] == 400 and m["duration"] == 20.0
@@ -440,6 +515,7 @@ def test_evaluate_paper_suite_matches_rust_example(paper_reference, paper_seed, 
 # the shipped policy
 # =====================================================================================
 
+
 def test_shipped_policy_beats_nn_tuner_on_paper():
     ev = load_script("evaluate")
     spec = ev.load_model(str(SHIPPED_MODEL), ev.parse_args([]))
@@ -447,8 +523,9 @@ def test_shipped_policy_beats_nn_tuner_on_paper():
     assert spec.obs_transform is not None, "the shipped vecnormalize.pkl was not loaded"
     assert spec.env_kwargs["action_mode"] == "gains"
     ctrl = spec.env_kwargs.get("inner_controller", "asmc")
-    model = ddmr_env.evaluate(spec.policy, "paper", progress=False, obs_transform=spec.obs_transform,
-                              **spec.env_kwargs)["episodes"][0]
+    model = ddmr_env.evaluate(
+        spec.policy, "paper", progress=False, obs_transform=spec.obs_transform, **spec.env_kwargs
+    )["episodes"][0]
     nn = ddmr_env.evaluate("nn_tuner", "paper", progress=False, inner_controller=ctrl)["episodes"][0]
     assert not model["diverged"]
     assert model["rmse_position"] < nn["rmse_position"], (
@@ -460,6 +537,7 @@ def test_shipped_policy_beats_nn_tuner_on_paper():
 # =====================================================================================
 # reproduce_paper.py
 # =====================================================================================
+
 
 @pytest.fixture(scope="module")
 def reproduced(tmp_path_factory):
@@ -485,7 +563,7 @@ def test_reproduce_paper_writes_the_claims(reproduced):
         verdicts = [c.strip().split(":")[0] for c in row.strip("|").split("|")[1:]]
         assert len(verdicts) == 6 and set(verdicts) <= {"**holds**", "fails", "n/a"}, row
     assert len(result["cells"]) == len(claims.READINGS) * len(claims.GAIN_SOURCES)
-    assert "## Table 3 under `velocity_feedback = \"wheels\"`" in text
+    assert '## Table 3 under `velocity_feedback = "wheels"`' in text
     assert "## Why the PID diverges under `paper_torque_loe` with K0" in text
     assert "| `validation` |" in text and "ASMC better in" in text
 
@@ -520,9 +598,9 @@ def test_reproduce_paper_table_matches_rust_example(reproduced, paper_reference)
 # make_suites.py and SuiteEnv
 # =====================================================================================
 
+
 def _run_make_suites(script, *args):
-    return subprocess.run([sys.executable, str(script), *args], capture_output=True, text=True, timeout=120,
-                          cwd=ROOT)
+    return subprocess.run([sys.executable, str(script), *args], capture_output=True, text=True, timeout=120, cwd=ROOT)
 
 
 def test_make_suites_check_passes_on_shipped_suites():

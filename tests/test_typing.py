@@ -11,7 +11,7 @@ import pytest
 
 pytest.importorskip("mypy")
 
-GOOD = '''
+GOOD = """
 from typing import Any, Dict, Tuple
 
 import gymnasium as gym
@@ -42,9 +42,9 @@ out: Tuple[Any, ...] = vec.step(np.zeros((4, 3), np.float32))
 pol = load_policy("policy.json")
 action, _ = pol.predict(obs[0])
 result: Dict[str, Any] = ddmr_env.evaluate("tuned", suite="paper", progress=False)
-'''
+"""
 
-BAD = '''
+BAD = """
 import numpy as np
 from ddmr_env import DDMRFaultEnv
 from ddmr_env.policy import load_policy
@@ -52,22 +52,34 @@ from ddmr_env.policy import load_policy
 env = DDMRFaultEnv(episode_seconds="20")
 n: int = env.metrics()
 pol = load_policy(3)
-'''
+"""
 
 
 def test_client_script_is_strict_clean_and_mistakes_are_caught(tmp_path):
     (tmp_path / "good.py").write_text(textwrap.dedent(GOOD))
     (tmp_path / "bad.py").write_text(textwrap.dedent(BAD))
     out = subprocess.run(
-        [sys.executable, "-m", "mypy", "--strict", "--no-incremental", "--config-file", "/dev/null",
-         "good.py", "bad.py"],
-        cwd=tmp_path, capture_output=True, text=True, timeout=600,
+        [
+            sys.executable,
+            "-m",
+            "mypy",
+            "--strict",
+            "--no-incremental",
+            "--config-file",
+            "/dev/null",
+            "good.py",
+            "bad.py",
+        ],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=600,
     )
     lines = [l for l in out.stdout.splitlines() if ": error:" in l]
     good = [l for l in lines if l.startswith("good.py")]
     bad = [l for l in lines if l.startswith("bad.py")]
     assert good == [], "\n".join(good)
-    assert any("episode_seconds" in l or "Argument \"episode_seconds\"" in l for l in bad), out.stdout
+    assert any("episode_seconds" in l or 'Argument "episode_seconds"' in l for l in bad), out.stdout
     assert any("bad.py:7:" in l and "assignment" in l for l in bad), out.stdout
     assert any("bad.py:8:" in l and "arg-type" in l for l in bad), out.stdout
     assert len(bad) == 3, out.stdout

@@ -332,8 +332,12 @@ def test_make_vec_vector_entry_point_builds_the_native_env_and_forwards_kwargs()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         vec = gym.make_vec(
-            ENV_ID, num_envs=4, vectorization_mode="vector_entry_point",
-            action_mode="torques", episode_seconds=1.0, autoreset_mode="same_step",
+            ENV_ID,
+            num_envs=4,
+            vectorization_mode="vector_entry_point",
+            action_mode="torques",
+            episode_seconds=1.0,
+            autoreset_mode="same_step",
         )
     assert not [w for w in caught if "AutoresetMode" in str(w.message)], [str(w.message) for w in caught]
     assert type(vec) is DDMRFaultVectorEnv
@@ -350,7 +354,10 @@ def test_make_vec_vector_entry_point_builds_the_native_env_and_forwards_kwargs()
     # The default vectorization mode uses the vector entry point too.
     assert type(gym.make_vec(ENV_ID, num_envs=2)) is DDMRFaultVectorEnv
     # The "ddmr_env:" module prefix works as for gymnasium.make.
-    assert type(gym.make_vec("ddmr_env:DDMRFault-v0", num_envs=2, vectorization_mode="vector_entry_point")) is DDMRFaultVectorEnv
+    assert (
+        type(gym.make_vec("ddmr_env:DDMRFault-v0", num_envs=2, vectorization_mode="vector_entry_point"))
+        is DDMRFaultVectorEnv
+    )
 
 
 def test_make_vec_forwards_max_episode_steps():
@@ -377,7 +384,9 @@ def assert_sync_info_equal(sinfo, ninfo, rows, what):
 @pytest.mark.parametrize("mode", MODES)
 def test_make_vec_sync_gives_the_native_numbers(mode):
     kw = dict(episode_seconds=1.0, scenario="random", action_mode="gains")
-    sync = gym.make_vec(ENV_ID, num_envs=4, vectorization_mode="sync", vector_kwargs={"autoreset_mode": GYM_MODES[mode]}, **kw)
+    sync = gym.make_vec(
+        ENV_ID, num_envs=4, vectorization_mode="sync", vector_kwargs={"autoreset_mode": GYM_MODES[mode]}, **kw
+    )
     native = gym.make_vec(ENV_ID, num_envs=4, vectorization_mode="vector_entry_point", autoreset_mode=mode, **kw)
     assert isinstance(sync, SyncVectorEnv)
     assert sync.metadata["autoreset_mode"] is native.metadata["autoreset_mode"]
@@ -672,7 +681,9 @@ def test_vector_spaces_dtypes_and_shapes(mode, action_mode):
         # reward_terms sum to the reward exactly (ENV.md), env by env
         total = sum(info["reward_terms"][k] for k in REWARD_TERMS)
         if mode == "same_step" and "final_info" in info:
-            total = np.where(info["_final_info"], sum(info["final_info"]["reward_terms"][k] for k in REWARD_TERMS), total)
+            total = np.where(
+                info["_final_info"], sum(info["final_info"]["reward_terms"][k] for k in REWARD_TERMS), total
+            )
         np.testing.assert_allclose(rew, total, rtol=1e-12, atol=1e-12)
 
 
@@ -852,9 +863,7 @@ def _rollout(vec, seed, steps, a_dim):
 @pytest.mark.parametrize("mode", MODES)
 def test_num_threads_do_not_change_the_numbers(mode):
     kw = dict(autoreset_mode=mode, scenario="random", episode_seconds=1.0, action_mode="torques")
-    runs = {
-        th: _rollout(DDMRFaultVectorEnv(64, num_threads=th, **kw), 31, 45, 2) for th in (1, 2, 0)
-    }
+    runs = {th: _rollout(DDMRFaultVectorEnv(64, num_threads=th, **kw), 31, 45, 2) for th in (1, 2, 0)}
     assert_same(runs[1], runs[2], "num_threads 1 vs 2")
     assert_same(runs[1], runs[0], "num_threads 1 vs 0 (all cores)")
     # ... and the first envs of the parallel batch equal a serial batch of 3 (N < 4).
@@ -872,7 +881,12 @@ def test_parallel_batch_prefix_equals_small_serial_batch():
         acts = rng.uniform(-1, 1, (64, 3)).astype(np.float32)
         bo, br, bte, btr, bi = big.step(acts)
         so, sr, ste, stru, si = small.step(acts[:3])
-        for name, x, y in (("obs", bo[:3], so), ("reward", br[:3], sr), ("term", bte[:3], ste), ("trunc", btr[:3], stru)):
+        for name, x, y in (
+            ("obs", bo[:3], so),
+            ("reward", br[:3], sr),
+            ("term", bte[:3], ste),
+            ("trunc", btr[:3], stru),
+        ):
             assert_arr(x, y, f"step {t} {name}")
         assert_arr(bi["pose"][:3], si["pose"], f"step {t} pose")
 

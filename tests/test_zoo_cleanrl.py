@@ -41,7 +41,12 @@ def test_hyperparameter_files_name_real_sb3_arguments(algo):
 def test_zoo_argv_adds_the_packaged_conf_file():
     assert zoo_argv("train", ["--algo", "sac"])[-2:] == ["--conf-file", hyperparams.path("sac")]
     assert zoo_argv("train", ["--env", "DDMRFault-v0"])[-1] == hyperparams.path("ppo")  # zoo default algo
-    assert zoo_argv("train", ["--algo", "ppo", "--conf-file", "mine.yml"]) == ["--algo", "ppo", "--conf-file", "mine.yml"]
+    assert zoo_argv("train", ["--algo", "ppo", "--conf-file", "mine.yml"]) == [
+        "--algo",
+        "ppo",
+        "--conf-file",
+        "mine.yml",
+    ]
     assert zoo_argv("enjoy", ["--algo", "ppo"]) == ["--algo", "ppo"]
     with pytest.raises(ValueError, match="unknown command"):
         zoo_argv("push_to_hub", [])
@@ -53,20 +58,72 @@ def test_rl_zoo3_trains_enjoys_and_records_with_the_shipped_ppo_file(tmp_path):
     pytest.importorskip("rl_zoo3")
     pytest.importorskip("moviepy")
     tiny = ["-n", "256", "--hyperparams", "n_envs:2", "n_steps:64", "batch_size:64", "n_epochs:1"]
-    _run(["-m", "rl_zoo3.train", "--algo", "ppo", "--env", "DDMRFault-v0", "--gym-packages", "ddmr_env",
-          "--conf-file", hyperparams.path("ppo"), "-f", "logs", "--seed", "0", "--eval-freq", "-1", *tiny],
-         cwd=tmp_path)
+    _run(
+        [
+            "-m",
+            "rl_zoo3.train",
+            "--algo",
+            "ppo",
+            "--env",
+            "DDMRFault-v0",
+            "--gym-packages",
+            "ddmr_env",
+            "--conf-file",
+            hyperparams.path("ppo"),
+            "-f",
+            "logs",
+            "--seed",
+            "0",
+            "--eval-freq",
+            "-1",
+            *tiny,
+        ],
+        cwd=tmp_path,
+    )
     run = tmp_path / "logs" / "ppo" / "DDMRFault-v0_1"
     assert (run / "DDMRFault-v0.zip").exists() and (run / "DDMRFault-v0" / "vecnormalize.pkl").exists()
     with open(run / "DDMRFault-v0" / "config.yml") as f:
         used = dict(yaml.load(f, Loader=yaml.UnsafeLoader))
     assert used["target_kl"] == 0.02 and used["gamma"] == 0.98  # from the packaged file
     assert used["n_steps"] == 64  # the command line's override
-    out = _run(["-m", "rl_zoo3.enjoy", "--algo", "ppo", "--env", "DDMRFault-v0", "--gym-packages", "ddmr_env",
-                "-f", "logs", "--no-render", "-n", "30", "--deterministic"], cwd=tmp_path)
+    out = _run(
+        [
+            "-m",
+            "rl_zoo3.enjoy",
+            "--algo",
+            "ppo",
+            "--env",
+            "DDMRFault-v0",
+            "--gym-packages",
+            "ddmr_env",
+            "-f",
+            "logs",
+            "--no-render",
+            "-n",
+            "30",
+            "--deterministic",
+        ],
+        cwd=tmp_path,
+    )
     assert "Loading running average" in out.stdout
-    _run(["-m", "ddmr_env.zoo", "record_video", "--algo", "ppo", "--env", "DDMRFault-v0", "-f", "logs",
-          "-n", "20", "-o", "videos"], cwd=tmp_path)
+    _run(
+        [
+            "-m",
+            "ddmr_env.zoo",
+            "record_video",
+            "--algo",
+            "ppo",
+            "--env",
+            "DDMRFault-v0",
+            "-f",
+            "logs",
+            "-n",
+            "20",
+            "-o",
+            "videos",
+        ],
+        cwd=tmp_path,
+    )
     videos = list((tmp_path / "videos").glob("*.mp4"))
     assert videos and videos[0].stat().st_size > 1000
 
@@ -74,9 +131,31 @@ def test_rl_zoo3_trains_enjoys_and_records_with_the_shipped_ppo_file(tmp_path):
 @pytest.mark.parametrize("algo", ["sac", "td3"])
 def test_rl_zoo3_trains_off_policy_with_the_shipped_file(tmp_path, algo):
     pytest.importorskip("rl_zoo3")
-    _run(["-m", "ddmr_env.zoo", "train", "--algo", algo, "--env", "DDMRFault-v0", "-f", "logs", "--seed", "0",
-          "--eval-freq", "-1", "-n", "200", "--hyperparams", "n_envs:1", "learning_starts:100", "batch_size:32",
-          "policy_kwargs:dict(net_arch=[32,32])"], cwd=tmp_path)
+    _run(
+        [
+            "-m",
+            "ddmr_env.zoo",
+            "train",
+            "--algo",
+            algo,
+            "--env",
+            "DDMRFault-v0",
+            "-f",
+            "logs",
+            "--seed",
+            "0",
+            "--eval-freq",
+            "-1",
+            "-n",
+            "200",
+            "--hyperparams",
+            "n_envs:1",
+            "learning_starts:100",
+            "batch_size:32",
+            "policy_kwargs:dict(net_arch=[32,32])",
+        ],
+        cwd=tmp_path,
+    )
     run = tmp_path / "logs" / algo / "DDMRFault-v0_1"
     assert (run / "DDMRFault-v0.zip").exists()
     with open(run / "DDMRFault-v0" / "config.yml") as f:
@@ -87,8 +166,22 @@ def test_rl_zoo3_trains_off_policy_with_the_shipped_file(tmp_path, algo):
 def test_cleanrl_script_runs_unmodified_at_a_tiny_budget(tmp_path):
     pytest.importorskip("torch")
     pytest.importorskip("tyro")
-    out = _run([os.path.join(ROOT, "training", "cleanrl_ppo.py"), "--total-timesteps", "1024", "--num-envs", "2",
-                "--num-steps", "256", "--eval-suite", "paper", "--runs-dir", str(tmp_path / "runs")], cwd=tmp_path)
+    out = _run(
+        [
+            os.path.join(ROOT, "training", "cleanrl_ppo.py"),
+            "--total-timesteps",
+            "1024",
+            "--num-envs",
+            "2",
+            "--num-steps",
+            "256",
+            "--eval-suite",
+            "paper",
+            "--runs-dir",
+            str(tmp_path / "runs"),
+        ],
+        cwd=tmp_path,
+    )
     runs = list((tmp_path / "runs").iterdir())
     assert len(runs) == 1 and runs[0].name.startswith("DDMRFault-v0__cleanrl_ppo__1__")
     assert any(p.name.startswith("events.out.tfevents") for p in runs[0].iterdir())

@@ -20,8 +20,9 @@ assert "site-packages" in here, f"ddmr_env imported from {here}, not from the in
 names = set(os.listdir(here))
 for required in ("_core.pyi", "py.typed", "policy.py"):
     assert required in names, f"{required} missing from the wheel"
-assert any(n.startswith("_core") and n.endswith(".abi3.so") for n in names) or "_core.pyd" in names, \
+assert any(n.startswith("_core") and n.endswith(".abi3.so") for n in names) or "_core.pyd" in names, (
     f"no abi3 extension in {sorted(names)}"
+)
 for suite in ("paper", "test", "validation", "ood"):
     assert os.path.exists(os.path.join(here, "suites", f"{suite}.json")), f"suite {suite} missing"
 assert os.path.exists(os.path.join(here, "baselines", "tuned_gains.json"))
@@ -53,5 +54,7 @@ obs, _ = vec.reset(seed=0)
 obs, rew, term, trunc, _ = vec.step(vec.action_space.sample())
 assert obs.shape == (4, 20) and rew.shape == (4,)
 
-print(f"wheel OK: ddmr_env {ddmr_env.__version__} from {here}; episode {steps} steps, return {ret:.3f}; "
-      f"tuned ASMC on {entries[0]['name']}: score {agg['score']['mean']:.3f}")
+print(
+    f"wheel OK: ddmr_env {ddmr_env.__version__} from {here}; episode {steps} steps, return {ret:.3f}; "
+    f"tuned ASMC on {entries[0]['name']}: score {agg['score']['mean']:.3f}"
+)

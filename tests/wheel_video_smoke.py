@@ -19,8 +19,14 @@ except ImportError:
     sys.exit(f"gymnasium {gym.__version__} has no gymnasium.wrappers.vector.RecordVideo (needs >= 1.3)")
 
 n = 4
-envs = gym.make_vec("DDMRFault-v0", num_envs=n, vectorization_mode="vector_entry_point",
-                    render_mode="rgb_array", episode_seconds=1.0, control_period=0.05)
+envs = gym.make_vec(
+    "DDMRFault-v0",
+    num_envs=n,
+    vectorization_mode="vector_entry_point",
+    render_mode="rgb_array",
+    episode_seconds=1.0,
+    control_period=0.05,
+)
 assert isinstance(envs.unwrapped, ddmr_env.DDMRFaultVectorEnv)
 with tempfile.TemporaryDirectory() as tmp:
     d = os.path.join(tmp, "videos")

@@ -369,8 +369,10 @@ if __name__ == "__main__":
         with open(os.path.join(run_dir, "eval.json"), "w") as f:
             json.dump({"suite": args.eval_suite, "global_step": global_step, "aggregate": agg}, f, indent=2)
         s = agg["score"]
-        print(f"{args.eval_suite}: score {s['mean']:.3f} [{s['lo']:.3f}, {s['hi']:.3f}], "
-              f"diverged {agg['diverged']['count']}/{agg['diverged']['n']}")
+        print(
+            f"{args.eval_suite}: score {s['mean']:.3f} [{s['lo']:.3f}, {s['hi']:.3f}], "
+            f"diverged {agg['diverged']['count']}/{agg['diverged']['n']}"
+        )
         writer.add_scalar(f"eval/{args.eval_suite}_score", s["mean"], global_step)
 
     envs.close()

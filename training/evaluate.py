@@ -86,8 +86,13 @@ def _field_docs(cls) -> Dict[str, str]:
     body = tree.body[0].body
     docs = {}
     for a, b in zip(body, body[1:]):
-        if isinstance(a, ast.AnnAssign) and isinstance(a.target, ast.Name) and isinstance(b, ast.Expr) \
-                and isinstance(getattr(b, "value", None), ast.Constant) and isinstance(b.value.value, str):
+        if (
+            isinstance(a, ast.AnnAssign)
+            and isinstance(a.target, ast.Name)
+            and isinstance(b, ast.Expr)
+            and isinstance(getattr(b, "value", None), ast.Constant)
+            and isinstance(b.value.value, str)
+        ):
             docs[a.target.id] = " ".join(b.value.value.split())
     return docs
 
@@ -118,8 +123,19 @@ def parse_args(argv: Optional[List[str]] = None) -> Args:
 # --- policies ---------------------------------------------------------------------------
 #: DDMRFaultEnv kwargs a model's config.json may carry (``scenario``, ``gain_source`` and
 #: ``render_mode`` are the suite's and the evaluation's business).
-ENV_KWARGS = ("action_mode", "inner_controller", "episode_seconds", "control_period", "physics_dt",
-              "reward_weights", "divergence_bound", "max_torque", "core_config", "obs_history", "observe_fault")
+ENV_KWARGS = (
+    "action_mode",
+    "inner_controller",
+    "episode_seconds",
+    "control_period",
+    "physics_dt",
+    "reward_weights",
+    "divergence_bound",
+    "max_torque",
+    "core_config",
+    "obs_history",
+    "observe_fault",
+)
 ALGOS = ("ppo", "sac", "td3")
 
 
@@ -202,8 +218,11 @@ def _sb3_available() -> bool:
 
 def _label(path: str) -> str:
     d = os.path.dirname(os.path.abspath(path))
-    run = os.path.basename(os.path.dirname(d)) + "/" + os.path.basename(d) if os.path.basename(d) == "checkpoints" \
+    run = (
+        os.path.basename(os.path.dirname(d)) + "/" + os.path.basename(d)
+        if os.path.basename(d) == "checkpoints"
         else os.path.basename(d)
+    )
     stem = os.path.splitext(os.path.basename(path))[0]
     return run if stem in ("model", "policy") else f"{run}/{stem}"
 
@@ -217,8 +236,12 @@ def load_exported(path: str, args: Args) -> PolicySpec:
     env_kwargs = {"action_mode": args.action_mode}
     env_kwargs.update({k: v for k, v in pol.env_kwargs.items() if k in ENV_KWARGS and v is not None})
     return PolicySpec(
-        label=_label(path), policy=pol, env_kwargs=env_kwargs, kind="model",
-        controller=env_kwargs.get("inner_controller", "asmc"), gain_source="agent",
+        label=_label(path),
+        policy=pol,
+        env_kwargs=env_kwargs,
+        kind="model",
+        controller=env_kwargs.get("inner_controller", "asmc"),
+        gain_source="agent",
         source=os.path.abspath(path),
     )
 
@@ -233,11 +256,15 @@ def load_model(path: str, args: Args) -> PolicySpec:
     exported = os.path.join(os.path.dirname(os.path.abspath(path)), "policy.json")
     if not _sb3_available():
         if os.path.exists(exported):
-            print(f"stable-baselines3/torch not installed: running {exported} (the exported policy, NumPy) "
-                  f"in place of {path}")
+            print(
+                f"stable-baselines3/torch not installed: running {exported} (the exported policy, NumPy) "
+                f"in place of {path}"
+            )
             return load_exported(exported, args)
-        raise SystemExit(f"{path} needs stable-baselines3 (pip install 'ddmr-env[sb3]'), and no exported "
-                         f"policy.json is beside it (training/export_policy.py writes one)")
+        raise SystemExit(
+            f"{path} needs stable-baselines3 (pip install 'ddmr-env[sb3]'), and no exported "
+            f"policy.json is beside it (training/export_policy.py writes one)"
+        )
     import stable_baselines3 as sb3
     import torch
     from stable_baselines3.common.vec_env import VecNormalize
@@ -265,9 +292,14 @@ def load_model(path: str, args: Args) -> PolicySpec:
         vn.norm_reward = False
         obs_transform = vn.normalize_obs
     return PolicySpec(
-        label=_label(path), policy=model, env_kwargs=env_kwargs, kind="model",
-        controller=env_kwargs.get("inner_controller", "asmc"), gain_source="agent",
-        obs_transform=obs_transform, source=os.path.abspath(path),
+        label=_label(path),
+        policy=model,
+        env_kwargs=env_kwargs,
+        kind="model",
+        controller=env_kwargs.get("inner_controller", "asmc"),
+        gain_source="agent",
+        obs_transform=obs_transform,
+        source=os.path.abspath(path),
     )  # vn_path, if any, is where obs_transform's statistics came from
 
 
@@ -280,10 +312,16 @@ def build_policies(args: Args) -> List[PolicySpec]:
             s.label = f"{s.label}#{seen[s.label]}"
     for c in args.controllers:
         for b in args.baselines:
-            specs.append(PolicySpec(
-                label=f"{b} / {c.upper()}", policy=b, env_kwargs={"inner_controller": c},
-                kind="baseline", controller=c, gain_source=b,
-            ))
+            specs.append(
+                PolicySpec(
+                    label=f"{b} / {c.upper()}",
+                    policy=b,
+                    env_kwargs={"inner_controller": c},
+                    kind="baseline",
+                    controller=c,
+                    gain_source=b,
+                )
+            )
     return specs
 
 
@@ -296,13 +334,18 @@ def run_suite(specs: List[PolicySpec], suite: str, args: Args) -> Dict[str, dict
     results = {}
     for s in specs:
         t0 = time.perf_counter()
-        r = ddmr_env.evaluate(s.policy, entries, progress=args.progress, obs_transform=s.obs_transform,
-                              **s.env_kwargs)
+        r = ddmr_env.evaluate(s.policy, entries, progress=args.progress, obs_transform=s.obs_transform, **s.env_kwargs)
         r["suite"] = suite
         r["seconds"] = time.perf_counter() - t0
         if args.plot_episodes > 0:
-            rec = ddmr_env.evaluate(s.policy, entries[: args.plot_episodes], progress=False,
-                                    obs_transform=s.obs_transform, record=True, **s.env_kwargs)
+            rec = ddmr_env.evaluate(
+                s.policy,
+                entries[: args.plot_episodes],
+                progress=False,
+                obs_transform=s.obs_transform,
+                record=True,
+                **s.env_kwargs,
+            )
             r["traces"] = rec["traces"]
             r["trace_episodes"] = rec["episodes"]
         results[s.label] = r
@@ -363,9 +406,18 @@ def write_csv(path: str, specs: List[PolicySpec], results: Dict[str, dict], suit
         w.writerow(list(CSV_META) + metric_cols)
         for s in specs:
             for e in results[s.label]["episodes"]:
-                meta = dict(policy=s.label, kind=s.kind, controller=s.controller, gain_source=s.gain_source,
-                            suite=suite, name=e["name"], seed=e["seed"], fault=e["fault"] or "none",
-                            reference=e["reference"], steps=e["steps"])
+                meta = dict(
+                    policy=s.label,
+                    kind=s.kind,
+                    controller=s.controller,
+                    gain_source=s.gain_source,
+                    suite=suite,
+                    name=e["name"],
+                    seed=e["seed"],
+                    fault=e["fault"] or "none",
+                    reference=e["reference"],
+                    steps=e["steps"],
+                )
                 w.writerow([meta[k] for k in CSV_META] + [e.get(k) for k in metric_cols])
 
 
@@ -391,9 +443,14 @@ def write_json(path: str, specs: List[PolicySpec], results: Dict[str, dict], sui
         "suite": suite,
         "policies": {
             s.label: {
-                "kind": s.kind, "controller": s.controller, "gain_source": s.gain_source, "source": s.source,
-                "env_kwargs": results[s.label]["env_kwargs"], "seconds": results[s.label]["seconds"],
-                "aggregate": results[s.label]["aggregate"], "episodes": results[s.label]["episodes"],
+                "kind": s.kind,
+                "controller": s.controller,
+                "gain_source": s.gain_source,
+                "source": s.source,
+                "env_kwargs": results[s.label]["env_kwargs"],
+                "seconds": results[s.label]["seconds"],
+                "aggregate": results[s.label]["aggregate"],
+                "episodes": results[s.label]["episodes"],
             }
             for s in specs
         },
@@ -413,9 +470,11 @@ def _styles(specs: List[PolicySpec]) -> Dict[str, dict]:
     st, k = {}, 0
     for s in specs:
         if s.kind == "baseline":
-            st[s.label] = dict(color=_CTRL_COLOR.get(s.controller, "gray"),
-                               ls={"fixed": "--", "tuned": ":", "nn_tuner": "-", "nn_tuner_tuned": "-."}
-                               .get(s.gain_source, "-"), lw=1.1)
+            st[s.label] = dict(
+                color=_CTRL_COLOR.get(s.controller, "gray"),
+                ls={"fixed": "--", "tuned": ":", "nn_tuner": "-", "nn_tuner_tuned": "-."}.get(s.gain_source, "-"),
+                lw=1.1,
+            )
         else:
             st[s.label] = dict(color=_MODEL_COLORS[k % len(_MODEL_COLORS)], ls="-", lw=1.8)
             k += 1
@@ -508,8 +567,14 @@ def plot_trajectories(path, specs, results, entries, styles, suite):
             if onset is not None:
                 k = int(np.searchsorted(tr["t"], onset))
                 if k < len(tr["t"]):
-                    ax.plot(tr["pose"][k, 0], tr["pose"][k, 1], "x", color="red", ms=6,
-                            label="fault onset" if s is specs[0] else None)
+                    ax.plot(
+                        tr["pose"][k, 0],
+                        tr["pose"][k, 1],
+                        "x",
+                        color="red",
+                        ms=6,
+                        label="fault onset" if s is specs[0] else None,
+                    )
         ax.plot(ref[0, 0], ref[0, 1], "ko", ms=4, label="reference start")
         ax.set_title(_episode_title(results[specs[0].label]["trace_episodes"][j], entries[j]), fontsize=9)
         ax.set_xlabel("x [m]")
@@ -550,10 +615,14 @@ def plot_metrics(path, specs, results, suite):
     import matplotlib.pyplot as plt
 
     metrics = (
-        ("rmse_position", "position RMSE [m]"), ("rmse_heading", "heading RMSE [rad]"),
-        ("max_position_error", "max position error [m]"), ("post_fault_rmse", "post-fault RMSE [m]"),
-        ("recovery_time", "recovery time [s]"), ("effort", "effort [N² m² s]"),
-        ("chattering", "chattering [N m/s]"), ("return", "return"),
+        ("rmse_position", "position RMSE [m]"),
+        ("rmse_heading", "heading RMSE [rad]"),
+        ("max_position_error", "max position error [m]"),
+        ("post_fault_rmse", "post-fault RMSE [m]"),
+        ("recovery_time", "recovery time [s]"),
+        ("effort", "effort [N² m² s]"),
+        ("chattering", "chattering [N m/s]"),
+        ("return", "return"),
     )
     styles = _styles(specs)
     fig, axes = plt.subplots(2, 4, figsize=(16, 7.5))
@@ -575,10 +644,16 @@ def plot_metrics(path, specs, results, suite):
         ax.set_title(f"{title} (n={n})", fontsize=10)
         ax.grid(axis="y", alpha=0.3)
     axes[0][0].legend(fontsize=8)
-    div = ", ".join(f"{s.label}: {results[s.label]['aggregate']['diverged']['count']}" for s in specs
-                    if results[s.label]["aggregate"]["diverged"]["count"])
-    fig.suptitle(f"Suite '{suite}': mean ± 95 % CI per policy (▲ worst episode)"
-                 + (f" — divergences: {div}" if div else " — no divergences"), fontsize=12)
+    div = ", ".join(
+        f"{s.label}: {results[s.label]['aggregate']['diverged']['count']}"
+        for s in specs
+        if results[s.label]["aggregate"]["diverged"]["count"]
+    )
+    fig.suptitle(
+        f"Suite '{suite}': mean ± 95 % CI per policy (▲ worst episode)"
+        + (f" — divergences: {div}" if div else " — no divergences"),
+        fontsize=12,
+    )
     fig.tight_layout(rect=(0, 0, 1, 0.96))
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -607,19 +682,35 @@ def write_figures(out_dir, specs, results, suite, args) -> Dict[str, str]:
     plot_trajectories(p, specs, results, entries, styles, suite)
     figs["trajectories"] = p
     panels = {
-        "errors": ("Tracking errors", [
-            ("position error [m]", _pos_err, False),
-            ("heading error θ_e [rad]", lambda tr: tr["errors"][:, 2], False)]),
-        "torques": ("Applied wheel torques", [
-            ("τ_R [N m]", lambda tr: tr["torques"][:, 0], False),
-            ("τ_L [N m]", lambda tr: tr["torques"][:, 1], False)]),
-        "gains": ("Kinematic gains", [
-            ("K_x", lambda tr: tr["gains"][:, 0], True),
-            ("K_y", lambda tr: tr["gains"][:, 1], True),
-            ("K_θ", lambda tr: tr["gains"][:, 2], True)]),
-        "velocities": ("Robot velocities", [
-            ("v [m/s]", lambda tr: tr["velocity"][:, 0], False),
-            ("w [rad/s]", lambda tr: tr["velocity"][:, 1], False)]),
+        "errors": (
+            "Tracking errors",
+            [
+                ("position error [m]", _pos_err, False),
+                ("heading error θ_e [rad]", lambda tr: tr["errors"][:, 2], False),
+            ],
+        ),
+        "torques": (
+            "Applied wheel torques",
+            [
+                ("τ_R [N m]", lambda tr: tr["torques"][:, 0], False),
+                ("τ_L [N m]", lambda tr: tr["torques"][:, 1], False),
+            ],
+        ),
+        "gains": (
+            "Kinematic gains",
+            [
+                ("K_x", lambda tr: tr["gains"][:, 0], True),
+                ("K_y", lambda tr: tr["gains"][:, 1], True),
+                ("K_θ", lambda tr: tr["gains"][:, 2], True),
+            ],
+        ),
+        "velocities": (
+            "Robot velocities",
+            [
+                ("v [m/s]", lambda tr: tr["velocity"][:, 0], False),
+                ("w [rad/s]", lambda tr: tr["velocity"][:, 1], False),
+            ],
+        ),
     }
     for name, (title, rows) in panels.items():
         p = os.path.join(out_dir, f"{name}.png")
@@ -655,8 +746,11 @@ def main(argv: Optional[List[str]] = None) -> dict:
         os.makedirs(d, exist_ok=True)
         results = run_suite(specs, suite, args)
         table = markdown_table(specs, results, name)
-        paths = {"table": os.path.join(d, "table.md"), "csv": os.path.join(d, "episodes.csv"),
-                 "json": os.path.join(d, "results.json")}
+        paths = {
+            "table": os.path.join(d, "table.md"),
+            "csv": os.path.join(d, "episodes.csv"),
+            "json": os.path.join(d, "results.json"),
+        }
         with open(paths["table"], "w") as f:
             f.write(table)
         write_csv(paths["csv"], specs, results, name)
@@ -698,11 +792,14 @@ def compare(model: dict, ref: dict, ref_label: str) -> List[str]:
         lines.append(
             f"- {metric}: {a[metric]['mean']:.4f}{unit} vs {b[metric]['mean']:.4f}{unit}; paired difference "
             f"{d['mean']:+.4f} [{d['lo']:+.4f}, {d['hi']:+.4f}] (95 % bootstrap CI), better on {d['wins']} "
-            f"of {d['n']} entries, worse on {d['losses']}; Wilcoxon p = {d['p_value']:.2g}")
+            f"of {d['n']} entries, worse on {d['losses']}; Wilcoxon p = {d['p_value']:.2g}"
+        )
     ratio = lambda k: a[k]["mean"] / b[k]["mean"] if b[k]["mean"] else float("nan")  # noqa: E731
-    lines.append(f"- chattering {a['chattering']['mean']:.0f} vs {b['chattering']['mean']:.0f} N m/s "
-                 f"({ratio('chattering'):.2f}×); effort {a['effort']['mean']:.0f} vs {b['effort']['mean']:.0f} "
-                 f"N²m²s ({ratio('effort'):.2f}×); divergences {a['diverged']['count']} vs {b['diverged']['count']}")
+    lines.append(
+        f"- chattering {a['chattering']['mean']:.0f} vs {b['chattering']['mean']:.0f} N m/s "
+        f"({ratio('chattering'):.2f}×); effort {a['effort']['mean']:.0f} vs {b['effort']['mean']:.0f} "
+        f"N²m²s ({ratio('effort'):.2f}×); divergences {a['diverged']['count']} vs {b['diverged']['count']}"
+    )
     return lines
 
 
@@ -715,14 +812,19 @@ def report(specs, all_results, outputs, args, argv, seconds) -> str:
     NN tuner from tuned gains, and K0) on identical entries, and the figures."""
     import ddmr_env
 
-    lines = ["# ddmr-env evaluation report", "",
-             f"Command: `python training/evaluate.py {' '.join(argv if argv is not None else sys.argv[1:])}` "
-             f"(ddmr_env {ddmr_env.__version__}, {seconds:.0f} s).", "",
-             "Every policy ran on exactly the same suite entries (scenario and reset seed). "
-             "The baselines close the paper's loop with the paper's K0 (`fixed`), the tuned constant gains "
-             "(`tuned`, ddmr_env/baselines/tuned_gains.json), or the paper's NN tuner started from K0 "
-             "(`nn_tuner`) or from the tuned gains (`nn_tuner_tuned`). Score: a cost, lower is better "
-             "(docs/model.md \"Metrics\").", ""]
+    lines = [
+        "# ddmr-env evaluation report",
+        "",
+        f"Command: `python training/evaluate.py {' '.join(argv if argv is not None else sys.argv[1:])}` "
+        f"(ddmr_env {ddmr_env.__version__}, {seconds:.0f} s).",
+        "",
+        "Every policy ran on exactly the same suite entries (scenario and reset seed). "
+        "The baselines close the paper's loop with the paper's K0 (`fixed`), the tuned constant gains "
+        "(`tuned`, ddmr_env/baselines/tuned_gains.json), or the paper's NN tuner started from K0 "
+        "(`nn_tuner`) or from the tuned gains (`nn_tuner_tuned`). Score: a cost, lower is better "
+        '(docs/model.md "Metrics").',
+        "",
+    ]
     models = [s for s in specs if s.kind != "baseline"]
     for name, results in all_results.items():
         lines += [f"## Suite `{name}`", "", open(outputs[name]["table"]).read().rstrip(), ""]

@@ -26,12 +26,10 @@ from __future__ import annotations
 
 import argparse
 import hashlib
-import io
 import json
 import os
 import pickle
 import sys
-import zipfile
 from typing import Any, Dict, List, Optional
 
 import numpy as np
@@ -78,13 +76,15 @@ def export(model_path: str, out_path: str) -> Dict[str, Any]:
     act = _activation_name(policy)
     for m in policy.mlp_extractor.policy_net:
         if isinstance(m, nn.Linear):
-            layers.append({"weight": _f(m.weight.detach().numpy()), "bias": _f(m.bias.detach().numpy()),
-                           "activation": act})
+            layers.append(
+                {"weight": _f(m.weight.detach().numpy()), "bias": _f(m.bias.detach().numpy()), "activation": act}
+            )
         elif not isinstance(m, (nn.Tanh, nn.ReLU)):
             raise ValueError(f"unexpected module {m!r} in the policy network")
     head = policy.action_net
-    layers.append({"weight": _f(head.weight.detach().numpy()), "bias": _f(head.bias.detach().numpy()),
-                   "activation": "identity"})
+    layers.append(
+        {"weight": _f(head.weight.detach().numpy()), "bias": _f(head.bias.detach().numpy()), "activation": "identity"}
+    )
 
     obs_dim = int(np.prod(model.observation_space.shape))
     vn_path = os.path.join(model_dir, "vecnormalize.pkl")
@@ -93,8 +93,12 @@ def export(model_path: str, out_path: str) -> Dict[str, Any]:
             vn = pickle.load(f)  # a VecNormalize without its venv: only the statistics are read
         if not vn.norm_obs:
             raise ValueError(f"{vn_path}: norm_obs is False; nothing to export")
-        observation = {"mean": _f(vn.obs_rms.mean), "var": _f(vn.obs_rms.var),
-                       "epsilon": float(vn.epsilon), "clip": float(vn.clip_obs)}
+        observation = {
+            "mean": _f(vn.obs_rms.mean),
+            "var": _f(vn.obs_rms.var),
+            "epsilon": float(vn.epsilon),
+            "clip": float(vn.clip_obs),
+        }
     else:  # no normalisation: the identity
         observation = {"mean": [0.0] * obs_dim, "var": [1.0] * obs_dim, "epsilon": 0.0, "clip": None}
     observation["dim"] = obs_dim
@@ -109,7 +113,7 @@ def export(model_path: str, out_path: str) -> Dict[str, Any]:
     data = {
         "format": "ddmr-mlp-policy/1",
         "description": "SB3 predict(obs, deterministic=True): clip(MLP(clip((obs - mean) / sqrt(var + epsilon), "
-                       "-clip, clip)), low, high); layers applied in order, x -> act(W x + b)",
+        "-clip, clip)), low, high); layers applied in order, x -> act(W x + b)",
         "source": {
             "model": os.path.relpath(os.path.abspath(model_path), os.path.dirname(os.path.abspath(out_path))),
             "sha256": digest,
@@ -179,8 +183,7 @@ def main(argv: Optional[List[str]] = None) -> Dict[str, Any]:
     out = args.out or os.path.join(os.path.dirname(os.path.abspath(args.model)), "policy.json")
     data = export(args.model, out)
     n_params = sum(len(l["bias"]) * (1 + len(l["weight"][0])) for l in data["layers"])
-    print(f"wrote {out}: {len(data['layers'])} layers, {n_params} parameters, "
-          f"{os.path.getsize(out) / 1024:.0f} KiB")
+    print(f"wrote {out}: {len(data['layers'])} layers, {n_params} parameters, {os.path.getsize(out) / 1024:.0f} KiB")
     result: Dict[str, Any] = {"out": out, "params": n_params}
     if args.check > 0:
         err = check(args.model, out, args.check)

@@ -87,9 +87,14 @@ def baseline_rows(suites: List[str]) -> List[Method]:
     import ddmr_env
 
     rows = []
-    plan = [("fixed", "asmc", "paper K0"), ("tuned", "asmc", "tuned constant K"),
-            ("nn_tuner", "asmc", "paper's NN tuner from K0"), ("nn_tuner_tuned", "asmc", "NN tuner from tuned K"),
-            ("tuned", "smc", "tuned constant K"), ("tuned", "pid", "tuned constant K")]
+    plan = [
+        ("fixed", "asmc", "paper K0"),
+        ("tuned", "asmc", "tuned constant K"),
+        ("nn_tuner", "asmc", "paper's NN tuner from K0"),
+        ("nn_tuner_tuned", "asmc", "NN tuner from tuned K"),
+        ("tuned", "smc", "tuned constant K"),
+        ("tuned", "pid", "tuned constant K"),
+    ]
     for src, ctrl, note in plan:
         runs = {}
         for s in suites:
@@ -121,9 +126,17 @@ def sweep_rows(sweeps: List[str], suites: List[str]) -> List[Method]:
                 a = json.load(f)["args"]
             # One row per sweep and variant: runs of different sweeps (other hyperparameters)
             # are never pooled.
-            key = (os.path.basename(os.path.normpath(sw)), a["algo"], a["action_mode"],
-                   a.get("inner_controller", "asmc"), int(a["total_timesteps"]), a.get("scenario", "random"),
-                   int(a.get("obs_history", 0) or 0), str(a.get("k0", "paper")), bool(a.get("observe_fault", False)))
+            key = (
+                os.path.basename(os.path.normpath(sw)),
+                a["algo"],
+                a["action_mode"],
+                a.get("inner_controller", "asmc"),
+                int(a["total_timesteps"]),
+                a.get("scenario", "random"),
+                int(a.get("obs_history", 0) or 0),
+                str(a.get("k0", "paper")),
+                bool(a.get("observe_fault", False)),
+            )
             if int(a["seed"]) in seeds.get(key, []):
                 print(f"skipping {run}: seed {a['seed']} of this method is already in", file=sys.stderr)
                 continue
@@ -147,14 +160,23 @@ def sweep_rows(sweeps: List[str], suites: List[str]) -> List[Method]:
         sweep, algo, mode, ctrl, budget, scenario, hist, k0, priv = key
         # Torques mode has no velocity loop under the agent: no controller in its name.
         label = f"{algo.upper()} {mode}{f' / {ctrl.upper()}' if mode == 'gains' else ''} ({budget // 1000}k)"
-        extras = [x for x in (f"K0={k0}" if k0 != "paper" and mode == "gains" else "",
-                              f"H={hist}" if hist else "", scenario if scenario != "random" else "") if x]
+        extras = [
+            x
+            for x in (
+                f"K0={k0}" if k0 != "paper" and mode == "gains" else "",
+                f"H={hist}" if hist else "",
+                scenario if scenario != "random" else "",
+            )
+            if x
+        ]
         if extras:
             label += " " + ", ".join(extras)
         if priv:
             label += " [privileged]"
         labels[label] = labels.get(label, 0) + 1
-        rows.append(Method(label, "privileged" if priv else "sweep", runs, f"sweep {sweep}, seeds {sorted(seeds[key])}"))
+        rows.append(
+            Method(label, "privileged" if priv else "sweep", runs, f"sweep {sweep}, seeds {sorted(seeds[key])}")
+        )
     for m, key in zip(rows, sorted(groups)):
         if labels[m.label] > 1:
             m.label += f" ({key[0]})"
@@ -197,23 +219,31 @@ def rank_suite(methods: List[Method], suite: str, ref_label: str, args: Args) ->
             iqm = stats.stratified_bootstrap_ci(sc, n_resamples=args.resamples, seed=args.seed)
         else:
             iqm = {"point": stats.iqm(sc), "lo": float("nan"), "hi": float("nan")}
-        pd = stats.paired_difference(per_entry, np.nanmean(ref_score, axis=0), n_resamples=args.resamples,
-                                     seed=args.seed)
+        pd = stats.paired_difference(
+            per_entry, np.nanmean(ref_score, axis=0), n_resamples=args.resamples, seed=args.seed
+        )
         poi = stats.probability_of_improvement(sc, ref_score, lower_is_better=True)
         div = _matrix(m, suite, keys, "diverged")
-        rows.append({
-            "label": m.label, "kind": m.kind, "note": m.note, "runs": int(sc.shape[0]), "entries": len(keys),
-            "score_mean": {"point": mean["mean"], "lo": mean["lo"], "hi": mean["hi"]},
-            "score_iqm": iqm,
-            "paired_vs_reference": pd,
-            "poi_vs_reference": float(poi),
-            "rmse_position": float(np.nanmean(_matrix(m, suite, keys, "rmse_position"))),
-            "chattering": float(np.nanmean(_matrix(m, suite, keys, "chattering"))),
-            "saturation": float(np.nanmean(_matrix(m, suite, keys, "saturation"))),
-            "effort": float(np.nanmean(_matrix(m, suite, keys, "effort"))),
-            "diverged": int(np.nansum(div)), "diverged_of": int(div.size),
-            "_scores": sc,
-        })
+        rows.append(
+            {
+                "label": m.label,
+                "kind": m.kind,
+                "note": m.note,
+                "runs": int(sc.shape[0]),
+                "entries": len(keys),
+                "score_mean": {"point": mean["mean"], "lo": mean["lo"], "hi": mean["hi"]},
+                "score_iqm": iqm,
+                "paired_vs_reference": pd,
+                "poi_vs_reference": float(poi),
+                "rmse_position": float(np.nanmean(_matrix(m, suite, keys, "rmse_position"))),
+                "chattering": float(np.nanmean(_matrix(m, suite, keys, "chattering"))),
+                "saturation": float(np.nanmean(_matrix(m, suite, keys, "saturation"))),
+                "effort": float(np.nanmean(_matrix(m, suite, keys, "effort"))),
+                "diverged": int(np.nansum(div)),
+                "diverged_of": int(div.size),
+                "_scores": sc,
+            }
+        )
     # Privileged rows (they observe the fault) are listed after the fair ones, unranked.
     rows.sort(key=lambda r: (r["kind"] == "privileged", r["score_mean"]["point"]))
     return {"suite": suite, "entries": len(keys), "reference": ref_label, "rows": rows}
@@ -222,7 +252,8 @@ def rank_suite(methods: List[Method], suite: str, ref_label: str, args: Args) ->
 def markdown(board: dict) -> str:
     s, ref = board["suite"], board["reference"]
     lines = [
-        f"### `{s}` ({board['entries']} entries; reference: {ref})", "",
+        f"### `{s}` ({board['entries']} entries; reference: {ref})",
+        "",
         "| # | method | runs | mean score [95 % CI] | IQM score [95 % CI] | Δ score vs ref [95 % CI] (W/L) "
         "| P(better than ref) | position RMSE [m] | chattering [N m/s] | saturation | diverged |",
         "|---:|---|---:|---|---|---|---:|---:|---:|---:|---:|",
@@ -235,12 +266,16 @@ def markdown(board: dict) -> str:
         else:
             rank += 1
             i = rank
-        delta = "0 (ref)" if r["label"] == ref else (
-            f"{pd['mean']:+.2f} [{pd['lo']:+.2f}, {pd['hi']:+.2f}] ({pd['wins']}/{pd['losses']})")
+        delta = (
+            "0 (ref)"
+            if r["label"] == ref
+            else (f"{pd['mean']:+.2f} [{pd['lo']:+.2f}, {pd['hi']:+.2f}] ({pd['wins']}/{pd['losses']})")
+        )
         lines.append(
             f"| {i} | {r['label']} | {r['runs']} | {_fmt_ci(r['score_mean'])} | {_fmt_ci(r['score_iqm'])} | {delta} "
             f"| {r['poi_vs_reference']:.2f} | {r['rmse_position']:.3f} | {r['chattering']:.0f} "
-            f"| {r['saturation']:.3f} | {r['diverged']}/{r['diverged_of']} |")
+            f"| {r['saturation']:.3f} | {r['diverged']}/{r['diverged_of']} |"
+        )
     return "\n".join(lines) + "\n"
 
 
@@ -266,8 +301,13 @@ def figures(board: dict, out: str, args: Args) -> Dict[str, str]:
             band = (lo, hi)
         else:
             pt = stats.performance_profile(sc, taus)
-        (line,) = ax.plot(taus, pt, label=r["label"], lw=1.6 if r["kind"] != "baseline" else 1.1,
-                          ls="-" if r["kind"] != "baseline" else "--")
+        (line,) = ax.plot(
+            taus,
+            pt,
+            label=r["label"],
+            lw=1.6 if r["kind"] != "baseline" else 1.1,
+            ls="-" if r["kind"] != "baseline" else "--",
+        )
         if band is not None:
             ax.fill_between(taus, *band, alpha=0.2, color=line.get_color())
     ax.set_xlabel("score τ (lower is better)")
@@ -339,8 +379,10 @@ def main(argv=None) -> dict:
     os.makedirs(args.out, exist_ok=True)
     boards, md = [], []
     cmd = "python training/leaderboard.py " + " ".join(sys.argv[1:] if argv is None else argv)
-    md.append(f"Made by `{cmd.strip()}` (ddmr_env {ddmr_env.__version__}, score version "
-              f"{_core.SCORE['version']}, {args.resamples} bootstrap resamples, seed {args.seed}).\n")
+    md.append(
+        f"Made by `{cmd.strip()}` (ddmr_env {ddmr_env.__version__}, score version "
+        f"{_core.SCORE['version']}, {args.resamples} bootstrap resamples, seed {args.seed}).\n"
+    )
     for s in args.suites:
         b = rank_suite(methods, s, args.reference, args)
         b["figures"] = figures(b, args.out, args)
@@ -349,8 +391,10 @@ def main(argv=None) -> dict:
         md.append(" ".join(f"![{k} {s}]({os.path.basename(p)})" for k, p in b["figures"].items()) + "\n")
     md.append("Rows: " + "; ".join(f"{m.label} ({m.note})" for m in methods) + ".\n")
     if any(m.kind == "privileged" for m in methods):
-        md.append("Rows marked [privileged] observe the fault (`observe_fault=True`): they are listed "
-                  "for teacher-student reference and never ranked against the fair rows.\n")
+        md.append(
+            "Rows marked [privileged] observe the fault (`observe_fault=True`): they are listed "
+            "for teacher-student reference and never ranked against the fair rows.\n"
+        )
     path = os.path.join(args.out, "leaderboard.md")
     with open(path, "w") as f:
         f.write("\n".join(md))

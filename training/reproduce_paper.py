@@ -69,8 +69,13 @@ def _field_docs(cls) -> Dict[str, str]:
     body = tree.body[0].body
     docs = {}
     for a, b in zip(body, body[1:]):
-        if isinstance(a, ast.AnnAssign) and isinstance(a.target, ast.Name) and isinstance(b, ast.Expr) \
-                and isinstance(getattr(b, "value", None), ast.Constant) and isinstance(b.value.value, str):
+        if (
+            isinstance(a, ast.AnnAssign)
+            and isinstance(a.target, ast.Name)
+            and isinstance(b, ast.Expr)
+            and isinstance(getattr(b, "value", None), ast.Constant)
+            and isinstance(b.value.value, str)
+        ):
             docs[a.target.id] = " ".join(b.value.value.split())
     return docs
 
@@ -100,8 +105,9 @@ FAULT_ONSET = 6.0
 COLORS = {"asmc": "tab:blue", "smc": "tab:orange", "pid": "tab:green"}
 
 
-def make_env(controller: str, gain_source: str, episode_seconds: float, control_period: float,
-             reading: str = "kinematic_loe"):
+def make_env(
+    controller: str, gain_source: str, episode_seconds: float, control_period: float, reading: str = "kinematic_loe"
+):
     """The paper scenario (under ``reading``: ddmr_env.claims.READINGS) with one
     controller and gain source, at the given horizon."""
     import gymnasium as gym
@@ -113,13 +119,26 @@ def make_env(controller: str, gain_source: str, episode_seconds: float, control_
     preset, kw = READINGS[reading]
     steps = int(round(episode_seconds / control_period))
     return gym.make(
-        "DDMRFault-v0", scenario=preset, inner_controller=controller, gain_source=gain_source,
-        episode_seconds=episode_seconds, control_period=control_period, max_episode_steps=steps, **kw,
+        "DDMRFault-v0",
+        scenario=preset,
+        inner_controller=controller,
+        gain_source=gain_source,
+        episode_seconds=episode_seconds,
+        control_period=control_period,
+        max_episode_steps=steps,
+        **kw,
     )
 
 
-def run_episode(controller: str, gain_source: str, episode_seconds: float, control_period: float,
-                seed: int, record: bool = False, reading: str = "kinematic_loe"):
+def run_episode(
+    controller: str,
+    gain_source: str,
+    episode_seconds: float,
+    control_period: float,
+    seed: int,
+    record: bool = False,
+    reading: str = "kinematic_loe",
+):
     """One episode (the action is ignored: zeros); returns (metrics, trace or None).
 
     The trace holds t, pose, ref_pose, errors, velocity, gains, torques and the
@@ -169,7 +188,7 @@ def table_markdown(rows: List[dict], args: Args, checks: List[str]) -> str:
         "",
         "Paper scenario (sinusoid x_r = t, y_r = sin t; 50 % kinematic LOE on both wheels at 6 s; "
         "Δ1 = 0.25 sin 3t, Δ2 = 0.75 cos 2t), RK4 1 ms, RMSE over 10 ms samples including t = 0, "
-        f"computed through `gymnasium.make(\"DDMRFault-v0\", scenario=\"paper\", ...)` with "
+        f'computed through `gymnasium.make("DDMRFault-v0", scenario="paper", ...)` with '
         f"control_period = {args.table_control_period} s and `env.unwrapped.metrics()`.",
         "",
         f"**Reset seed: `env.reset(seed={args.seed})`.** The seed sets the NN tuner's initial weights, so "
@@ -265,8 +284,15 @@ def _series(path, traces, title, panels, ref=None, ylim_from=None, final_in_lege
             ax.set_ylim(lo, hi)
             notes = [f"{c.upper()} {yk:+.1f} at t = {tk:.2f} s" for c, yk, tk in off if not lo <= yk <= hi]
             if notes:
-                ax.text(0.01, 0.97, "off scale: " + "; ".join(notes), transform=ax.transAxes, fontsize=8,
-                        va="top", bbox=dict(facecolor="white", alpha=0.8, lw=0))
+                ax.text(
+                    0.01,
+                    0.97,
+                    "off scale: " + "; ".join(notes),
+                    transform=ax.transAxes,
+                    fontsize=8,
+                    va="top",
+                    bbox=dict(facecolor="white", alpha=0.8, lw=0),
+                )
         _onset(ax)
         # Plain tick labels: the tuner moves K by fractions of a percent, an offset would hide K.
         fmt = ScalarFormatter(useOffset=False)
@@ -312,43 +338,112 @@ def figures(traces: Dict[str, dict], out: str) -> Dict[str, str]:
     _save(fig, p["fig5"])
 
     p["fig6"] = os.path.join(out, "fig6_linear_velocity.png")
-    _series(p["fig6"], traces, f"Fig. 6 — linear velocity\n{sub}",
-            [("v [m/s]", lambda tr: tr["velocity"][:, 0])], ref=[lambda tr: tr["ref_velocity"][:, 0]])
+    _series(
+        p["fig6"],
+        traces,
+        f"Fig. 6 — linear velocity\n{sub}",
+        [("v [m/s]", lambda tr: tr["velocity"][:, 0])],
+        ref=[lambda tr: tr["ref_velocity"][:, 0]],
+    )
     p["fig7"] = os.path.join(out, "fig7_angular_velocity.png")
-    _series(p["fig7"], traces, f"Fig. 7 — angular velocity\n{sub}",
-            [("w [rad/s]", lambda tr: tr["velocity"][:, 1])], ref=[lambda tr: tr["ref_velocity"][:, 1]])
+    _series(
+        p["fig7"],
+        traces,
+        f"Fig. 7 — angular velocity\n{sub}",
+        [("w [rad/s]", lambda tr: tr["velocity"][:, 1])],
+        ref=[lambda tr: tr["ref_velocity"][:, 1]],
+    )
     p["fig8"] = os.path.join(out, "fig8_torques.png")
-    _series(p["fig8"], traces, f"Fig. 8 — wheel torques\n{sub}",
-            [("right wheel τ_R [N m]", lambda tr: tr["torques"][:, 0]),
-             ("left wheel τ_L [N m]", lambda tr: tr["torques"][:, 1])], ylim_from=0.1)
+    _series(
+        p["fig8"],
+        traces,
+        f"Fig. 8 — wheel torques\n{sub}",
+        [
+            ("right wheel τ_R [N m]", lambda tr: tr["torques"][:, 0]),
+            ("left wheel τ_L [N m]", lambda tr: tr["torques"][:, 1]),
+        ],
+        ylim_from=0.1,
+    )
     p["fig9"] = os.path.join(out, "fig9_errors.png")
-    _series(p["fig9"], traces, f"Fig. 9 — tracking errors\n{sub}",
-            [("x_r − x [m]", lambda tr: tr["ref_pose"][:, 0] - tr["pose"][:, 0]),
-             ("y_r − y [m]", lambda tr: tr["ref_pose"][:, 1] - tr["pose"][:, 1]),
-             ("θ_e = θ_r − θ [rad]", lambda tr: tr["errors"][:, 2])])
+    _series(
+        p["fig9"],
+        traces,
+        f"Fig. 9 — tracking errors\n{sub}",
+        [
+            ("x_r − x [m]", lambda tr: tr["ref_pose"][:, 0] - tr["pose"][:, 0]),
+            ("y_r − y [m]", lambda tr: tr["ref_pose"][:, 1] - tr["pose"][:, 1]),
+            ("θ_e = θ_r − θ [rad]", lambda tr: tr["errors"][:, 2]),
+        ],
+    )
     p["fig10"] = os.path.join(out, "fig10_rms_error.png")
-    _series(p["fig10"], traces, f"Fig. 10 — running RMS error √(mean of e² over [0, t]); at T it is Table 3's RMSE\n{sub}",
-            [("RMS(x_r − x) [m]", lambda tr: _running_rms(tr["ref_pose"][:, 0] - tr["pose"][:, 0])),
-             ("RMS(y_r − y) [m]", lambda tr: _running_rms(tr["ref_pose"][:, 1] - tr["pose"][:, 1]))],
-            final_in_legend=True)
+    _series(
+        p["fig10"],
+        traces,
+        f"Fig. 10 — running RMS error √(mean of e² over [0, t]); at T it is Table 3's RMSE\n{sub}",
+        [
+            ("RMS(x_r − x) [m]", lambda tr: _running_rms(tr["ref_pose"][:, 0] - tr["pose"][:, 0])),
+            ("RMS(y_r − y) [m]", lambda tr: _running_rms(tr["ref_pose"][:, 1] - tr["pose"][:, 1])),
+        ],
+        final_in_legend=True,
+    )
     p["fig11"] = os.path.join(out, "fig11_gains.png")
-    _series(p["fig11"], traces, f"Fig. 11 — kinematic controller gains set by the NN tuner (K0 = (2, 150, 5))\n{sub}",
-            [("K_x", lambda tr: tr["gains"][:, 0]), ("K_y", lambda tr: tr["gains"][:, 1]),
-             ("K_θ", lambda tr: tr["gains"][:, 2])])
+    _series(
+        p["fig11"],
+        traces,
+        f"Fig. 11 — kinematic controller gains set by the NN tuner (K0 = (2, 150, 5))\n{sub}",
+        [
+            ("K_x", lambda tr: tr["gains"][:, 0]),
+            ("K_y", lambda tr: tr["gains"][:, 1]),
+            ("K_θ", lambda tr: tr["gains"][:, 2]),
+        ],
+    )
     return p
 
 
 def write_traces_csv(path: str, traces: Dict[str, dict]) -> None:
-    cols = ["controller", "t", "x", "y", "theta", "x_r", "y_r", "theta_r", "v", "w", "v_r", "w_r",
-            "tau_R", "tau_L", "Kx", "Ky", "Ktheta", "e_x", "e_y", "theta_e"]
+    cols = [
+        "controller",
+        "t",
+        "x",
+        "y",
+        "theta",
+        "x_r",
+        "y_r",
+        "theta_r",
+        "v",
+        "w",
+        "v_r",
+        "w_r",
+        "tau_R",
+        "tau_L",
+        "Kx",
+        "Ky",
+        "Ktheta",
+        "e_x",
+        "e_y",
+        "theta_e",
+    ]
     with open(path, "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(cols)
         for c, tr in traces.items():
             for k in range(len(tr["t"])):
                 P, R = tr["pose"][k], tr["ref_pose"][k]
-                w.writerow([c, tr["t"][k], *P, *R, *tr["velocity"][k], *tr["ref_velocity"][k], *tr["torques"][k],
-                            *tr["gains"][k], R[0] - P[0], R[1] - P[1], tr["errors"][k][2]])
+                w.writerow(
+                    [
+                        c,
+                        tr["t"][k],
+                        *P,
+                        *R,
+                        *tr["velocity"][k],
+                        *tr["ref_velocity"][k],
+                        *tr["torques"][k],
+                        *tr["gains"][k],
+                        R[0] - P[0],
+                        R[1] - P[1],
+                        tr["errors"][k][2],
+                    ]
+                )
 
 
 # --- claims -----------------------------------------------------------------------------
@@ -365,13 +460,13 @@ def claims_report(args: Args, wheel_rows: List[dict]):
         "`python training/reproduce_paper.py` (`ddmr_env.claims`, docs/model.md §12). Readings: "
         "`kinematic_loe` = the default (the 50 %% LOE in the kinematics, every velocity loop feeds back "
         "the dynamic model's v, w); `wheel_feedback` = the same fault with "
-        "`core_config={\"velocity_feedback\": \"wheels\"}` (ASMC and SMC feed back the faulty wheels' "
+        '`core_config={"velocity_feedback": "wheels"}` (ASMC and SMC feed back the faulty wheels\' '
         "velocities, PID the dynamic model's, as the paper's block diagram has it); `torque_loe` = the "
         "preset `paper_torque_loe` (applied torque = 0.5 × commanded from 6 s). Each cell: the verdict, "
         "then the numbers it compares." % args.seed,
         "",
         claims.claims_markdown(cells),
-        "## Table 3 under `velocity_feedback = \"wheels\"`",
+        '## Table 3 under `velocity_feedback = "wheels"`',
         "",
         "The same episodes as `table.md` with the sliding-mode loops fed the faulty wheels' velocities. "
         "The PID rows equal `table.md`'s: its feedback does not change.",
@@ -382,20 +477,22 @@ def claims_report(args: Args, wheel_rows: List[dict]):
         "",
         "The angular PID loop alone (w tracking a constant w_c) is stable for every torque effectiveness "
         "k > 0; its slowest poles: "
-        + "; ".join(f"k = {k:g}: {_slowest(p)}" for k, p in f["inner_poles"].items()) + ".",
+        + "; ".join(f"k = {k:g}: {_slowest(p)}" for k, p in f["inner_poles"].items())
+        + ".",
         "",
         "The heading loop around it is not. Linearised about straight-line tracking at the path's speed "
         "v_r (`ddmr_env.claims.heading_cascade_matrix`: ẏ_e = v_r θ_e, θ̇_e = −w, w_c = v_r (Ky y_e + Kθ θ_e), "
         "the angular PID, ẇ = k (L/R) u2 / I0), the eigenvalue with the largest real part, at "
-        f"v_r = 1 and √2 m/s (the paper path's range):",
+        "v_r = 1 and √2 m/s (the paper path's range):",
         "",
         "| gains (Kx, Ky, Kθ) | k = 1 | k = 0.5 | k = 0.2 |",
         "|---|---|---|---|",
     ]
     for name in ("k0", "tuned"):
         g = f[name]
-        cells_ = [" / ".join(f"{e.real:+.2f} ± {abs(e.imag):.1f}j" for e in f["growth"][(name, k)])
-                  for k in (1.0, 0.5, 0.2)]
+        cells_ = [
+            " / ".join(f"{e.real:+.2f} ± {abs(e.imag):.1f}j" for e in f["growth"][(name, k)]) for k in (1.0, 0.5, 0.2)
+        ]
         label = "K0 (2, 150, 5)" if name == "k0" else "tuned PID (%.2f, %.1f, %.2f)" % g
         out.append(f"| {label} | " + " | ".join(cells_) + " |")
     sim = f["sim"]
@@ -432,7 +529,7 @@ def adaptation_section(suites: List[str]) -> List[str]:
     out = [
         "## Where adaptation matters: tuned ASMC vs tuned SMC",
         "",
-        "`ddmr_env.evaluate(\"tuned\", suite, inner_controller=...)`; score and post-fault RMSE as mean "
+        '`ddmr_env.evaluate("tuned", suite, inner_controller=...)`; score and post-fault RMSE as mean '
         "[95 % bootstrap CI]; paired = ASMC − SMC over the same entries, with the entries where ASMC is "
         "lower (better). The `torque` suite puts a torque LOE, which the velocity loops see, in every entry.",
         "",
@@ -452,9 +549,11 @@ def adaptation_section(suites: List[str]) -> List[str]:
             d = paired(a, b, k)
             return f"{d['mean']:+.3f} [{d['lo']:+.3f}, {d['hi']:+.3f}], ASMC better in {d['wins']}/{d['n']}"
 
-        out.append(f"| `{suite}` | {ci(ga, 'score')} | {ci(gb, 'score')} | {pd('score')} | "
-                   f"{ci(ga, 'post_fault_rmse')} | {ci(gb, 'post_fault_rmse')} | {pd('post_fault_rmse')} | "
-                   f"{ga['chattering']['mean']:.0f} / {gb['chattering']['mean']:.0f} |")
+        out.append(
+            f"| `{suite}` | {ci(ga, 'score')} | {ci(gb, 'score')} | {pd('score')} | "
+            f"{ci(ga, 'post_fault_rmse')} | {ci(gb, 'post_fault_rmse')} | {pd('post_fault_rmse')} | "
+            f"{ga['chattering']['mean']:.0f} / {gb['chattering']['mean']:.0f} |"
+        )
     return out
 
 
@@ -485,8 +584,9 @@ def main(argv: Optional[List[str]] = None) -> dict:
         # RMSE recomputed from the 10 ms samples (t = 0 included) of the figure run.
         ex = tr["ref_pose"][:, 0] - tr["pose"][:, 0]
         ey = tr["ref_pose"][:, 1] - tr["pose"][:, 1]
-        max_dev = max(max_dev, abs(math.sqrt(np.mean(ex * ex)) - ref["rmse_x"]),
-                      abs(math.sqrt(np.mean(ey * ey)) - ref["rmse_y"]))
+        max_dev = max(
+            max_dev, abs(math.sqrt(np.mean(ex * ex)) - ref["rmse_x"]), abs(math.sqrt(np.mean(ey * ey)) - ref["rmse_y"])
+        )
     checks.append(
         f"- Figure episodes (NN tuner, T = 20 s) run at control_period = {args.figure_control_period} s "
         f"({len(traces['asmc']['t'])} samples incl. t = 0): their metrics equal the table's "
@@ -495,7 +595,7 @@ def main(argv: Optional[List[str]] = None) -> dict:
     )
     checks.append(
         "- Torques in the figures are the applied torques (disturbance included) at the start of the last "
-        "1 ms physics step of each sample, as the env's `info[\"torques\"]` reports them."
+        '1 ms physics step of each sample, as the env\'s `info["torques"]` reports them.'
     )
     t_sim = time.perf_counter() - t1
     t2 = time.perf_counter()
@@ -515,12 +615,13 @@ def main(argv: Optional[List[str]] = None) -> dict:
     print(md)
     with open(claims_path) as fh:
         print(fh.read())
-    print(f"table episodes {t_table:.2f} s, figure episodes {t_sim:.2f} s, figures + CSV {t_fig:.2f} s, "
-          f"claims {t_claims:.2f} s")
+    print(
+        f"table episodes {t_table:.2f} s, figure episodes {t_sim:.2f} s, figures + CSV {t_fig:.2f} s, "
+        f"claims {t_claims:.2f} s"
+    )
     print(f"wrote {table_path}, {claims_path}, {csv_path}")
     print("      " + ", ".join(figs.values()))
-    return {"table": table_path, "figures": figs, "rows": rows, "csv": csv_path, "claims": claims_path,
-            "cells": cells}
+    return {"table": table_path, "figures": figs, "rows": rows, "csv": csv_path, "claims": claims_path, "cells": cells}
 
 
 if __name__ == "__main__":

@@ -125,7 +125,9 @@ def _flag(name: str) -> str:
 
 
 def _parser(suppress: bool) -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0], argument_default=argparse.SUPPRESS if suppress else None)
+    p = argparse.ArgumentParser(
+        description=__doc__.splitlines()[0], argument_default=argparse.SUPPRESS if suppress else None
+    )
     doc = _field_docs()
     for f in dataclasses.fields(Args):
         kw: Dict[str, Any] = dict(dest=f.name, help=doc.get(f.name))
@@ -159,7 +161,11 @@ def _field_docs() -> Dict[str, str]:
         return {}
     docs, body = {}, tree.body[0].body
     for a, b in zip(body, body[1:]):
-        if isinstance(a, ast.AnnAssign) and isinstance(b, ast.Expr) and isinstance(getattr(b, "value", None), ast.Constant):
+        if (
+            isinstance(a, ast.AnnAssign)
+            and isinstance(b, ast.Expr)
+            and isinstance(getattr(b, "value", None), ast.Constant)
+        ):
             docs[a.target.id] = str(b.value.value).replace("%", "%%")
     return docs
 
@@ -336,9 +342,11 @@ def restore(algo, checkpoint: str) -> None:
     want = algo.learner_group.get_weights(module_ids=[DEFAULT_MODULE_ID])[DEFAULT_MODULE_ID]
     got = group.foreach_env_runner(
         lambda er: er.get_state(components=COMPONENT_RL_MODULE, inference_only=True),
-        remote_worker_ids=[1], local_env_runner=False,
+        remote_worker_ids=[1],
+        local_env_runner=False,
     )[0][COMPONENT_RL_MODULE]
     got = got.get(DEFAULT_MODULE_ID, got)  # a MultiRLModule's state is keyed by module id
+
     def arr(x):
         return x.detach().cpu().numpy() if isinstance(x, torch.Tensor) else np.asarray(x)
 
@@ -497,8 +505,10 @@ def main(argv: Optional[List[str]] = None) -> dict:
                 progress.write(json.dumps(json_safe(dict(s, time_total_s=result.get("time_total_s")))) + "\n")
                 progress.flush()
                 ret = s["episode_return_mean"]
-                print(f"iter {s['iterations']:4d}  steps {s['timesteps']:9d}  "
-                      f"return {'-' if ret is None or not math.isfinite(ret) else f'{ret:9.2f}'}")
+                print(
+                    f"iter {s['iterations']:4d}  steps {s['timesteps']:9d}  "
+                    f"return {'-' if ret is None or not math.isfinite(ret) else f'{ret:9.2f}'}"
+                )
                 if args.checkpoint_every and s["iterations"] % args.checkpoint_every == 0:
                     save()
         if algo.iteration == meta["iterations"] and args.resume:
@@ -523,16 +533,22 @@ def main(argv: Optional[List[str]] = None) -> dict:
             train_seconds=train_s,
             eval_seconds=eval_s,
             ray_address=args.address or "local",
-            versions=dict(ray=ray.__version__, gymnasium=__import__("gymnasium").__version__,
-                          ddmr_env=__import__("ddmr_env").__version__, torch=torch.__version__),
+            versions=dict(
+                ray=ray.__version__,
+                gymnasium=__import__("gymnasium").__version__,
+                ddmr_env=__import__("ddmr_env").__version__,
+                torch=torch.__version__,
+            ),
         )
         write_json(os.path.join(run_dir, "result.json"), out)
         e = out["eval"]
-        print(f"{run_dir}\n  {out['iterations']} iterations, {out['timesteps']} env steps, "
-              f"RLlib episode return mean {out['episode_return_mean']}\n"
-              f"  eval on {out['eval_suite']} ({out['eval_episodes']} episodes): rmse_position {e['rmse_position']:.4f} m, "
-              f"score {e['score']:.4f}, return {e['return']:.2f}, diverged {agg['diverged']['count']}/{agg['diverged']['n']}\n"
-              f"  train {train_s:.1f} s, eval {eval_s:.1f} s")
+        print(
+            f"{run_dir}\n  {out['iterations']} iterations, {out['timesteps']} env steps, "
+            f"RLlib episode return mean {out['episode_return_mean']}\n"
+            f"  eval on {out['eval_suite']} ({out['eval_episodes']} episodes): rmse_position {e['rmse_position']:.4f} m, "
+            f"score {e['score']:.4f}, return {e['return']:.2f}, diverged {agg['diverged']['count']}/{agg['diverged']['n']}\n"
+            f"  train {train_s:.1f} s, eval {eval_s:.1f} s"
+        )
         return json_safe(out)
     finally:
         if started:

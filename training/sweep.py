@@ -121,16 +121,54 @@ def trial(config: dict) -> None:
             import shutil
 
             shutil.rmtree(run_dir)
-        argv = ["--algo", config["algo"], "--action-mode", config["action_mode"], "--seed", str(config["seed"]),
-                "--total-timesteps", str(config["budget"]), "--runs-dir", runs_dir, "--run-name", name,
-                "--progress-bar", "false", *config["train_args"]]
+        argv = [
+            "--algo",
+            config["algo"],
+            "--action-mode",
+            config["action_mode"],
+            "--seed",
+            str(config["seed"]),
+            "--total-timesteps",
+            str(config["budget"]),
+            "--runs-dir",
+            runs_dir,
+            "--run-name",
+            name,
+            "--progress-bar",
+            "false",
+            *config["train_args"],
+        ]
     if argv is not None:
-        subprocess.run([sys.executable, TRAIN, *argv], check=True, stdout=log, stderr=subprocess.STDOUT, env=env,
-                       preexec_fn=_die_with_parent)
+        subprocess.run(
+            [sys.executable, TRAIN, *argv],
+            check=True,
+            stdout=log,
+            stderr=subprocess.STDOUT,
+            env=env,
+            preexec_fn=_die_with_parent,
+        )
     out = os.path.join(run_dir, "suites")
-    subprocess.run([sys.executable, EVALUATE, "--models", best_model(run_dir), "--suites", *config["eval_suites"],
-                    "--controllers", "--baselines", "--plot-episodes", "0", "--out", out],
-                   check=True, stdout=log, stderr=subprocess.STDOUT, env=env, preexec_fn=_die_with_parent)
+    subprocess.run(
+        [
+            sys.executable,
+            EVALUATE,
+            "--models",
+            best_model(run_dir),
+            "--suites",
+            *config["eval_suites"],
+            "--controllers",
+            "--baselines",
+            "--plot-episodes",
+            "0",
+            "--out",
+            out,
+        ],
+        check=True,
+        stdout=log,
+        stderr=subprocess.STDOUT,
+        env=env,
+        preexec_fn=_die_with_parent,
+    )
     report = {"run_dir": run_dir}
     for suite in config["eval_suites"]:
         with open(os.path.join(out, suite, "results.json")) as f:
@@ -159,7 +197,11 @@ def train_flags(saved: dict) -> str:
         if f.name in skip or v == default:
             continue
         flag = "--" + f.name.replace("_", "-")
-        out.append(f"{flag} {' '.join(map(str, v))}" if isinstance(v, list) else f"{flag} {str(v).lower() if isinstance(v, bool) else v}")
+        out.append(
+            f"{flag} {' '.join(map(str, v))}"
+            if isinstance(v, list)
+            else f"{flag} {str(v).lower() if isinstance(v, bool) else v}"
+        )
     return " ".join(out)
 
 
@@ -173,9 +215,24 @@ def export_best(exp: str, dest: str, command: str) -> str:
         out = os.path.join(run, "suites")
         res_path = os.path.join(out, "validation", "results.json")
         if not os.path.exists(res_path):
-            subprocess.run([sys.executable, EVALUATE, "--models", best_model(run), "--suites", "validation",
-                            "--controllers", "--baselines", "--plot-episodes", "0", "--out", out],
-                           check=True, stdout=subprocess.DEVNULL)
+            subprocess.run(
+                [
+                    sys.executable,
+                    EVALUATE,
+                    "--models",
+                    best_model(run),
+                    "--suites",
+                    "validation",
+                    "--controllers",
+                    "--baselines",
+                    "--plot-episodes",
+                    "0",
+                    "--out",
+                    out,
+                ],
+                check=True,
+                stdout=subprocess.DEVNULL,
+            )
         with open(res_path) as f:
             agg = next(iter(json.load(f)["policies"].values()))["aggregate"]
         scored.append((agg["score"]["mean"], run))
@@ -192,18 +249,22 @@ def export_best(exp: str, dest: str, command: str) -> str:
     shutil.copy(os.path.join(run, "config.json"), os.path.join(dest, "config.json"))
     with open(os.path.join(run, "config.json")) as f:
         a = json.load(f)["args"]
-    lines = [f"command: {command}",
-             f"chosen: {os.path.basename(run)} ({os.path.relpath(model, run)}), the lowest mean validation score "
-             f"of the sweep's runs",
-             "validation score by run: " + ", ".join(f"{os.path.basename(r)}: {v:.4f}" for v, r in scored),
-             "reproduce this run alone: python training/train.py " + train_flags(a)]
+    lines = [
+        f"command: {command}",
+        f"chosen: {os.path.basename(run)} ({os.path.relpath(model, run)}), the lowest mean validation score "
+        f"of the sweep's runs",
+        "validation score by run: " + ", ".join(f"{os.path.basename(r)}: {v:.4f}" for v, r in scored),
+        "reproduce this run alone: python training/train.py " + train_flags(a),
+    ]
     evals = os.path.join(run, "eval", "evaluations.npz")
     if os.path.exists(evals):
         import numpy as np
 
         d = np.load(evals)
-        lines.append("validation mean return by step: " + ", ".join(
-            f"{int(t)}: {r:.2f}" for t, r in zip(d["timesteps"], d["results"].mean(axis=1))))
+        lines.append(
+            "validation mean return by step: "
+            + ", ".join(f"{int(t)}: {r:.2f}" for t, r in zip(d["timesteps"], d["results"].mean(axis=1)))
+        )
     with open(os.path.join(dest, "provenance.txt"), "w") as f:
         f.write("\n".join(lines) + "\n")
     print(f"exported {model} (validation score {score:.4f}) to {dest}")
@@ -224,8 +285,13 @@ def main(argv=None) -> str:
     from ray import tune
 
     # "local": a new Ray on this machine, never a stale cluster left in /tmp/ray.
-    ray.init(address=args.address or "local", ignore_reinit_error=True, include_dashboard=False,
-             log_to_driver=False, configure_logging=False)
+    ray.init(
+        address=args.address or "local",
+        ignore_reinit_error=True,
+        include_dashboard=False,
+        log_to_driver=False,
+        configure_logging=False,
+    )
     if args.baselines:
         import runpy
 
@@ -252,10 +318,18 @@ def main(argv=None) -> str:
             "runs_dir": runs_dir,
         }
         with open(os.path.join(exp, "sweep.json"), "w") as f:
-            json.dump({"command": "python training/sweep.py " + " ".join(sys.argv[1:] if argv is None else argv),
-                       "args": vars(args), "started": time.strftime("%Y-%m-%d %H:%M:%S")}, f, indent=1)
+            json.dump(
+                {
+                    "command": "python training/sweep.py " + " ".join(sys.argv[1:] if argv is None else argv),
+                    "args": vars(args),
+                    "started": time.strftime("%Y-%m-%d %H:%M:%S"),
+                },
+                f,
+                indent=1,
+            )
         tuner = tune.Tuner(
-            trainable, param_space=space,
+            trainable,
+            param_space=space,
             tune_config=tune.TuneConfig(max_concurrent_trials=args.concurrency or 0),
             run_config=tune.RunConfig(name=args.name, storage_path=storage, verbose=1),
         )
@@ -269,7 +343,9 @@ def main(argv=None) -> str:
     if errors:
         raise SystemExit(f"{len(errors)} trial(s) failed; rerun the same command to retry them")
     if args.export_best:
-        export_best(exp, args.export_best, "python training/sweep.py " + " ".join(sys.argv[1:] if argv is None else argv))
+        export_best(
+            exp, args.export_best, "python training/sweep.py " + " ".join(sys.argv[1:] if argv is None else argv)
+        )
     return exp
 
 

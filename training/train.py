@@ -159,8 +159,9 @@ def make_vec_env(args: Args, seed: int):
     from stable_baselines3.common.vec_env import VecMonitor
 
     steps = int(round(args.episode_seconds / args.control_period))
-    venv = DDMRVecEnv(args.num_envs, max_episode_steps=steps, num_threads=args.num_threads,
-                      scenario=args.scenario, **env_kwargs(args))
+    venv = DDMRVecEnv(
+        args.num_envs, max_episode_steps=steps, num_threads=args.num_threads, scenario=args.scenario, **env_kwargs(args)
+    )
     venv.seed(seed)
     return VecMonitor(venv)
 
@@ -215,9 +216,12 @@ def main(argv=None) -> str:
         flag = lambda name: any(x == name or x.startswith(name + "=") for x in given)  # noqa: E731
         # From the command line: where to resume, the progress bar, and (if given) a new
         # total and export directory; everything else is the run's saved config.
-        saved.update(resume=args.resume, progress_bar=args.progress_bar,
-                     total_timesteps=args.total_timesteps if flag("--total-timesteps") else saved["total_timesteps"],
-                     export=args.export if flag("--export") else saved.get("export"))
+        saved.update(
+            resume=args.resume,
+            progress_bar=args.progress_bar,
+            total_timesteps=args.total_timesteps if flag("--total-timesteps") else saved["total_timesteps"],
+            export=args.export if flag("--export") else saved.get("export"),
+        )
         args = Args(**saved)
 
     import torch
@@ -235,6 +239,7 @@ def main(argv=None) -> str:
             if vn is not None:
                 vn.save(os.path.join(run_dir, "best", "vecnormalize.pkl"))
             return True
+
     from stable_baselines3.common.utils import set_random_seed
     from stable_baselines3.common.vec_env import VecNormalize
 
@@ -251,8 +256,16 @@ def main(argv=None) -> str:
         run_dir = os.path.join(args.runs_dir, name)
         os.makedirs(run_dir, exist_ok=False)
     with open(os.path.join(run_dir, "config.json"), "w") as f:
-        json.dump({"args": dataclasses.asdict(args), "env_kwargs": env_kwargs(args),
-                   "algo": args.algo, "ddmr_env": ddmr_env.__version__}, f, indent=2)
+        json.dump(
+            {
+                "args": dataclasses.asdict(args),
+                "env_kwargs": env_kwargs(args),
+                "algo": args.algo,
+                "ddmr_env": ddmr_env.__version__,
+            },
+            f,
+            indent=2,
+        )
 
     resume_from = last_checkpoint(run_dir) if args.resume else None
     # A resumed run seeds its envs past the steps already taken, so that it does not
@@ -274,36 +287,66 @@ def main(argv=None) -> str:
         policy_kwargs = dict(net_arch=list(args.net_arch))
         if args.algo in ("ppo", "sac"):
             policy_kwargs["log_std_init"] = args.log_std_init
-        common = dict(learning_rate=args.learning_rate, gamma=args.gamma, batch_size=args.batch_size,
-                      seed=args.seed, device="cpu", verbose=0, tensorboard_log=os.path.join(run_dir, "tb"),
-                      policy_kwargs=policy_kwargs)
+        common = dict(
+            learning_rate=args.learning_rate,
+            gamma=args.gamma,
+            batch_size=args.batch_size,
+            seed=args.seed,
+            device="cpu",
+            verbose=0,
+            tensorboard_log=os.path.join(run_dir, "tb"),
+            policy_kwargs=policy_kwargs,
+        )
         if args.algo == "ppo":
-            model = PPO("MlpPolicy", venv, n_steps=args.n_steps, n_epochs=args.n_epochs,
-                        ent_coef=args.ent_coef, clip_range=args.clip_range, target_kl=args.target_kl,
-                        **common)
+            model = PPO(
+                "MlpPolicy",
+                venv,
+                n_steps=args.n_steps,
+                n_epochs=args.n_epochs,
+                ent_coef=args.ent_coef,
+                clip_range=args.clip_range,
+                target_kl=args.target_kl,
+                **common,
+            )
         else:
-            model = Algo("MlpPolicy", venv, buffer_size=args.buffer_size,
-                         learning_starts=args.learning_starts, **common)
+            model = Algo(
+                "MlpPolicy", venv, buffer_size=args.buffer_size, learning_starts=args.learning_starts, **common
+            )
     if eval_env is not None and args.normalize:
         eval_env = VecNormalize(eval_env, training=False, norm_reward=False)
 
     per_call = args.num_envs
-    callbacks = [CheckpointCallback(
-        save_freq=max(args.checkpoint_freq // per_call, 1), save_path=os.path.join(run_dir, "checkpoints"),
-        name_prefix="model", save_replay_buffer=args.algo != "ppo", save_vecnormalize=args.normalize)]
+    callbacks = [
+        CheckpointCallback(
+            save_freq=max(args.checkpoint_freq // per_call, 1),
+            save_path=os.path.join(run_dir, "checkpoints"),
+            name_prefix="model",
+            save_replay_buffer=args.algo != "ppo",
+            save_vecnormalize=args.normalize,
+        )
+    ]
     if eval_env is not None:
         eval_cb = EvalCallback(
-            eval_env, n_eval_episodes=len(load_suite("validation")),
-            eval_freq=max(args.eval_freq // per_call, 1), best_model_save_path=os.path.join(run_dir, "best"),
-            log_path=os.path.join(run_dir, "eval"), deterministic=True,
-            callback_on_new_best=SaveNormalizationOnBest())
+            eval_env,
+            n_eval_episodes=len(load_suite("validation")),
+            eval_freq=max(args.eval_freq // per_call, 1),
+            best_model_save_path=os.path.join(run_dir, "best"),
+            log_path=os.path.join(run_dir, "eval"),
+            deterministic=True,
+            callback_on_new_best=SaveNormalizationOnBest(),
+        )
         if resume_from is not None:
             restore_eval_history(eval_cb, run_dir, resume_from[3])
         callbacks.append(eval_cb)
     remaining = args.total_timesteps - model.num_timesteps
     if remaining > 0:
-        model.learn(remaining, callback=CallbackList(callbacks), progress_bar=args.progress_bar,
-                    reset_num_timesteps=not args.resume, tb_log_name=args.algo)
+        model.learn(
+            remaining,
+            callback=CallbackList(callbacks),
+            progress_bar=args.progress_bar,
+            reset_num_timesteps=not args.resume,
+            tb_log_name=args.algo,
+        )
     model.save(os.path.join(run_dir, "model.zip"))
     if args.normalize:
         model.get_vec_normalize_env().save(os.path.join(run_dir, "vecnormalize.pkl"))
@@ -321,18 +364,27 @@ def export(run_dir: str, dest: str, argv) -> None:
     os.makedirs(dest, exist_ok=True)
     best = os.path.join(run_dir, "best", "best_model.zip")
     src_model = best if os.path.exists(best) else os.path.join(run_dir, "model.zip")
-    src_vn = os.path.join(run_dir, "best", "vecnormalize.pkl") if os.path.exists(best) else os.path.join(run_dir, "vecnormalize.pkl")
+    src_vn = (
+        os.path.join(run_dir, "best", "vecnormalize.pkl")
+        if os.path.exists(best)
+        else os.path.join(run_dir, "vecnormalize.pkl")
+    )
     shutil.copy(src_model, os.path.join(dest, "model.zip"))
     if os.path.exists(src_vn):
         shutil.copy(src_vn, os.path.join(dest, "vecnormalize.pkl"))
     shutil.copy(os.path.join(run_dir, "config.json"), os.path.join(dest, "config.json"))
     evals = os.path.join(run_dir, "eval", "evaluations.npz")
-    lines = [f"command: python training/train.py {' '.join(argv if argv is not None else sys.argv[1:])}",
-             f"run directory: {run_dir}", f"model: {os.path.relpath(src_model, run_dir)}"]
+    lines = [
+        f"command: python training/train.py {' '.join(argv if argv is not None else sys.argv[1:])}",
+        f"run directory: {run_dir}",
+        f"model: {os.path.relpath(src_model, run_dir)}",
+    ]
     if os.path.exists(evals):
         d = np.load(evals)
-        lines.append("validation mean return by step: " + ", ".join(
-            f"{int(t)}: {r:.2f}" for t, r in zip(d["timesteps"], d["results"].mean(axis=1))))
+        lines.append(
+            "validation mean return by step: "
+            + ", ".join(f"{int(t)}: {r:.2f}" for t, r in zip(d["timesteps"], d["results"].mean(axis=1)))
+        )
     with open(os.path.join(dest, "provenance.txt"), "w") as f:
         f.write("\n".join(lines) + "\n")
     print(f"exported {src_model} to {dest}")

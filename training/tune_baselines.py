@@ -21,7 +21,6 @@ trials in an order that depends on timing.
 from __future__ import annotations
 
 import json
-import math
 import os
 import sys
 import time
@@ -75,8 +74,13 @@ def trial(config: dict) -> None:
 
     import ddmr_env
 
-    res = ddmr_env.evaluate("fixed", suite=config["suite"], progress=False,
-                            inner_controller=config["controller"], fixed_gains=gains_of(config))
+    res = ddmr_env.evaluate(
+        "fixed",
+        suite=config["suite"],
+        progress=False,
+        inner_controller=config["controller"],
+        fixed_gains=gains_of(config),
+    )
     s = summary(res)
     tune.report(dict(s, gains=list(gains_of(config))))
 
@@ -97,15 +101,17 @@ def search(args: Args, controller: str) -> dict:
         space.update(controller=controller, suite=args.suite)
         algo = OptunaSearch(
             sampler=optuna.samplers.TPESampler(seed=args.seed),
-            metric="score", mode="min",
+            metric="score",
+            mode="min",
             points_to_evaluate=[{n: 0.0 for n in NAMES}],
         )
         tuner = tune.Tuner(
             trial,
             param_space=space,
             # One actor evaluates trial after trial (no new worker process per trial).
-            tune_config=tune.TuneConfig(search_alg=algo, num_samples=args.trials,
-                                        max_concurrent_trials=args.concurrency, reuse_actors=True),
+            tune_config=tune.TuneConfig(
+                search_alg=algo, num_samples=args.trials, max_concurrent_trials=args.concurrency, reuse_actors=True
+            ),
             run_config=tune.RunConfig(name=name, storage_path=storage, verbose=0),
         )
     grid = tuner.fit()
@@ -113,8 +119,7 @@ def search(args: Args, controller: str) -> dict:
     ok = df[np.isfinite(df["score"])]
     best = ok.loc[ok["score"].idxmin()]
     cfg = {n: float(best[f"config/{n}"]) for n in NAMES}
-    return {"config": cfg, "trials": int(len(df)), "experiment": path,
-            "best_trial_score": float(best["score"])}
+    return {"config": cfg, "trials": int(len(df)), "experiment": path, "best_trial_score": float(best["score"])}
 
 
 def main(argv=None) -> dict:
@@ -136,8 +141,13 @@ def main(argv=None) -> dict:
     # "local": a new Ray on this machine, never a stale cluster left in /tmp/ray. A caller
     # that already started Ray (training/sweep.py --baselines) keeps it.
     own_ray = not ray.is_initialized()
-    ray.init(address=args.address or "local", ignore_reinit_error=True, include_dashboard=False,
-             log_to_driver=False, configure_logging=False)
+    ray.init(
+        address=args.address or "local",
+        ignore_reinit_error=True,
+        include_dashboard=False,
+        log_to_driver=False,
+        configure_logging=False,
+    )
     t0 = time.time()
     controllers = {}
     for c in args.controllers:
@@ -155,9 +165,12 @@ def main(argv=None) -> dict:
             "k0_validation": summary(k0),
             "trials": found["trials"],
         }
-        print(f"{c}: K = ({gains[0]:.4g}, {gains[1]:.4g}, {gains[2]:.4g}); validation score "
-              f"{controllers[c]['validation_score']:.4f} (K0 {summary(k0)['score']:.4f}, "
-              f"NN tuner from tuned {summary(nn)['score']:.4f}) after {found['trials']} trials", flush=True)
+        print(
+            f"{c}: K = ({gains[0]:.4g}, {gains[1]:.4g}, {gains[2]:.4g}); validation score "
+            f"{controllers[c]['validation_score']:.4f} (K0 {summary(k0)['score']:.4f}, "
+            f"NN tuner from tuned {summary(nn)['score']:.4f}) after {found['trials']} trials",
+            flush=True,
+        )
     if own_ray:
         ray.shutdown()
     cmd = "python training/tune_baselines.py " + " ".join(sys.argv[1:] if argv is None else argv)

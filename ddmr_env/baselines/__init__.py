@@ -32,9 +32,7 @@ def load_tuned(path: str = TUNED_GAINS_PATH) -> Dict[str, Any]:
     """The tuned-gains file: ``{"version", "score_version", "provenance", "controllers":
     {name: {"gains": [Kx, Ky, Ktheta], "validation_score": ..., ...}}}``."""
     if not os.path.exists(path):
-        raise ValueError(
-            f"no tuned gains at {path}: run `python training/tune_baselines.py` to make them"
-        )
+        raise ValueError(f"no tuned gains at {path}: run `python training/tune_baselines.py` to make them")
     with open(path) as f:
         data: Dict[str, Any] = json.load(f)
     return data
@@ -44,10 +42,7 @@ def tuned_gains(inner_controller: str, path: str = TUNED_GAINS_PATH) -> Tuple[fl
     """The shipped tuned constant gains (Kx, Ky, Kθ) of ``inner_controller``."""
     ctrls = load_tuned(path)["controllers"]
     if inner_controller not in ctrls:
-        raise ValueError(
-            f"no tuned gains for inner_controller={inner_controller!r} in {path}; "
-            f"it has {sorted(ctrls)}"
-        )
+        raise ValueError(f"no tuned gains for inner_controller={inner_controller!r} in {path}; it has {sorted(ctrls)}")
     k = ctrls[inner_controller]["gains"]
     return (float(k[0]), float(k[1]), float(k[2]))
 

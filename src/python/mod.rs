@@ -85,5 +85,11 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     score.set_item("effort_rate", crate::metrics::score::EFFORT_RATE)?;
     score.set_item("divergence", crate::metrics::score::DIVERGENCE)?;
     m.add("SCORE", score)?;
+    // One source of truth for the names and limits the Python side needs.
+    m.add("INFO_NAMES", crate::batch::INFO_NAMES.to_vec())?;
+    m.add("PRESETS", crate::scenario::PRESETS.to_vec())?;
+    m.add("SAMPLERS", crate::scenario::SAMPLERS.to_vec())?;
+    m.add("MAX_ENVS", crate::batch::MAX_ENVS)?;
+    m.add("MAGNITUDE_LIMIT", crate::error::MAGNITUDE_LIMIT)?;
     Ok(())
 }
