@@ -196,7 +196,7 @@ def test_reset_options_work_or_raise_value_or_type_errors(options, seed):
 
 @settings(max_examples=25, deadline=None, derandomize=True)
 @given(
-    n=st.one_of(st.integers(-3, 6), st.sampled_from([10**6, 10**9, 2**63])),
+    n=st.one_of(st.integers(-3, 6), st.sampled_from([2**20 + 1, 10**9, 2**63])),
     kw=st.fixed_dictionaries(
         {},
         optional={
