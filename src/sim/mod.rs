@@ -152,8 +152,6 @@ impl Run {
         state[ALP] = a0;
         let mut run = Run {
             state,
-            physics_steps: 0,
-            control_steps: 0,
             gains: match cfg.gain_source {
                 GainSource::Agent => k0,
                 GainSource::Fixed | GainSource::NnTuner => k_start,
@@ -166,15 +164,8 @@ impl Run {
             },
             sensors: Sensors::new(seed),
             exo_now: exo_at(&ep.scenario, 0.0),
-            trig: (0.0, 1.0),
-            outputs: LoopOutputs::default(),
-            last_action: [0.0; 3],
-            tau_agent: [0.0; 2],
-            period: PeriodAcc::default(),
-            history: History::default(),
-            fault_active: false,
-            diverged: false,
-            metrics: MetricsAcc::default(),
+            // Everything else starts as in a Sim that was never reset.
+            ..Run::idle(k0)
         };
         run.measure(ep, true);
         // Outputs at t = 0 (for info and the first observation).
