@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{require_index, require_len, DdmrError, Result};
 use crate::scenario::ScenarioSource;
-use crate::sim::{Sim, SimConfig, StepOut};
+use crate::sim::{Sim, SimConfig, StepOut, KERNEL_GROUPS};
 
 /// When a finished sub-environment starts its next episode (Gymnasium's modes).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -315,34 +315,25 @@ impl Batch {
             final_info,
         } = out;
         let serial = self.threads == 1 || n < PARALLEL_MIN_ENVS;
+        let dims = Dims { a, d, iw };
         let mut work = |slots: &mut [Slot]| -> Result<()> {
             if serial {
-                for (i, slot) in slots.iter_mut().enumerate() {
-                    let (info_row, final_row) = if iw > 0 {
-                        (
-                            &mut info[i * iw..(i + 1) * iw],
-                            &mut final_info[i * iw..(i + 1) * iw],
-                        )
-                    } else {
-                        (&mut [][..], &mut [][..])
-                    };
-                    ctx.step_one(
-                        slot,
-                        &actions[i * a..(i + 1) * a],
-                        next_seeds[i],
-                        EnvOut {
-                            obs: &mut obs[i * d..(i + 1) * d],
-                            reward: &mut reward[i],
-                            terminated: &mut terminated[i],
-                            truncated: &mut truncated[i],
-                            reset: &mut reset[i],
-                            final_obs: &mut final_obs[i * d..(i + 1) * d],
-                            info: info_row,
-                            final_info: final_row,
-                        },
-                    )?;
-                }
-                return Ok(());
+                return ctx.step_chunk(
+                    slots,
+                    dims,
+                    ChunkIo {
+                        actions,
+                        seeds: next_seeds,
+                        obs,
+                        reward,
+                        terminated,
+                        truncated,
+                        reset,
+                        final_obs,
+                        info,
+                        final_info,
+                    },
+                );
             }
             // One chunk of envs per task; chunks large enough to amortise scheduling.
             let threads = rayon::current_num_threads().max(1);
@@ -376,32 +367,22 @@ impl Batch {
                 )
                 .try_for_each(
                     |(((((((((sl, ac), sd), ob), rw), te), tr), rs), fo), (inf, fin))| {
-                        for j in 0..sl.len() {
-                            let (info_row, final_row) = if iw > 0 {
-                                (
-                                    &mut inf[j * iw..(j + 1) * iw],
-                                    &mut fin[j * iw..(j + 1) * iw],
-                                )
-                            } else {
-                                (&mut [][..], &mut [][..])
-                            };
-                            ctx.step_one(
-                                &mut sl[j],
-                                &ac[j * a..(j + 1) * a],
-                                sd[j],
-                                EnvOut {
-                                    obs: &mut ob[j * d..(j + 1) * d],
-                                    reward: &mut rw[j],
-                                    terminated: &mut te[j],
-                                    truncated: &mut tr[j],
-                                    reset: &mut rs[j],
-                                    final_obs: &mut fo[j * d..(j + 1) * d],
-                                    info: info_row,
-                                    final_info: final_row,
-                                },
-                            )?;
-                        }
-                        Ok(())
+                        ctx.step_chunk(
+                            sl,
+                            dims,
+                            ChunkIo {
+                                actions: ac,
+                                seeds: sd,
+                                obs: ob,
+                                reward: rw,
+                                terminated: te,
+                                truncated: tr,
+                                reset: rs,
+                                final_obs: fo,
+                                info: inf,
+                                final_info: fin,
+                            },
+                        )
                     },
                 )
         };
@@ -423,6 +404,9 @@ impl Batch {
         let mut b: Batch =
             serde_json::from_str(s).map_err(|e| DdmrError::InvalidState(format!("batch: {e}")))?;
         b.source = crate::scenario::ScenarioSource::parse(&b.source_spec)?;
+        for slot in &mut b.slots {
+            slot.sim.restore_derived();
+        }
         b.build_pool()?;
         Ok(b)
     }
@@ -456,21 +440,94 @@ impl StepCtx {
         Ok(())
     }
 
-    fn step_one(&self, slot: &mut Slot, action: &[f64], seed: u64, o: EnvOut<'_>) -> Result<()> {
-        *o.reset = false;
-        if self.mode == AutoresetMode::NextStep && slot.pending_reset {
-            self.reset_slot(slot, seed)?;
-            *o.reset = true;
-            *o.reward = 0.0;
-            *o.terminated = false;
-            *o.truncated = false;
-            slot.sim.observe(o.obs);
-            if !o.info.is_empty() {
-                write_info(slot, o.info);
+    /// The envs of one chunk: pending resets first, then the physics in groups of four
+    /// robots that evaluate the same kind of reference (SIMD lanes, [`Sim::step4`]), the
+    /// rest one by one (the same numbers either way), then each env's outputs.
+    fn step_chunk(&self, slots: &mut [Slot], dims: Dims, mut io: ChunkIo<'_>) -> Result<()> {
+        let (actions, seeds) = (io.actions, io.seeds);
+        let a = dims.a;
+        let action = |i: usize| &actions[i * a..(i + 1) * a];
+        // Up to three envs waiting per reference kind; a fourth fills the group.
+        let mut waiting = [[0usize; 3]; KERNEL_GROUPS];
+        let mut n_waiting = [0usize; KERNEL_GROUPS];
+        for i in 0..slots.len() {
+            if self.pending(&mut slots[i], seeds[i], io.env(i, dims))? {
+                continue;
             }
-            return Ok(());
+            let g = slots[i].sim.kernel_group();
+            if n_waiting[g] < 3 {
+                waiting[g][n_waiting[g]] = i;
+                n_waiting[g] += 1;
+                continue;
+            }
+            let [i0, i1, i2] = waiting[g];
+            n_waiting[g] = 0;
+            self.step_group([i0, i1, i2, i], slots, &action, &mut io, dims)?;
         }
-        let r = slot.sim.step(action)?;
+        // The rest: mixed groups of four, then one by one.
+        let mut rest = [0usize; 4];
+        let mut n_rest = 0;
+        for g in 0..KERNEL_GROUPS {
+            for &i in &waiting[g][..n_waiting[g]] {
+                rest[n_rest] = i;
+                n_rest += 1;
+                if n_rest == 4 {
+                    self.step_group(rest, slots, &action, &mut io, dims)?;
+                    n_rest = 0;
+                }
+            }
+        }
+        for &i in &rest[..n_rest] {
+            let r = slots[i].sim.step(action(i))?;
+            self.finish(&mut slots[i], r, seeds[i], io.env(i, dims))?;
+        }
+        Ok(())
+    }
+
+    /// Steps envs `idx` together in SIMD lanes and writes their outputs.
+    fn step_group<'x>(
+        &self,
+        idx: [usize; 4],
+        slots: &mut [Slot],
+        action: &impl Fn(usize) -> &'x [f64],
+        io: &mut ChunkIo<'_>,
+        dims: Dims,
+    ) -> Result<()> {
+        let [s0, s1, s2, s3] = slots
+            .get_disjoint_mut(idx)
+            .map_err(|_| DdmrError::argument("idx", "four distinct envs"))?;
+        let r = Sim::step4(
+            [&mut s0.sim, &mut s1.sim, &mut s2.sim, &mut s3.sim],
+            idx.map(action),
+        )?;
+        for (k, &i) in idx.iter().enumerate() {
+            let seed = io.seeds[i];
+            self.finish(&mut slots[i], r[k], seed, io.env(i, dims))?;
+        }
+        Ok(())
+    }
+
+    /// NextStep mode: a slot whose last step ended its episode resets now (reward 0,
+    /// the reset observation, the action ignored). Returns whether it did.
+    fn pending(&self, slot: &mut Slot, seed: u64, o: EnvOut<'_>) -> Result<bool> {
+        *o.reset = false;
+        if !(self.mode == AutoresetMode::NextStep && slot.pending_reset) {
+            return Ok(false);
+        }
+        self.reset_slot(slot, seed)?;
+        *o.reset = true;
+        *o.reward = 0.0;
+        *o.terminated = false;
+        *o.truncated = false;
+        slot.sim.observe(o.obs);
+        if !o.info.is_empty() {
+            write_info(slot, o.info);
+        }
+        Ok(true)
+    }
+
+    /// What follows a slot's step `r`: its outputs, and its reset in SameStep mode.
+    fn finish(&self, slot: &mut Slot, r: StepOut, seed: u64, o: EnvOut<'_>) -> Result<()> {
         slot.steps += 1;
         slot.last = r;
         let truncated = !r.terminated && (r.truncated || slot.steps >= self.max_steps);
@@ -503,6 +560,53 @@ impl StepCtx {
         }
         Ok(())
     }
+}
+
+/// Row widths of a step's buffers: action, observation, info (0: no info).
+#[derive(Clone, Copy)]
+struct Dims {
+    a: usize,
+    d: usize,
+    iw: usize,
+}
+
+impl ChunkIo<'_> {
+    /// Env `i`'s rows.
+    fn env(&mut self, i: usize, dims: Dims) -> EnvOut<'_> {
+        let Dims { d, iw, .. } = dims;
+        EnvOut {
+            obs: &mut self.obs[i * d..(i + 1) * d],
+            reward: &mut self.reward[i],
+            terminated: &mut self.terminated[i],
+            truncated: &mut self.truncated[i],
+            reset: &mut self.reset[i],
+            final_obs: &mut self.final_obs[i * d..(i + 1) * d],
+            info: if iw > 0 {
+                &mut self.info[i * iw..(i + 1) * iw]
+            } else {
+                &mut []
+            },
+            final_info: if iw > 0 {
+                &mut self.final_info[i * iw..(i + 1) * iw]
+            } else {
+                &mut []
+            },
+        }
+    }
+}
+
+/// One chunk's rows of a step's buffers.
+struct ChunkIo<'a> {
+    actions: &'a [f64],
+    seeds: &'a [u64],
+    obs: &'a mut [f32],
+    reward: &'a mut [f64],
+    terminated: &'a mut [bool],
+    truncated: &'a mut [bool],
+    reset: &'a mut [bool],
+    final_obs: &'a mut [f32],
+    info: &'a mut [f64],
+    final_info: &'a mut [f64],
 }
 
 /// The numeric info row of [`INFO_NAMES`].

@@ -3,6 +3,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::error::{require_non_negative, require_range, DdmrError, Result};
+use crate::simd::Real;
 
 /// Which physical effect the fault has.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -122,13 +123,31 @@ impl Fault {
 /// step (the fault flag is held over the step, MODEL.md §9). Copy, no branches on
 /// strings: built once per step.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct FaultEffect {
+pub struct FaultEffect<T = f64> {
     /// Kinematic wheel-speed factors (eq. 11).
-    pub kin: [f64; 2],
+    pub kin: [T; 2],
     /// Torque factors (right, left).
-    pub torque_gain: [f64; 2],
+    pub torque_gain: [T; 2],
     /// Torque offsets (right, left) [N m].
-    pub torque_bias: [f64; 2],
+    pub torque_bias: [T; 2],
+}
+
+impl<T: Real> FaultEffect<T> {
+    /// Lane i holds `lanes(i)`.
+    #[inline]
+    pub fn gather(lanes: impl Fn(usize) -> FaultEffect) -> FaultEffect<T> {
+        let two = |f: &dyn Fn(&FaultEffect) -> [f64; 2]| {
+            [
+                T::from_fn(|i| f(&lanes(i))[0]),
+                T::from_fn(|i| f(&lanes(i))[1]),
+            ]
+        };
+        FaultEffect {
+            kin: two(&|e| e.kin),
+            torque_gain: two(&|e| e.torque_gain),
+            torque_bias: two(&|e| e.torque_bias),
+        }
+    }
 }
 
 impl FaultEffect {

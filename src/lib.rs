@@ -25,6 +25,7 @@ pub mod batch;
 pub mod control;
 pub mod diagnostics;
 pub mod disturbance;
+pub mod elementary;
 pub mod error;
 pub mod fault;
 pub mod integrate;
@@ -36,6 +37,7 @@ pub mod reference;
 pub mod rng;
 pub mod scenario;
 pub mod sim;
+pub mod simd;
 
 #[cfg(feature = "python")]
 mod python;

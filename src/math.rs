@@ -1,12 +1,16 @@
 //! The hot path's elementary functions in one place.
 //!
-//! sin, cos and exp are the platform's libm (Rust's `f64` methods). `tanh` is computed
-//! through one `exp` as 1 − 2/(e^{2|x|} + 1): about three times faster than libm's
-//! `tanh`, absolute error below 3e-16 (tested), and it sits on the ASMC's critical path
-//! (eq. 71, 76), eight times per RK4 step.
+//! [`sin_cos`] and [`sin`] are the platform's libm (Rust's `f64` methods), for what runs
+//! outside the closed loop's right-hand side (the NN tuner's samples, metrics). The loop
+//! itself takes its elementary functions from [`Real`] (`crate::simd`). `tanh` is
+//! computed through one `exp` as 1 − 2/(e^{2|x|} + 1): about three times faster than
+//! libm's `tanh`, absolute error below 3e-16 (tested), and it sits on the ASMC's critical
+//! path (eq. 71, 76), eight times per RK4 step.
 
 /// Beyond this |x|, tanh x rounds to ±1 in f64.
 const TANH_SAT: f64 = 19.1;
+
+use crate::simd::Real;
 
 /// sin x and cos x (one libm `sincos`).
 #[inline(always)]
@@ -20,21 +24,19 @@ pub fn sin(x: f64) -> f64 {
     x.sin()
 }
 
-/// tanh(x) = 1 − 2/(e^{2|x|} + 1), signed; exactly ±1 beyond |x| = 19.1.
+/// tanh(x) = 1 − 2/(e^{2|x|} + 1), signed; exactly ±1 beyond |x| = 19.1. Generic over
+/// [`Real`] (e^x from [`Real::exp`]: the lanes' polynomial for `f64` too).
 #[inline(always)]
-pub fn tanh(x: f64) -> f64 {
+pub fn tanh<T: Real>(x: T) -> T {
+    let k = T::splat;
     let a = x.abs();
-    let t = if a > TANH_SAT {
-        1.0
-    } else {
-        1.0 - 2.0 / ((2.0 * a).exp() + 1.0)
-    };
-    t.copysign(x)
+    let t = k(1.0) - k(2.0) / ((k(2.0) * a).exp() + k(1.0));
+    T::select(a.gt(k(TANH_SAT)), k(1.0), t).copysign(x)
 }
 
 /// [`tanh`] of both sliding variables.
 #[inline(always)]
-pub fn tanh2(x: [f64; 2]) -> [f64; 2] {
+pub fn tanh2<T: Real>(x: [T; 2]) -> [T; 2] {
     [tanh(x[0]), tanh(x[1])]
 }
 

@@ -3,6 +3,8 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::simd::{Mask, Real};
+
 /// The episode score (docs/env.md "Score"), a cost: lower is better. One number that
 /// says "A beats B", combining accuracy, smoothness, effort and failure:
 ///
@@ -93,12 +95,86 @@ pub struct MetricsAcc {
     s_post: f64,
     last_exceed: Option<f64>,
     last_sample_exceeds: bool,
-    effort: f64,
-    tv: f64,
-    prev_tau: Option<[f64; 2]>,
-    n_steps: u64,
-    n_saturated: u64,
+    /// The per-physics-step sums (stepped in SIMD lanes by the batch).
+    pub(crate) torque: TorqueSums,
     pub ret: f64,
+}
+
+/// The torque sums behind effort, chattering and saturation, added every physics
+/// step: one robot's (`T = f64`), or one per lane.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(bound(
+    serialize = "T: Serialize, T::Mask: Serialize",
+    deserialize = "T: Deserialize<'de>, T::Mask: Deserialize<'de>"
+))]
+pub(crate) struct TorqueSums<T: Real = f64> {
+    /// ∫ (τ_R² + τ_L²) dt.
+    effort: T,
+    /// Σ |Δτ_R| + |Δτ_L|.
+    tv: T,
+    /// The last step's applied torques, if there was one (`has_prev`).
+    prev_tau: [T; 2],
+    has_prev: T::Mask,
+    /// Physics steps, and those with a commanded torque at the limit (exact integers).
+    n_steps: T,
+    n_saturated: T,
+}
+
+impl<T: Real> TorqueSums<T> {
+    /// One physics step's applied torques, held over `dt`, and whether a commanded
+    /// torque was at its limit, in the lanes of `on` (the others unchanged). Returns the
+    /// step's torque variation |Δτ_R| + |Δτ_L|.
+    #[inline(always)]
+    pub(crate) fn add(&mut self, tau: [T; 2], dt: f64, saturated: T::Mask, on: T::Mask) -> T {
+        let zero = T::splat(0.0);
+        let one = T::splat(1.0);
+        let effort = self.effort + (tau[0] * tau[0] + tau[1] * tau[1]) * T::splat(dt);
+        let dtv = T::select(
+            self.has_prev,
+            (tau[0] - self.prev_tau[0]).abs() + (tau[1] - self.prev_tau[1]).abs(),
+            zero,
+        );
+        let tv = self.tv + dtv;
+        self.effort = T::select(on, effort, self.effort);
+        self.tv = T::select(on, tv, self.tv);
+        self.prev_tau = [
+            T::select(on, tau[0], self.prev_tau[0]),
+            T::select(on, tau[1], self.prev_tau[1]),
+        ];
+        self.has_prev = self.has_prev | on;
+        self.n_steps = T::select(on, self.n_steps + one, self.n_steps);
+        self.n_saturated = T::select(on & saturated, self.n_saturated + one, self.n_saturated);
+        dtv
+    }
+
+    /// Lane i holds `lanes(i)`.
+    #[inline]
+    pub(crate) fn gather(lanes: impl Fn(usize) -> TorqueSums) -> TorqueSums<T> {
+        TorqueSums {
+            effort: T::from_fn(|i| lanes(i).effort),
+            tv: T::from_fn(|i| lanes(i).tv),
+            prev_tau: [
+                T::from_fn(|i| lanes(i).prev_tau[0]),
+                T::from_fn(|i| lanes(i).prev_tau[1]),
+            ],
+            has_prev: T::Mask::from_bits_fn(|i| lanes(i).has_prev),
+            n_steps: T::from_fn(|i| lanes(i).n_steps),
+            n_saturated: T::from_fn(|i| lanes(i).n_saturated),
+        }
+    }
+
+    /// Lane `i`.
+    #[inline]
+    pub(crate) fn lane(&self, i: usize) -> TorqueSums {
+        TorqueSums {
+            effort: self.effort.lane(i),
+            tv: self.tv.lane(i),
+            prev_tau: [self.prev_tau[0].lane(i), self.prev_tau[1].lane(i)],
+            has_prev: self.has_prev.bit(i),
+            n_steps: self.n_steps.lane(i),
+            n_saturated: self.n_saturated.lane(i),
+        }
+    }
 }
 
 impl MetricsAcc {
@@ -124,22 +200,6 @@ impl MetricsAcc {
         }
     }
 
-    /// One physics step's applied torques, held over `dt`, and whether a commanded
-    /// torque was at its limit. Returns the step's torque variation |Δτ_R| + |Δτ_L|.
-    #[inline]
-    pub fn torque(&mut self, tau: [f64; 2], dt: f64, saturated: bool) -> f64 {
-        self.effort += (tau[0] * tau[0] + tau[1] * tau[1]) * dt;
-        let dtv = match self.prev_tau {
-            Some(p) => (tau[0] - p[0]).abs() + (tau[1] - p[1]).abs(),
-            None => 0.0,
-        };
-        self.tv += dtv;
-        self.prev_tau = Some(tau);
-        self.n_steps += 1;
-        self.n_saturated += saturated as u64;
-        dtv
-    }
-
     pub fn finish(&self, duration: f64, onset: Option<f64>, diverged: bool) -> EpisodeMetrics {
         let n = self.n.max(1) as f64;
         let (post, rec) = match onset {
@@ -155,7 +215,7 @@ impl MetricsAcc {
         };
         let rmse_position = ((self.sx + self.sy) / n).sqrt();
         let chattering = if duration > 0.0 {
-            self.tv / duration
+            self.torque.tv / duration
         } else {
             0.0
         };
@@ -167,10 +227,16 @@ impl MetricsAcc {
             max_position_error: self.max_pos,
             post_fault_rmse: post,
             recovery_time: rec,
-            effort: self.effort,
+            effort: self.torque.effort,
             chattering,
-            saturation: self.n_saturated as f64 / self.n_steps.max(1) as f64,
-            score: score::of(rmse_position, chattering, self.effort, duration, diverged),
+            saturation: self.torque.n_saturated / self.torque.n_steps.max(1.0),
+            score: score::of(
+                rmse_position,
+                chattering,
+                self.torque.effort,
+                duration,
+                diverged,
+            ),
             episode_return: self.ret,
             diverged,
             duration,

@@ -7,6 +7,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::fault::FaultEffect;
 use crate::params::RobotParams;
+use crate::simd::Real;
 
 /// How u2 enters the angular dynamics (MODEL.md §7 switch).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -19,22 +20,22 @@ pub enum U2Gain {
     Printed,
 }
 
-/// Precomputed constants of eq. 44 for one robot.
+/// Precomputed constants of eq. 44 for one robot (`T = f64`) or one per lane.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct PlantConsts {
-    pub r: f64,
-    pub l: f64,
-    pub m0: f64,
-    pub i0: f64,
+pub struct PlantConsts<T = f64> {
+    pub r: T,
+    pub l: T,
+    pub m0: T,
+    pub i0: T,
     /// m_c d, the coupling coefficient.
-    pub mcd: f64,
+    pub mcd: T,
     /// Gain on u2 in ẇ: L/R or 1/R.
-    pub u2_gain: f64,
+    pub u2_gain: T,
     /// 1/R, 1/m0, 1/I0, R/(2L): divisions hoisted out of the hot path.
-    pub inv_r: f64,
-    pub inv_m0: f64,
-    pub inv_i0: f64,
-    pub r_over_2l: f64,
+    pub inv_r: T,
+    pub inv_m0: T,
+    pub inv_i0: T,
+    pub r_over_2l: T,
 }
 
 impl PlantConsts {
@@ -57,54 +58,68 @@ impl PlantConsts {
     }
 }
 
+impl<T: Real> PlantConsts<T> {
+    /// Lane i holds `lanes(i)`'s constants.
+    #[inline]
+    pub fn gather(lanes: impl Fn(usize) -> PlantConsts) -> PlantConsts<T> {
+        PlantConsts {
+            r: T::from_fn(|i| lanes(i).r),
+            l: T::from_fn(|i| lanes(i).l),
+            m0: T::from_fn(|i| lanes(i).m0),
+            i0: T::from_fn(|i| lanes(i).i0),
+            mcd: T::from_fn(|i| lanes(i).mcd),
+            u2_gain: T::from_fn(|i| lanes(i).u2_gain),
+            inv_r: T::from_fn(|i| lanes(i).inv_r),
+            inv_m0: T::from_fn(|i| lanes(i).inv_m0),
+            inv_i0: T::from_fn(|i| lanes(i).inv_i0),
+            r_over_2l: T::from_fn(|i| lanes(i).r_over_2l),
+        }
+    }
+}
+
 /// Body velocities (v_k, w_k) the faulty wheels produce (eq. 11-12): φ̇_R,L = (v ± L w)/R,
 /// v_k = (R/2)(k_R φ̇_R + k_L φ̇_L), w_k = (R/2L)(k_R φ̇_R − k_L φ̇_L).
-#[inline]
-pub fn wheel_velocities(c: &PlantConsts, v: f64, w: f64, kin: [f64; 2]) -> [f64; 2] {
+#[inline(always)]
+pub fn wheel_velocities<T: Real>(c: &PlantConsts<T>, v: T, w: T, kin: [T; 2]) -> [T; 2] {
     let phi_r = (v + c.l * w) * c.inv_r;
     let phi_l = (v - c.l * w) * c.inv_r;
     let a = kin[0] * phi_r;
     let b = kin[1] * phi_l;
-    [0.5 * c.r * (a + b), c.r_over_2l * (a - b)]
+    [T::splat(0.5) * c.r * (a + b), c.r_over_2l * (a - b)]
 }
 
 /// Splits (u1, u2) into wheel torques: τ_R = (u1 + u2)/2, τ_L = (u1 − u2)/2 (eq. 37).
-#[inline]
-pub fn wheel_torques(u: [f64; 2]) -> [f64; 2] {
-    [0.5 * (u[0] + u[1]), 0.5 * (u[0] - u[1])]
+#[inline(always)]
+pub fn wheel_torques<T: Real>(u: [T; 2]) -> [T; 2] {
+    let half = T::splat(0.5);
+    [half * (u[0] + u[1]), half * (u[0] - u[1])]
 }
 
 /// Inverse of [`wheel_torques`]: u1 = τ_R + τ_L, u2 = τ_R − τ_L (eq. 37).
-#[inline]
-pub fn generalized_inputs(tau: [f64; 2]) -> [f64; 2] {
+#[inline(always)]
+pub fn generalized_inputs<T: Real>(tau: [T; 2]) -> [T; 2] {
     [tau[0] + tau[1], tau[0] - tau[1]]
 }
 
 /// The actuator chain from commanded wheel torques to the applied (u1a, u2a):
-/// saturation at ±limit (if any; `f64::MAX` is none), then the torque fault (gain,
-/// bias), then the additive disturbance Δ on (u1, u2). Returns (u_applied, τ_applied),
-/// where τ_applied are the wheel torques of u_applied (disturbance included, as
-/// MODEL.md §7 defines them).
+/// saturation at ±limit (`f64::MAX`: none), then the torque fault (gain, bias), then
+/// the additive disturbance Δ on (u1, u2). Returns (u_applied, τ_applied), where
+/// τ_applied are the wheel torques of u_applied (disturbance included, as MODEL.md §7
+/// defines them).
 ///
-/// This sits on the loop's critical path, so the identities are skipped: no clamp
-/// without a limit, no ×1 + 0 without a torque fault. The same numbers, except the sign
-/// of an exactly zero torque and an infinite command (no longer clipped to ±f64::MAX;
-/// the state is non-finite either way).
-#[inline]
-pub fn actuate(
-    tau_cmd: [f64; 2],
-    limit: f64,
-    f: &FaultEffect,
-    dist: [f64; 2],
-) -> ([f64; 2], [f64; 2]) {
-    let mut tau = tau_cmd;
-    if limit < f64::MAX {
-        tau = tau.map(|t| t.clamp(-limit, limit));
-    }
-    if f.torque_gain != [1.0, 1.0] || f.torque_bias != [0.0, 0.0] {
-        for i in 0..2 {
-            tau[i] = tau[i] * f.torque_gain[i] + f.torque_bias[i];
-        }
+/// Branch-free (the lanes take the same path): a healthy wheel is ×1 + 0, no limit a
+/// clamp at ±f64::MAX. The same numbers as skipping them, except the sign of an exactly
+/// zero torque.
+#[inline(always)]
+pub fn actuate<T: Real>(
+    tau_cmd: [T; 2],
+    limit: T,
+    f: &FaultEffect<T>,
+    dist: [T; 2],
+) -> ([T; 2], [T; 2]) {
+    let mut tau = [T::splat(0.0); 2];
+    for i in 0..2 {
+        tau[i] = tau_cmd[i].clamp(-limit, limit) * f.torque_gain[i] + f.torque_bias[i];
     }
     let u0 = generalized_inputs(tau);
     let ua = [u0[0] + dist[0], u0[1] + dist[1]];
@@ -113,8 +128,8 @@ pub fn actuate(
 
 /// Dynamic model (eq. 44 with MODEL.md §7's L/R): (v̇, ẇ).
 /// v̇ = (u1a/R + m_c d w²)/m0, ẇ = (g2 u2a − m_c d w v)/I0.
-#[inline]
-pub fn dynamics(c: &PlantConsts, v: f64, w: f64, ua: [f64; 2]) -> [f64; 2] {
+#[inline(always)]
+pub fn dynamics<T: Real>(c: &PlantConsts<T>, v: T, w: T, ua: [T; 2]) -> [T; 2] {
     [
         (ua[0] * c.inv_r + c.mcd * w * w) * c.inv_m0,
         (c.u2_gain * ua[1] - c.mcd * w * v) * c.inv_i0,

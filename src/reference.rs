@@ -9,41 +9,132 @@ use std::f64::consts::{FRAC_PI_2, PI};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{require_finite, require_positive, DdmrError, Result};
+use crate::simd::{Mask, Real};
 
-/// The reference at one instant: pose and the feed-forward the controllers use.
+/// The reference at one instant: pose and the feed-forward the controllers use
+/// (`T = f64`), or one per SIMD lane.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
-pub struct RefPoint {
-    pub x: f64,
-    pub y: f64,
+pub struct RefPoint<T = f64> {
+    pub x: T,
+    pub y: T,
     /// Heading θ_r [rad] (continuous along the path where the path allows).
-    pub theta: f64,
+    pub theta: T,
     /// cos θ_r and sin θ_r, kept so that the control loop needs no trigonometry of θ_r.
-    pub cos_theta: f64,
-    pub sin_theta: f64,
+    pub cos_theta: T,
+    pub sin_theta: T,
     /// Linear speed v_r [m/s].
-    pub v: f64,
+    pub v: T,
     /// Angular speed w_r [rad/s].
-    pub w: f64,
+    pub w: T,
     /// v̇_r [m/s²].
-    pub v_dot: f64,
+    pub v_dot: T,
     /// ẇ_r [rad/s²].
-    pub w_dot: f64,
+    pub w_dot: T,
+}
+
+impl<T: Real> RefPoint<T> {
+    /// Lane i holds `lanes(i)`.
+    #[inline]
+    pub fn gather(lanes: impl Fn(usize) -> RefPoint) -> RefPoint<T> {
+        RefPoint {
+            x: T::from_fn(|i| lanes(i).x),
+            y: T::from_fn(|i| lanes(i).y),
+            theta: T::from_fn(|i| lanes(i).theta),
+            cos_theta: T::from_fn(|i| lanes(i).cos_theta),
+            sin_theta: T::from_fn(|i| lanes(i).sin_theta),
+            v: T::from_fn(|i| lanes(i).v),
+            w: T::from_fn(|i| lanes(i).w),
+            v_dot: T::from_fn(|i| lanes(i).v_dot),
+            w_dot: T::from_fn(|i| lanes(i).w_dot),
+        }
+    }
+
+    /// Lane `i`.
+    #[inline]
+    pub fn lane(&self, i: usize) -> RefPoint {
+        RefPoint {
+            x: self.x.lane(i),
+            y: self.y.lane(i),
+            theta: self.theta.lane(i),
+            cos_theta: self.cos_theta.lane(i),
+            sin_theta: self.sin_theta.lane(i),
+            v: self.v.lane(i),
+            w: self.w.lane(i),
+            v_dot: self.v_dot.lane(i),
+            w_dot: self.w_dot.lane(i),
+        }
+    }
 }
 
 /// θ_r as the reference kind provides it, for a loop that needs the angle only now and
 /// then (metrics, info) and otherwise cos θ_r, sin θ_r: the `atan2` of a path's
-/// direction is paid on demand, not at every evaluation ([`Reference::eval_deferred`]).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub(crate) enum Heading {
-    /// θ_r itself.
-    Angle(f64),
-    /// θ_r = atan2(ẏ_r, ẋ_r).
-    Direction { dy: f64, dx: f64 },
+/// direction is paid on demand, not at every evaluation. Per lane: θ_r = `angle` where
+/// `is_angle`, else atan2(`dy`, `dx`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Heading<T: Real = f64> {
+    angle: T,
+    dy: T,
+    dx: T,
+    is_angle: T::Mask,
+}
+
+impl<T: Real> Heading<T> {
+    #[inline(always)]
+    fn angle(a: T) -> Heading<T> {
+        Heading {
+            angle: a,
+            dy: T::splat(0.0),
+            dx: T::splat(1.0),
+            is_angle: T::Mask::splat_bool(true),
+        }
+    }
+
+    #[inline(always)]
+    fn direction(dy: T, dx: T) -> Heading<T> {
+        Heading {
+            angle: T::splat(0.0),
+            dy,
+            dx,
+            is_angle: T::Mask::splat_bool(false),
+        }
+    }
+
+    /// θ_r [rad] of lane `i`, exactly as [`Reference::eval`] gives it.
+    #[inline]
+    pub(crate) fn theta_lane(&self, i: usize) -> f64 {
+        if self.is_angle.bit(i) {
+            self.angle.lane(i)
+        } else {
+            self.dy.lane(i).atan2(self.dx.lane(i))
+        }
+    }
+
+    /// Lane i holds `lanes(i)`.
+    #[inline]
+    pub(crate) fn gather(lanes: impl Fn(usize) -> Heading) -> Heading<T> {
+        Heading {
+            angle: T::from_fn(|i| lanes(i).angle),
+            dy: T::from_fn(|i| lanes(i).dy),
+            dx: T::from_fn(|i| lanes(i).dx),
+            is_angle: T::Mask::from_bits_fn(|i| lanes(i).is_angle),
+        }
+    }
+
+    /// Lane `i`.
+    #[inline]
+    pub(crate) fn lane(&self, i: usize) -> Heading {
+        Heading {
+            angle: self.angle.lane(i),
+            dy: self.dy.lane(i),
+            dx: self.dx.lane(i),
+            is_angle: self.is_angle.bit(i),
+        }
+    }
 }
 
 impl Default for Heading {
     fn default() -> Self {
-        Heading::Angle(0.0)
+        Heading::angle(0.0)
     }
 }
 
@@ -51,10 +142,44 @@ impl Heading {
     /// θ_r [rad], exactly as [`Reference::eval`] gives it.
     #[inline]
     pub(crate) fn theta(&self) -> f64 {
-        match *self {
-            Heading::Angle(a) => a,
-            Heading::Direction { dy, dx } => dy.atan2(dx),
-        }
+        self.theta_lane(0)
+    }
+}
+
+/// Where the reference's sin and cos come from: libm for [`Reference::eval`] (the
+/// scenario draws start from `eval(0)`, and the frozen suites pin them), the lanes'
+/// polynomials ([`Real::sin_cos`], [`Poly`]) inside the closed loop, so that the single
+/// env and the SIMD batch evaluate the reference to the same bits.
+pub(crate) trait Trig<T> {
+    fn sin_cos(x: T) -> (T, T);
+    fn sin(x: T) -> T;
+}
+
+/// libm's `sincos` and `sin`.
+pub(crate) struct Libm;
+
+impl Trig<f64> for Libm {
+    #[inline(always)]
+    fn sin_cos(x: f64) -> (f64, f64) {
+        libm_sin_cos(x)
+    }
+    #[inline(always)]
+    fn sin(x: f64) -> f64 {
+        x.sin()
+    }
+}
+
+/// [`Real`]'s polynomials (the loop's).
+pub(crate) struct Poly;
+
+impl<T: Real> Trig<T> for Poly {
+    #[inline(always)]
+    fn sin_cos(x: T) -> (T, T) {
+        x.sin_cos()
+    }
+    #[inline(always)]
+    fn sin(x: T) -> T {
+        x.sin()
     }
 }
 
@@ -71,7 +196,7 @@ impl RefPoint {
 
 /// [`RefPoint::from_path`] with θ_r deferred (`theta` left at 0).
 #[inline(always)]
-fn path_point(p: [f64; 2], d1: [f64; 2], d2: [f64; 2], d3: [f64; 2]) -> (RefPoint, Heading) {
+fn path_point<T: Real>(p: [T; 2], d1: [T; 2], d2: [T; 2], d3: [T; 2]) -> (RefPoint<T>, Heading<T>) {
     let v2 = d1[0] * d1[0] + d1[1] * d1[1];
     let v = v2.sqrt();
     let cross = d1[0] * d2[1] - d1[1] * d2[0];
@@ -80,21 +205,15 @@ fn path_point(p: [f64; 2], d1: [f64; 2], d2: [f64; 2], d3: [f64; 2]) -> (RefPoin
     let point = RefPoint {
         x: p[0],
         y: p[1],
-        theta: 0.0,
+        theta: T::splat(0.0),
         cos_theta: d1[0] / v,
         sin_theta: d1[1] / v,
         v,
         w: cross / v2,
         v_dot: dot / v,
-        w_dot: (cross_dot * v2 - 2.0 * cross * dot) / (v2 * v2),
+        w_dot: (cross_dot * v2 - T::splat(2.0) * cross * dot) / (v2 * v2),
     };
-    (
-        point,
-        Heading::Direction {
-            dy: d1[1],
-            dx: d1[0],
-        },
-    )
+    (point, Heading::direction(d1[1], d1[0]))
 }
 
 /// The point with its θ_r filled in.
@@ -102,6 +221,78 @@ fn path_point(p: [f64; 2], d1: [f64; 2], d2: [f64; 2], d3: [f64; 2]) -> (RefPoin
 fn resolve((mut point, heading): (RefPoint, Heading)) -> RefPoint {
     point.theta = heading.theta();
     point
+}
+
+/// Which formula a [`Reference`] evaluates (a literal sinusoid is its own).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub(crate) enum RefKind {
+    Sinusoid,
+    SinusoidLiteral,
+    Circle,
+    FigureEight,
+    Lemniscate,
+    RoundedSquare,
+}
+
+/// A reference's parameters as numbers of its kind, with what is constant along the
+/// path computed once; for lanes of one kind, one value per lane.
+/// Sinusoid: (amplitude, ω, speed, φ, sin φ); circle: (radius, speed, φ, ω = speed/radius,
+/// sin φ, cos φ); figure-eight, lemniscate: (size, ω, φ); rounded square: (side, corner
+/// radius, speed, phase).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct RefParams<T> {
+    pub(crate) kind: RefKind,
+    p: [T; 6],
+}
+
+impl<T: Real> RefParams<T> {
+    /// Lane i holds `lanes(i)`, all of kind `kind`.
+    #[inline]
+    pub(crate) fn gather(kind: RefKind, lanes: impl Fn(usize) -> RefParams<f64>) -> RefParams<T> {
+        RefParams {
+            kind,
+            p: std::array::from_fn(|k| T::from_fn(|i| lanes(i).p[k])),
+        }
+    }
+
+    /// The reference at time `t`, θ_r deferred, with `M`'s sin and cos.
+    #[inline(always)]
+    pub(crate) fn eval<M: Trig<T>>(&self, t: T) -> (RefPoint<T>, Heading<T>) {
+        let p = &self.p;
+        match self.kind {
+            RefKind::Sinusoid => sinusoid::<T, M>(p[0], p[1], p[2], p[3], p[4], t),
+            RefKind::SinusoidLiteral => sinusoid_literal::<T, M>(p[0], p[1], p[2], p[3], p[4], t),
+            RefKind::Circle => circle::<T, M>(p[0], p[1], p[2], p[3], p[4], p[5], t),
+            RefKind::FigureEight => figure_eight::<T, M>(p[0], p[1], p[1] * t + p[2]),
+            RefKind::Lemniscate => lemniscate::<T, M>(p[0], p[1], p[1] * t + p[2]),
+            RefKind::RoundedSquare => {
+                // Line and arc: a branch on the segment, so one lane at a time.
+                let mut pt = [RefPoint::default(); 4];
+                let mut hd = [Heading::default(); 4];
+                for i in 0..T::LANES {
+                    let s = p[2].lane(i) * t.lane(i) + p[3].lane(i);
+                    (pt[i], hd[i]) =
+                        rounded_square::<Lane0<T, M>>(p[0].lane(i), p[1].lane(i), p[2].lane(i), s);
+                }
+                (RefPoint::gather(|i| pt[i]), Heading::gather(|i| hd[i]))
+            }
+        }
+    }
+}
+
+/// The scalar [`Trig`] of a lane [`Trig`]: lane 0 of a splat (the same bits as any lane).
+struct Lane0<T, M>(std::marker::PhantomData<(T, M)>);
+
+impl<T: Real, M: Trig<T>> Trig<f64> for Lane0<T, M> {
+    #[inline(always)]
+    fn sin_cos(x: f64) -> (f64, f64) {
+        let (s, c) = M::sin_cos(T::splat(x));
+        (s.lane(0), c.lane(0))
+    }
+    #[inline(always)]
+    fn sin(x: f64) -> f64 {
+        M::sin(T::splat(x)).lane(0)
+    }
 }
 
 /// A reference trajectory. JSON: `{"kind": "sinusoid", ...fields}`.
@@ -224,91 +415,138 @@ impl Reference {
         }
     }
 
-    /// The reference at time `t` [s].
+    /// The reference at time `t` [s] (libm's sin and cos).
     #[inline]
     pub fn eval(&self, t: f64) -> RefPoint {
         resolve(self.eval_deferred(t))
     }
 
     /// [`Reference::eval`] with θ_r deferred: `theta` is left at 0 and θ_r returned as
-    /// what it is made of. The cheap kinds inline into the caller's loop; the others
-    /// are calls.
-    #[inline(always)]
+    /// what it is made of.
+    #[inline]
     pub(crate) fn eval_deferred(&self, t: f64) -> (RefPoint, Heading) {
-        match *self {
+        self.params::<Libm>().eval::<Libm>(t)
+    }
+
+    /// The parameters as [`RefParams`], the constants along the path computed with `M`.
+    #[inline]
+    pub(crate) fn params<M: Trig<f64>>(&self) -> RefParams<f64> {
+        let (kind, p) = match *self {
             Reference::Sinusoid {
                 amplitude,
                 omega,
                 speed,
                 phase,
                 literal,
-            } => sinusoid(amplitude, omega, speed, phase, literal, t),
+            } => (
+                if literal {
+                    RefKind::SinusoidLiteral
+                } else {
+                    RefKind::Sinusoid
+                },
+                [amplitude, omega, speed, phase, M::sin(phase), 0.0],
+            ),
             Reference::Circle {
                 radius,
                 speed,
                 phase,
-            } => circle(radius, speed, phase, t),
+            } => {
+                let (s0, c0) = M::sin_cos(phase);
+                (
+                    RefKind::Circle,
+                    [radius, speed, phase, speed / radius, s0, c0],
+                )
+            }
             Reference::FigureEight { size, omega, phase } => {
-                figure_eight(size, omega, omega * t + phase)
+                (RefKind::FigureEight, [size, omega, phase, 0.0, 0.0, 0.0])
             }
             Reference::Lemniscate { size, omega, phase } => {
-                lemniscate(size, omega, omega * t + phase)
+                (RefKind::Lemniscate, [size, omega, phase, 0.0, 0.0, 0.0])
             }
             Reference::RoundedSquare {
                 side,
                 corner_radius,
                 speed,
                 phase,
-            } => rounded_square(side, corner_radius, speed, speed * t + phase),
-        }
+            } => (
+                RefKind::RoundedSquare,
+                [side, corner_radius, speed, phase, 0.0, 0.0],
+            ),
+        };
+        RefParams { kind, p }
     }
 }
 
-/// x = speed·t, y = a (sin(ωt + φ) − sin φ); Table 1's printed feed-forward if `literal`.
+/// x = speed·t, y = a (sin(ωt + φ) − sin φ).
 #[inline(always)]
-fn sinusoid(a: f64, om: f64, speed: f64, phase: f64, literal: bool, t: f64) -> (RefPoint, Heading) {
+fn sinusoid<T: Real, M: Trig<T>>(
+    a: T,
+    om: T,
+    speed: T,
+    phase: T,
+    sin_phase: T,
+    t: T,
+) -> (RefPoint<T>, Heading<T>) {
     let x = speed * t;
-    if literal {
-        // Table 1 as printed: θ_r = 0, v_r = 0.06, w_r = 0 (MODEL.md §3 switch).
-        let point = RefPoint {
-            x,
-            y: a * ((om * t + phase).sin() - phase.sin()),
-            theta: 0.0,
-            cos_theta: 1.0,
-            sin_theta: 0.0,
-            v: 0.06,
-            w: 0.0,
-            v_dot: 0.0,
-            w_dot: 0.0,
-        };
-        return (point, Heading::Angle(0.0));
-    }
-    let (s, c) = sin_cos(om * t + phase);
-    let y = a * (s - phase.sin());
+    let (s, c) = M::sin_cos(om * t + phase);
+    let y = a * (s - sin_phase);
     path_point(
         [x, y],
         [speed, a * om * c],
-        [0.0, -a * om * om * s],
-        [0.0, -a * om * om * om * c],
+        [T::splat(0.0), -a * om * om * s],
+        [T::splat(0.0), -a * om * om * om * c],
     )
 }
 
-/// (sin x, cos x) as libm gives them, in one call. The reference keeps libm's values
-/// (not [`crate::math`]'s): seeded scenarios start from `eval(0)`, and their draws are
-/// pinned. Out of line, so that inlining cannot split it into separate `sin` and `cos`
-/// calls (the compiler fuses the two into one `sincos` only when they share a block).
+/// Table 1 as printed: θ_r = 0, v_r = 0.06, w_r = 0 (MODEL.md §3 switch), on the path
+/// of [`sinusoid`].
+#[inline(always)]
+fn sinusoid_literal<T: Real, M: Trig<T>>(
+    a: T,
+    om: T,
+    speed: T,
+    phase: T,
+    sin_phase: T,
+    t: T,
+) -> (RefPoint<T>, Heading<T>) {
+    let zero = T::splat(0.0);
+    let point = RefPoint {
+        x: speed * t,
+        y: a * (M::sin(om * t + phase) - sin_phase),
+        theta: zero,
+        cos_theta: T::splat(1.0),
+        sin_theta: zero,
+        v: T::splat(0.06),
+        w: zero,
+        v_dot: zero,
+        w_dot: zero,
+    };
+    (point, Heading::angle(zero))
+}
+
+/// (sin x, cos x) as libm gives them, in one call. Out of line, so that inlining cannot
+/// split it into separate `sin` and `cos` calls (the compiler fuses the two into one
+/// `sincos` only when they share a block).
 #[inline(never)]
-fn sin_cos(x: f64) -> (f64, f64) {
+fn libm_sin_cos(x: f64) -> (f64, f64) {
     x.sin_cos()
 }
 
-/// Circle of radius r at `speed`, in closed form: constant speed and curvature.
+/// Circle of radius r at `speed` (ω = speed/r), in closed form: constant speed and
+/// curvature; (s0, c0) = sin, cos of the phase.
 #[inline(always)]
-fn circle(r: f64, speed: f64, phase: f64, t: f64) -> (RefPoint, Heading) {
-    let om = speed / r;
+fn circle<T: Real, M: Trig<T>>(
+    r: T,
+    speed: T,
+    phase: T,
+    om: T,
+    s0: T,
+    c0: T,
+    t: T,
+) -> (RefPoint<T>, Heading<T>) {
     let ang = om * t + phase;
-    let (s, c) = sin_cos(ang);
-    let (s0, c0) = sin_cos(phase);
+    let (s, c) = M::sin_cos(ang);
+    let zero = T::splat(0.0);
     let point = RefPoint {
         x: r * (s - s0),
         y: r * (c0 - c),
@@ -317,47 +555,49 @@ fn circle(r: f64, speed: f64, phase: f64, t: f64) -> (RefPoint, Heading) {
         sin_theta: s,
         v: speed,
         w: om,
-        v_dot: 0.0,
-        w_dot: 0.0,
+        v_dot: zero,
+        w_dot: zero,
     };
-    (point, Heading::Angle(ang))
+    (point, Heading::angle(ang))
 }
 
 /// Gerono figure-eight x = a sin u, y = (a/2) sin 2u at u = ωt + φ.
-#[inline(never)]
-fn figure_eight(a: f64, om: f64, u: f64) -> (RefPoint, Heading) {
-    let (s, c) = sin_cos(u);
-    let (s2, c2) = sin_cos(2.0 * u);
-    let h = 0.5 * a;
+#[inline(always)]
+fn figure_eight<T: Real, M: Trig<T>>(a: T, om: T, u: T) -> (RefPoint<T>, Heading<T>) {
+    let k = T::splat;
+    let (s, c) = M::sin_cos(u);
+    let (s2, c2) = M::sin_cos(k(2.0) * u);
+    let h = k(0.5) * a;
     path_point(
         [a * s, h * s2],
-        [a * om * c, 2.0 * h * om * c2],
-        [-a * om * om * s, -4.0 * h * om * om * s2],
-        [-a * om * om * om * c, -8.0 * h * om * om * om * c2],
+        [a * om * c, k(2.0) * h * om * c2],
+        [-a * om * om * s, -k(4.0) * h * om * om * s2],
+        [-a * om * om * om * c, -k(8.0) * h * om * om * om * c2],
     )
 }
 
 /// Bernoulli lemniscate x = a cos s / (1 + sin² s), y = a sin s cos s / (1 + sin² s),
 /// s = ω t + φ, differentiated in closed form with respect to s and scaled by ω^k.
-#[inline(never)]
-fn lemniscate(a: f64, om: f64, s: f64) -> (RefPoint, Heading) {
+#[inline(always)]
+fn lemniscate<T: Real, M: Trig<T>>(a: T, om: T, s: T) -> (RefPoint<T>, Heading<T>) {
+    let k = T::splat;
     // Write x = a·f(s), y = a·g(s) with f = c/q, g = sc/q, q = 1 + s².
-    let (sn, cs) = sin_cos(s);
-    let q = 1.0 + sn * sn;
+    let (sn, cs) = M::sin_cos(s);
+    let q = k(1.0) + sn * sn;
     // Derivatives of q: q' = 2 sn cs = sin 2s, q'' = 2 cos 2s, q''' = −4 sin 2s.
-    let (s2, c2) = sin_cos(2.0 * s);
+    let (s2, c2) = M::sin_cos(k(2.0) * s);
     let q1 = s2;
-    let q2 = 2.0 * c2;
-    let q3 = -4.0 * s2;
+    let q2 = k(2.0) * c2;
+    let q3 = -k(4.0) * s2;
     // Numerators: nf = cos s, ng = sin s cos s = ½ sin 2s.
     let nf = [cs, -sn, -cs, sn];
-    let ng = [0.5 * s2, c2, -2.0 * s2, -4.0 * c2];
+    let ng = [k(0.5) * s2, c2, -k(2.0) * s2, -k(4.0) * c2];
     // Quotient rule up to third order for n/q.
-    let quot = |n: [f64; 4]| -> [f64; 4] {
+    let quot = |n: [T; 4]| -> [T; 4] {
         let r0 = n[0] / q;
         let r1 = (n[1] - r0 * q1) / q;
-        let r2 = (n[2] - 2.0 * r1 * q1 - r0 * q2) / q;
-        let r3 = (n[3] - 3.0 * r2 * q1 - 3.0 * r1 * q2 - r0 * q3) / q;
+        let r2 = (n[2] - k(2.0) * r1 * q1 - r0 * q2) / q;
+        let r3 = (n[3] - k(3.0) * r2 * q1 - k(3.0) * r1 * q2 - r0 * q3) / q;
         [r0, r1, r2, r3]
     };
     let f = quot(nf);
@@ -373,7 +613,7 @@ fn lemniscate(a: f64, om: f64, s: f64) -> (RefPoint, Heading) {
 
 /// Line-and-arc rounded square, at arc length `s` from the middle of the bottom edge.
 #[inline(never)]
-fn rounded_square(side: f64, r: f64, speed: f64, s: f64) -> (RefPoint, Heading) {
+fn rounded_square<M: Trig<f64>>(side: f64, r: f64, speed: f64, s: f64) -> (RefPoint, Heading) {
     let straight = side - 2.0 * r;
     let arc = FRAC_PI_2 * r;
     let per_side = straight + arc;
@@ -390,12 +630,12 @@ fn rounded_square(side: f64, r: f64, speed: f64, s: f64) -> (RefPoint, Heading) 
         (-0.5 * straight + q, -h, 0.0, 0.0)
     } else {
         let phi = (q - straight) / r;
-        let (sp, cp) = sin_cos(phi);
+        let (sp, cp) = M::sin_cos(phi);
         (0.5 * straight + r * sp, -h + r * (1.0 - cp), phi, 1.0 / r)
     };
     let rot = i as f64 * FRAC_PI_2;
-    let (sr, cr) = sin_cos(rot);
-    let (sh, ch) = sin_cos(heading + rot);
+    let (sr, cr) = M::sin_cos(rot);
+    let (sh, ch) = M::sin_cos(heading + rot);
     let theta = heading + rot + laps * 2.0 * PI;
     let point = RefPoint {
         x: cr * lx - sr * ly,
@@ -408,7 +648,7 @@ fn rounded_square(side: f64, r: f64, speed: f64, s: f64) -> (RefPoint, Heading) 
         v_dot: 0.0,
         w_dot: 0.0,
     };
-    (point, Heading::Angle(theta))
+    (point, Heading::angle(theta))
 }
 
 #[cfg(test)]

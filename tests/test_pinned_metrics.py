@@ -6,6 +6,12 @@ A change that alters any of these numbers, by one ulp, fails here. When a change
 meant to alter the physics, regenerate the file and say why in the commit:
 
     python tests/test_pinned_metrics.py --write
+
+``tests/pinned_metrics_libm.json`` keeps the same numbers as v0.2 computed them, with
+libm's sin, cos and exp inside the loop; since the SIMD kernel (issue 11) the loop takes
+them from ``wide``'s polynomials in the single env and the batch alike, and
+``test_agrees_with_the_libm_loop`` bounds the difference (1e-12 relative: it is a few
+ulp per step, 4e-14 on Table 3 and 1.5e-13 on the shipped policy when it was made).
 """
 
 import json
@@ -15,6 +21,8 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 PINS = HERE / "pinned_metrics.json"
+LIBM_PINS = HERE / "pinned_metrics_libm.json"
+LIBM_RTOL = 1e-12
 ROOT = HERE.parent
 SHIPPED = ROOT / "training" / "models" / "ppo_gains" / "model.zip"
 TEST_ENTRIES = 20
@@ -89,6 +97,23 @@ def test_table3_and_shipped_policy_are_bitwise_pinned():
                 if not _same(got[part][name].get(k), v):
                     diffs.append((part, name, k, got[part][name].get(k), v))
     assert not diffs, f"{len(diffs)} pinned numbers changed (part, row, metric, now, pinned): {diffs[:10]}"
+
+
+def test_agrees_with_the_libm_loop():
+    pins = json.loads(LIBM_PINS.read_text())
+    got = compute()
+    worst = 0.0
+    for part, rows in pins.items():
+        for name, metrics in rows.items():
+            for k, v in metrics.items():
+                g = got[part][name][k]
+                if isinstance(v, bool) or not isinstance(v, float):
+                    assert g == v, (part, name, k, g, v)
+                elif not (math.isnan(v) and math.isnan(g)):
+                    rel = abs(g - v) / max(abs(v), 1e-300)
+                    worst = max(worst, rel)
+                    assert rel <= LIBM_RTOL, (part, name, k, g, v, rel)
+    assert worst > 0.0, "the libm pins equal the loop's bit for bit: the test would not notice a change"
 
 
 if __name__ == "__main__":

@@ -5,6 +5,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::{require_positive, DdmrError, Result};
 use crate::math;
 use crate::params::RobotParams;
+use crate::simd::Real;
 
 /// Sign of the adaptive law (MODEL.md §6 switch).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -124,21 +125,28 @@ impl AsmcConfig {
 
 /// The sliding variables of one evaluation.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Surfaces {
-    pub s1: f64,
-    pub s2: f64,
-    pub phi1: f64,
-    pub phi2: f64,
+pub struct Surfaces<T = f64> {
+    pub s1: T,
+    pub s2: T,
+    pub phi1: T,
+    pub phi2: T,
 }
 
 /// s = e + β ∫e (eq. 65); φ1 = v̇_c + β e_v, φ2 = ẇ_c + β e_w (eq. 69).
-#[inline]
-pub fn surfaces(cfg: &AsmcConfig, e: [f64; 2], ie: [f64; 2], vc_dot: f64, wc_dot: f64) -> Surfaces {
+#[inline(always)]
+pub fn surfaces<T: Real>(
+    cfg: &AsmcConfig,
+    e: [T; 2],
+    ie: [T; 2],
+    vc_dot: T,
+    wc_dot: T,
+) -> Surfaces<T> {
+    let beta = T::splat(cfg.beta);
     Surfaces {
-        s1: e[0] + cfg.beta * ie[0],
-        s2: e[1] + cfg.beta * ie[1],
-        phi1: vc_dot + cfg.beta * e[0],
-        phi2: wc_dot + cfg.beta * e[1],
+        s1: e[0] + beta * ie[0],
+        s2: e[1] + beta * ie[1],
+        phi1: vc_dot + beta * e[0],
+        phi2: wc_dot + beta * e[1],
     }
 }
 
@@ -148,44 +156,60 @@ pub use crate::math::tanh;
 /// Eq. 76: u1 = γ̂ (φ1 + K1 s1 + η1 tanh(s1/ε)), u2 = α̂ (φ2 + K2 s2 + η2 tanh(s2/ε)),
 /// with γ̂, α̂ clamped into their bounds.
 #[inline(always)]
-pub fn law(cfg: &AsmcConfig, b: &AdaptBounds, s: &Surfaces, gamma: f64, alpha: f64) -> [f64; 2] {
-    let g = gamma.clamp(b.gamma[0], b.gamma[1]);
-    let a = alpha.clamp(b.alpha[0], b.alpha[1]);
-    let inv_eps = 1.0 / cfg.eps;
+pub fn law<T: Real>(
+    cfg: &AsmcConfig,
+    b: &AdaptBounds,
+    s: &Surfaces<T>,
+    gamma: T,
+    alpha: T,
+) -> [T; 2] {
+    let k = T::splat;
+    let g = gamma.clamp(k(b.gamma[0]), k(b.gamma[1]));
+    let a = alpha.clamp(k(b.alpha[0]), k(b.alpha[1]));
+    let inv_eps = k(1.0 / cfg.eps);
     // s/ε as s · (1/ε): a multiply instead of a division on the loop's critical path.
     let t = math::tanh2([s.s1 * inv_eps, s.s2 * inv_eps]);
     [
-        g * (s.phi1 + cfg.k1 * s.s1 + cfg.eta1 * t[0]),
-        a * (s.phi2 + cfg.k2 * s.s2 + cfg.eta2 * t[1]),
+        g * (s.phi1 + k(cfg.k1) * s.s1 + k(cfg.eta1) * t[0]),
+        a * (s.phi2 + k(cfg.k2) * s.s2 + k(cfg.eta2) * t[1]),
     ]
 }
 
 /// Eq. 74: Proj(r) = 0 at the upper bound with r > 0 or at the lower bound with r < 0.
-#[inline]
-pub fn proj(est: f64, lo: f64, hi: f64, r: f64) -> f64 {
-    if (est >= hi && r > 0.0) || (est <= lo && r < 0.0) {
-        0.0
-    } else {
-        r
-    }
+#[inline(always)]
+pub fn proj<T: Real>(est: T, lo: T, hi: T, r: T) -> T {
+    let zero = T::splat(0.0);
+    let stop = (est.ge(hi) & r.gt(zero)) | (lo.ge(est) & zero.gt(r));
+    T::select(stop, zero, r)
 }
 
 /// Eq. 73 with the sign of MODEL.md §6: (γ̂̇, α̂̇).
-#[inline]
-pub fn adaptation(
+#[inline(always)]
+pub fn adaptation<T: Real>(
     cfg: &AsmcConfig,
     b: &AdaptBounds,
-    s: &Surfaces,
-    gamma: f64,
-    alpha: f64,
-) -> [f64; 2] {
+    s: &Surfaces<T>,
+    gamma: T,
+    alpha: T,
+) -> [T; 2] {
+    let k = T::splat;
     let sign = match cfg.adaptation_sign {
         AdaptationSign::Lyapunov => 1.0,
         AdaptationSign::Printed => -1.0,
     };
     [
-        proj(gamma, b.gamma[0], b.gamma[1], sign * cfg.a * s.s1 * s.phi1),
-        proj(alpha, b.alpha[0], b.alpha[1], sign * cfg.b * s.s2 * s.phi2),
+        proj(
+            gamma,
+            k(b.gamma[0]),
+            k(b.gamma[1]),
+            k(sign) * k(cfg.a) * s.s1 * s.phi1,
+        ),
+        proj(
+            alpha,
+            k(b.alpha[0]),
+            k(b.alpha[1]),
+            k(sign) * k(cfg.b) * s.s2 * s.phi2,
+        ),
     ]
 }
 

@@ -4,13 +4,26 @@ use serde::{Deserialize, Serialize};
 
 use crate::math;
 use crate::reference::RefPoint;
+use crate::simd::Real;
 
-/// Kinematic gains K = (Kx, Ky, Kθ).
+/// Kinematic gains K = (Kx, Ky, Kθ) (one robot's, or one per lane).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct Gains {
-    pub kx: f64,
-    pub ky: f64,
-    pub kth: f64,
+pub struct Gains<T = f64> {
+    pub kx: T,
+    pub ky: T,
+    pub kth: T,
+}
+
+impl<T: Real> Gains<T> {
+    /// Lane i holds `lanes(i)`.
+    #[inline]
+    pub fn gather(lanes: impl Fn(usize) -> Gains) -> Gains<T> {
+        Gains {
+            kx: T::from_fn(|i| lanes(i).kx),
+            ky: T::from_fn(|i| lanes(i).ky),
+            kth: T::from_fn(|i| lanes(i).kth),
+        }
+    }
 }
 
 impl Gains {
@@ -67,15 +80,15 @@ pub fn wrap_angle(a: f64) -> f64 {
 /// Tracking error in the robot frame (eq. 45), with the sin/cos of the measured θ
 /// kept for the derivative.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct TrackingError {
-    pub xe: f64,
-    pub ye: f64,
+pub struct TrackingError<T = f64> {
+    pub xe: T,
+    pub ye: T,
     /// sin θ_e and cos θ_e of θ_e = θ_r − θ (no angle needed in the loop; see [`TrackingError::the`]).
-    pub sin_the: f64,
-    pub cos_the: f64,
+    pub sin_the: T,
+    pub cos_the: T,
     /// sin θ, cos θ of the measured heading.
-    pub s: f64,
-    pub c: f64,
+    pub s: T,
+    pub c: T,
 }
 
 impl TrackingError {
@@ -94,8 +107,8 @@ pub fn tracking_error(x: f64, y: f64, theta: f64, r: &RefPoint) -> TrackingError
 }
 
 /// Eq. 45 with sin θ, cos θ given; sin θ_e, cos θ_e by the angle-difference identities.
-#[inline]
-pub fn tracking_error_sc(x: f64, y: f64, s: f64, c: f64, r: &RefPoint) -> TrackingError {
+#[inline(always)]
+pub fn tracking_error_sc<T: Real>(x: T, y: T, s: T, c: T, r: &RefPoint<T>) -> TrackingError<T> {
     let dx = r.x - x;
     let dy = r.y - y;
     TrackingError {
@@ -109,8 +122,8 @@ pub fn tracking_error_sc(x: f64, y: f64, s: f64, c: f64, r: &RefPoint) -> Tracki
 }
 
 /// Eq. 46: v_c = v_r cos θ_e + Kx x_e, w_c = w_r + v_r (Ky y_e + Kθ sin θ_e).
-#[inline]
-pub fn command(e: &TrackingError, r: &RefPoint, k: &Gains) -> (f64, f64) {
+#[inline(always)]
+pub fn command<T: Real>(e: &TrackingError<T>, r: &RefPoint<T>, k: &Gains<T>) -> (T, T) {
     (
         r.v * e.cos_the + k.kx * e.xe,
         r.w + r.v * (k.ky * e.ye + k.kth * e.sin_the),
@@ -119,8 +132,13 @@ pub fn command(e: &TrackingError, r: &RefPoint, k: &Gains) -> (f64, f64) {
 
 /// Exact time derivative of eq. 46 along the closed loop with K held (MODEL.md §5).
 /// `pose_dot` = (ẋ, ẏ, θ̇) of the (faulty) kinematics.
-#[inline]
-pub fn command_rate(e: &TrackingError, r: &RefPoint, k: &Gains, pose_dot: [f64; 3]) -> (f64, f64) {
+#[inline(always)]
+pub fn command_rate<T: Real>(
+    e: &TrackingError<T>,
+    r: &RefPoint<T>,
+    k: &Gains<T>,
+    pose_dot: [T; 3],
+) -> (T, T) {
     let (xr_dot, yr_dot) = (r.v * r.cos_theta, r.v * r.sin_theta);
     let dxd = xr_dot - pose_dot[0];
     let dyd = yr_dot - pose_dot[1];

@@ -4,6 +4,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::error::{require_finite, require_positive, Result};
+use crate::simd::Real;
 
 /// One channel: u = Kp e + Ki ∫e + Kd N (e − x_f), ẋ_f = N (e − x_f).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -57,8 +58,9 @@ impl PidConfig {
 }
 
 /// Output and filter-state derivative of one channel.
-#[inline]
-pub fn channel(g: &PidGains, e: f64, integral: f64, xf: f64) -> (f64, f64) {
-    let d = g.n * (e - xf);
-    (g.kp * e + g.ki * integral + g.kd * d, d)
+#[inline(always)]
+pub fn channel<T: Real>(g: &PidGains, e: T, integral: T, xf: T) -> (T, T) {
+    let k = T::splat;
+    let d = k(g.n) * (e - xf);
+    (k(g.kp) * e + k(g.ki) * integral + k(g.kd) * d, d)
 }

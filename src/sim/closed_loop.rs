@@ -12,10 +12,10 @@ use crate::control::smc::smc_law;
 use crate::control::{InnerController, VelocityFeedback};
 use crate::fault::FaultEffect;
 use crate::integrate;
-use crate::math;
 use crate::plant::{actuate, dynamics, wheel_torques, wheel_velocities, PlantConsts};
-use crate::reference::{Heading, RefPoint};
+use crate::reference::{Heading, Poly, RefKind, RefParams, RefPoint};
 use crate::scenario::Scenario;
+use crate::simd::{Mask, Real};
 
 // Indices of the continuous state (MODEL.md §2). ∫e_v, ∫e_w serve both the ASMC's
 // PI surface and the PID's integrators: the same integral.
@@ -34,46 +34,242 @@ pub const XF2: usize = 10;
 pub const N: usize = 11;
 
 /// Exogenous signals at one instant (cached: RK4 needs three distinct times per step,
-/// and the end of one step is the start of the next).
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
-pub(super) struct Exo {
+/// and the end of one step is the start of the next): one robot's or one per lane.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct Exo<T: Real = f64> {
     /// The reference with `theta` not filled in: the loop needs only cos θ_r, sin θ_r.
-    pub(super) r: RefPoint,
+    pub(super) r: RefPoint<T>,
     /// θ_r, resolved where the angle is needed (metrics, [`super::Sim::reference_point`]).
-    pub(super) heading: Heading,
+    pub(super) heading: Heading<T>,
     /// The disturbance torques at this instant.
-    pub(super) d: [f64; 2],
+    pub(super) d: [T; 2],
+}
+
+impl Default for Exo {
+    fn default() -> Exo {
+        Exo {
+            r: RefPoint::default(),
+            heading: Heading::default(),
+            d: [0.0; 2],
+        }
+    }
+}
+
+impl<T: Real> Exo<T> {
+    /// Lane i holds `lanes(i)`.
+    #[inline]
+    pub(super) fn gather(lanes: impl Fn(usize) -> Exo) -> Exo<T> {
+        Exo {
+            r: RefPoint::gather(|i| lanes(i).r),
+            heading: Heading::gather(|i| lanes(i).heading),
+            d: [T::from_fn(|i| lanes(i).d[0]), T::from_fn(|i| lanes(i).d[1])],
+        }
+    }
+
+    /// Lane `i`.
+    #[inline]
+    pub(super) fn lane(&self, i: usize) -> Exo {
+        Exo {
+            r: self.r.lane(i),
+            heading: self.heading.lane(i),
+            d: [self.d[0].lane(i), self.d[1].lane(i)],
+        }
+    }
+}
+
+/// What the exogenous signals are made of, for one episode (or one per lane): the
+/// reference's parameters with its constants along the path, and the disturbance's
+/// amplitudes, frequencies and phases (amplitude 0 without one: the same arithmetic
+/// for every robot).
+#[derive(Debug, Clone, Copy)]
+pub(super) struct ExoParams<T: Real = f64> {
+    reference: ExoRef<T>,
+    /// amplitude, frequency, phase of (Δ1, Δ2).
+    dist: [[T; 2]; 3],
+}
+
+/// The reference of [`ExoParams`]: lanes of one kind are evaluated together; lanes of
+/// several kinds one at a time (the same bits either way).
+#[derive(Debug, Clone, Copy)]
+// Built once per control period on the stack: the size does not matter.
+#[allow(clippy::large_enum_variant)]
+enum ExoRef<T: Real> {
+    Uniform(RefParams<T>),
+    Mixed([RefParams<f64>; 4]),
+}
+
+impl Default for ExoParams {
+    /// A placeholder (a Sim's restore rebuilds it from the scenario).
+    fn default() -> ExoParams {
+        ExoParams::new(&Scenario::paper())
+    }
+}
+
+impl ExoParams {
+    /// The exogenous signals of scenario `sc` (the loop's sin and cos: [`Poly`]).
+    pub(super) fn new(sc: &Scenario) -> ExoParams {
+        let dist = match &sc.disturbance {
+            Some(d) => [d.amplitude, d.frequency, d.phase],
+            None => [[0.0; 2]; 3],
+        };
+        ExoParams {
+            reference: ExoRef::Uniform(sc.reference.params::<Poly>()),
+            dist,
+        }
+    }
+
+    /// The kind of reference formula (lanes of one kind step together).
+    pub(super) fn kind(&self) -> RefKind {
+        self.reference().kind
+    }
+
+    fn reference(&self) -> &RefParams<f64> {
+        match &self.reference {
+            ExoRef::Uniform(p) => p,
+            ExoRef::Mixed(p) => &p[0],
+        }
+    }
+}
+
+impl<T: Real> ExoParams<T> {
+    /// Lane i holds `lanes(i)`.
+    pub(super) fn gather(lanes: impl Fn(usize) -> ExoParams) -> ExoParams<T> {
+        let kind = lanes(0).reference().kind;
+        let uniform = (1..T::LANES).all(|i| lanes(i).reference().kind == kind);
+        let reference = if uniform {
+            ExoRef::Uniform(RefParams::gather(kind, |i| *lanes(i).reference()))
+        } else {
+            let mut m = [*lanes(0).reference(); 4];
+            for (i, p) in m.iter_mut().enumerate().take(T::LANES) {
+                *p = *lanes(i).reference();
+            }
+            ExoRef::Mixed(m)
+        };
+        let g = |k: usize, j: usize| T::from_fn(|i| lanes(i).dist[k][j]);
+        ExoParams {
+            reference,
+            dist: [[g(0, 0), g(0, 1)], [g(1, 0), g(1, 1)], [g(2, 0), g(2, 1)]],
+        }
+    }
+
+    /// The exogenous signals at time t: Δ_i = amplitude_i sin(frequency_i t + phase_i)
+    /// (MODEL.md §7) and the reference (MODEL.md §3).
+    #[inline(always)]
+    pub(super) fn at(&self, t: T) -> Exo<T> {
+        let (r, heading) = match &self.reference {
+            ExoRef::Uniform(p) => p.eval::<Poly>(t),
+            ExoRef::Mixed(p) => {
+                let mut pt = [RefPoint::default(); 4];
+                let mut hd = [Heading::default(); 4];
+                for i in 0..T::LANES {
+                    (pt[i], hd[i]) = p[i].eval::<Poly>(t.lane(i));
+                }
+                (RefPoint::gather(|i| pt[i]), Heading::gather(|i| hd[i]))
+            }
+        };
+        let [a, f, ph] = &self.dist;
+        Exo {
+            r,
+            heading,
+            d: [
+                a[0] * (f[0] * t + ph[0]).sin(),
+                a[1] * (f[1] * t + ph[1]).sin(),
+            ],
+        }
+    }
 }
 
 /// What is held constant over one physics step.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub(super) struct Held {
-    pub(super) gains: Gains,
-    pub(super) fault: FaultEffect,
-    pub(super) tau_agent: [f64; 2],
+pub(super) struct Held<T: Real = f64> {
+    pub(super) gains: Gains<T>,
+    pub(super) fault: FaultEffect<T>,
+    pub(super) tau_agent: [T; 2],
     /// Measurement error (measured − true) on (x, y, θ, v, w): the noise sample, or
     /// the filtered measurement's offset from the true state.
-    pub(super) meas_err: [f64; 5],
+    pub(super) meas_err: [T; 5],
     /// sin, cos of the heading error: the measured heading's sin/cos follow from the
     /// true one's by angle addition, one sincos per step instead of one per stage.
-    pub(super) meas_err_trig: (f64, f64),
+    pub(super) meas_err_trig: (T, T),
+}
+
+impl<T: Real> Held<T> {
+    /// What is held over a step with gains `gains`, fault effect `fault`, the agent's
+    /// torques and the sensors' measurement error.
+    #[inline(always)]
+    pub(super) fn new(
+        gains: Gains<T>,
+        fault: FaultEffect<T>,
+        tau_agent: [T; 2],
+        meas_err: [T; 5],
+    ) -> Held<T> {
+        Held {
+            gains,
+            fault,
+            tau_agent,
+            meas_err,
+            // Used only where the heading error is not zero (skipping it changes no bit).
+            meas_err_trig: if meas_err[2].eq(T::splat(0.0)).all() {
+                (T::splat(0.0), T::splat(1.0))
+            } else {
+                meas_err[2].sin_cos()
+            },
+        }
+    }
 }
 
 /// Algebraic outputs of the loop at one evaluation.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
-pub struct LoopOutputs {
+#[serde(bound(
+    serialize = "T: Serialize, T::Mask: Serialize",
+    deserialize = "T: Deserialize<'de>, T::Mask: Deserialize<'de>"
+))]
+pub struct LoopOutputs<T: Real = f64> {
     /// Applied wheel torques (τ_R, τ_L) [N m], disturbance included.
-    pub tau: [f64; 2],
+    pub tau: [T; 2],
     /// Kinematic command (v_c, w_c).
-    pub vc: f64,
-    pub wc: f64,
+    pub vc: T,
+    pub wc: T,
     /// A commanded wheel torque was at or beyond the torque limit.
-    pub saturated: bool,
+    pub saturated: T::Mask,
     /// Commanded wheel torques after the limit, before any actuator fault [N m].
-    pub tau_cmd: [f64; 2],
+    pub tau_cmd: [T; 2],
 }
 
-/// The constant part of the loop for one episode.
+impl<T: Real> LoopOutputs<T> {
+    /// Lane `i`.
+    #[inline]
+    pub(super) fn lane(&self, i: usize) -> LoopOutputs {
+        LoopOutputs {
+            tau: [self.tau[0].lane(i), self.tau[1].lane(i)],
+            vc: self.vc.lane(i),
+            wc: self.wc.lane(i),
+            saturated: self.saturated.bit(i),
+            tau_cmd: [self.tau_cmd[0].lane(i), self.tau_cmd[1].lane(i)],
+        }
+    }
+
+    /// Lane i holds `lanes(i)`.
+    #[inline]
+    pub(super) fn gather(lanes: impl Fn(usize) -> LoopOutputs) -> LoopOutputs<T> {
+        LoopOutputs {
+            tau: [
+                T::from_fn(|i| lanes(i).tau[0]),
+                T::from_fn(|i| lanes(i).tau[1]),
+            ],
+            vc: T::from_fn(|i| lanes(i).vc),
+            wc: T::from_fn(|i| lanes(i).wc),
+            saturated: T::Mask::from_bits_fn(|i| lanes(i).saturated),
+            tau_cmd: [
+                T::from_fn(|i| lanes(i).tau_cmd[0]),
+                T::from_fn(|i| lanes(i).tau_cmd[1]),
+            ],
+        }
+    }
+}
+
+/// The constant part of the loop for one episode: what the configuration fixes for
+/// every robot of a batch, and (`plant`, `limit`) what the scenario gives each.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub(super) struct Loop {
     pub(super) plant: PlantConsts,
@@ -86,10 +282,28 @@ pub(super) struct Loop {
     alpha0: f64,
     pid: PidConfig,
     /// Per-wheel torque limit [N m] (f64::MAX: none).
-    limit: f64,
+    pub(super) limit: f64,
     /// The sliding-mode loops feed back the faulty wheels' velocities (eq. 11-12).
     #[serde(default)]
     wheel_feedback: bool,
+}
+
+/// The per-robot constants of [`Loop`], one per lane.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct LoopLanes<T: Real> {
+    pub(super) plant: PlantConsts<T>,
+    pub(super) limit: T,
+}
+
+impl<T: Real> LoopLanes<T> {
+    /// Lane i holds `lanes(i)`'s constants.
+    #[inline]
+    pub(super) fn gather(lanes: impl Fn(usize) -> (PlantConsts, f64)) -> LoopLanes<T> {
+        LoopLanes {
+            plant: PlantConsts::gather(|i| lanes(i).0),
+            limit: T::from_fn(|i| lanes(i).1),
+        }
+    }
 }
 
 impl Loop {
@@ -112,43 +326,57 @@ impl Loop {
         }
     }
 
-    /// The closed loop's right-hand side (MODEL.md §4-7); `(s, c)` = sin, cos of y[TH].
+    /// This episode's per-robot constants as a one-robot [`LoopLanes`].
     #[inline(always)]
-    pub(super) fn rhs(
+    pub(super) fn lanes(&self) -> LoopLanes<f64> {
+        LoopLanes {
+            plant: self.plant,
+            limit: self.limit,
+        }
+    }
+
+    /// The closed loop's right-hand side (MODEL.md §4-7) for the robots of `lp`;
+    /// `(s, c)` = sin, cos of y[TH].
+    #[inline(always)]
+    pub(super) fn rhs<T: Real>(
         &self,
-        exo: &Exo,
-        y: &[f64; N],
-        (s, c): (f64, f64),
-        h: &Held,
-    ) -> ([f64; N], LoopOutputs) {
-        let mut dy = [0.0; N];
+        lp: &LoopLanes<T>,
+        exo: &Exo<T>,
+        y: &[T; N],
+        (s, c): (T, T),
+        h: &Held<T>,
+    ) -> ([T; N], LoopOutputs<T>) {
+        let k = T::splat;
+        let zero = k(0.0);
+        let mut dy = [zero; N];
         // Faulty kinematics of the true state (eq. 11-12): ẋ = v_k cos θ, ẏ = v_k sin θ, θ̇ = w_k.
-        let [vk, wk] = wheel_velocities(&self.plant, y[V], y[W], h.fault.kin);
+        let [vk, wk] = wheel_velocities(&lp.plant, y[V], y[W], h.fault.kin);
         let pose_dot = [vk * c, vk * s, wk];
         dy[X] = pose_dot[0];
         dy[Y] = pose_dot[1];
         dy[TH] = pose_dot[2];
-        let mut out = LoopOutputs::default();
+        let (mut vc_out, mut wc_out) = (zero, zero);
         let tau_cmd = if self.classical {
             let xm = y[X] + h.meas_err[0];
             let ym = y[Y] + h.meas_err[1];
             // Healthy wheels: exactly the dynamic model's (v_k differs from v by rounding).
-            let (vf, wf) = if self.wheel_feedback && h.fault.kin != [1.0, 1.0] {
-                (vk, wk)
+            let (vf, wf) = if self.wheel_feedback {
+                let faulty = h.fault.kin[0].ne(k(1.0)) | h.fault.kin[1].ne(k(1.0));
+                (T::select(faulty, vk, y[V]), T::select(faulty, wk, y[W]))
             } else {
                 (y[V], y[W])
             };
             let vm = vf + h.meas_err[3];
             let wm = wf + h.meas_err[4];
-            let e = if h.meas_err[2] == 0.0 {
-                tracking_error_sc(xm, ym, s, c, &exo.r)
-            } else {
-                let (sn, cn) = h.meas_err_trig;
-                tracking_error_sc(xm, ym, s * cn + c * sn, c * cn - s * sn, &exo.r)
-            };
+            // The measured heading's sin and cos (exactly the true ones without error).
+            let (sn, cn) = h.meas_err_trig;
+            let exact = h.meas_err[2].eq(zero);
+            let sm = T::select(exact, s, s * cn + c * sn);
+            let cm = T::select(exact, c, c * cn - s * sn);
+            let e = tracking_error_sc(xm, ym, sm, cm, &exo.r);
             let (vc, wc) = command(&e, &exo.r, &h.gains); // eq. 46
-            out.vc = vc;
-            out.wc = wc;
+            vc_out = vc;
+            wc_out = wc;
             let ev = vc - vm; // eq. 64
             let ew = wc - wm;
             dy[IEV] = ev;
@@ -178,71 +406,65 @@ impl Loop {
         } else {
             h.tau_agent
         };
-        out.saturated = tau_cmd[0].abs() >= self.limit || tau_cmd[1].abs() >= self.limit;
-        out.tau_cmd = [
-            tau_cmd[0].clamp(-self.limit, self.limit),
-            tau_cmd[1].clamp(-self.limit, self.limit),
-        ];
-        let (ua, tau) = actuate(tau_cmd, self.limit, &h.fault, exo.d);
-        let acc = dynamics(&self.plant, y[V], y[W], ua); // eq. 44
+        let limit = lp.limit;
+        let saturated = tau_cmd[0].abs().ge(limit) | tau_cmd[1].abs().ge(limit);
+        let (ua, tau) = actuate(tau_cmd, limit, &h.fault, exo.d);
+        let acc = dynamics(&lp.plant, y[V], y[W], ua); // eq. 44
         dy[V] = acc[0];
         dy[W] = acc[1];
-        out.tau = tau;
+        let out = LoopOutputs {
+            tau,
+            vc: vc_out,
+            wc: wc_out,
+            saturated,
+            tau_cmd: [
+                Real::clamp(tau_cmd[0], -limit, limit),
+                Real::clamp(tau_cmd[1], -limit, limit),
+            ],
+        };
         (dy, out)
     }
 }
 
-/// One physics step's right-hand side for [`crate::integrate::rk4`]: the loop with what is held over the
-/// step, the exogenous signals at t, t + h/2 and t + h, and sin, cos θ at t.
+/// One physics step's right-hand side for [`crate::integrate::rk4`]: the loop with what
+/// is held over the step, the exogenous signals at t, t + h/2 and t + h, and sin, cos θ
+/// at t.
 ///
 /// The signals at t + h/2 and t + h are evaluated after the first and the second stage:
 /// they do not depend on the state, so the processor overlaps them with the stages'
 /// dependency chains instead of running them up front.
-pub(super) struct StepRhs<'a> {
+pub(super) struct StepRhs<'a, T: Real> {
     pub(super) closed_loop: &'a Loop,
-    pub(super) scenario: &'a Scenario,
-    pub(super) held: Held,
+    pub(super) lanes: &'a LoopLanes<T>,
+    pub(super) exo_params: &'a ExoParams<T>,
+    pub(super) held: Held<T>,
     /// t + h/2 and t + h.
-    pub(super) t_half: f64,
-    pub(super) t1: f64,
-    pub(super) exo: [Exo; 3],
+    pub(super) t_half: T,
+    pub(super) t1: T,
+    pub(super) exo: [Exo<T>; 3],
     /// sin θ, cos θ at t.
-    pub(super) trig0: (f64, f64),
+    pub(super) trig0: (T, T),
     /// Algebraic outputs of the first stage (those at t).
-    pub(super) out0: LoopOutputs,
+    pub(super) out0: LoopOutputs<T>,
 }
 
-impl integrate::Stages<N> for StepRhs<'_> {
+impl<T: Real> integrate::Stages<T, N> for StepRhs<'_, T> {
     #[inline(always)]
-    fn eval<const STAGE: usize>(&mut self, _t: f64, y: &[f64; N]) -> [f64; N] {
+    fn eval<const STAGE: usize>(&mut self, y: &[T; N]) -> [T; N] {
         let (exo, trig) = match STAGE {
             0 => (&self.exo[0], self.trig0),
-            1 | 2 => (&self.exo[1], math::sin_cos(y[TH])),
-            _ => (&self.exo[2], math::sin_cos(y[TH])),
+            1 | 2 => (&self.exo[1], y[TH].sin_cos()),
+            _ => (&self.exo[2], y[TH].sin_cos()),
         };
-        let (dy, out) = self.closed_loop.rhs(exo, y, trig, &self.held);
+        let (dy, out) = self.closed_loop.rhs(self.lanes, exo, y, trig, &self.held);
         match STAGE {
             0 => {
                 self.out0 = out;
-                self.exo[1] = exo_at(self.scenario, self.t_half);
+                self.exo[1] = self.exo_params.at(self.t_half);
             }
-            1 => self.exo[2] = exo_at(self.scenario, self.t1),
+            1 => self.exo[2] = self.exo_params.at(self.t1),
             _ => {}
         }
         dy
-    }
-}
-
-/// The exogenous signals of `sc` at time t.
-#[inline(always)]
-pub(super) fn exo_at(sc: &Scenario, t: f64) -> Exo {
-    let (r, heading) = sc.reference.eval_deferred(t);
-    Exo {
-        r,
-        heading,
-        d: match &sc.disturbance {
-            Some(d) => d.at(t),
-            None => [0.0; 2],
-        },
     }
 }

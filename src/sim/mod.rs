@@ -13,6 +13,7 @@
 
 mod closed_loop;
 mod config;
+mod lanes;
 mod observation;
 mod reward;
 mod sensors;
@@ -26,23 +27,26 @@ pub use config::{ActionMode, GainSource, RewardConfig, SimConfig};
 pub use observation::{OBS_CLIP, OBS_NAMES_GAINS, OBS_NAMES_TORQUES, PREVIEW};
 pub use reward::{RewardTerms, StepOut};
 
-use crate::control::kinematic::{command, tracking_error, Gains};
-use crate::control::nn_tuner::{NnTuner, Sample};
+use crate::control::kinematic::{tracking_error, Gains};
+use crate::control::nn_tuner::NnTuner;
 use crate::diagnostics::{History, PeriodAcc};
 use crate::disturbance::SensorNoise;
 use crate::error::{DdmrError, Result};
 use crate::fault::FaultEffect;
-use crate::integrate::rk4;
-use crate::math;
 use crate::metrics::{EpisodeMetrics, MetricsAcc};
 use crate::plant::PlantConsts;
 use crate::reference::{RefPoint, Reference};
 use crate::rng::{stream, STREAM_NN, STREAM_SCENARIO};
 use crate::scenario::{InitialStateOverride, Scenario, ScenarioSource};
-use closed_loop::{exo_at, Exo, Held, Loop, StepRhs};
+use crate::simd::Real;
+use closed_loop::{Exo, ExoParams, Held, Loop};
 use config::Periods;
+use lanes::{Lane, LaneEnd};
 use reward::RewardAcc;
-use sensors::Sensors;
+use sensors::{SensorModel, Sensors};
+
+/// How many groups [`Sim::kernel_group`] tells apart (the kinds of reference formula).
+pub const KERNEL_GROUPS: usize = 6;
 
 /// What the accessors read before the first reset: the paper's scenario.
 static NO_EPISODE_SCENARIO: LazyLock<Scenario> = LazyLock::new(Scenario::paper);
@@ -56,6 +60,9 @@ struct Episode {
     closed_loop: Loop,
     /// The sensor filter's per-step coefficients α, `None` without a filter.
     filter_alpha: Option<[f64; 5]>,
+    /// What the exogenous signals are made of (rebuilt from the scenario on restore).
+    #[serde(skip)]
+    exo_params: ExoParams,
 }
 
 impl Episode {
@@ -68,8 +75,18 @@ impl Episode {
                 }) => Some(f.alphas(cfg.physics_dt)),
                 _ => None,
             },
+            exo_params: ExoParams::new(&scenario),
             scenario,
         }
+    }
+
+    /// The sensors of this episode.
+    #[inline]
+    fn sensor_model(&self) -> SensorModel<f64> {
+        SensorModel::new(
+            self.scenario.sensor_noise.as_ref(),
+            self.filter_alpha.as_ref(),
+        )
     }
 
     /// The fault's onset [s], `None` without a fault.
@@ -94,9 +111,13 @@ struct Run {
     /// The NN gain tuner (gain_source = nn_tuner with a classical loop).
     nn_tuner: Option<NnTuner>,
     sensors: Sensors,
-    /// The exogenous signals at the current time.
+    /// The exogenous signals at the current time (a function of the scenario and the
+    /// time: recomputed on restore).
+    #[serde(skip)]
     exo_now: Exo,
-    /// sin θ, cos θ of the current state[TH]: the reward's and the next step's first stage.
+    /// sin θ, cos θ of the current state[TH]: the reward's and the next step's first
+    /// stage (recomputed on restore).
+    #[serde(skip)]
     trig: (f64, f64),
     /// The loop's algebraic outputs at the start of the last physics step.
     outputs: LoopOutputs,
@@ -163,17 +184,34 @@ impl Run {
                 _ => None,
             },
             sensors: Sensors::new(seed),
-            exo_now: exo_at(&ep.scenario, 0.0),
+            exo_now: ep.exo_params.at(0.0),
             // Everything else starts as in a Sim that was never reset.
             ..Run::idle(k0)
         };
-        run.measure(ep, true);
+        // The first measurement starts the sensors' filter.
+        let noise = run.sensors.draw(ep.scenario.sensor_noise.as_ref());
+        let mut filtered = run.sensors.filtered();
+        let error = ep
+            .sensor_model()
+            .measure(&noise, &run.state, &mut filtered, true);
+        run.sensors.set(error, filtered);
         // Outputs at t = 0 (for info and the first observation).
-        let held = run.held(ep);
-        run.trig = math::sin_cos(run.state[TH]);
+        let held = Held::new(
+            run.gains,
+            FaultEffect::HEALTHY,
+            run.tau_agent,
+            run.sensors.error,
+        );
+        run.trig = Real::sin_cos(run.state[TH]);
         run.outputs = ep
             .closed_loop
-            .rhs(&run.exo_now, &run.state, run.trig, &held)
+            .rhs(
+                &ep.closed_loop.lanes(),
+                &run.exo_now,
+                &run.state,
+                run.trig,
+                &held,
+            )
             .1;
         run.sample_metrics(cfg, ep.onset());
         run
@@ -183,33 +221,6 @@ impl Run {
     #[inline]
     fn time(&self, physics_dt: f64) -> f64 {
         self.physics_steps as f64 * physics_dt
-    }
-
-    /// The sensors' measurement of the current state.
-    #[inline]
-    fn measure(&mut self, ep: &Episode, first: bool) {
-        self.sensors.measure(
-            ep.scenario.sensor_noise.as_ref(),
-            ep.filter_alpha.as_ref(),
-            &self.state,
-            first,
-        );
-    }
-
-    #[inline]
-    fn held(&self, ep: &Episode) -> Held {
-        let meas_err = self.sensors.error;
-        Held {
-            gains: self.gains,
-            fault: FaultEffect::of(ep.scenario.fault.as_ref(), self.fault_active),
-            tau_agent: self.tau_agent,
-            meas_err,
-            meas_err_trig: if meas_err[2] == 0.0 {
-                (0.0, 1.0)
-            } else {
-                math::sin_cos(meas_err[2])
-            },
-        }
     }
 
     #[inline]
@@ -222,69 +233,6 @@ impl Run {
         let t = self.time(cfg.physics_dt);
         self.metrics
             .sample(t, ex, ey, the, onset, cfg.recovery_band);
-    }
-
-    /// One RK4 step. Returns the step's torque variation |Δτ_R| + |Δτ_L|, or `None` if
-    /// the state went non-finite (then left unchanged).
-    #[inline]
-    fn physics_step(
-        &mut self,
-        cfg: &SimConfig,
-        periods: &Periods,
-        k_start: &Gains,
-        ep: &Episode,
-    ) -> Option<f64> {
-        let dt = cfg.physics_dt;
-        let t0 = self.time(dt);
-        self.fault_active = matches!(ep.onset(), Some(t) if t0 >= t);
-        if let Some(nn) = self.nn_tuner.as_mut() {
-            if self.physics_steps.is_multiple_of(periods.per_nn as u64) {
-                let pose = self.sensors.pose(&self.state);
-                let r = &self.exo_now.r;
-                let e = tracking_error(pose[0], pose[1], pose[2], r);
-                let (vc, wc) = command(&e, r, &self.gains);
-                let sample = Sample {
-                    command: [vc, wc],
-                    pose,
-                    error: &e,
-                    v_r: r.v,
-                };
-                self.gains = nn.update(&cfg.nn_tuner, &self.gains, k_start, &sample);
-            }
-        }
-        let t1 = (self.physics_steps + 1) as f64 * dt;
-        let mut stages = StepRhs {
-            closed_loop: &ep.closed_loop,
-            scenario: &ep.scenario,
-            held: self.held(ep),
-            t_half: t0 + 0.5 * dt,
-            t1,
-            exo: [self.exo_now; 3],
-            trig0: self.trig,
-            out0: LoopOutputs::default(),
-        };
-        let y1 = rk4(&mut stages, t0, &self.state, dt);
-        let out0 = stages.out0;
-        let e1 = stages.exo[2];
-        if !y1.iter().all(|v| v.is_finite()) {
-            // The step is discarded: state, outputs and metrics stay at the last finite step.
-            return None;
-        }
-        self.outputs = out0;
-        let torque_variation = self.metrics.torque(out0.tau, dt, out0.saturated);
-        self.state = y1;
-        // Keep the estimates inside their projection bounds (MODEL.md §6).
-        let b = &ep.closed_loop.bounds;
-        self.state[GAM] = self.state[GAM].clamp(b.gamma[0], b.gamma[1]);
-        self.state[ALP] = self.state[ALP].clamp(b.alpha[0], b.alpha[1]);
-        self.physics_steps += 1;
-        self.exo_now = e1;
-        self.trig = math::sin_cos(self.state[TH]);
-        self.measure(ep, false);
-        if self.physics_steps.is_multiple_of(periods.per_metric as u64) {
-            self.sample_metrics(cfg, ep.onset());
-        }
-        Some(torque_variation)
     }
 }
 
@@ -348,20 +296,80 @@ impl Sim {
     /// Advances one control period under `action` (length [`SimConfig::action_dim`],
     /// finite; clipped into [−1, 1]).
     pub fn step(&mut self, action: &[f64]) -> Result<StepOut> {
-        // Borrowed apart: the episode once per control step, the run mutably.
+        let acc = self.begin_step(action)?;
         let Sim {
             cfg,
             periods,
-            k0,
             k_start,
             episode,
             run,
+            ..
         } = self;
-        let Some(ep) = episode.as_ref() else {
-            return Err(DdmrError::NotReset);
+        let ep = episode.as_ref().ok_or(DdmrError::NotReset)?;
+        let [end, ..] =
+            lanes::control_period::<f64>(cfg, periods, k_start, &mut [Lane { ep, run }]);
+        Ok(self.finish_step(acc, end.expect("one robot, one end")))
+    }
+
+    /// One control period of four simulations with the same configuration in SIMD
+    /// lanes (the batch's kernel): the same numbers as four [`Sim::step`]s.
+    pub fn step4(sims: [&mut Sim; 4], actions: [&[f64]; 4]) -> Result<[StepOut; 4]> {
+        let [a, b, c, d] = sims;
+        let acc = [
+            a.begin_step(actions[0])?,
+            b.begin_step(actions[1])?,
+            c.begin_step(actions[2])?,
+            d.begin_step(actions[3])?,
+        ];
+        if [&b.cfg, &c.cfg, &d.cfg].iter().any(|cfg| **cfg != a.cfg) {
+            return Err(DdmrError::argument(
+                "sims",
+                "the four simulations must share one configuration",
+            ));
+        }
+        let ends = {
+            fn lane(s: &mut Sim) -> Result<(&Episode, &mut Run)> {
+                let Sim { episode, run, .. } = s;
+                Ok((episode.as_ref().ok_or(DdmrError::NotReset)?, run))
+            }
+            let (cfg, periods, k_start) = (a.cfg, a.periods, a.k_start);
+            let (ea, ra) = lane(a)?;
+            let (eb, rb) = lane(b)?;
+            let (ec, rc) = lane(c)?;
+            let (ed, rd) = lane(d)?;
+            let mut ls = [
+                Lane { ep: ea, run: ra },
+                Lane { ep: eb, run: rb },
+                Lane { ep: ec, run: rc },
+                Lane { ep: ed, run: rd },
+            ];
+            lanes::control_period_x4(&cfg, &periods, &k_start, &mut ls)
         };
+        let [aa, ab, ac, ad] = acc;
+        let end = |i: usize| ends[i].expect("four robots, four ends");
+        Ok([
+            a.finish_step(aa, end(0)),
+            b.finish_step(ab, end(1)),
+            c.finish_step(ac, end(2)),
+            d.finish_step(ad, end(3)),
+        ])
+    }
+
+    /// The action's part of a step: checked, clipped into [−1, 1] and applied (gains or
+    /// torques, when the agent acts), and the smoothness term.
+    fn begin_step(&mut self, action: &[f64]) -> Result<RewardAcc> {
+        let Sim {
+            cfg,
+            k0,
+            episode,
+            run,
+            ..
+        } = self;
+        if episode.is_none() {
+            return Err(DdmrError::NotReset);
+        }
         let a = clip_action(cfg, action)?;
-        let mut sums = RewardAcc::new(cfg.reward);
+        let mut acc = RewardAcc::new(cfg.reward);
         if cfg.gain_source == GainSource::Agent {
             match cfg.action_mode {
                 ActionMode::Gains => run.gains = Gains::from_action(k0, a),
@@ -369,37 +377,25 @@ impl Sim {
                     run.tau_agent = [a[0] * cfg.max_torque, a[1] * cfg.max_torque]
                 }
             }
-            sums.action_change(&a, &run.last_action, cfg.action_dim());
+            acc.action_change(&a, &run.last_action, cfg.action_dim());
             run.last_action = a;
         }
-        let mut diverged = false;
-        for _ in 0..periods.per_control {
-            let Some(torque_variation) = run.physics_step(cfg, periods, k_start, ep) else {
-                diverged = true;
-                break;
-            };
-            if !run.history.is_empty() {
-                let (vm, wm) = run.sensors.velocity(&run.state);
-                run.period.add(run.outputs.tau_cmd, vm, wm);
-            }
-            let pos2 = sums.physics_step(
-                &run.exo_now.r,
-                &run.state,
-                run.trig,
-                run.outputs.tau,
-                torque_variation,
-            );
-            if pos2 > cfg.divergence_bound * cfg.divergence_bound {
-                diverged = true;
-                break;
-            }
-        }
+        Ok(acc)
+    }
+
+    /// The end of a step after its physics steps `end`: the reward, the terminal
+    /// penalty, truncation and the diagnostic history.
+    fn finish_step(&mut self, mut acc: RewardAcc, end: LaneEnd) -> StepOut {
+        acc.sums = end.sums;
+        let diverged = end.diverged;
+        let (cfg, periods) = (&self.cfg, &self.periods);
+        let run = &mut self.run;
         run.control_steps += 1;
-        let mut terms = sums.terms(cfg.control_period);
+        let mut terms = acc.terms(cfg.control_period);
         if diverged {
             run.diverged = true;
             let remaining = periods.control_steps.saturating_sub(run.control_steps);
-            terms.divergence = sums.divergence(remaining, cfg.divergence_bound);
+            terms.divergence = acc.divergence(remaining, cfg.divergence_bound);
         }
         let truncated = !diverged && run.control_steps >= periods.control_steps;
         if !self.run.history.is_empty() {
@@ -410,12 +406,12 @@ impl Sim {
         }
         let total = terms.total();
         self.run.metrics.ret += total;
-        Ok(StepOut {
+        StepOut {
             reward: total,
             terms,
             terminated: diverged,
             truncated,
-        })
+        }
     }
 
     /// Runs a whole episode from the current state with a constant action and returns
@@ -444,6 +440,16 @@ impl Sim {
     #[inline]
     pub fn time(&self) -> f64 {
         self.run.time(self.cfg.physics_dt)
+    }
+
+    /// Which group of the batch kernel this Sim's episode steps in (`< KERNEL_GROUPS`):
+    /// robots of one group evaluate their reference with the same formula, so four of
+    /// them fill one SIMD vector.
+    pub fn kernel_group(&self) -> usize {
+        match &self.episode {
+            Some(ep) => ep.exo_params.kind() as usize,
+            None => 0,
+        }
     }
 
     /// The episode's scenario (before the first reset: the paper's).
@@ -527,12 +533,23 @@ impl Sim {
         if let Some(ep) = &sim.episode {
             ep.scenario.validate().map_err(|e| bad("scenario", e))?;
         }
+        sim.restore_derived();
         if !sim.run.state.iter().all(|x| x.is_finite()) {
             return Err(DdmrError::InvalidState(
                 "sim: the state is not finite".into(),
             ));
         }
         Ok(sim)
+    }
+
+    /// Recomputes what a saved state leaves out because it follows from the rest: the
+    /// exogenous signals' parameters and values now, and sin, cos θ.
+    pub(crate) fn restore_derived(&mut self) {
+        if let Some(ep) = &mut self.episode {
+            ep.exo_params = ExoParams::new(&ep.scenario);
+            self.run.exo_now = ep.exo_params.at(self.run.time(self.cfg.physics_dt));
+        }
+        self.run.trig = Real::sin_cos(self.run.state[TH]);
     }
 
     /// Kinetic energy ½ m0 v² + ½ I0 w² of the true robot.

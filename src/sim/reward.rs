@@ -9,6 +9,7 @@ use serde::{Deserialize, Serialize};
 use super::closed_loop::{N, X, Y};
 use super::config::RewardConfig;
 use crate::reference::RefPoint;
+use crate::simd::Real;
 
 /// The reward of one control step, by term; `total` is their sum in this order.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
@@ -53,34 +54,95 @@ pub struct StepOut {
 #[derive(Debug, Clone, Copy)]
 pub(super) struct RewardAcc {
     rw: RewardConfig,
-    /// 1 / (2 τ_ref²).
-    inv_tau2: f64,
     /// −w_Δ ‖a_t − a_{t−1}‖² (0 unless [`RewardAcc::action_change`] is called).
     smoothness: f64,
+    /// The physics steps' sums.
+    pub(super) sums: RewardSums,
+}
+
+/// The per-physics-step sums of a control period's reward: one robot's (`T = f64`) or
+/// one per lane.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct RewardSums<T: Real = f64> {
     /// Σ (x_r − x)² + (y_r − y)².
-    position: f64,
+    position: T,
     /// Σ 1 − cos θ_e.
-    heading: f64,
+    heading: T,
     /// Σ (τ_R² + τ_L²) / (2 τ_ref²).
-    torque: f64,
+    torque: T,
     /// Σ |Δτ_R| + |Δτ_L|.
-    torque_variation: f64,
+    torque_variation: T,
+    /// Physics steps summed (an exact integer).
+    steps: T,
+}
+
+impl<T: Real> RewardSums<T> {
+    pub(super) fn zero() -> RewardSums<T> {
+        let z = T::splat(0.0);
+        RewardSums {
+            position: z,
+            heading: z,
+            torque: z,
+            torque_variation: z,
+            steps: z,
+        }
+    }
+
+    /// Adds one physics step ending at `state` (sin, cos of its heading `trig`), with
+    /// reference `r`, applied torques `tau` and torque variation `torque_variation`;
+    /// `inv_tau2` = 1 / (2 τ_ref²). Returns the squared position error (the divergence
+    /// check's).
+    #[inline(always)]
+    pub(super) fn add(
+        &mut self,
+        r: &RefPoint<T>,
+        state: &[T; N],
+        (s, c): (T, T),
+        tau: [T; 2],
+        torque_variation: T,
+        inv_tau2: f64,
+    ) -> T {
+        self.steps += T::splat(1.0);
+        self.torque_variation += torque_variation;
+        let ex = r.x - state[X];
+        let ey = r.y - state[Y];
+        let pos2 = ex * ex + ey * ey;
+        self.position += pos2;
+        // cos θ_e = cos(θ_r − θ) by the angle-difference identity.
+        self.heading += T::splat(1.0) - (r.cos_theta * c + r.sin_theta * s);
+        self.torque += (tau[0] * tau[0] + tau[1] * tau[1]) * T::splat(inv_tau2);
+        pos2
+    }
+
     /// Physics steps summed.
-    steps: usize,
+    pub(super) fn steps(&self) -> f64 {
+        self.steps.lane(0)
+    }
+
+    /// Lane `i`.
+    pub(super) fn lane(&self, i: usize) -> RewardSums {
+        RewardSums {
+            position: self.position.lane(i),
+            heading: self.heading.lane(i),
+            torque: self.torque.lane(i),
+            torque_variation: self.torque_variation.lane(i),
+            steps: self.steps.lane(i),
+        }
+    }
 }
 
 impl RewardAcc {
     pub(super) fn new(rw: RewardConfig) -> RewardAcc {
         RewardAcc {
             rw,
-            inv_tau2: 1.0 / (2.0 * rw.tau_ref * rw.tau_ref),
             smoothness: 0.0,
-            position: 0.0,
-            heading: 0.0,
-            torque: 0.0,
-            torque_variation: 0.0,
-            steps: 0,
+            sums: RewardSums::zero(),
         }
+    }
+
+    /// 1 / (2 τ_ref²) of the torque term.
+    pub(super) fn inv_tau2(rw: &RewardConfig) -> f64 {
+        1.0 / (2.0 * rw.tau_ref * rw.tau_ref)
     }
 
     /// The action-change term of the clipped action `a` after `prev` (their first
@@ -94,44 +156,21 @@ impl RewardAcc {
         self.smoothness = -self.rw.w_delta * d2;
     }
 
-    /// Adds one physics step ending at `state` (sin, cos of its heading `trig`), with
-    /// reference `r`, applied torques `tau` and torque variation `torque_variation`.
-    /// Returns the squared position error (the divergence check's).
-    #[inline(always)]
-    pub(super) fn physics_step(
-        &mut self,
-        r: &RefPoint,
-        state: &[f64; N],
-        (s, c): (f64, f64),
-        tau: [f64; 2],
-        torque_variation: f64,
-    ) -> f64 {
-        self.steps += 1;
-        self.torque_variation += torque_variation;
-        let ex = r.x - state[X];
-        let ey = r.y - state[Y];
-        let pos2 = ex * ex + ey * ey;
-        self.position += pos2;
-        // cos θ_e = cos(θ_r − θ) by the angle-difference identity.
-        self.heading += 1.0 - (r.cos_theta * c + r.sin_theta * s);
-        self.torque += (tau[0] * tau[0] + tau[1] * tau[1]) * self.inv_tau2;
-        pos2
-    }
-
     /// The period's terms: means over its physics steps (0 when none was taken), the
     /// torque rate per second, no divergence term.
     pub(super) fn terms(&self, control_period: f64) -> RewardTerms {
         let rw = &self.rw;
+        let s = &self.sums;
         let mut terms = RewardTerms {
             smoothness: self.smoothness,
             ..RewardTerms::default()
         };
-        if self.steps > 0 {
-            let n = self.steps as f64;
-            terms.position = -self.position / n;
-            terms.heading = -rw.w_theta * self.heading / n;
-            terms.torque = -rw.w_tau * self.torque / n;
-            terms.torque_rate = -rw.w_rate * self.torque_variation / (rw.tau_ref * control_period);
+        if s.steps > 0.0 {
+            let n = s.steps;
+            terms.position = -s.position / n;
+            terms.heading = -rw.w_theta * s.heading / n;
+            terms.torque = -rw.w_tau * s.torque / n;
+            terms.torque_rate = -rw.w_rate * s.torque_variation / (rw.tau_ref * control_period);
         }
         terms
     }

@@ -8,6 +8,7 @@ use serde::{Deserialize, Serialize};
 use super::closed_loop::{N, TH, V, W, X, Y};
 use crate::disturbance::SensorNoise;
 use crate::rng::{normal, stream, STREAM_NOISE};
+use crate::simd::{Mask, Real};
 
 /// The sensors' state: their noise stream, the held measurement error and the filter's
 /// state. The filter's coefficients are the episode's (`Episode::filter_alpha`).
@@ -31,50 +32,37 @@ impl Sensors {
         }
     }
 
-    /// Draws this step's sensor noise and updates the measurement error of `truth`
-    /// (MODEL.md "Sensors"): raw = true + noise; through the low-pass filter with
-    /// per-step coefficients `filter_alpha` if there is one (started at the first raw
-    /// sample when `first`).
+    /// This physics step's noise sample on (x, y, θ, v, w): zeros without noise (no
+    /// draw then).
     #[inline]
-    pub(super) fn measure(
-        &mut self,
-        noise: Option<&SensorNoise>,
-        filter_alpha: Option<&[f64; 5]>,
-        truth: &[f64; N],
-        first: bool,
-    ) {
-        let Some(s) = noise else {
-            self.error = [0.0; 5];
-            return;
-        };
-        let mut noise = [0.0; 5];
-        if !s.is_zero() {
-            let sd = [
-                s.position,
-                s.position,
-                s.heading,
-                s.velocity,
-                s.angular_velocity,
-            ];
-            for i in 0..5 {
-                noise[i] = sd[i] * normal(&mut self.rng);
-            }
-        }
-        match filter_alpha {
-            None => self.error = noise,
-            Some(alpha) => {
-                // truth[X..=W] are the five measured signals, in this order.
+    pub(super) fn draw(&mut self, noise: Option<&SensorNoise>) -> [f64; 5] {
+        let mut out = [0.0; 5];
+        if let Some(s) = noise {
+            if !s.is_zero() {
+                let sd = [
+                    s.position,
+                    s.position,
+                    s.heading,
+                    s.velocity,
+                    s.angular_velocity,
+                ];
                 for i in 0..5 {
-                    let raw = truth[i] + noise[i];
-                    if first {
-                        self.filtered[i] = raw;
-                    } else {
-                        self.filtered[i] += alpha[i] * (raw - self.filtered[i]);
-                    }
-                    self.error[i] = self.filtered[i] - truth[i];
+                    out[i] = sd[i] * normal(&mut self.rng);
                 }
             }
         }
+        out
+    }
+
+    /// The filter's state (x, y, θ, v, w).
+    pub(super) fn filtered(&self) -> [f64; 5] {
+        self.filtered
+    }
+
+    /// Sets the held error and the filter's state.
+    pub(super) fn set(&mut self, error: [f64; 5], filtered: [f64; 5]) {
+        self.error = error;
+        self.filtered = filtered;
     }
 
     /// Measured pose (x, y, θ) of `truth`: the truth plus the held error.
@@ -91,5 +79,79 @@ impl Sensors {
     #[inline]
     pub(super) fn velocity(&self, truth: &[f64; N]) -> (f64, f64) {
         (truth[V] + self.error[3], truth[W] + self.error[4])
+    }
+}
+
+/// What the sensors of a robot (or of each lane) are: noisy or exact, filtered or not,
+/// and the filter's per-step coefficients (MODEL.md "Sensors").
+#[derive(Debug, Clone, Copy)]
+pub(super) struct SensorModel<T: Real> {
+    noisy: T::Mask,
+    filtering: T::Mask,
+    alpha: [T; 5],
+}
+
+impl SensorModel<f64> {
+    /// The sensors of an episode with `noise` and filter coefficients `filter_alpha`.
+    pub(super) fn new(noise: Option<&SensorNoise>, filter_alpha: Option<&[f64; 5]>) -> Self {
+        SensorModel {
+            noisy: noise.is_some(),
+            filtering: filter_alpha.is_some(),
+            alpha: filter_alpha.copied().unwrap_or([0.0; 5]),
+        }
+    }
+}
+
+impl<T: Real> SensorModel<T> {
+    /// Lane i holds `lanes(i)`.
+    pub(super) fn gather(lanes: impl Fn(usize) -> SensorModel<f64>) -> SensorModel<T> {
+        SensorModel {
+            noisy: T::Mask::from_bits_fn(|i| lanes(i).noisy),
+            filtering: T::Mask::from_bits_fn(|i| lanes(i).filtering),
+            alpha: std::array::from_fn(|k| T::from_fn(|i| lanes(i).alpha[k])),
+        }
+    }
+
+    /// Any lane draws noise.
+    pub(super) fn any_noisy(&self) -> bool {
+        self.noisy.any()
+    }
+
+    /// Lane `i` draws noise.
+    pub(super) fn noisy(&self, i: usize) -> bool {
+        self.noisy.bit(i)
+    }
+
+    /// The measurement error (measured − true) of `truth` with this step's `noise`
+    /// (MODEL.md "Sensors"): raw = true + noise; through the low-pass filter (state
+    /// `filtered`, started at the first raw sample when `first`) where the sensors
+    /// filter; zero without noise.
+    #[inline(always)]
+    pub(super) fn measure(
+        &self,
+        noise: &[T; 5],
+        truth: &[T; N],
+        filtered: &mut [T; 5],
+        first: bool,
+    ) -> [T; 5] {
+        let zero = T::splat(0.0);
+        let mut error = [zero; 5];
+        let keep = self.noisy & self.filtering;
+        // truth[X..=W] are the five measured signals, in this order.
+        for i in 0..5 {
+            let raw = truth[i] + noise[i];
+            let f = if first {
+                raw
+            } else {
+                filtered[i] + self.alpha[i] * (raw - filtered[i])
+            };
+            error[i] = T::select(
+                self.noisy,
+                T::select(self.filtering, f - truth[i], noise[i]),
+                zero,
+            );
+            filtered[i] = T::select(keep, f, filtered[i]);
+        }
+        error
     }
 }

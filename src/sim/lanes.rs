@@ -1,0 +1,357 @@
+//! A control period's physics steps for one robot (`T = f64`, [`super::Sim::step`]) or
+//! for robots in SIMD lanes (`T = F64x4`, [`crate::batch::Batch`]): the same code, so the
+//! vector env equals N single envs bit for bit.
+//!
+//! The lanes are gathered from the robots' [`Run`]s at the start of the period, stepped
+//! together (the loop of `closed_loop`, RK4, the sensors' filter, the torque and reward
+//! sums), and scattered back at its end. What is random or rare runs one lane at a
+//! time on the lane's own [`Run`]: the sensor noise draws (each robot's own stream), the
+//! NN tuner's updates, the 10 ms metric samples and the diagnostic period. A robot that
+//! diverges (or whose state goes non-finite) leaves the lanes at once: its values are
+//! scattered back then, and its lane is computed on but never read again.
+
+use super::closed_loop::{
+    Exo, ExoParams, Held, LoopLanes, LoopOutputs, StepRhs, ALP, GAM, N, TH, V, W, X, Y,
+};
+use super::config::Periods;
+use super::reward::{RewardAcc, RewardSums};
+use super::sensors::SensorModel;
+use super::{Episode, GainSource, Run, SimConfig};
+use crate::control::kinematic::{command, tracking_error, wrap_angle, Gains};
+use crate::control::nn_tuner::Sample;
+use crate::fault::FaultEffect;
+use crate::integrate::rk4;
+use crate::metrics::TorqueSums;
+use crate::simd::{Mask, Real};
+
+/// One robot of a period: its episode and its run.
+pub(super) struct Lane<'a> {
+    pub(super) ep: &'a Episode,
+    pub(super) run: &'a mut Run,
+}
+
+/// How one robot's period ended.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct LaneEnd {
+    pub(super) sums: RewardSums,
+    pub(super) diverged: bool,
+}
+
+/// What steps, per lane, during a period.
+struct Hot<T: Real> {
+    state: [T; N],
+    exo_now: Exo<T>,
+    trig: (T, T),
+    outputs: LoopOutputs<T>,
+    gains: Gains<T>,
+    tau_agent: [T; 2],
+    meas_err: [T; 5],
+    filtered: [T; 5],
+    torque: TorqueSums<T>,
+    fault_active: T::Mask,
+    sums: RewardSums<T>,
+}
+
+/// The episodes' constants, per lane.
+struct Consts<T: Real> {
+    lp: LoopLanes<T>,
+    exo: ExoParams<T>,
+    /// The fault's effect once active (healthy without a fault) and its onset (+∞).
+    fault: FaultEffect<T>,
+    onset: T,
+    sensors: SensorModel<T>,
+}
+
+impl<T: Real> Consts<T> {
+    fn gather(lanes: &[Lane<'_>]) -> Consts<T> {
+        Consts {
+            lp: LoopLanes::gather(|i| {
+                let l = &lanes[i].ep.closed_loop;
+                (l.plant, l.limit)
+            }),
+            exo: ExoParams::gather(|i| lanes[i].ep.exo_params),
+            fault: FaultEffect::gather(|i| {
+                FaultEffect::of(lanes[i].ep.scenario.fault.as_ref(), true)
+            }),
+            onset: T::from_fn(|i| lanes[i].ep.onset().unwrap_or(f64::INFINITY)),
+            sensors: SensorModel::gather(|i| lanes[i].ep.sensor_model()),
+        }
+    }
+}
+
+impl<T: Real> Hot<T> {
+    fn gather(lanes: &[Lane<'_>]) -> Hot<T> {
+        let run = |i: usize| &*lanes[i].run;
+        Hot {
+            state: std::array::from_fn(|k| T::from_fn(|i| run(i).state[k])),
+            exo_now: Exo::gather(|i| run(i).exo_now),
+            trig: (T::from_fn(|i| run(i).trig.0), T::from_fn(|i| run(i).trig.1)),
+            outputs: LoopOutputs::gather(|i| run(i).outputs),
+            gains: Gains::gather(|i| run(i).gains),
+            tau_agent: [
+                T::from_fn(|i| run(i).tau_agent[0]),
+                T::from_fn(|i| run(i).tau_agent[1]),
+            ],
+            meas_err: std::array::from_fn(|k| T::from_fn(|i| run(i).sensors.error[k])),
+            filtered: std::array::from_fn(|k| T::from_fn(|i| run(i).sensors.filtered()[k])),
+            torque: TorqueSums::gather(|i| run(i).metrics.torque),
+            fault_active: T::Mask::from_bits_fn(|i| run(i).fault_active),
+            sums: RewardSums::zero(),
+        }
+    }
+
+    /// Writes lane `i` back into `run` and says how its period ended.
+    fn scatter(&self, i: usize, run: &mut Run, diverged: bool) -> LaneEnd {
+        run.state = std::array::from_fn(|k| self.state[k].lane(i));
+        run.exo_now = self.exo_now.lane(i);
+        run.trig = (self.trig.0.lane(i), self.trig.1.lane(i));
+        run.outputs = self.outputs.lane(i);
+        run.gains = Gains {
+            kx: self.gains.kx.lane(i),
+            ky: self.gains.ky.lane(i),
+            kth: self.gains.kth.lane(i),
+        };
+        run.sensors.set(
+            std::array::from_fn(|k| self.meas_err[k].lane(i)),
+            std::array::from_fn(|k| self.filtered[k].lane(i)),
+        );
+        run.metrics.torque = self.torque.lane(i);
+        run.fault_active = self.fault_active.bit(i);
+        if diverged {
+            run.diverged = true;
+        }
+        LaneEnd {
+            sums: self.sums.lane(i),
+            diverged,
+        }
+    }
+
+    /// Lane `i`'s measured pose (x, y, θ).
+    fn measured_pose(&self, i: usize) -> [f64; 3] {
+        [
+            self.state[X].lane(i) + self.meas_err[0].lane(i),
+            self.state[Y].lane(i) + self.meas_err[1].lane(i),
+            self.state[TH].lane(i) + self.meas_err[2].lane(i),
+        ]
+    }
+}
+
+/// One control period's physics steps (`periods.per_control` of them, fewer for a
+/// robot that diverges) for the robots of `lanes`, `T::LANES` of them, all under
+/// `cfg`. Returns each robot's reward sums and whether it diverged.
+#[inline(always)]
+pub(super) fn control_period<T: Real>(
+    cfg: &SimConfig,
+    periods: &Periods,
+    k_start: &Gains,
+    lanes: &mut [Lane<'_>],
+) -> [Option<LaneEnd>; 4] {
+    debug_assert_eq!(lanes.len(), T::LANES);
+    let dt = cfg.physics_dt;
+    let consts = Consts::<T>::gather(lanes);
+    let mut hot = Hot::<T>::gather(lanes);
+    let mut ends: [Option<LaneEnd>; 4] = [None; 4];
+    let mut steps = [0u64; 4];
+    for (i, l) in lanes.iter().enumerate() {
+        steps[i] = l.run.physics_steps;
+    }
+    // Uniform over a batch: one configuration.
+    let ep0: &Episode = lanes[0].ep;
+    let closed_loop = &ep0.closed_loop;
+    let nn = cfg.gain_source == GainSource::NnTuner && lanes[0].run.nn_tuner.is_some();
+    let history = !lanes[0].run.history.is_empty();
+    let noisy = consts.sensors.any_noisy();
+    let inv_tau2 = RewardAcc::inv_tau2(&cfg.reward);
+    let bound2 = T::splat(cfg.divergence_bound * cfg.divergence_bound);
+    let (gam_lo, gam_hi) = (
+        T::splat(closed_loop.bounds.gamma[0]),
+        T::splat(closed_loop.bounds.gamma[1]),
+    );
+    let (alp_lo, alp_hi) = (
+        T::splat(closed_loop.bounds.alpha[0]),
+        T::splat(closed_loop.bounds.alpha[1]),
+    );
+    let mut active = [true; 4];
+    let mut live = T::LANES;
+    let one = T::splat(1.0);
+    for _ in 0..periods.per_control {
+        let t0 = T::from_fn(|i| steps[i] as f64 * dt);
+        hot.fault_active = t0.ge(consts.onset);
+        if nn {
+            let mut changed = false;
+            let mut g = [Gains::PAPER; 4];
+            for i in 0..T::LANES {
+                g[i] = Gains {
+                    kx: hot.gains.kx.lane(i),
+                    ky: hot.gains.ky.lane(i),
+                    kth: hot.gains.kth.lane(i),
+                };
+                if !active[i] || !steps[i].is_multiple_of(periods.per_nn as u64) {
+                    continue;
+                }
+                let pose = hot.measured_pose(i);
+                let r = hot.exo_now.r.lane(i);
+                let e = tracking_error(pose[0], pose[1], pose[2], &r);
+                let (vc, wc) = command(&e, &r, &g[i]);
+                let sample = Sample {
+                    command: [vc, wc],
+                    pose,
+                    error: &e,
+                    v_r: r.v,
+                };
+                let tuner = lanes[i].run.nn_tuner.as_mut().expect("nn tuner");
+                g[i] = tuner.update(&cfg.nn_tuner, &g[i], k_start, &sample);
+                changed = true;
+            }
+            if changed {
+                hot.gains = Gains::gather(|i| g[i]);
+            }
+        }
+        let f = &consts.fault;
+        let on = hot.fault_active;
+        let (h1, h0) = (one, T::splat(0.0));
+        let fault = FaultEffect {
+            kin: [T::select(on, f.kin[0], h1), T::select(on, f.kin[1], h1)],
+            torque_gain: [
+                T::select(on, f.torque_gain[0], h1),
+                T::select(on, f.torque_gain[1], h1),
+            ],
+            torque_bias: [
+                T::select(on, f.torque_bias[0], h0),
+                T::select(on, f.torque_bias[1], h0),
+            ],
+        };
+        let mut stages = StepRhs {
+            closed_loop,
+            lanes: &consts.lp,
+            exo_params: &consts.exo,
+            held: Held::new(hot.gains, fault, hot.tau_agent, hot.meas_err),
+            t_half: t0 + T::splat(0.5 * dt),
+            t1: T::from_fn(|i| (steps[i] + 1) as f64 * dt),
+            exo: [hot.exo_now; 3],
+            trig0: hot.trig,
+            out0: hot.outputs,
+        };
+        let y1 = rk4(&mut stages, &hot.state, dt);
+        let mut finite = y1[0].is_finite();
+        for v in &y1[1..] {
+            finite = finite & v.is_finite();
+        }
+        if !finite.all() {
+            // The step is discarded for those robots: state, outputs and metrics stay
+            // at the last finite step.
+            for i in 0..T::LANES {
+                if active[i] && !finite.bit(i) {
+                    ends[i] = Some(hot.scatter(i, lanes[i].run, true));
+                    active[i] = false;
+                    live -= 1;
+                }
+            }
+            if live == 0 {
+                break;
+            }
+        }
+        let out0 = stages.out0;
+        let e1 = stages.exo[2];
+        hot.outputs = out0;
+        let all = T::Mask::splat_bool(true);
+        let torque_variation = hot.torque.add(out0.tau, dt, out0.saturated, all);
+        hot.state = y1;
+        // Keep the estimates inside their projection bounds (MODEL.md §6).
+        hot.state[GAM] = hot.state[GAM].clamp(gam_lo, gam_hi);
+        hot.state[ALP] = hot.state[ALP].clamp(alp_lo, alp_hi);
+        for s in steps.iter_mut().take(T::LANES) {
+            *s += 1;
+        }
+        hot.exo_now = e1;
+        hot.trig = hot.state[TH].sin_cos();
+        // The sensors: each robot's noise from its own stream.
+        let noise: [T; 5] = if noisy {
+            let mut n = [[0.0; 5]; 4];
+            for i in 0..T::LANES {
+                if active[i] && consts.sensors.noisy(i) {
+                    let ep = lanes[i].ep;
+                    n[i] = lanes[i].run.sensors.draw(ep.scenario.sensor_noise.as_ref());
+                }
+            }
+            std::array::from_fn(|k| T::from_fn(|i| n[i][k]))
+        } else {
+            [T::splat(0.0); 5]
+        };
+        hot.meas_err = consts
+            .sensors
+            .measure(&noise, &hot.state, &mut hot.filtered, false);
+        for i in 0..T::LANES {
+            if active[i] && steps[i].is_multiple_of(periods.per_metric as u64) {
+                let r = hot.exo_now.r.lane(i);
+                let ex = r.x - hot.state[X].lane(i);
+                let ey = r.y - hot.state[Y].lane(i);
+                let the = wrap_angle(hot.exo_now.heading.theta_lane(i) - hot.state[TH].lane(i));
+                let t = steps[i] as f64 * dt;
+                let onset = lanes[i].ep.onset();
+                lanes[i]
+                    .run
+                    .metrics
+                    .sample(t, ex, ey, the, onset, cfg.recovery_band);
+            }
+        }
+        if history {
+            for i in 0..T::LANES {
+                if active[i] {
+                    let vm = hot.state[V].lane(i) + hot.meas_err[3].lane(i);
+                    let wm = hot.state[W].lane(i) + hot.meas_err[4].lane(i);
+                    let tau_cmd = [
+                        hot.outputs.tau_cmd[0].lane(i),
+                        hot.outputs.tau_cmd[1].lane(i),
+                    ];
+                    lanes[i].run.period.add(tau_cmd, vm, wm);
+                }
+            }
+        }
+        let pos2 = hot.sums.add(
+            &hot.exo_now.r,
+            &hot.state,
+            hot.trig,
+            hot.outputs.tau,
+            torque_variation,
+            inv_tau2,
+        );
+        let out = pos2.gt(bound2);
+        if out.any() {
+            for i in 0..T::LANES {
+                if active[i] && out.bit(i) {
+                    ends[i] = Some(hot.scatter(i, lanes[i].run, true));
+                    active[i] = false;
+                    live -= 1;
+                }
+            }
+            if live == 0 {
+                break;
+            }
+        }
+    }
+    for i in 0..T::LANES {
+        if active[i] {
+            ends[i] = Some(hot.scatter(i, lanes[i].run, false));
+        }
+    }
+    for (l, end) in lanes.iter_mut().zip(ends) {
+        // Steps taken: the robots that left early stopped counting then.
+        l.run.physics_steps += end.map_or(0.0, |e| e.sums.steps()) as u64;
+    }
+    ends
+}
+
+/// [`control_period`] for four robots in one `F64x4`, compiled for the CPU's best
+/// vector extension and chosen at run time (the abi3 wheel stays portable): AVX2 and
+/// AVX on x86-64, the baseline SSE2 otherwise. The numbers are the same whichever runs:
+/// no fused multiply-add is formed, and the elementary functions are the baseline's.
+#[multiversion::multiversion(targets("x86_64+avx2+fma", "x86_64+avx"))]
+pub(super) fn control_period_x4(
+    cfg: &SimConfig,
+    periods: &Periods,
+    k_start: &Gains,
+    lanes: &mut [Lane<'_>; 4],
+) -> [Option<LaneEnd>; 4] {
+    control_period::<crate::simd::F64x4>(cfg, periods, k_start, lanes)
+}

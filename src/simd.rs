@@ -1,0 +1,524 @@
+//! The scalar the physics is written over: `f64` (one robot) or [`F64x4`] (four
+//! robots in SIMD lanes), behind one small trait, [`Real`].
+//!
+//! The plant, the controllers and RK4 are written once, generic over [`Real`]
+//! (`sim::closed_loop`, `plant`, `control`, `integrate`, `reference`); the single env
+//! instantiates them for `f64`, the batch for [`F64x4`] (`sim::lanes`). The two give the
+//! same bits lane by lane, by construction:
+//!
+//! - every operation is an IEEE-754 operation rounded the same way in both (+, −, ×, ÷,
+//!   √, comparisons, selects, sign and exponent bits), and none is contracted into a
+//!   fused multiply-add (Rust never does so on its own), so the numbers do not depend
+//!   on the instruction set the batch kernel is dispatched to at run time;
+//! - the elementary functions (sin, cos, exp: [`crate::elementary`]) are written once
+//!   over [`Real`] too, so the lanes and `f64` evaluate the same polynomials. Their
+//!   accuracy against libm is tested there.
+//!
+//! [`F64x4`] is four `f64` in a 32-byte-aligned array with lane-wise operations: in the
+//! batch kernel's AVX2 clone (`multiversion`) the compiler turns them into 256-bit
+//! instructions, in the baseline clone into pairs of SSE2 ones. (`wide`'s `f64x4` was
+//! tried first: its representation and its sin/cos/exp are fixed when the crate is
+//! compiled, i.e. SSE2 for a portable wheel, whatever the run-time dispatch picks;
+//! measured at ~300 instructions per four-lane sin_cos, on 128-bit registers.)
+//!
+//! A branch on data becomes a compare and a [`Real::select`]: both sides are evaluated,
+//! as the lanes must.
+
+use std::ops::{Add, AddAssign, BitAnd, BitOr, Div, Mul, MulAssign, Neg, Not, Sub, SubAssign};
+
+/// A lane mask of a [`Real`]: `bool` for `f64`, [`M64x4`] for [`F64x4`].
+pub trait Mask:
+    Copy
+    + PartialEq
+    + std::fmt::Debug
+    + BitAnd<Output = Self>
+    + BitOr<Output = Self>
+    + Not<Output = Self>
+{
+    /// Any lane set.
+    fn any(self) -> bool;
+    /// Every lane set.
+    fn all(self) -> bool;
+    /// Lane `i`.
+    fn bit(self, i: usize) -> bool;
+    /// Every lane `b`.
+    fn splat_bool(b: bool) -> Self;
+    /// Lane i = `f(i)`.
+    fn from_bits_fn(f: impl FnMut(usize) -> bool) -> Self;
+}
+
+/// 1.5 · 2^52: x + M − M rounds x to an integer (ties to even) for |x| < 2^51, and the
+/// low bits of x + M are that integer's.
+const ROUND_MAGIC: f64 = 6_755_399_441_055_744.0;
+
+/// The scalar of the generic physics (see the module's documentation).
+pub trait Real:
+    Copy
+    + Add<Output = Self>
+    + Sub<Output = Self>
+    + Mul<Output = Self>
+    + Div<Output = Self>
+    + Neg<Output = Self>
+    + AddAssign
+    + SubAssign
+    + MulAssign
+    + std::fmt::Debug
+    + Send
+    + Sync
+    + 'static
+{
+    type Mask: Mask;
+    /// How many robots one value holds.
+    const LANES: usize;
+
+    fn splat(x: f64) -> Self;
+    /// Lane `i`.
+    fn lane(self, i: usize) -> f64;
+    /// Lane i = `f(i)`.
+    fn from_fn(f: impl FnMut(usize) -> f64) -> Self;
+
+    fn abs(self) -> Self;
+    fn sqrt(self) -> Self;
+    /// `self` with the sign bit of `sign`.
+    fn copysign(self, sign: Self) -> Self;
+    /// `self` with its sign bit flipped where `m`.
+    fn flip_sign(self, m: Self::Mask) -> Self;
+    /// Lane-wise `if m { a } else { b }`.
+    fn select(m: Self::Mask, a: Self, b: Self) -> Self;
+
+    fn lt(self, o: Self) -> Self::Mask;
+    fn gt(self, o: Self) -> Self::Mask;
+    fn ge(self, o: Self) -> Self::Mask;
+    fn eq(self, o: Self) -> Self::Mask;
+    fn ne(self, o: Self) -> Self::Mask;
+    fn is_finite(self) -> Self::Mask;
+    /// The sign bit is set (−0.0 included).
+    fn is_sign_negative(self) -> Self::Mask;
+
+    /// The nearest integer (ties to even), for |x| < 2^51.
+    fn round_small(self) -> Self;
+    /// Bits 0 and 1 of an integer-valued x with |x| < 2^51 (two's complement).
+    fn low_bits(self) -> (Self::Mask, Self::Mask);
+    /// 2^n for an integer-valued n in [−1022, 1023].
+    fn pow2(n: Self) -> Self;
+
+    /// sin x, cos x ([`crate::elementary::sin_cos`]).
+    #[inline(always)]
+    fn sin_cos(self) -> (Self, Self) {
+        crate::elementary::sin_cos(self)
+    }
+    /// sin x (the sine of [`Real::sin_cos`]).
+    #[inline(always)]
+    fn sin(self) -> Self {
+        crate::elementary::sin_cos(self).0
+    }
+    /// e^x ([`crate::elementary::exp`]).
+    #[inline(always)]
+    fn exp(self) -> Self {
+        crate::elementary::exp(self)
+    }
+
+    /// `f64::clamp`'s semantics lane-wise (NaN passes through): lo if x < lo, hi if x > hi.
+    #[inline(always)]
+    fn clamp(self, lo: Self, hi: Self) -> Self {
+        let x = Self::select(self.lt(lo), lo, self);
+        Self::select(x.gt(hi), hi, x)
+    }
+}
+
+impl Mask for bool {
+    #[inline(always)]
+    fn any(self) -> bool {
+        self
+    }
+    #[inline(always)]
+    fn all(self) -> bool {
+        self
+    }
+    #[inline(always)]
+    fn bit(self, _i: usize) -> bool {
+        self
+    }
+    #[inline(always)]
+    fn splat_bool(b: bool) -> bool {
+        b
+    }
+    #[inline(always)]
+    fn from_bits_fn(mut f: impl FnMut(usize) -> bool) -> bool {
+        f(0)
+    }
+}
+
+const SIGN: u64 = 1 << 63;
+const EXP_MASK: u64 = 0x7ff << 52;
+
+impl Real for f64 {
+    type Mask = bool;
+    const LANES: usize = 1;
+
+    #[inline(always)]
+    fn splat(x: f64) -> f64 {
+        x
+    }
+    #[inline(always)]
+    fn lane(self, _i: usize) -> f64 {
+        self
+    }
+    #[inline(always)]
+    fn from_fn(mut f: impl FnMut(usize) -> f64) -> f64 {
+        f(0)
+    }
+    #[inline(always)]
+    fn abs(self) -> f64 {
+        f64::abs(self)
+    }
+    #[inline(always)]
+    fn sqrt(self) -> f64 {
+        f64::sqrt(self)
+    }
+    #[inline(always)]
+    fn copysign(self, sign: f64) -> f64 {
+        f64::copysign(self, sign)
+    }
+    #[inline(always)]
+    fn flip_sign(self, m: bool) -> f64 {
+        f64::from_bits(self.to_bits() ^ if m { SIGN } else { 0 })
+    }
+    #[inline(always)]
+    fn select(m: bool, a: f64, b: f64) -> f64 {
+        if m {
+            a
+        } else {
+            b
+        }
+    }
+    #[inline(always)]
+    fn lt(self, o: f64) -> bool {
+        self < o
+    }
+    #[inline(always)]
+    fn gt(self, o: f64) -> bool {
+        self > o
+    }
+    #[inline(always)]
+    fn ge(self, o: f64) -> bool {
+        self >= o
+    }
+    #[inline(always)]
+    fn eq(self, o: f64) -> bool {
+        self == o
+    }
+    #[inline(always)]
+    fn ne(self, o: f64) -> bool {
+        self != o
+    }
+    #[inline(always)]
+    fn is_finite(self) -> bool {
+        f64::is_finite(self)
+    }
+    #[inline(always)]
+    fn is_sign_negative(self) -> bool {
+        f64::is_sign_negative(self)
+    }
+    #[inline(always)]
+    fn round_small(self) -> f64 {
+        (self + ROUND_MAGIC) - ROUND_MAGIC
+    }
+    #[inline(always)]
+    fn low_bits(self) -> (bool, bool) {
+        let b = (self + ROUND_MAGIC).to_bits();
+        (b & 1 != 0, b & 2 != 0)
+    }
+    #[inline(always)]
+    fn pow2(n: f64) -> f64 {
+        let k = (n + ROUND_MAGIC)
+            .to_bits()
+            .wrapping_sub(ROUND_MAGIC.to_bits());
+        f64::from_bits(k.wrapping_add(1023) << 52)
+    }
+}
+
+/// Four `f64` lanes (see the module's documentation).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[repr(C, align(32))]
+pub struct F64x4(pub [f64; 4]);
+
+/// A mask of [`F64x4`]: each lane all ones (true) or all zeros.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[repr(C, align(32))]
+pub struct M64x4(pub [u64; 4]);
+
+macro_rules! lanewise {
+    ($f:expr) => {{
+        let f = $f;
+        [f(0), f(1), f(2), f(3)]
+    }};
+}
+
+macro_rules! binop {
+    ($Tr:ident, $m:ident, $TrA:ident, $ma:ident, $op:tt) => {
+        impl $Tr for F64x4 {
+            type Output = F64x4;
+            #[inline(always)]
+            fn $m(self, o: F64x4) -> F64x4 {
+                let (a, b) = (self.0, o.0);
+                F64x4(lanewise!(|i: usize| a[i] $op b[i]))
+            }
+        }
+        impl $TrA for F64x4 {
+            #[inline(always)]
+            fn $ma(&mut self, o: F64x4) {
+                *self = *self $op o;
+            }
+        }
+    };
+}
+binop!(Add, add, AddAssign, add_assign, +);
+binop!(Sub, sub, SubAssign, sub_assign, -);
+binop!(Mul, mul, MulAssign, mul_assign, *);
+
+impl Div for F64x4 {
+    type Output = F64x4;
+    #[inline(always)]
+    fn div(self, o: F64x4) -> F64x4 {
+        let (a, b) = (self.0, o.0);
+        F64x4(lanewise!(|i: usize| a[i] / b[i]))
+    }
+}
+
+impl Neg for F64x4 {
+    type Output = F64x4;
+    #[inline(always)]
+    fn neg(self) -> F64x4 {
+        self.flip_sign(M64x4([u64::MAX; 4]))
+    }
+}
+
+impl F64x4 {
+    #[inline(always)]
+    fn bits(self) -> [u64; 4] {
+        let a = self.0;
+        lanewise!(|i: usize| a[i].to_bits())
+    }
+    #[inline(always)]
+    fn from_bits(b: [u64; 4]) -> F64x4 {
+        F64x4(lanewise!(|i: usize| f64::from_bits(b[i])))
+    }
+    #[inline(always)]
+    fn cmp(self, o: F64x4, f: impl Fn(f64, f64) -> bool) -> M64x4 {
+        let (a, b) = (self.0, o.0);
+        M64x4(lanewise!(|i: usize| if f(a[i], b[i]) {
+            u64::MAX
+        } else {
+            0
+        }))
+    }
+}
+
+impl BitAnd for M64x4 {
+    type Output = M64x4;
+    #[inline(always)]
+    fn bitand(self, o: M64x4) -> M64x4 {
+        let (a, b) = (self.0, o.0);
+        M64x4(lanewise!(|i: usize| a[i] & b[i]))
+    }
+}
+
+impl BitOr for M64x4 {
+    type Output = M64x4;
+    #[inline(always)]
+    fn bitor(self, o: M64x4) -> M64x4 {
+        let (a, b) = (self.0, o.0);
+        M64x4(lanewise!(|i: usize| a[i] | b[i]))
+    }
+}
+
+impl Not for M64x4 {
+    type Output = M64x4;
+    #[inline(always)]
+    fn not(self) -> M64x4 {
+        let a = self.0;
+        M64x4(lanewise!(|i: usize| !a[i]))
+    }
+}
+
+impl Mask for M64x4 {
+    #[inline(always)]
+    fn any(self) -> bool {
+        let a = self.0;
+        (a[0] | a[1] | a[2] | a[3]) != 0
+    }
+    #[inline(always)]
+    fn all(self) -> bool {
+        let a = self.0;
+        (a[0] & a[1] & a[2] & a[3]) == u64::MAX
+    }
+    #[inline(always)]
+    fn bit(self, i: usize) -> bool {
+        self.0[i] != 0
+    }
+    #[inline(always)]
+    fn splat_bool(b: bool) -> M64x4 {
+        M64x4([if b { u64::MAX } else { 0 }; 4])
+    }
+    #[inline(always)]
+    fn from_bits_fn(mut f: impl FnMut(usize) -> bool) -> M64x4 {
+        M64x4([0, 1, 2, 3].map(|i| if f(i) { u64::MAX } else { 0 }))
+    }
+}
+
+impl Real for F64x4 {
+    type Mask = M64x4;
+    const LANES: usize = 4;
+
+    #[inline(always)]
+    fn splat(x: f64) -> F64x4 {
+        F64x4([x; 4])
+    }
+    #[inline(always)]
+    fn lane(self, i: usize) -> f64 {
+        self.0[i]
+    }
+    #[inline(always)]
+    fn from_fn(mut f: impl FnMut(usize) -> f64) -> F64x4 {
+        F64x4([f(0), f(1), f(2), f(3)])
+    }
+    #[inline(always)]
+    fn abs(self) -> F64x4 {
+        let b = self.bits();
+        F64x4::from_bits(lanewise!(|i: usize| b[i] & !SIGN))
+    }
+    #[inline(always)]
+    fn sqrt(self) -> F64x4 {
+        let a = self.0;
+        F64x4(lanewise!(|i: usize| a[i].sqrt()))
+    }
+    #[inline(always)]
+    fn copysign(self, sign: F64x4) -> F64x4 {
+        let (a, s) = (self.bits(), sign.bits());
+        F64x4::from_bits(lanewise!(|i: usize| (a[i] & !SIGN) | (s[i] & SIGN)))
+    }
+    #[inline(always)]
+    fn flip_sign(self, m: M64x4) -> F64x4 {
+        let (a, m) = (self.bits(), m.0);
+        F64x4::from_bits(lanewise!(|i: usize| a[i] ^ (m[i] & SIGN)))
+    }
+    #[inline(always)]
+    fn select(m: M64x4, a: F64x4, b: F64x4) -> F64x4 {
+        let (m, a, b) = (m.0, a.bits(), b.bits());
+        F64x4::from_bits(lanewise!(|i: usize| (m[i] & a[i]) | (!m[i] & b[i])))
+    }
+    #[inline(always)]
+    fn lt(self, o: F64x4) -> M64x4 {
+        self.cmp(o, |a, b| a < b)
+    }
+    #[inline(always)]
+    fn gt(self, o: F64x4) -> M64x4 {
+        self.cmp(o, |a, b| a > b)
+    }
+    #[inline(always)]
+    fn ge(self, o: F64x4) -> M64x4 {
+        self.cmp(o, |a, b| a >= b)
+    }
+    #[inline(always)]
+    fn eq(self, o: F64x4) -> M64x4 {
+        self.cmp(o, |a, b| a == b)
+    }
+    #[inline(always)]
+    fn ne(self, o: F64x4) -> M64x4 {
+        self.cmp(o, |a, b| a != b)
+    }
+    #[inline(always)]
+    fn is_finite(self) -> M64x4 {
+        let b = self.bits();
+        M64x4(lanewise!(|i: usize| if b[i] & EXP_MASK != EXP_MASK {
+            u64::MAX
+        } else {
+            0
+        }))
+    }
+    #[inline(always)]
+    fn is_sign_negative(self) -> M64x4 {
+        let b = self.bits();
+        M64x4(lanewise!(|i: usize| if b[i] & SIGN != 0 {
+            u64::MAX
+        } else {
+            0
+        }))
+    }
+    #[inline(always)]
+    fn round_small(self) -> F64x4 {
+        let m = F64x4::splat(ROUND_MAGIC);
+        (self + m) - m
+    }
+    #[inline(always)]
+    fn low_bits(self) -> (M64x4, M64x4) {
+        let b = (self + F64x4::splat(ROUND_MAGIC)).bits();
+        let on = |x: u64| if x != 0 { u64::MAX } else { 0 };
+        (
+            M64x4(lanewise!(|i: usize| on(b[i] & 1))),
+            M64x4(lanewise!(|i: usize| on(b[i] & 2))),
+        )
+    }
+    #[inline(always)]
+    fn pow2(n: F64x4) -> F64x4 {
+        let b = (n + F64x4::splat(ROUND_MAGIC)).bits();
+        let m = ROUND_MAGIC.to_bits();
+        F64x4::from_bits(lanewise!(|i: usize| b[i]
+            .wrapping_sub(m)
+            .wrapping_add(1023)
+            << 52))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn lane_operations_are_the_scalar_ones() {
+        let xs = [0.3, -1.7, 2.5e3, -0.0];
+        let ys = [1.1, 0.2, -7.0, 3.0];
+        let (x, y) = (F64x4(xs), F64x4(ys));
+        for i in 0..4 {
+            assert_eq!((x + y).0[i], xs[i] + ys[i]);
+            assert_eq!((x * y).0[i], xs[i] * ys[i]);
+            assert_eq!((x / y).0[i], xs[i] / ys[i]);
+            assert_eq!((-x).0[i].to_bits(), (-xs[i]).to_bits());
+            assert_eq!(x.abs().0[i], xs[i].abs());
+            assert_eq!(x.copysign(y).0[i], xs[i].copysign(ys[i]));
+            assert_eq!(x.lt(y).bit(i), xs[i] < ys[i]);
+            assert_eq!(x.round_small().0[i], Real::round_small(xs[i]));
+        }
+        assert_eq!(Real::round_small(2.5), 2.0);
+        assert_eq!(Real::round_small(-3.5), -4.0);
+        assert_eq!(Real::low_bits(-3.0), (true, false)); // −3 = …1101
+        assert_eq!(Real::low_bits(6.0), (false, true));
+        assert_eq!(<f64 as Real>::pow2(-3.0), 0.125);
+        assert_eq!(
+            <F64x4 as Real>::pow2(F64x4([0.0, 1.0, 10.0, -1022.0])).0[3],
+            2f64.powi(-1022)
+        );
+        assert!(!F64x4([1.0, f64::NAN, f64::INFINITY, 0.0])
+            .is_finite()
+            .bit(1));
+        assert!(F64x4([1.0, f64::NAN, f64::INFINITY, 0.0])
+            .is_finite()
+            .bit(3));
+    }
+
+    #[test]
+    fn clamp_and_select_follow_f64() {
+        for (x, lo, hi) in [(0.5, 0.0, 1.0), (-2.0, -1.0, 1.0), (3.0, -1.0, 1.0)] {
+            assert_eq!(Real::clamp(x, lo, hi), f64::clamp(x, lo, hi));
+            let v = Real::clamp(F64x4::splat(x), F64x4::splat(lo), F64x4::splat(hi));
+            assert_eq!(v.0[2], f64::clamp(x, lo, hi));
+        }
+        assert!(Real::clamp(f64::NAN, 0.0, 1.0).is_nan());
+        let m = M64x4::from_bits_fn(|i| i % 2 == 0);
+        assert!(m.bit(0) && !m.bit(1) && m.bit(2) && !m.bit(3));
+        assert!(m.any() && !m.all() && (m | !m).all());
+        let s = F64x4::select(m, F64x4::splat(1.0), F64x4::splat(2.0));
+        assert_eq!(s.0, [1.0, 2.0, 1.0, 2.0]);
+    }
+}
