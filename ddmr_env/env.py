@@ -278,23 +278,6 @@ class DDMRFaultEnv(gym.Env[ObsType, ActType]):
         obs_history: int = 0,
         observe_fault: bool = False,
     ) -> None:
-        self._kwargs: Dict[str, Any] = dict(
-            action_mode=action_mode,
-            inner_controller=inner_controller,
-            gain_source=gain_source,
-            scenario=scenario,
-            episode_seconds=episode_seconds,
-            control_period=control_period,
-            physics_dt=physics_dt,
-            render_mode=render_mode,
-            reward_weights=reward_weights,
-            divergence_bound=divergence_bound,
-            max_torque=max_torque,
-            core_config=core_config,
-            fixed_gains=fixed_gains,
-            obs_history=obs_history,
-            observe_fault=observe_fault,
-        )
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
                 f"render_mode={render_mode!r} is not allowed; choose one of {[None] + self.metadata['render_modes']}"

@@ -60,8 +60,6 @@ class DDMRVecEnv(VecEnv):
         self.metadata["render_fps"] = 1.0 / e.control_period  # type: ignore[assignment]
         self._actions: Optional[np.ndarray] = None
         self._pending_seed: Any = None
-        self._episode_returns = np.zeros(e.n)
-        self._episode_lengths = np.zeros(e.n, dtype=np.int64)
 
     # --- VecEnv API ------------------------------------------------------------------
     def reset(self) -> npt.NDArray[np.float32]:
@@ -69,8 +67,6 @@ class DDMRVecEnv(VecEnv):
         e.reset(self._pending_seed)
         self._pending_seed = None
         self.reset_infos = [{} for _ in range(e.n)]
-        self._episode_returns[:] = 0
-        self._episode_lengths[:] = 0
         obs: npt.NDArray[np.float32] = e.obs.copy()
         return obs
 

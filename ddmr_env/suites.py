@@ -77,16 +77,3 @@ class SuiteEnv(gym.Wrapper[ObsType, ActType, ObsType, ActType]):
         opts = dict(options or {})
         opts["scenario"] = Scenario.from_dict(e["scenario"])
         return self.env.reset(seed=e["seed"], options=opts)
-
-
-def suite_summary(entries: List[Dict[str, Any]]) -> Dict[str, Any]:
-    """Counts of fault kinds and reference kinds (for reports)."""
-    faults: Dict[str, Any] = {}
-    refs: Dict[str, Any] = {}
-    for e in entries:
-        f = e["scenario"].get("fault")
-        k = "none" if f is None else f["kind"]
-        faults[k] = faults.get(k, 0) + 1
-        r = e["scenario"]["reference"]["kind"]
-        refs[r] = refs.get(r, 0) + 1
-    return {"episodes": len(entries), "faults": faults, "references": refs}

@@ -76,7 +76,6 @@ class DDMRFaultVectorEnv(VectorEnv[ObsType, ActType, npt.NDArray[Any]]):
         self.action_space = batch_space(self.single_action_space, e.n)
         self.observation_space = batch_space(self.single_observation_space, e.n)
         self.observation_names = list(e.core.observation_names)
-        self._kwargs = dict(env_kwargs)
 
     def reset(
         self,
