@@ -56,7 +56,7 @@ sys.path.insert(0, str(HERE))
 
 import gymnasium as gym  # noqa: E402
 
-import ddmr_env  # noqa: E402,F401  (registers DDMRFault-v0)
+import ddmr_env  # noqa: E402  (registers DDMRFault-v0)
 from ddmr_env import _core  # noqa: E402
 
 import pure_python_loop  # noqa: E402
@@ -65,7 +65,7 @@ EPISODE_SECONDS = 20.0
 PHYSICS_DT = 1e-3
 CONTROL_PERIOD = 0.05
 PHYS_PER_CONTROL = int(round(CONTROL_PERIOD / PHYSICS_DT))  # 50
-CONTROL_PER_EPISODE = int(round(EPISODE_SECONDS / CONTROL_PERIOD))  # 400
+CONTROL_PER_EPISODE = ddmr_env.episode_steps(episode_seconds=EPISODE_SECONDS, control_period=CONTROL_PERIOD)  # 400
 
 # PPO hyperparameters, identical for every PPO row.
 PPO_KW = dict(n_steps=256, batch_size=256, n_epochs=10, learning_rate=3e-4, gamma=0.99)

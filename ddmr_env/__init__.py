@@ -8,7 +8,7 @@ works without the import.
 from gymnasium.envs.registration import register, registry
 
 from . import _core
-from .env import DDMRFaultEnv
+from .env import DDMRFaultEnv, episode_steps
 from .evaluation import evaluate
 from .scenario import Scenario
 from .suites import SuiteEnv, load_suite
@@ -16,10 +16,20 @@ from .vector import DDMRFaultVectorEnv
 
 __version__ = _core.__version__
 
-__all__ = ["DDMRFaultEnv", "DDMRFaultVectorEnv", "Scenario", "SuiteEnv", "evaluate", "load_suite", "__version__"]
+__all__ = [
+    "DDMRFaultEnv",
+    "DDMRFaultVectorEnv",
+    "Scenario",
+    "SuiteEnv",
+    "episode_steps",
+    "evaluate",
+    "load_suite",
+    "__version__",
+]
 
-#: Control steps of a default episode: episode_seconds / control_period = 20 / 0.05.
-DEFAULT_MAX_EPISODE_STEPS = 400
+#: Control steps of a default episode, episode_seconds / control_period = 20 / 0.05 = 400
+#: (the core's defaults): the registered TimeLimit.
+DEFAULT_MAX_EPISODE_STEPS = episode_steps()
 
 if "DDMRFault-v0" not in registry:
     register(

@@ -23,6 +23,7 @@ __all__ = [
     "SAMPLERS",
     "MAX_ENVS",
     "MAGNITUDE_LIMIT",
+    "OBS_CLIP",
 ]
 
 __version__: str
@@ -39,6 +40,8 @@ SAMPLERS: list[str]
 MAX_ENVS: int
 #: The largest magnitude any config or scenario number may have.
 MAGNITUDE_LIMIT: float
+#: Observations are clipped into [-OBS_CLIP, OBS_CLIP] (ddmr::sim::OBS_CLIP).
+OBS_CLIP: float
 
 def preset_json(name: str) -> str:
     """JSON of a preset scenario (`paper`, `nominal`, `paper_torque_loe`)."""

@@ -12,7 +12,7 @@ import numpy.typing as npt
 from gymnasium.utils import seeding
 
 from . import _core
-from .env import build_config, warn_short_limit
+from .env import build_config, core_seed, horizon, warn_short_limit
 from .render import BatchRenderer
 
 from .scenario import ScenarioLike, resolve_scenario
@@ -26,11 +26,6 @@ _I = {name: k for k, name in enumerate(_core.INFO_NAMES)}
 
 # What the single env reports without a fault.
 _NO_FAULT = (None, 1.0, 1.0, None)
-
-
-def _core_seed(rng: np.random.Generator) -> int:
-    # Exactly what DDMRFaultEnv.reset draws, so N single envs and the batch agree.
-    return int(rng.integers(0, 2**63 - 1, dtype=np.int64))
 
 
 class BatchEngine:
@@ -59,7 +54,7 @@ class BatchEngine:
         self.config_json = build_config(**env_kwargs)
         cfg = json.loads(self.config_json)
         #: Control steps of a whole episode, episode_seconds / control_period.
-        self.horizon_steps = int(round(cfg["episode_seconds"] / cfg["control_period"]))
+        self.horizon_steps = horizon(self.config_json)
         #: Seconds per control step (a video's frame period).
         self.control_period = float(cfg["control_period"])
         if max_episode_steps is None:
@@ -118,10 +113,10 @@ class BatchEngine:
             # a seed uses it, as a single env's reset() would draw it now.
             core = self.next_seeds.copy()
         else:
-            core = np.array([_core_seed(r) for r in self.rngs], dtype=np.uint64)
+            core = np.array([core_seed(r) for r in self.rngs], dtype=np.uint64)
         self.core.reset_all(core, self.obs, self.info)
         for i in range(self.n):
-            self.next_seeds[i] = _core_seed(self.rngs[i])
+            self.next_seeds[i] = core_seed(self.rngs[i])
         self._primed = True
         self.faults = [self._fault(i) for i in range(self.n)]
         if self.render_mode is not None:
@@ -153,7 +148,7 @@ class BatchEngine:
         # Faults of the episodes that just ended (for final_info / terminal infos).
         self.final_faults = list(self.faults)
         for i in done:
-            self.next_seeds[i] = _core_seed(self.rngs[i])
+            self.next_seeds[i] = core_seed(self.rngs[i])
             self.faults[i] = self._fault(int(i))
         if self.renderer is not None:
             self.renderer.after_step(self.reset_flags)

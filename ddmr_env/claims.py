@@ -56,6 +56,7 @@ from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
+from .env import episode_steps
 from .scenario import ScenarioLike
 
 #: Table 2's angular PID (kp, ki, kd, n) and the paper robot's (R, L, I0).
@@ -123,7 +124,7 @@ def run(
     ``control_period`` (the physics does not depend on it under a classical gain source)."""
     import gymnasium as gym  # DDMRFault-v0 is registered by the package's __init__
 
-    steps = int(round(episode_seconds / control_period))
+    steps = episode_steps(episode_seconds=episode_seconds, control_period=control_period)
     # (Any: gymnasium.make returns Env[Any, Any], whose close() is unannotated)
     env: Any = gym.make(
         "DDMRFault-v0",
@@ -360,7 +361,7 @@ def heading_error_trace(
     import gymnasium as gym
 
     kw: Dict[str, Any] = {} if k0 is None else {"core_config": {"k0": list(k0)}}
-    steps = int(round(episode_seconds / 0.01))
+    steps = episode_steps(episode_seconds=episode_seconds, control_period=0.01)
     env: Any = gym.make(
         "DDMRFault-v0",
         scenario=scenario,

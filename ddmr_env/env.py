@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import sys
 from types import FrameType
 from typing import TYPE_CHECKING, Any, Dict, List, Mapping, Optional, Sequence, Tuple
@@ -12,7 +13,7 @@ import numpy.typing as npt
 from gymnasium import spaces
 
 from . import _core
-from .baselines import BASELINES, resolve_gain_source
+from .baselines import resolve_gain_source
 from .scenario import ScenarioLike, resolve_scenario, to_json
 
 if TYPE_CHECKING:
@@ -23,29 +24,48 @@ if TYPE_CHECKING:
 ObsType = npt.NDArray[np.float32]
 ActType = npt.NDArray[np.float32]
 
-ACTION_MODES = ("gains", "torques")
-INNER_CONTROLLERS = ("asmc", "smc", "pid")
-GAIN_SOURCES = ("agent",) + BASELINES
-REWARD_KEYS = ("w_theta", "w_tau", "tau_ref", "w_delta", "w_rate")
+#: The Rust ``SimConfig``'s defaults (``ddmr::sim::SimConfig::default``): the env's
+#: kwarg defaults below are read from it, not typed a second time.
+CORE_DEFAULTS: Dict[str, Any] = json.loads(_core.default_config_json())
 
 #: Observations are clipped into [-OBS_CLIP, OBS_CLIP] (Rust ``sim::OBS_CLIP``).
-OBS_CLIP = 10.0
+OBS_CLIP: float = float(_core.OBS_CLIP)
 
 
-def _choice(name: str, value: Any, allowed: Tuple[str, ...]) -> str:
-    if value not in allowed:
-        raise ValueError(f"{name}={value!r} is not allowed; choose one of {list(allowed)}")
-    return str(value)
+def core_seed(rng: np.random.Generator) -> int:
+    """The core's u64 seed for one episode: one draw from the env's ``np_random``
+    (Gymnasium's seeding: ``super().reset(seed=seed)``, then this). The single env, every
+    slot of the vector envs and the tests use this one rule, so that N single envs and a
+    batch of N replay the same episodes."""
+    return int(rng.integers(0, 2**63 - 1, dtype=np.int64))
 
 
-def _positive(name: str, value: Any) -> float:
+def horizon(config_json: str) -> int:
+    """Control steps of a whole episode under a ``SimConfig`` JSON: episode_seconds /
+    control_period, as the core counts them."""
+    return int(_core.Sim(config_json).control_steps_per_episode)
+
+
+def episode_steps(**env_kwargs: Any) -> int:
+    """Control steps of a whole episode of ``DDMRFaultEnv(**env_kwargs)`` (episode_seconds
+    / control_period, as the core counts them): the ``max_episode_steps`` that lets
+    ``gymnasium.make`` run whole episodes. ``scenario`` and ``render_mode`` are ignored."""
+    kw = {k: v for k, v in env_kwargs.items() if k not in ("scenario", "render_mode")}
+    return horizon(build_config(**kw))
+
+
+def _number(value: Any) -> Any:
+    """A float for anything float() takes (numpy scalars, ints, numeric strings) so that it
+    crosses as JSON; anything else unchanged, for the Rust validator to reject by name."""
     try:
-        v = float(value)
+        return float(value)
     except (TypeError, ValueError):
-        raise ValueError(f"{name}={value!r} must be a number > 0") from None
-    if not np.isfinite(v) or v <= 0:
-        raise ValueError(f"{name}={value!r} must be a finite number > 0")
-    return v
+        return value
+
+
+def _plain(value: Any) -> Any:
+    """numpy scalars as the Python scalars JSON knows; anything else unchanged."""
+    return value.item() if isinstance(value, np.generic) else value
 
 
 def _time_limit_around(env: "gym.Env[Any, Any]") -> Optional[int]:
@@ -87,56 +107,66 @@ def warn_short_limit(limit: int, steps: int, where: str) -> None:
 
 
 def build_config(
-    action_mode: str = "gains",
-    inner_controller: str = "asmc",
-    gain_source: str = "agent",
-    episode_seconds: float = 20.0,
-    control_period: float = 0.05,
-    physics_dt: float = 0.001,
+    action_mode: str = CORE_DEFAULTS["action_mode"],
+    inner_controller: str = CORE_DEFAULTS["inner_controller"],
+    gain_source: str = CORE_DEFAULTS["gain_source"],
+    episode_seconds: float = CORE_DEFAULTS["episode_seconds"],
+    control_period: float = CORE_DEFAULTS["control_period"],
+    physics_dt: float = CORE_DEFAULTS["physics_dt"],
     reward_weights: Optional[Mapping[str, float]] = None,
-    divergence_bound: float = 5.0,
-    max_torque: float = 10.0,
+    divergence_bound: float = CORE_DEFAULTS["divergence_bound"],
+    max_torque: float = CORE_DEFAULTS["max_torque"],
     core_config: Optional[Mapping[str, Any]] = None,
     fixed_gains: Optional[Sequence[float]] = None,
-    obs_history: int = 0,
-    observe_fault: bool = False,
+    obs_history: int = CORE_DEFAULTS["obs_history"],
+    observe_fault: bool = CORE_DEFAULTS["observe_fault"],
 ) -> str:
-    """Validates the env kwargs and returns the Rust ``SimConfig`` as JSON.
+    """The env kwargs as the Rust ``SimConfig`` JSON, validated by Rust (the one
+    validator: a bad value raises ``ValueError`` naming the field and, for a choice, the
+    allowed values).
 
-    ``gain_source`` ``"tuned"`` / ``"nn_tuner_tuned"`` resolve to ``"fixed"`` /
-    ``"nn_tuner"`` with the shipped tuned gains of ``inner_controller`` as
-    ``fixed_gains`` (:mod:`ddmr_env.baselines`)."""
-    inner = _choice("inner_controller", inner_controller, INNER_CONTROLLERS)
-    core_source, gains = resolve_gain_source(gain_source, inner, fixed_gains)
+    Python only resolves what the core does not know: ``gain_source`` ``"tuned"`` /
+    ``"nn_tuner_tuned"`` become ``"fixed"`` / ``"nn_tuner"`` with the shipped tuned gains
+    of ``inner_controller`` as ``fixed_gains`` (:mod:`ddmr_env.baselines`), and
+    ``reward_weights`` / ``core_config`` are merged in."""
+    core_source, gains = resolve_gain_source(gain_source, inner_controller, fixed_gains)
     cfg: Dict[str, Any] = {
-        "action_mode": _choice("action_mode", action_mode, ACTION_MODES),
-        "inner_controller": inner,
+        "action_mode": action_mode,
+        "inner_controller": inner_controller,
         "gain_source": core_source,
-        "episode_seconds": _positive("episode_seconds", episode_seconds),
-        "control_period": _positive("control_period", control_period),
-        "physics_dt": _positive("physics_dt", physics_dt),
-        "divergence_bound": _positive("divergence_bound", divergence_bound),
-        "max_torque": _positive("max_torque", max_torque),
+        "episode_seconds": _number(episode_seconds),
+        "control_period": _number(control_period),
+        "physics_dt": _number(physics_dt),
+        "divergence_bound": _number(divergence_bound),
+        "max_torque": _number(max_torque),
+        "obs_history": _plain(obs_history),
+        "observe_fault": _plain(observe_fault),
     }
     if gains is not None:
         cfg["fixed_gains"] = list(gains)
-    if isinstance(obs_history, bool) or not isinstance(obs_history, (int, np.integer)) or obs_history < 0:
-        raise ValueError(f"obs_history={obs_history!r} must be an integer >= 0 (diagnostic frames)")
-    cfg["obs_history"] = int(obs_history)
-    if not isinstance(observe_fault, (bool, np.bool_)):
-        raise ValueError(f"observe_fault={observe_fault!r} must be True or False")
-    cfg["observe_fault"] = bool(observe_fault)
     if reward_weights is not None:
-        unknown = set(reward_weights) - set(REWARD_KEYS)
-        if unknown:
-            raise ValueError(f"reward_weights has unknown key(s) {sorted(unknown)}; allowed: {list(REWARD_KEYS)}")
-        cfg["reward"] = {k: float(v) for k, v in reward_weights.items()}
+        cfg["reward"] = (
+            {k: _number(v) for k, v in reward_weights.items()}
+            if isinstance(reward_weights, Mapping)
+            else reward_weights
+        )
     if core_config:
         clash = set(core_config) & set(cfg)
         if clash:
             raise ValueError(f"core_config repeats kwargs {sorted(clash)}; pass them as kwargs")
-        cfg.update(core_config)
+    # Only what differs from the core's defaults crosses (the core fills the rest in), so
+    # an error quotes the fields the user set, not the whole config.
+    cfg = {k: v for k, v in cfg.items() if not _is_default(k, v)}
+    cfg.update(core_config or {})
     return _core.normalize_config_json(to_json(cfg, ""))
+
+
+def _is_default(key: str, value: Any) -> bool:
+    d = CORE_DEFAULTS.get(key, _NO_DEFAULT)
+    return type(value) is type(d) and value == d
+
+
+_NO_DEFAULT = object()
 
 
 class DDMRFaultEnv(gym.Env[ObsType, ActType]):
@@ -262,21 +292,21 @@ class DDMRFaultEnv(gym.Env[ObsType, ActType]):
 
     def __init__(
         self,
-        action_mode: str = "gains",
-        inner_controller: str = "asmc",
-        gain_source: str = "agent",
+        action_mode: str = CORE_DEFAULTS["action_mode"],
+        inner_controller: str = CORE_DEFAULTS["inner_controller"],
+        gain_source: str = CORE_DEFAULTS["gain_source"],
         scenario: ScenarioLike = "random",
-        episode_seconds: float = 20.0,
-        control_period: float = 0.05,
-        physics_dt: float = 0.001,
+        episode_seconds: float = CORE_DEFAULTS["episode_seconds"],
+        control_period: float = CORE_DEFAULTS["control_period"],
+        physics_dt: float = CORE_DEFAULTS["physics_dt"],
         render_mode: Optional[str] = None,
         reward_weights: Optional[Mapping[str, float]] = None,
-        divergence_bound: float = 5.0,
-        max_torque: float = 10.0,
+        divergence_bound: float = CORE_DEFAULTS["divergence_bound"],
+        max_torque: float = CORE_DEFAULTS["max_torque"],
         core_config: Optional[Mapping[str, Any]] = None,
         fixed_gains: Optional[Sequence[float]] = None,
-        obs_history: int = 0,
-        observe_fault: bool = False,
+        obs_history: int = CORE_DEFAULTS["obs_history"],
+        observe_fault: bool = CORE_DEFAULTS["observe_fault"],
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
@@ -304,8 +334,9 @@ class DDMRFaultEnv(gym.Env[ObsType, ActType]):
         self.action_mode = action_mode
         self.gain_source = gain_source
         self.inner_controller = inner_controller
-        self.episode_seconds = float(episode_seconds)
-        self.control_period = float(control_period)
+        cfg = json.loads(self._config_json)
+        self.episode_seconds: float = cfg["episode_seconds"]
+        self.control_period: float = cfg["control_period"]
         self.metadata = {**type(self).metadata, "render_fps": 1.0 / self.control_period}
         dim = self._sim.action_dim
         self._action_dim = dim
@@ -331,7 +362,7 @@ class DDMRFaultEnv(gym.Env[ObsType, ActType]):
             limit = _time_limit_around(self)
             if limit is not None and limit < steps:
                 warn_short_limit(limit, steps, "TimeLimit (max_episode_steps)")
-        core_seed = int(self.np_random.integers(0, 2**63 - 1, dtype=np.int64))
+        seed_for_core = core_seed(self.np_random)
         init_json = None
         source = None
         if options:
@@ -354,7 +385,7 @@ class DDMRFaultEnv(gym.Env[ObsType, ActType]):
         if source is not None:
             self._sim.set_scenario(source)
         try:
-            obs, info = self._sim.reset(core_seed, init_json)
+            obs, info = self._sim.reset(seed_for_core, init_json)
         finally:
             if source is not None:
                 self._sim.set_scenario(self._scenario_spec)

@@ -36,6 +36,8 @@ def to_json(obj: Any, what: str) -> str:
         elif isinstance(o, (list, tuple)):
             for i, v in enumerate(o):
                 walk(v, f"{path}[{i}]")
+        elif not isinstance(o, (str, int, float, type(None))):
+            raise ValueError(f"{path or 'value'} = {o!r} is not a number, string, bool, list or dict")
 
     walk(obj, what)
     try:

@@ -21,6 +21,7 @@ import pytest
 from gymnasium.utils import seeding
 
 import ddmr_env  # noqa: F401  (registers DDMRFault-v0)
+from ddmr_env.env import core_seed
 
 ROOT = Path(__file__).resolve().parents[1]
 ENV_ID = "ddmr_env:DDMRFault-v0"
@@ -54,14 +55,12 @@ def make(**kwargs):
 
 
 def core_seed_for(seed: int) -> int:
-    """The Rust-side seed that ``DDMRFaultEnv.reset(seed=seed)`` hands the core.
-
-    Mirrors ``ddmr_env/env.py``: ``np_random`` seeded by Gymnasium, then one
-    ``integers(0, 2**63 - 1, dtype=int64)`` draw. Used only to run the Rust example
-    with the very seed the env uses (it matters for the NN tuner's initial weights).
+    """The Rust-side seed that ``DDMRFaultEnv.reset(seed=seed)`` hands the core:
+    ``np_random`` seeded by Gymnasium, then the env's one rule ``ddmr_env.env.core_seed``.
+    Used only to run the Rust example with the very seed the env uses (it matters for
+    the NN tuner's initial weights).
     """
-    rng, _ = seeding.np_random(seed)
-    return int(rng.integers(0, 2**63 - 1, dtype=np.int64))
+    return core_seed(seeding.np_random(seed)[0])
 
 
 def rollout(env, seed, actions, options=None):

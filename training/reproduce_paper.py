@@ -115,9 +115,10 @@ def make_env(
     import ddmr_env  # noqa: F401  (registers DDMRFault-v0)
 
     from ddmr_env.claims import READINGS
+    from ddmr_env.env import episode_steps
 
     preset, kw = READINGS[reading]
-    steps = int(round(episode_seconds / control_period))
+    steps = episode_steps(episode_seconds=episode_seconds, control_period=control_period, **kw)
     return gym.make(
         "DDMRFault-v0",
         scenario=preset,

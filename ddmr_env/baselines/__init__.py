@@ -21,8 +21,6 @@ from typing import Any, Dict, Optional, Sequence, Tuple
 
 #: Baseline names accepted by ``gain_source`` and ``ddmr_env.evaluate``.
 BASELINES = ("fixed", "nn_tuner", "tuned", "nn_tuner_tuned")
-#: The core's gain sources (what the named baselines resolve to).
-CORE_GAIN_SOURCES = ("agent", "fixed", "nn_tuner")
 
 TUNED_GAINS_PATH = os.path.join(os.path.dirname(__file__), "tuned_gains.json")
 
@@ -41,7 +39,7 @@ def load_tuned(path: str = TUNED_GAINS_PATH) -> Dict[str, Any]:
 def tuned_gains(inner_controller: str, path: str = TUNED_GAINS_PATH) -> Tuple[float, float, float]:
     """The shipped tuned constant gains (Kx, Ky, Kθ) of ``inner_controller``."""
     ctrls = load_tuned(path)["controllers"]
-    if inner_controller not in ctrls:
+    if not isinstance(inner_controller, str) or inner_controller not in ctrls:
         raise ValueError(f"no tuned gains for inner_controller={inner_controller!r} in {path}; it has {sorted(ctrls)}")
     k = ctrls[inner_controller]["gains"]
     return (float(k[0]), float(k[1]), float(k[2]))

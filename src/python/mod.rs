@@ -91,5 +91,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("SAMPLERS", crate::scenario::SAMPLERS.to_vec())?;
     m.add("MAX_ENVS", crate::batch::MAX_ENVS)?;
     m.add("MAGNITUDE_LIMIT", crate::error::MAGNITUDE_LIMIT)?;
+    m.add("OBS_CLIP", crate::sim::OBS_CLIP)?;
     Ok(())
 }
