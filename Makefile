@@ -10,7 +10,7 @@ export VIRTUAL_ENV := $(abspath $(VENV))
 
 # Python extras the build installs: `test` (SB3 + torch, Ray Tune, Optuna, RLlib, pytest)
 # unless a target needs less; `make demo` only runs the shipped policy, from its exported
-# policy.json in NumPy (`demo`: the base dependencies, no torch).
+# policy.json in NumPy (`demo`: the base dependencies and tyro, no torch).
 EXTRAS ?= test
 
 # The shipped policy training/models/ppo_gains is seed 2 of the i13_ppo_gains sweep below (the

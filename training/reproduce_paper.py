@@ -29,20 +29,16 @@ LOE (the linearised heading loop's growth rates and the simulated limit cycle).
 "claims": path, "cells": [...]}``.
 """
 
-import argparse
-import ast
 import csv
-import dataclasses
-import inspect
 import math
 import os
 import sys
 import time
-import typing
 from dataclasses import dataclass, field
 from typing import Dict, List, Optional
 
 import numpy as np
+import tyro
 
 
 @dataclass
@@ -61,39 +57,9 @@ class Args:
     (pass the flag with no value for none)"""
 
 
-def _field_docs(cls) -> Dict[str, str]:
-    try:
-        tree = ast.parse(inspect.getsource(cls))
-    except (OSError, TypeError):
-        return {}
-    body = tree.body[0].body
-    docs = {}
-    for a, b in zip(body, body[1:]):
-        if (
-            isinstance(a, ast.AnnAssign)
-            and isinstance(a.target, ast.Name)
-            and isinstance(b, ast.Expr)
-            and isinstance(getattr(b, "value", None), ast.Constant)
-            and isinstance(b.value.value, str)
-        ):
-            docs[a.target.id] = " ".join(b.value.value.split())
-    return docs
-
-
 def parse_args(argv: Optional[List[str]] = None) -> Args:
-    p = argparse.ArgumentParser(
-        description=__doc__.split("\n\n")[0], formatter_class=argparse.ArgumentDefaultsHelpFormatter
-    )
-    docs = _field_docs(Args)
-    hints = typing.get_type_hints(Args)
-    for f in dataclasses.fields(Args):
-        kw = dict(dest=f.name, help=docs.get(f.name, ""))
-        if typing.get_origin(hints[f.name]) is list:
-            kw.update(nargs="*", type=str, default=f.default_factory())
-        else:
-            kw.update(type=hints[f.name], default=f.default)
-        p.add_argument("--" + f.name.replace("_", "-"), **kw)
-    return Args(**vars(p.parse_args(argv)))
+    """``Args`` from the command line (tyro: every field is a ``--flag``, its docstring the help)."""
+    return tyro.cli(Args, args=argv, description=__doc__.split("\n\n")[0])
 
 
 CONTROLLERS = ("asmc", "smc", "pid")

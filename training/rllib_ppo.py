@@ -38,7 +38,6 @@ of the checkpoint, ``forward_inference``, deterministic), e.g.
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import json
 import math
@@ -47,9 +46,10 @@ import shutil
 import sys
 import time
 from dataclasses import dataclass, field
-from typing import Any, Dict, List, Optional
+from typing import Annotated, Any, Dict, List, Literal, Optional
 
 import numpy as np
+import tyro
 
 #: The name under which the env is registered with Ray Tune's registry.
 ENV_NAME = "ddmr_fault_rllib"
@@ -90,7 +90,7 @@ class Args:
     """Adam step size"""
     gamma: float = 0.98
     """discount"""
-    lambda_: float = 0.95
+    lambda_: Annotated[float, tyro.conf.arg(name="lambda")] = 0.95
     """GAE lambda"""
     clip_param: float = 0.2
     """PPO clipping parameter"""
@@ -100,7 +100,7 @@ class Args:
     """hidden layers of the policy and value networks (fcnet_hiddens)"""
     seed: int = 0
     """seeds RLlib (torch, the env runners' envs)"""
-    action_mode: str = "gains"
+    action_mode: Literal["gains", "torques"] = "gains"
     """gains | torques"""
     inner_controller: str = "asmc"
     """asmc | smc | pid: the velocity loop under the gains"""
@@ -120,77 +120,30 @@ class Args:
     """tiny budget to check the set-up: 1 iteration of 400 env steps, no env-runner actor (given flags win)"""
 
 
-def _flag(name: str) -> str:
-    return "--" + name.rstrip("_").replace("_", "-")
-
-
-def _parser(suppress: bool) -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
-        description=__doc__.splitlines()[0], argument_default=argparse.SUPPRESS if suppress else None
-    )
-    doc = _field_docs()
-    for f in dataclasses.fields(Args):
-        kw: Dict[str, Any] = dict(dest=f.name, help=doc.get(f.name))
-        if not suppress:
-            kw["default"] = f.default if f.default is not dataclasses.MISSING else f.default_factory()
-        t = str(f.type)
-        if t == "bool":
-            kw.update(action="store_true")
-        elif f.name == "net_arch":
-            kw.update(type=int, nargs="+")
-        elif t in ("int", "Optional[int]"):
-            kw.update(type=int)
-        elif t in ("float", "Optional[float]"):
-            kw.update(type=float)
-        else:
-            kw.update(type=str)
-        if f.name == "action_mode":
-            kw.update(choices=["gains", "torques"])
-        p.add_argument(_flag(f.name), **kw)
-    return p
-
-
-def _field_docs() -> Dict[str, str]:
-    """The docstring under each Args field (for --help)."""
-    import ast
-    import inspect
-
-    try:
-        tree = ast.parse(inspect.getsource(Args))
-    except (OSError, TypeError):
-        return {}
-    docs, body = {}, tree.body[0].body
-    for a, b in zip(body, body[1:]):
-        if (
-            isinstance(a, ast.AnnAssign)
-            and isinstance(b, ast.Expr)
-            and isinstance(getattr(b, "value", None), ast.Constant)
-        ):
-            docs[a.target.id] = str(b.value.value).replace("%", "%%")
-    return docs
-
-
 def parse_args(argv: Optional[List[str]] = None) -> Args:
-    """Flags → Args. ``--smoke`` fills SMOKE's fields not given; ``--resume`` starts from
-    the run's config.json and applies only the flags given."""
+    """Flags → Args (tyro). ``--smoke`` fills SMOKE's fields not given; ``--resume`` starts
+    from the run's config.json and applies only the flags given."""
     argv = sys.argv[1:] if argv is None else list(argv)
-    given = vars(_parser(suppress=True).parse_args(argv))
-    values = vars(_parser(suppress=False).parse_args(argv))
-    if given.get("resume"):
-        path = os.path.join(given["resume"], "config.json")
+
+    def cli(default: Args) -> Args:
+        return tyro.cli(Args, args=argv, default=default, description=__doc__.splitlines()[0])
+
+    first = cli(Args())
+    base = Args()
+    if first.resume:
+        path = os.path.join(first.resume, "config.json")
         if not os.path.exists(path):
-            raise SystemExit(f"--resume {given['resume']}: no config.json there (not a run folder of this script)")
+            raise SystemExit(f"--resume {first.resume}: no config.json there (not a run folder of this script)")
         with open(path) as f:
             saved = json.load(f)
         known = {f.name for f in dataclasses.fields(Args)}
-        values = {**{k: v for k, v in saved.items() if k in known}, **given}
-        values["out"] = given["resume"]
-        values["smoke"] = bool(given.get("smoke", False))
-    if values.get("smoke"):
-        for k, v in SMOKE.items():
-            if k not in given:
-                values[k] = v
-    args = Args(**values)
+        base = dataclasses.replace(Args(**{k: v for k, v in saved.items() if k in known}), smoke=False)
+    if first.smoke:
+        base = dataclasses.replace(base, **SMOKE)
+    # The given flags win over the resumed config and the smoke budget.
+    args = cli(base) if first.resume or first.smoke else first
+    if first.resume:
+        args = dataclasses.replace(args, out=first.resume)
     if args.iterations < 1 or args.train_batch_size < 1 or args.num_env_runners < 0:
         raise SystemExit("--iterations and --train-batch-size must be >= 1, --num-env-runners >= 0")
     return args

@@ -3,7 +3,9 @@
     python training/train.py --algo ppo --action-mode gains --total-timesteps 300000
     python training/train.py --resume runs/DDMRFault-v0__ppo__0__1765555555
 
-cleanrl-style: one ``Args`` dataclass (every field is a flag), seeding at the top, a
+cleanrl-style: one ``Args`` dataclass parsed by tyro (every field is a ``--flag``;
+``--help`` lists them with their docstrings; the bool flags take a value,
+``--observe-fault true``, as ``make train`` and the sweeps pass them), seeding at the top, a
 run directory ``runs/{env_id}__{algo}__{seed}__{time}/`` holding ``config.json`` (the
 resolved config), ``tb/`` (TensorBoard), ``checkpoints/`` (model, VecNormalize stats and,
 for SAC/TD3, the replay buffer every ``checkpoint_freq`` steps), ``best/`` (the
@@ -15,18 +17,45 @@ last checkpoint of RUN_DIR after an interruption, with the same config, to
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import glob
 import json
 import os
 import re
+import shutil
 import sys
 import time
 from dataclasses import dataclass, field
-from typing import List, Optional
+from typing import Annotated, List, Optional
 
 import numpy as np
+import torch
+import tyro
+from stable_baselines3 import PPO, SAC, TD3
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback, EvalCallback
+from stable_baselines3.common.utils import set_random_seed
+from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor, VecNormalize
+
+import ddmr_env
+from ddmr_env.baselines import tuned_gains
+from ddmr_env.sb3 import DDMRVecEnv
+from ddmr_env.suites import SuiteEnv, load_suite
+
+ALGOS = {"ppo": PPO, "sac": SAC, "td3": TD3}
+
+#: A bool flag that takes a value, as this script's flags always have:
+#: ``--observe-fault true`` (1/true/yes, any case: True; anything else: False).
+Bool = Annotated[
+    bool,
+    tyro.conf.FlagConversionOff,
+    tyro.constructors.PrimitiveConstructorSpec(
+        nargs=1,
+        metavar="BOOL",
+        instance_from_str=lambda args: args[0].lower() in ("1", "true", "yes"),
+        is_instance=lambda x: isinstance(x, bool),
+        str_from_instance=lambda b: [str(b).lower()],
+    ),
+]
 
 
 @dataclass
@@ -53,7 +82,7 @@ class Args:
     """training scenarios: random (the training distribution), broad (every fault kind), paper, nominal"""
     obs_history: int = 0
     """diagnostic frames in the observation (docs/env.md "Observations"; 0: the base observation)"""
-    observe_fault: bool = False
+    observe_fault: Bool = False
     """privileged: append the fault's k_R, k_L, active (never ranked against fair methods)"""
     k0: str = "paper"
     """the gains at a = 0: paper (K0 = 2, 150, 5), tuned (the shipped tuned gains of
@@ -62,7 +91,7 @@ class Args:
     """episode length [s]"""
     control_period: float = 0.05
     """seconds between actions"""
-    normalize: bool = True
+    normalize: Bool = True
     """VecNormalize the observations and rewards (stats saved with every checkpoint)"""
     learning_rate: float = 3e-4
     """optimizer step size"""
@@ -100,7 +129,7 @@ class Args:
     """a run directory to continue from its last checkpoint"""
     torch_threads: int = 1
     """torch CPU threads (1 leaves the other core to the simulation)"""
-    progress_bar: bool = True
+    progress_bar: Bool = True
     """SB3's progress bar (tqdm/rich)"""
     export: Optional[str] = None
     """after training, copy the best validation model, its VecNormalize stats and the
@@ -108,18 +137,8 @@ class Args:
 
 
 def parse_args(argv=None) -> Args:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    for f in dataclasses.fields(Args):
-        flag = "--" + f.name.replace("_", "-")
-        default = f.default if f.default is not dataclasses.MISSING else f.default_factory()
-        if f.type in ("bool", bool):
-            p.add_argument(flag, type=lambda s: s.lower() in ("1", "true", "yes"), default=default, metavar="BOOL")
-        elif f.name == "net_arch":
-            p.add_argument(flag, type=int, nargs="+", default=default)
-        else:
-            typ = {"int": int, "float": float, "str": str, "Optional[float]": float}.get(str(f.type), str)
-            p.add_argument(flag, type=typ, default=default)
-    return Args(**vars(p.parse_args(argv)))
+    """``Args`` from the command line (tyro; every field is a ``--flag``)."""
+    return tyro.cli(Args, args=argv, description=__doc__.splitlines()[0])
 
 
 def k0_of(args: Args) -> Optional[List[float]]:
@@ -127,8 +146,6 @@ def k0_of(args: Args) -> Optional[List[float]]:
     if args.k0 == "paper":
         return None
     if args.k0 == "tuned":
-        from ddmr_env.baselines import tuned_gains
-
         return list(tuned_gains(args.inner_controller))
     try:
         k = [float(x) for x in args.k0.split(",")]
@@ -155,24 +172,31 @@ def env_kwargs(args: Args) -> dict:
 
 
 def make_vec_env(args: Args, seed: int):
-    from ddmr_env.sb3 import DDMRVecEnv
-    from stable_baselines3.common.vec_env import VecMonitor
-
-    steps = int(round(args.episode_seconds / args.control_period))
-    venv = DDMRVecEnv(
-        args.num_envs, max_episode_steps=steps, num_threads=args.num_threads, scenario=args.scenario, **env_kwargs(args)
-    )
+    # (max_episode_steps left at None: whole episodes, episode_seconds / control_period steps)
+    venv = DDMRVecEnv(args.num_envs, num_threads=args.num_threads, scenario=args.scenario, **env_kwargs(args))
     venv.seed(seed)
     return VecMonitor(venv)
 
 
 def make_eval_env(args: Args):
-    from ddmr_env.suites import SuiteEnv
-    from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor
-
     # Wrapped like the training env (VecMonitor, then VecNormalize) so that SB3 can sync
     # the normalisation statistics into it.
     return VecMonitor(DummyVecEnv([lambda: SuiteEnv("validation", **env_kwargs(args))]))
+
+
+class SaveNormalizationOnBest(BaseCallback):
+    """Saves the VecNormalize statistics next to EvalCallback's best model, so the best
+    model can be used without the run's last statistics."""
+
+    def __init__(self, run_dir: str) -> None:
+        super().__init__()
+        self.run_dir = run_dir
+
+    def _on_step(self) -> bool:
+        vn = self.model.get_vec_normalize_env()
+        if vn is not None:
+            vn.save(os.path.join(self.run_dir, "best", "vecnormalize.pkl"))
+        return True
 
 
 def last_checkpoint(run_dir: str):
@@ -224,28 +248,8 @@ def main(argv=None) -> str:
         )
         args = Args(**saved)
 
-    import torch
-    import ddmr_env  # noqa: F401
-    from ddmr_env.suites import load_suite
-    from stable_baselines3 import PPO, SAC, TD3
-    from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback, EvalCallback
-
-    class SaveNormalizationOnBest(BaseCallback):
-        """Saves the VecNormalize statistics next to EvalCallback's best model, so the
-        best model can be used without the run's last statistics."""
-
-        def _on_step(self) -> bool:
-            vn = self.model.get_vec_normalize_env()
-            if vn is not None:
-                vn.save(os.path.join(run_dir, "best", "vecnormalize.pkl"))
-            return True
-
-    from stable_baselines3.common.utils import set_random_seed
-    from stable_baselines3.common.vec_env import VecNormalize
-
-    algos = {"ppo": PPO, "sac": SAC, "td3": TD3}
-    if args.algo not in algos:
-        raise SystemExit(f"--algo {args.algo!r}: choose one of {list(algos)}")
+    if args.algo not in ALGOS:
+        raise SystemExit(f"--algo {args.algo!r}: choose one of {list(ALGOS)}")
     torch.set_num_threads(args.torch_threads)
     set_random_seed(args.seed)
 
@@ -272,7 +276,7 @@ def main(argv=None) -> str:
     # replay the scenario sequence of the run's start.
     venv = make_vec_env(args, args.seed + (resume_from[3] if resume_from else 0))
     eval_env = make_eval_env(args) if args.eval_freq > 0 else None
-    Algo = algos[args.algo]
+    Algo = ALGOS[args.algo]
     if args.resume:
         model_path, vn_path, rb_path, steps = resume_from
         if args.normalize:
@@ -333,7 +337,7 @@ def main(argv=None) -> str:
             best_model_save_path=os.path.join(run_dir, "best"),
             log_path=os.path.join(run_dir, "eval"),
             deterministic=True,
-            callback_on_new_best=SaveNormalizationOnBest(),
+            callback_on_new_best=SaveNormalizationOnBest(run_dir),
         )
         if resume_from is not None:
             restore_eval_history(eval_cb, run_dir, resume_from[3])
@@ -359,8 +363,6 @@ def main(argv=None) -> str:
 def export(run_dir: str, dest: str, argv) -> None:
     """Copies the best validation model (or the final one without evaluation) with its
     normalisation statistics and config into `dest`."""
-    import shutil
-
     os.makedirs(dest, exist_ok=True)
     best = os.path.join(run_dir, "best", "best_model.zip")
     src_model = best if os.path.exists(best) else os.path.join(run_dir, "model.zip")
