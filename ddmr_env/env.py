@@ -59,7 +59,7 @@ def _number(value: Any) -> Any:
     crosses as JSON; anything else unchanged, for the Rust validator to reject by name."""
     try:
         return float(value)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         return value
 
 

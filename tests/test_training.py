@@ -188,7 +188,7 @@ def resumed_run(first_run, tmp_path_factory):
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(PPO, "load", classmethod(recording_load))
         mp.setattr(VecNormalize, "load", staticmethod(recording_vn_load))
-        mp.setattr(sb3_callbacks, "EvalCallback", RecordingEvalCallback)
+        mp.setattr(train, "EvalCallback", RecordingEvalCallback)  # train.py's own (module-level) import
         run_dir = train.main(
             [
                 "--resume",
