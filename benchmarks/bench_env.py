@@ -21,6 +21,14 @@ targets (PASS/MISS) next to the measured values:
   5. ``gymnasium.make_vec(..., vectorization_mode="sync")`` at N = 16.
   6. SB3 PPO frames/s with DDMRVecEnv(8), DummyVecEnv of 8 gym.make envs and a
      zero-cost env with the same spaces, same hyperparameters for all.
+  7. issue 11: ns per physics step per robot of the native batch
+     (``DDMRFaultVectorEnv(N, num_threads=1|2, full_info=False, scenario="paper",
+     gain_source="fixed")``) and of a JAX vmap + lax.scan of the same loop
+     (benchmarks/jax_loop.py, float64, per-robot scenario values) at N = 1, 64, 1024, 4096,
+     JAX on one core (``taskset -c 0``, one XLA device, one intra-op thread) and on two
+     (``taskset -c 0,1``), each in its own subprocess, compile excluded, blocks interleaved
+     with the native ones; the issue's targets as PASS/MISS. Skipped (rows say so) without
+     JAX; ``--no-jax`` skips it too, ``--only-jax`` runs only this section.
 
 Usage (from the repository root):
     .venv/bin/python benchmarks/bench_env.py            # full run, ~2-6 min on 2 cores
@@ -78,6 +86,12 @@ T_OVERHEAD_US = 2.0
 T_SCALING = 1.7
 T_KERNEL_FRAC = 0.90
 T_PPO_FRAC = 0.90
+# issue 11 (the batch kernel against JAX): at N >= 1024 on one thread
+T_BATCH_NS = 50.0  # ns per physics step per robot, at most
+T_VS_JAX = 2.0  # JAX one core / native one thread, at least
+T_BATCH_SCALING = 1.9  # two threads / one, at least
+JAX_SIZES = (1, 64, 1024, 4096)
+JAX_SIZES_QUICK = (1024,)  # each size is one more XLA compile per worker (5-10 s)
 
 
 # ----------------------------------------------------------------------------------
@@ -426,6 +440,243 @@ def bench_ppo(total_timesteps: int, repeats: int, torch_threads: int) -> dict:
 
 
 # ----------------------------------------------------------------------------------
+# 7. native batch vs JAX (issue 11)
+# ----------------------------------------------------------------------------------
+# One JAX worker per core budget. "1 core": pinned to CPU 0, one XLA host device, no
+# multi-threaded Eigen, one intra-op thread. "2 cores": pinned to CPUs 0-1, XLA's defaults
+# (one device, its own intra-op thread pool). Each worker reports the CPU seconds it used
+# per wall second of a timed block: the check that the pinning limits it.
+JAX_BUDGETS = {
+    1: (
+        "0",
+        "--xla_force_host_platform_device_count=1 --xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1",
+    ),
+    2: ("0,1", "--xla_force_host_platform_device_count=1"),
+}
+
+
+def jax_available() -> bool:
+    import importlib.util
+
+    return importlib.util.find_spec("jax") is not None
+
+
+class JaxWorker:
+    """benchmarks/jax_loop.py --worker in a subprocess pinned with taskset: compiles one
+    rollout per N at start (not timed), then times blocks on request."""
+
+    def __init__(self, cores: int, sizes):
+        import subprocess
+
+        cpus, flags = JAX_BUDGETS[cores]
+        env = dict(os.environ, XLA_FLAGS=flags, PYTHONUNBUFFERED="1")
+        env.pop("JAX_PLATFORMS", None)
+        cmd = [sys.executable, str(HERE / "jax_loop.py"), "--worker", "--sizes", *map(str, sizes)]
+        self.cores, self.cpus = cores, cpus
+        self.cmd = ["taskset", "-c", cpus, *cmd]
+        self.proc = subprocess.Popen(self.cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, env=env)
+        self.ready: dict = {}
+        self.calls: dict = {}
+
+    def wait_ready(self) -> None:
+        self.ready = self._read()
+
+    def _read(self) -> dict:
+        line = self.proc.stdout.readline()
+        if not line:
+            raise RuntimeError(f"JAX worker {self.cmd} exited (rc {self.proc.wait()})")
+        return json.loads(line)
+
+    def ask(self, n: int, calls: int) -> dict:
+        self.proc.stdin.write(f"{n} {calls}\n")
+        self.proc.stdin.flush()
+        return self._read()
+
+    def calibrate(self, n: int, target_s: float) -> None:
+        self.ask(n, 1)  # warm (caches, allocator) after the compile
+        s_per_call = self.ask(n, 0)["s_per_call"]
+        self.calls[n] = max(1, int(round(target_s / s_per_call)))
+
+    def block(self, n: int) -> dict:
+        return self.ask(n, self.calls[n])
+
+    def close(self) -> None:
+        try:
+            self.proc.stdin.write("quit\n")
+            self.proc.stdin.close()
+        except OSError:
+            pass
+        self.proc.wait(timeout=30)
+
+
+def native_block_fn(n: int, threads: int):
+    """A step function (one vector step = 50 physics steps of n robots) of the native batch
+    on the paper scenario with fixed gains K0: the loop jax_loop.py implements."""
+    venv = ddmr_env.DDMRFaultVectorEnv(n, num_threads=threads, full_info=False, scenario="paper", gain_source="fixed")
+    venv.reset(seed=0)
+    actions = np.zeros((n, venv.single_action_space.shape[0]), np.float32)
+    step = venv.step
+    return venv, lambda: step(actions)
+
+
+def bench_jax_vs_native(sizes, repeats: int, target_s: float, warmup_s: float) -> dict:
+    """Per N: ns per physics step per robot of the native batch (1, 2 threads) and of the
+    JAX loop (1, 2 cores), in interleaved rounds (order alternating)."""
+    workers = {}
+    if jax_available():
+        log("   starting the JAX workers (compiling; not timed) ...")
+        for c in (1, 2):
+            workers[c] = JaxWorker(c, sizes)  # both compile at once
+        for w in workers.values():
+            w.wait_ready()
+        log(
+            "   JAX "
+            + ", ".join(
+                f"{c} core(s): affinity {w.ready['affinity']}, compile "
+                + "/".join(f"{float(v):.1f}" for v in w.ready["compile_s"].values())
+                + " s"
+                for c, w in workers.items()
+            )
+        )
+    out: dict = {"sizes": list(sizes), "jax": bool(workers), "per_n": {}}
+    if workers:
+        out["jax_ready"] = {c: w.ready for c, w in workers.items()}
+    try:
+        for n in sizes:
+            venvs, fns = [], {}
+            for t in (1, 2):
+                venv, fn = native_block_fn(n, t)
+                venvs.append(venv)
+                fns[f"native{t}"] = fn
+            # calibrate the native blocks like interleaved_rates does
+            calls = {}
+            for name, fn in fns.items():
+                t0, k = time.perf_counter(), 0
+                while True:
+                    fn()
+                    k += 1
+                    el = time.perf_counter() - t0
+                    if el >= warmup_s:
+                        break
+                calls[name] = max(1, int(round(target_s / (el / k))))
+            for w in workers.values():
+                w.calibrate(n, target_s)
+            ns = {k: [] for k in fns}
+            ns.update({f"jax{c}": [] for c in workers})
+            cpu = {f"jax{c}": [] for c in workers}
+            names = list(ns)
+            for rep in range(repeats):
+                for name in names if rep % 2 == 0 else names[::-1]:
+                    if name.startswith("native"):
+                        fn, k = fns[name], calls[name]
+                        t0 = time.perf_counter()
+                        for _ in range(k):
+                            fn()
+                        ns[name].append((time.perf_counter() - t0) * 1e9 / (k * n * PHYS_PER_CONTROL))
+                    else:
+                        r = workers[int(name[3:])].block(n)
+                        ns[name].append(r["ns"])
+                        cpu[name].append(r["cpu_per_wall"])
+            for venv in venvs:
+                venv.close()
+            out["per_n"][n] = {"ns": ns, "cpu": cpu}
+            log(
+                f"   N={n:5d}: "
+                + ", ".join(f"{k} {med(v):,.1f}" for k, v in ns.items())
+                + " ns/robot-step"
+                + ("; JAX CPU/wall " + ", ".join(f"{k} {med(v):.2f}" for k, v in cpu.items()) if cpu else "")
+            )
+    finally:
+        for w in workers.values():
+            w.close()
+    return out
+
+
+def jax_setup_line(jv: dict) -> str:
+    """The table header's description of section 7."""
+    text = (
+        "- Section 7 (issue 11): **native** = `DDMRFaultVectorEnv(N, num_threads=T, full_info=False, "
+        'scenario="paper", gain_source="fixed")`, `step(zeros)` (50 physics steps per robot per call, '
+        "observation, reward and autoreset included; every robot the paper scenario); **JAX** = "
+        "benchmarks/jax_loop.py (the same loop: ASMC, fixed K0, RK4 1 ms, float64, kinematic LOE + "
+        "disturbance, no noise; every robot its own initial pose, fault k_R, k_L and onset, reference and "
+        "disturbance parameters), `jit(lax.scan(vmap(step)))` over blocks of physics steps, state chained "
+        "between calls, compile excluded; ns per physics step per robot = wall / (steps × N); blocks of the "
+        "four variants interleaved per round, medians of the rounds."
+    )
+    if not jv["jax"]:
+        return text + " JAX not installed (`pip install -e .[bench]`): JAX rows not measured."
+    parts = []
+    for c, r in jv["jax_ready"].items():
+        cpus, flags = JAX_BUDGETS[c]
+        parts.append(
+            f"{c} core{'s' if c > 1 else ''}: `taskset -c {cpus}`, XLA_FLAGS=`{flags}` (affinity seen by the "
+            f"worker {r['affinity']}, {r['devices']} device(s); compile "
+            + "/".join(f"{float(v):.1f}" for v in r["compile_s"].values())
+            + f" s for N = {'/'.join(map(str, jv['sizes']))}, not timed)"
+        )
+    ready = next(iter(jv["jax_ready"].values()))
+    text += f" jax {ready['jax']}; " + "; ".join(parts)
+    if "sin_ns" in ready:
+        text += (
+            f". XLA:CPU's float64 `jnp.sin` alone costs {ready['sin_ns']:.1f} ns per element (1 core worker, "
+            f"N = 1024, scan of 1000 steps), `jnp.tanh` {ready['tanh_ns']:.1f} ns: the loop needs at least 14 "
+            "sin/cos per robot-step"
+        )
+    return text + "."
+
+
+def jax_rows(row, jv: dict, quick: bool) -> None:
+    """Section 7's rows and the issue's targets."""
+    per = jv["per_n"]
+
+    def m(n, k):
+        v = per[n]["ns"].get(k)
+        return med(v) if v else float("nan")
+
+    for n in jv["sizes"]:
+        r = per[n]
+        res = f"native T=1 **{m(n, 'native1'):,.1f}**, T=2 {m(n, 'native2'):,.1f}"
+        if jv["jax"]:
+            res += (
+                f"; JAX 1 core **{m(n, 'jax1'):,.1f}**, 2 cores {m(n, 'jax2'):,.1f} ns per physics step per robot; "
+                f"JAX/native (1 core / 1 thread) {med_ratio(r['ns']['jax1'], r['ns']['native1']):.1f}×; JAX "
+                f"CPU s per wall s {med(r['cpu']['jax1']):.2f} (1 core), {med(r['cpu']['jax2']):.2f} (2 cores)"
+            )
+        else:
+            res += " ns per physics step per robot; JAX not measured"
+        row(f"7 N={n}", "native batch (T threads) vs JAX vmap loop (cores), ns per physics step per robot", res)
+    big = [n for n in jv["sizes"] if n >= 1024]
+    if not big:
+        return
+    worst_ns = max(m(n, "native1") for n in big)
+    row(
+        "7 ns",
+        f"… native, 1 thread, N ≥ 1024 (worst of N = {', '.join(map(str, big))})",
+        f"**{worst_ns:,.1f} ns** per physics step per robot",
+        f"≤ {T_BATCH_NS:g} ns",
+        status(worst_ns <= T_BATCH_NS),
+    )
+    if jv["jax"]:
+        vs = min(med_ratio(per[n]["ns"]["jax1"], per[n]["ns"]["native1"]) for n in big)
+        row(
+            "7 jax",
+            "… JAX one core / native one thread, N ≥ 1024 (worst N; per-round ratios)",
+            f"**{vs:.2f}×** (native faster if > 1)",
+            f"≥ {T_VS_JAX:g}×",
+            status(vs >= T_VS_JAX),
+        )
+    sc = min(med_ratio(per[n]["ns"]["native1"], per[n]["ns"]["native2"]) for n in big)
+    row(
+        "7 sc",
+        "… native two threads / one thread, N ≥ 1024 (worst N)",
+        f"**{sc:.2f}×**",
+        f"≥ {T_BATCH_SCALING:g}×",
+        status(sc >= T_BATCH_SCALING),
+    )
+
+
+# ----------------------------------------------------------------------------------
 # main
 # ----------------------------------------------------------------------------------
 def cpu_jiffies():
@@ -470,7 +721,11 @@ def main(argv=None) -> int:
     p.add_argument("--quick", action="store_true", help="shrink every measurement (smoke test, < 60 s)")
     p.add_argument("--out", default=str(HERE / "results.md"), help="Markdown file to write (default: %(default)s)")
     p.add_argument("--torch-threads", type=int, default=1, help="torch.set_num_threads for the PPO rows (default 1)")
+    p.add_argument("--no-jax", action="store_true", help="skip section 7 (native batch vs JAX)")
+    p.add_argument("--only-jax", action="store_true", help="run only section 7 (native batch vs JAX)")
     args = p.parse_args(argv)
+    if args.no_jax and args.only_jax:
+        p.error("--no-jax and --only-jax exclude each other")
     q = args.quick
 
     t_start = time.perf_counter()
@@ -489,59 +744,66 @@ def main(argv=None) -> int:
     SE_EPIS = 12 if q else 90
     V_REPS, V_TARGET, V_WARM = (3, 0.1, 0.08) if q else (5, 0.5, 0.3)
     PPO_STEPS, PPO_REPS = (PPO_KW["n_steps"] * PPO_ENVS, 1) if q else (8 * PPO_KW["n_steps"] * PPO_ENVS, 3)
+    J_REPS, J_TARGET = (3, 0.15) if q else (5, 0.5)
 
-    log("1. Rust kernel ...")
-    kern = bench_rust_kernels(
-        {"fixed": ("fixed", "paper"), "nn": ("nn_tuner", "paper"), "random": ("agent", "random")}, K_EPIS, 2
-    )
-    k_fixed, k_nn, k_rand = kern["fixed"], kern["nn"], kern["random"]
-    log(f"   fixed {k_fixed['median']:.1f} ns, nn {k_nn['median']:.1f} ns, random {k_rand['median']:.1f} ns")
+    if not args.only_jax:
+        log("1. Rust kernel ...")
+        kern = bench_rust_kernels(
+            {"fixed": ("fixed", "paper"), "nn": ("nn_tuner", "paper"), "random": ("agent", "random")}, K_EPIS, 2
+        )
+        k_fixed, k_nn, k_rand = kern["fixed"], kern["nn"], kern["random"]
+        log(f"   fixed {k_fixed['median']:.1f} ns, nn {k_nn['median']:.1f} ns, random {k_rand['median']:.1f} ns")
 
-    log("2. pure Python loop ...")
-    py = bench_pure_python(PY_SECONDS, PY_REPS, PY_RUST)
-    log(f"   {py['median']:.0f} ns/step, Rust {py['rust_ns']:.0f} ns/step, speed-up {py['speedup']:.1f}x")
-    pyn = bench_pure_python(PY_SECONDS, PY_REPS, PY_RUST, numpy_state=True)
-    log(f"   NumPy state: {pyn['median']:.0f} ns/step, speed-up {pyn['speedup']:.1f}x")
+        log("2. pure Python loop ...")
+        py = bench_pure_python(PY_SECONDS, PY_REPS, PY_RUST)
+        log(f"   {py['median']:.0f} ns/step, Rust {py['rust_ns']:.0f} ns/step, speed-up {py['speedup']:.1f}x")
+        pyn = bench_pure_python(PY_SECONDS, PY_REPS, PY_RUST, numpy_state=True)
+        log(f"   NumPy state: {pyn['median']:.0f} ns/step, speed-up {pyn['speedup']:.1f}x")
 
-    log("3. single env ...")
-    se = bench_single_env(SE_EPIS, 2)
-    log(
-        f"   env.step {se['full_us']:.2f} us, core.step {se['core_us']:.2f} us, kernel {se['kern_us']:.2f} us, "
-        f"overhead {se['overhead_us']:.2f} us"
-    )
+        log("3. single env ...")
+        se = bench_single_env(SE_EPIS, 2)
+        log(
+            f"   env.step {se['full_us']:.2f} us, core.step {se['core_us']:.2f} us, kernel {se['kern_us']:.2f} us, "
+            f"overhead {se['overhead_us']:.2f} us"
+        )
 
-    log("4. DDMRFaultVectorEnv ...")
-    vec = {}
-    for n in (1, 16, 256, 4096):
-        vec[n] = bench_vector(
-            n,
-            {"t1": dict(num_threads=1, full_info=False), "t2": dict(num_threads=2, full_info=False)},
+        log("4. DDMRFaultVectorEnv ...")
+        vec = {}
+        for n in (1, 16, 256, 4096):
+            vec[n] = bench_vector(
+                n,
+                {"t1": dict(num_threads=1, full_info=False), "t2": dict(num_threads=2, full_info=False)},
+                V_REPS,
+                V_TARGET,
+                V_WARM,
+            )
+            log(
+                f"   N={n:5d}: T=1 {med(vec[n]['t1']):,.0f}, T=2 {med(vec[n]['t2']):,.0f}, "
+                f"kernel {med(vec[n]['kernel']):,.0f} env-steps/s"
+            )
+        vec_fi = bench_vector(
+            256,
+            {f"{fi}{t}": dict(num_threads=t, full_info=fi == "fi") for t in (1, 2) for fi in ("no", "fi")},
             V_REPS,
             V_TARGET,
             V_WARM,
         )
+        log("   N=256 full_info: " + ", ".join(f"{k} {med(v):,.0f}" for k, v in vec_fi.items()))
+
+        log("5. SyncVectorEnv ...")
+        sync16 = bench_sync_vs_native(16, V_REPS, V_TARGET, V_WARM)
         log(
-            f"   N={n:5d}: T=1 {med(vec[n]['t1']):,.0f}, T=2 {med(vec[n]['t2']):,.0f}, "
-            f"kernel {med(vec[n]['kernel']):,.0f} env-steps/s"
+            f"   N=16: sync {med(sync16['sync']):,.0f}, native T=1 {med(sync16['t1']):,.0f}, "
+            f"T=2 {med(sync16['t2']):,.0f} env-steps/s"
         )
-    vec_fi = bench_vector(
-        256,
-        {f"{fi}{t}": dict(num_threads=t, full_info=fi == "fi") for t in (1, 2) for fi in ("no", "fi")},
-        V_REPS,
-        V_TARGET,
-        V_WARM,
-    )
-    log("   N=256 full_info: " + ", ".join(f"{k} {med(v):,.0f}" for k, v in vec_fi.items()))
 
-    log("5. SyncVectorEnv ...")
-    sync16 = bench_sync_vs_native(16, V_REPS, V_TARGET, V_WARM)
-    log(
-        f"   N=16: sync {med(sync16['sync']):,.0f}, native T=1 {med(sync16['t1']):,.0f}, "
-        f"T=2 {med(sync16['t2']):,.0f} env-steps/s"
-    )
+        log("6. SB3 PPO ...")
+        ppo = bench_ppo(PPO_STEPS, PPO_REPS, args.torch_threads)
 
-    log("6. SB3 PPO ...")
-    ppo = bench_ppo(PPO_STEPS, PPO_REPS, args.torch_threads)
+    jv = None
+    if not args.no_jax:
+        log("7. native batch vs JAX (issue 11) ...")
+        jv = bench_jax_vs_native(JAX_SIZES_QUICK if q else JAX_SIZES, J_REPS, J_TARGET, V_WARM)
 
     load1 = os.getloadavg()
     cpu1, own1 = cpu_jiffies(), os.times()
@@ -600,17 +862,20 @@ def main(argv=None) -> int:
         "interleaved rounds and their ratios/differences taken per round (median); targets judged on "
         "those medians; minima shown for reference."
     )
-    lines.append(
-        f'- PPO: torch.set_num_threads({args.torch_threads}), `PPO("MlpPolicy", venv, device="cpu", '
-        "seed=0, "
-        + ", ".join(f"{k}={v}" for k, v in PPO_KW.items())
-        + f")` for every row, {PPO_ENVS} envs, timed `learn({PPO_STEPS})` × {PPO_REPS} (fresh model each, "
-        "rows interleaved, after one untimed warm-up rollout each); frames/s = model.num_timesteps / wall."
-    )
-    lines.append(
-        "- Bare kernel rate per thread = 1 / (50 × ns per physics step): `Sim.run_episode` on the `random` "
-        "scenario, timed in blocks interleaved with each vector env's blocks (one thread)."
-    )
+    if not args.only_jax:
+        lines.append(
+            f'- PPO: torch.set_num_threads({args.torch_threads}), `PPO("MlpPolicy", venv, device="cpu", '
+            "seed=0, "
+            + ", ".join(f"{k}={v}" for k, v in PPO_KW.items())
+            + f")` for every row, {PPO_ENVS} envs, timed `learn({PPO_STEPS})` × {PPO_REPS} (fresh model each, "
+            "rows interleaved, after one untimed warm-up rollout each); frames/s = model.num_timesteps / wall."
+        )
+        lines.append(
+            "- Bare kernel rate per thread = 1 / (50 × ns per physics step): `Sim.run_episode` on the `random` "
+            "scenario, timed in blocks interleaved with each vector env's blocks (one thread)."
+        )
+    if jv is not None:
+        lines.append(jax_setup_line(jv))
     lines.append("")
     lines.append("| # | Measurement | Result | Target | Status |")
     lines.append("|---|---|---|---|---|")
@@ -618,139 +883,142 @@ def main(argv=None) -> int:
     def row(num, what, result, target="", st=""):
         lines.append(f"| {num} | {what} | {result} | {target} | {st} |")
 
-    row(
-        "1a",
-        f'Rust loop, ASMC, fixed gains K0, 1 ms RK4, paper scenario (`Sim(cfg, "paper")` + reset + '
-        f"`run_episode([0,0,0])`, {K_EPIS} × 20 s episodes)",
-        f"**{k_fixed['median']:.1f} ns/step** median (min {k_fixed['min']:.1f}); "
-        f"{sig(1e9 / k_fixed['median'])} physics steps/s",
-        f"≤ {T_NS_PER_STEP:g} ns/step",
-        status(k_fixed["median"] <= T_NS_PER_STEP),
-    )
-    row(
-        "1b",
-        "… same, gain_source=nn_tuner",
-        f"**{k_nn['median']:.1f} ns/step** median (min {k_nn['min']:.1f}); "
-        f"{med_ratio(k_nn['ns'], k_fixed['ns']):.2f}× row 1a",
-    )
-    row(
-        "1c",
-        "… ASMC, agent gains a = 0, `random` scenario (different draw each episode; the vector env's kernel)",
-        f"{k_rand['median']:.1f} ns/step median (min {k_rand['min']:.1f}); "
-        f"{med_ratio(k_rand['ns'], k_fixed['ns']):.2f}× row 1a"
-        + (f"; {k_rand['diverged']} of {k_rand['episodes']} episodes diverged early" if k_rand["diverged"] else ""),
-    )
-    row(
-        "2",
-        f"Pure-Python loop (pure_python_loop.py, ASMC fixed, {py['seconds']:g} s episodes × {py['repeats']}, "
-        f"each paired with {PY_RUST} Rust episodes)",
-        f"{sig(py['sps'])} physics steps/s, {sig(py['median'])} ns/step (min {sig(py['min'])}); Rust alongside "
-        f"{py['rust_ns']:.0f} ns/step; Rust/Python speed-up **{py['speedup']:.0f}×** (min/min {py['speedup_min']:.0f}×)",
-        f"≥ {T_SPEEDUP:g}×",
-        status(py["speedup"] >= T_SPEEDUP),
-    )
-    row(
-        "2b",
-        f"… the same loop with its RK4 state in a NumPy array (a straightforward NumPy implementation; "
-        f"{pyn['seconds']:g} s episodes × {pyn['repeats']})",
-        f"{sig(pyn['sps'])} physics steps/s, {sig(pyn['median'])} ns/step (min {sig(pyn['min'])}); Rust alongside "
-        f"{pyn['rust_ns']:.0f} ns/step; Rust/Python speed-up **{pyn['speedup']:.0f}×** (min/min {pyn['speedup_min']:.0f}×)",
-        f"≥ {T_SPEEDUP:g}×",
-        status(pyn["speedup"] >= T_SPEEDUP),
-    )
-    row(
-        "3a",
-        'Single env `gym.make("DDMRFault-v0", scenario="paper", gain_source="fixed")`, `env.step(float32 zeros)`',
-        f"{sig(1e6 / se['full_us'])} control steps/s ({se['full_us']:.2f} µs/step, min {se['full_us_min']:.2f}); "
-        f"{sig(CONTROL_PERIOD * 1e6 / se['full_us'])} simulated s per wall s",
-    )
-    row(
-        "3b",
-        "… `env.unwrapped.core.step(float64 array)` alone; bare kernel (`run_episode`/400) alongside",
-        f"core.step {se['core_us']:.2f} µs (min {se['core_us_min']:.2f}); kernel {se['kern_us']:.2f} µs per "
-        f"control step (min {se['kern_us_min']:.2f}); binding + obs/reward/info dict = "
-        f"{se['binding_us']:.2f} µs (min−min {se['binding_us_minpair']:.2f})",
-    )
-    row(
-        "3c",
-        f"… Python overhead of one gym.make step = 3a − 3b (per interleaved 400-step episode, median of {se['pairs']})",
-        f"**{se['overhead_us']:.2f} µs** (min−min {se['overhead_us_minpair']:.2f}); whole env.step − kernel = "
-        f"{se['total_us']:.2f} µs",
-        f"≤ {T_OVERHEAD_US:g} µs",
-        status(se["overhead_us"] <= T_OVERHEAD_US),
-    )
-    for n in (1, 16, 256, 4096):
-        res = (
-            f"T=1: {sig(rate(n, 1))} env-steps/s ({eff(n, 1) * 100:.0f} % of kernel); "
-            f"T=2: {sig(rate(n, 2))} ({eff(n, 2) * 100:.0f} % of kernel per thread); "
-            f"2-vs-1 **{scal(n):.2f}×**; kernel alongside {sig(med(vec[n]['kernel']))}/s per thread"
+    if not args.only_jax:
+        row(
+            "1a",
+            f'Rust loop, ASMC, fixed gains K0, 1 ms RK4, paper scenario (`Sim(cfg, "paper")` + reset + '
+            f"`run_episode([0,0,0])`, {K_EPIS} × 20 s episodes)",
+            f"**{k_fixed['median']:.1f} ns/step** median (min {k_fixed['min']:.1f}); "
+            f"{sig(1e9 / k_fixed['median'])} physics steps/s",
+            f"≤ {T_NS_PER_STEP:g} ns/step",
+            status(k_fixed["median"] <= T_NS_PER_STEP),
         )
-        row(f"4 N={n}", f'`DDMRFaultVectorEnv({n}, num_threads=T, full_info=False, scenario="random")`', res)
-    row(
-        "4 sc",
-        "… N = 4096: 2-thread scaling",
-        f"**{scal(4096):.2f}×**",
-        f"≥ {T_SCALING:g}×",
-        status(scal(4096) >= T_SCALING),
-    )
-    e1, e2 = eff(4096, 1), eff(4096, 2)
-    row(
-        "4 eff",
-        "… N = 4096: per-thread rate / bare kernel rate (T=1 and T=2; both must pass)",
-        f"**{e1 * 100:.0f} %** (T=1), **{e2 * 100:.0f} %** (T=2)",
-        f"≥ {T_KERNEL_FRAC * 100:.0f} %",
-        status(min(e1, e2) >= T_KERNEL_FRAC),
-    )
-    parts = []
-    for t in (1, 2):
-        fi, no = vec_fi[f"fi{t}"], vec_fi[f"no{t}"]
-        cost_us = (1 / med(fi) - 1 / med(no)) * 1e6 * 256
-        parts.append(
-            f"T={t}: {sig(med(fi))} env-steps/s vs {sig(med(no))} without = "
-            f"{med_ratio(fi, no):.2f}× ({cost_us:+.0f} µs per 256-env step)"
+        row(
+            "1b",
+            "… same, gain_source=nn_tuner",
+            f"**{k_nn['median']:.1f} ns/step** median (min {k_nn['min']:.1f}); "
+            f"{med_ratio(k_nn['ns'], k_fixed['ns']):.2f}× row 1a",
         )
-    row(
-        "4 info",
-        "… N = 256 with full_info=True (batched info dict every step), interleaved with full_info=False",
-        "; ".join(parts),
-    )
-    s16 = med(sync16["sync"])
-    row(
-        "5",
-        '`gym.make_vec("DDMRFault-v0", num_envs=16, vectorization_mode="sync")` (scenario random)',
-        f"{sig(s16)} env-steps/s; DDMRFaultVectorEnv(16) alongside: {sig(med(sync16['t1']))} (T=1, "
-        f"{med_ratio(sync16['t1'], sync16['sync']):.2f}× sync), {sig(med(sync16['t2']))} (T=2, "
-        f"{med_ratio(sync16['t2'], sync16['sync']):.2f}× sync)",
-    )
-    z = ppo["zero"]
-    row(
-        "6a",
-        f"SB3 PPO, zero-cost env (same Box spaces, zeros, 400-step episodes), DummyVecEnv of {PPO_ENVS}",
-        f"{sig(z)} frames/s",
-    )
-    row(
-        "6b",
-        f'SB3 PPO, DummyVecEnv of {PPO_ENVS} `gym.make("DDMRFault-v0")`',
-        f"{sig(ppo['dummy'])} frames/s ({ppo['ratio_median']['dummy'] * 100:.0f} % of zero-cost)",
-    )
-    row(
-        "6c",
-        f"SB3 PPO, `DDMRVecEnv({PPO_ENVS}, num_threads=0)` (all cores: the pool's threads sleep "
-        "during inference and pay a wake-up each step)",
-        f"{sig(ppo['ddmr_t0'])} frames/s ({ppo['ratio_median']['ddmr_t0'] * 100:.0f} % of zero-cost)",
-    )
-    pr = ppo["ratio_median"]["ddmr"]
-    per_rep = ", ".join(f"{x * 100:.0f}" for x in ppo["ratios"]["ddmr"])
-    krate = med(vec[16]["kernel"] + vec[256]["kernel"])
-    row(
-        "6d",
-        f"SB3 PPO, `DDMRVecEnv({PPO_ENVS})` (default num_threads=1: serial on the calling thread) / zero-cost",
-        f"{sig(ppo['ddmr'])} frames/s = **{pr * 100:.0f} %** of zero-cost (per repeat: {per_rep} %); "
-        f"{med_ratio(ppo['fps']['ddmr'], ppo['fps']['dummy']):.2f}× DummyVecEnv; ceiling if the env cost only "
-        f"the bare kernel (row 4) on 1 / 2 threads: {100 / (1 + z / krate):.0f} / {100 / (1 + z / (2 * krate)):.0f} %",
-        f"≥ {T_PPO_FRAC * 100:.0f} %",
-        status(pr >= T_PPO_FRAC),
-    )
+        row(
+            "1c",
+            "… ASMC, agent gains a = 0, `random` scenario (different draw each episode; the vector env's kernel)",
+            f"{k_rand['median']:.1f} ns/step median (min {k_rand['min']:.1f}); "
+            f"{med_ratio(k_rand['ns'], k_fixed['ns']):.2f}× row 1a"
+            + (f"; {k_rand['diverged']} of {k_rand['episodes']} episodes diverged early" if k_rand["diverged"] else ""),
+        )
+        row(
+            "2",
+            f"Pure-Python loop (pure_python_loop.py, ASMC fixed, {py['seconds']:g} s episodes × {py['repeats']}, "
+            f"each paired with {PY_RUST} Rust episodes)",
+            f"{sig(py['sps'])} physics steps/s, {sig(py['median'])} ns/step (min {sig(py['min'])}); Rust alongside "
+            f"{py['rust_ns']:.0f} ns/step; Rust/Python speed-up **{py['speedup']:.0f}×** (min/min {py['speedup_min']:.0f}×)",
+            f"≥ {T_SPEEDUP:g}×",
+            status(py["speedup"] >= T_SPEEDUP),
+        )
+        row(
+            "2b",
+            f"… the same loop with its RK4 state in a NumPy array (a straightforward NumPy implementation; "
+            f"{pyn['seconds']:g} s episodes × {pyn['repeats']})",
+            f"{sig(pyn['sps'])} physics steps/s, {sig(pyn['median'])} ns/step (min {sig(pyn['min'])}); Rust alongside "
+            f"{pyn['rust_ns']:.0f} ns/step; Rust/Python speed-up **{pyn['speedup']:.0f}×** (min/min {pyn['speedup_min']:.0f}×)",
+            f"≥ {T_SPEEDUP:g}×",
+            status(pyn["speedup"] >= T_SPEEDUP),
+        )
+        row(
+            "3a",
+            'Single env `gym.make("DDMRFault-v0", scenario="paper", gain_source="fixed")`, `env.step(float32 zeros)`',
+            f"{sig(1e6 / se['full_us'])} control steps/s ({se['full_us']:.2f} µs/step, min {se['full_us_min']:.2f}); "
+            f"{sig(CONTROL_PERIOD * 1e6 / se['full_us'])} simulated s per wall s",
+        )
+        row(
+            "3b",
+            "… `env.unwrapped.core.step(float64 array)` alone; bare kernel (`run_episode`/400) alongside",
+            f"core.step {se['core_us']:.2f} µs (min {se['core_us_min']:.2f}); kernel {se['kern_us']:.2f} µs per "
+            f"control step (min {se['kern_us_min']:.2f}); binding + obs/reward/info dict = "
+            f"{se['binding_us']:.2f} µs (min−min {se['binding_us_minpair']:.2f})",
+        )
+        row(
+            "3c",
+            f"… Python overhead of one gym.make step = 3a − 3b (per interleaved 400-step episode, median of {se['pairs']})",
+            f"**{se['overhead_us']:.2f} µs** (min−min {se['overhead_us_minpair']:.2f}); whole env.step − kernel = "
+            f"{se['total_us']:.2f} µs",
+            f"≤ {T_OVERHEAD_US:g} µs",
+            status(se["overhead_us"] <= T_OVERHEAD_US),
+        )
+        for n in (1, 16, 256, 4096):
+            res = (
+                f"T=1: {sig(rate(n, 1))} env-steps/s ({eff(n, 1) * 100:.0f} % of kernel); "
+                f"T=2: {sig(rate(n, 2))} ({eff(n, 2) * 100:.0f} % of kernel per thread); "
+                f"2-vs-1 **{scal(n):.2f}×**; kernel alongside {sig(med(vec[n]['kernel']))}/s per thread"
+            )
+            row(f"4 N={n}", f'`DDMRFaultVectorEnv({n}, num_threads=T, full_info=False, scenario="random")`', res)
+        row(
+            "4 sc",
+            "… N = 4096: 2-thread scaling",
+            f"**{scal(4096):.2f}×**",
+            f"≥ {T_SCALING:g}×",
+            status(scal(4096) >= T_SCALING),
+        )
+        e1, e2 = eff(4096, 1), eff(4096, 2)
+        row(
+            "4 eff",
+            "… N = 4096: per-thread rate / bare kernel rate (T=1 and T=2; both must pass)",
+            f"**{e1 * 100:.0f} %** (T=1), **{e2 * 100:.0f} %** (T=2)",
+            f"≥ {T_KERNEL_FRAC * 100:.0f} %",
+            status(min(e1, e2) >= T_KERNEL_FRAC),
+        )
+        parts = []
+        for t in (1, 2):
+            fi, no = vec_fi[f"fi{t}"], vec_fi[f"no{t}"]
+            cost_us = (1 / med(fi) - 1 / med(no)) * 1e6 * 256
+            parts.append(
+                f"T={t}: {sig(med(fi))} env-steps/s vs {sig(med(no))} without = "
+                f"{med_ratio(fi, no):.2f}× ({cost_us:+.0f} µs per 256-env step)"
+            )
+        row(
+            "4 info",
+            "… N = 256 with full_info=True (batched info dict every step), interleaved with full_info=False",
+            "; ".join(parts),
+        )
+        s16 = med(sync16["sync"])
+        row(
+            "5",
+            '`gym.make_vec("DDMRFault-v0", num_envs=16, vectorization_mode="sync")` (scenario random)',
+            f"{sig(s16)} env-steps/s; DDMRFaultVectorEnv(16) alongside: {sig(med(sync16['t1']))} (T=1, "
+            f"{med_ratio(sync16['t1'], sync16['sync']):.2f}× sync), {sig(med(sync16['t2']))} (T=2, "
+            f"{med_ratio(sync16['t2'], sync16['sync']):.2f}× sync)",
+        )
+        z = ppo["zero"]
+        row(
+            "6a",
+            f"SB3 PPO, zero-cost env (same Box spaces, zeros, 400-step episodes), DummyVecEnv of {PPO_ENVS}",
+            f"{sig(z)} frames/s",
+        )
+        row(
+            "6b",
+            f'SB3 PPO, DummyVecEnv of {PPO_ENVS} `gym.make("DDMRFault-v0")`',
+            f"{sig(ppo['dummy'])} frames/s ({ppo['ratio_median']['dummy'] * 100:.0f} % of zero-cost)",
+        )
+        row(
+            "6c",
+            f"SB3 PPO, `DDMRVecEnv({PPO_ENVS}, num_threads=0)` (all cores: the pool's threads sleep "
+            "during inference and pay a wake-up each step)",
+            f"{sig(ppo['ddmr_t0'])} frames/s ({ppo['ratio_median']['ddmr_t0'] * 100:.0f} % of zero-cost)",
+        )
+        pr = ppo["ratio_median"]["ddmr"]
+        per_rep = ", ".join(f"{x * 100:.0f}" for x in ppo["ratios"]["ddmr"])
+        krate = med(vec[16]["kernel"] + vec[256]["kernel"])
+        row(
+            "6d",
+            f"SB3 PPO, `DDMRVecEnv({PPO_ENVS})` (default num_threads=1: serial on the calling thread) / zero-cost",
+            f"{sig(ppo['ddmr'])} frames/s = **{pr * 100:.0f} %** of zero-cost (per repeat: {per_rep} %); "
+            f"{med_ratio(ppo['fps']['ddmr'], ppo['fps']['dummy']):.2f}× DummyVecEnv; ceiling if the env cost only "
+            f"the bare kernel (row 4) on 1 / 2 threads: {100 / (1 + z / krate):.0f} / {100 / (1 + z / (2 * krate)):.0f} %",
+            f"≥ {T_PPO_FRAC * 100:.0f} %",
+            status(pr >= T_PPO_FRAC),
+        )
+    if jv is not None:
+        jax_rows(row, jv, q)
 
     text = "\n".join(lines) + "\n"
     print(text)

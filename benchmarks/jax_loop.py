@@ -417,9 +417,25 @@ def steps_for(n: int) -> int:
     return int(min(2000, max(200, 400_000 // n)))
 
 
+def elementwise_ns(fn, n: int = 1024, steps: int = 1000) -> float:
+    """ns per element of one XLA elementwise op (``lax.scan`` of `fn` over an (n,) float64
+    array), compile excluded: what the loop's trigonometry costs on this backend."""
+    f = jax.jit(lambda y: lax.scan(lambda c, _: (fn(c), None), y, None, length=steps)[0])
+    y = f(jnp.linspace(0.1, 1.0, n)).block_until_ready()
+    t = time.perf_counter()
+    for _ in range(3):
+        y = f(y).block_until_ready()
+    return (time.perf_counter() - t) * 1e9 / (3 * steps * n)
+
+
 def worker(sizes, seed: int) -> None:
     """bench_env.py's subprocess: compile one Timer per N, print a ready line, then answer
-    requests "N calls" (one per stdin line) with a JSON line {ns, cpu_per_wall}."""
+    requests "N calls" (one per stdin line) with a JSON line {ns, cpu_per_wall}. Compiled
+    executables are kept in JAX's persistent cache under target/ (a rerun skips most of
+    the 5-10 s compile per N; the timed blocks never include it)."""
+    cache = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "target", "jax-cache")
+    jax.config.update("jax_compilation_cache_dir", os.path.normpath(cache))
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
     timers = {n: Timer(n, steps_for(n), seed) for n in sizes}
     try:
         affinity = sorted(os.sched_getaffinity(0))
@@ -433,6 +449,8 @@ def worker(sizes, seed: int) -> None:
         "xla_flags": os.environ.get("XLA_FLAGS", ""),
         "compile_s": {n: t.compile_s for n, t in timers.items()},
         "steps": {n: t.steps for n, t in timers.items()},
+        "sin_ns": elementwise_ns(lambda y: jnp.sin(y) + 0.5),
+        "tanh_ns": elementwise_ns(lambda y: jnp.tanh(y) + 0.5),
     }
     print(json.dumps(ready), flush=True)
     for line in sys.stdin:
