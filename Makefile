@@ -78,8 +78,13 @@ docs: EXTRAS := docs
 docs: build
 	$(VENV)/bin/mkdocs build --strict
 
+# The Rust core alone on criterion (benches/episode.rs: single-Sim episodes, a 1024-env
+# Batch on one thread); BENCH_ARGS="--quick" for a fast estimate. The Python-side tables:
+# benchmarks/bench_env.py (section 7: native batch vs JAX, needs the `bench` extra) and
+# benchmarks/scaling.py.
+BENCH_ARGS ?=
 bench:
-	cargo bench --bench episode
+	cargo bench --bench episode -- $(BENCH_ARGS)
 
 train: build
 	$(PY) training/train.py $(TRAIN_ARGS) --export training/models/ppo_gains

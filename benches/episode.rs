@@ -1,15 +1,22 @@
-//! Plain-timing bench of one full 20 s paper episode (1 ms RK4, 20 000 physics steps).
+//! Criterion benches of the Rust core alone: whole 20 s paper episodes of one `Sim`
+//! (1 ms RK4, 20 000 physics steps, reset included) under each inner controller and
+//! drive, and a `Batch` of 1024 envs stepping control steps on one thread.
 //!
 //! ```text
-//! cargo bench --bench episode [-- --reps N --warmup N]
+//! cargo bench --bench episode                      # criterion's defaults
+//! cargo bench --bench episode -- --quick           # a fast estimate (seconds)
+//! cargo bench --bench episode -- batch             # one group by name
 //! ```
 //!
-//! Each repetition times `reset` + the whole episode on an already constructed `Sim`.
-//! No external harness: std::time::Instant and std::hint::black_box.
+//! The throughput is reported per physics step (`Throughput::Elements`): criterion prints
+//! physics steps per second; ns per physics step (per robot) is its reciprocal.
 
 use std::hint::black_box;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
+use criterion::{criterion_group, criterion_main, Criterion, Throughput};
+
+use ddmr::batch::{AutoresetMode, Batch, BatchOut};
 use ddmr::{ActionMode, GainSource, InnerController, Scenario, ScenarioSource, Sim, SimConfig};
 
 /// How a case drives its episode.
@@ -74,7 +81,7 @@ fn cases() -> Vec<Case> {
     ]
 }
 
-/// One timed episode; returns the simulated duration (checked by the caller).
+/// One episode (reset included); returns the simulated duration.
 #[inline(never)]
 fn episode(sim: &mut Sim, source: &ScenarioSource, drive: Drive, obs: &mut [f32]) -> f64 {
     sim.reset(black_box(0), source, None).expect("reset");
@@ -100,69 +107,94 @@ fn episode(sim: &mut Sim, source: &ScenarioSource, drive: Drive, obs: &mut [f32]
     }
 }
 
-fn arg(name: &str, default: usize) -> usize {
-    // `cargo bench` passes `--bench` (and maybe a filter); ignore everything else.
-    let args: Vec<String> = std::env::args().collect();
-    args.iter()
-        .position(|a| a == name)
-        .and_then(|i| args.get(i + 1))
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(default)
-}
-
-fn ms(d: Duration) -> f64 {
-    d.as_secs_f64() * 1e3
-}
-
-fn main() {
-    let reps = arg("--reps", 200).max(1);
-    let warmup = arg("--warmup", 20);
+fn single_episodes(c: &mut Criterion) {
     let source = ScenarioSource::Fixed(Scenario::paper());
-    println!(
-        "One 20 s paper episode, RK4 dt = 1 ms (20 000 physics steps), control period 50 ms; \
-         {warmup} warm-up + {reps} timed repetitions each (reset included).\n"
-    );
-    println!(
-        "| case | min [ms] | median [ms] | mean [ms] | max [ms] | ns / physics step (median) | × real time (median) |"
-    );
-    println!("|---|---:|---:|---:|---:|---:|---:|");
+    let mut g = c.benchmark_group("episode");
+    // An episode takes ~5 ms: 10 samples of a few episodes each are plenty.
+    g.sample_size(20).measurement_time(Duration::from_secs(3));
     for case in cases() {
         let mut sim = Sim::new(case.cfg).expect("config");
         let mut obs = vec![0.0f32; sim.observation_dim()];
-        let steps = (case.cfg.episode_seconds / case.cfg.physics_dt).round();
-        for _ in 0..warmup {
-            episode(&mut sim, &source, case.drive, &mut obs);
-        }
-        let mut times = Vec::with_capacity(reps);
-        for _ in 0..reps {
-            let t0 = Instant::now();
-            let dur = episode(&mut sim, &source, case.drive, &mut obs);
-            times.push(t0.elapsed());
-            assert!(
-                (dur - case.cfg.episode_seconds).abs() < 1e-9,
-                "{}: episode ended at {dur} s, not {} s",
-                case.name,
-                case.cfg.episode_seconds
-            );
-        }
-        times.sort();
-        let min = times[0];
-        let max = times[reps - 1];
-        let median = if reps % 2 == 1 {
-            times[reps / 2]
-        } else {
-            (times[reps / 2 - 1] + times[reps / 2]) / 2
-        };
-        let mean = times.iter().sum::<Duration>() / reps as u32;
-        println!(
-            "| {} | {:.3} | {:.3} | {:.3} | {:.3} | {:.0} | {:.0} |",
+        let steps = (case.cfg.episode_seconds / case.cfg.physics_dt).round() as u64;
+        // Every case must run its full episode, or its time per step means nothing.
+        let dur = episode(&mut sim, &source, case.drive, &mut obs);
+        assert!(
+            (dur - case.cfg.episode_seconds).abs() < 1e-9,
+            "{}: episode ended at {dur} s, not {} s",
             case.name,
-            ms(min),
-            ms(median),
-            ms(mean),
-            ms(max),
-            median.as_secs_f64() * 1e9 / steps,
-            case.cfg.episode_seconds / median.as_secs_f64()
+            case.cfg.episode_seconds
         );
+        g.throughput(Throughput::Elements(steps));
+        g.bench_function(case.name, |b| {
+            b.iter(|| episode(&mut sim, &source, case.drive, &mut obs))
+        });
     }
+    g.finish();
 }
+
+/// N envs of the paper scenario (ASMC, fixed gains), stepped `CONTROL_STEPS` control steps
+/// per iteration on the calling thread, autoreset included (an episode is 400 control steps).
+fn batch(c: &mut Criterion) {
+    const N: usize = 1024;
+    const CONTROL_STEPS: usize = 10;
+    let cfg = SimConfig {
+        gain_source: GainSource::Fixed,
+        ..SimConfig::default()
+    };
+    let mut b = Batch::new(
+        cfg,
+        ScenarioSource::Fixed(Scenario::paper()),
+        "paper".into(),
+        N,
+        AutoresetMode::NextStep,
+        None,
+        1,
+    )
+    .expect("batch");
+    let (d, a) = (b.obs_dim(), b.action_dim());
+    let seeds: Vec<u64> = (0..N as u64).collect();
+    let mut obs = vec![0.0f32; N * d];
+    b.reset_all(&seeds, &mut obs, &mut []).expect("reset");
+    let actions = vec![0.0f64; N * a];
+    let mut reward = vec![0.0f64; N];
+    let mut terminated = vec![false; N];
+    let mut truncated = vec![false; N];
+    let mut reset = vec![false; N];
+    let mut final_obs = vec![0.0f32; N * d];
+    let physics_per_control = (cfg.control_period / cfg.physics_dt).round() as u64;
+
+    let mut g = c.benchmark_group("batch");
+    g.sample_size(10).measurement_time(Duration::from_secs(5));
+    g.throughput(Throughput::Elements(
+        N as u64 * CONTROL_STEPS as u64 * physics_per_control,
+    ));
+    g.bench_function(
+        format!("paper ASMC fixed, N = {N}, 1 thread, {CONTROL_STEPS} control steps"),
+        |bench| {
+            bench.iter(|| {
+                for _ in 0..CONTROL_STEPS {
+                    b.step(
+                        black_box(&actions),
+                        &seeds,
+                        BatchOut {
+                            obs: &mut obs,
+                            reward: &mut reward,
+                            terminated: &mut terminated,
+                            truncated: &mut truncated,
+                            reset: &mut reset,
+                            final_obs: &mut final_obs,
+                            info: &mut [],
+                            final_info: &mut [],
+                        },
+                    )
+                    .expect("step");
+                }
+                black_box(reward[0])
+            })
+        },
+    );
+    g.finish();
+}
+
+criterion_group!(benches, single_episodes, batch);
+criterion_main!(benches);
