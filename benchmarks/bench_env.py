@@ -620,7 +620,7 @@ def jax_setup_line(jv: dict) -> str:
     if "sin_ns" in ready:
         text += (
             f". XLA:CPU's float64 `jnp.sin` alone costs {ready['sin_ns']:.1f} ns per element (1 core worker, "
-            f"N = 1024, scan of 1000 steps), `jnp.tanh` {ready['tanh_ns']:.1f} ns: the loop needs at least 14 "
+            f"N = 1024, scan of 1000 steps), `jnp.tanh` {ready['tanh_ns']:.1f} ns: the loop needs at least 16 "
             "sin/cos per robot-step"
         )
     return text + "."
