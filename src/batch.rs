@@ -448,30 +448,31 @@ impl StepCtx {
         let a = dims.a;
         let action = |i: usize| &actions[i * a..(i + 1) * a];
         // Up to three envs waiting per reference kind; a fourth fills the group.
-        let mut waiting = [[0usize; 3]; KERNEL_GROUPS];
+        let mut waiting = [[0usize; GROUP - 1]; KERNEL_GROUPS];
         let mut n_waiting = [0usize; KERNEL_GROUPS];
         for i in 0..slots.len() {
             if self.pending(&mut slots[i], seeds[i], io.env(i, dims))? {
                 continue;
             }
             let g = slots[i].sim.kernel_group();
-            if n_waiting[g] < 3 {
+            if n_waiting[g] < GROUP - 1 {
                 waiting[g][n_waiting[g]] = i;
                 n_waiting[g] += 1;
                 continue;
             }
-            let [i0, i1, i2] = waiting[g];
             n_waiting[g] = 0;
-            self.step_group([i0, i1, i2, i], slots, &action, &mut io, dims)?;
+            let idx: [usize; GROUP] =
+                std::array::from_fn(|k| if k < GROUP - 1 { waiting[g][k] } else { i });
+            self.step_group(idx, slots, &action, &mut io, dims)?;
         }
         // The rest: mixed groups of four, then one by one.
-        let mut rest = [0usize; 4];
+        let mut rest = [0usize; GROUP];
         let mut n_rest = 0;
         for g in 0..KERNEL_GROUPS {
             for &i in &waiting[g][..n_waiting[g]] {
                 rest[n_rest] = i;
                 n_rest += 1;
-                if n_rest == 4 {
+                if n_rest == GROUP {
                     self.step_group(rest, slots, &action, &mut io, dims)?;
                     n_rest = 0;
                 }
@@ -484,22 +485,19 @@ impl StepCtx {
         Ok(())
     }
 
-    /// Steps envs `idx` together in SIMD lanes and writes their outputs.
+    /// Steps envs `idx` together in SIMD lanes ([`Sim::step4`]) and writes their outputs.
     fn step_group<'x>(
         &self,
-        idx: [usize; 4],
+        idx: [usize; GROUP],
         slots: &mut [Slot],
         action: &impl Fn(usize) -> &'x [f64],
         io: &mut ChunkIo<'_>,
         dims: Dims,
     ) -> Result<()> {
-        let [s0, s1, s2, s3] = slots
+        let group = slots
             .get_disjoint_mut(idx)
-            .map_err(|_| DdmrError::argument("idx", "four distinct envs"))?;
-        let r = Sim::step4(
-            [&mut s0.sim, &mut s1.sim, &mut s2.sim, &mut s3.sim],
-            idx.map(action),
-        )?;
+            .map_err(|_| DdmrError::argument("idx", "distinct envs"))?;
+        let r = Sim::step4(group.map(|s| &mut s.sim), idx.map(action))?;
         for (k, &i) in idx.iter().enumerate() {
             let seed = io.seeds[i];
             self.finish(&mut slots[i], r[k], seed, io.env(i, dims))?;
@@ -561,6 +559,10 @@ impl StepCtx {
         Ok(())
     }
 }
+
+/// Robots stepped together by the kernel (one vector of four lanes; eight, in two
+/// vectors, measured no faster).
+const GROUP: usize = 4;
 
 /// Row widths of a step's buffers: action, observation, info (0: no info).
 #[derive(Clone, Copy)]

@@ -120,7 +120,7 @@ pub fn exp<T: Real>(x: T) -> T {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::simd::F64x4;
+    use crate::simd::{F64x4, Lanes};
 
     fn inputs() -> Vec<f64> {
         let mut xs: Vec<f64> = (-200_000..=200_000).map(|i| i as f64 * 1.37e-3).collect();
@@ -173,7 +173,7 @@ mod tests {
     fn lanes_equal_the_scalar_bit_for_bit() {
         let xs = inputs();
         for c in xs.chunks_exact(4) {
-            let v = F64x4([c[0], c[1], c[2], c[3]]);
+            let v = Lanes([c[0], c[1], c[2], c[3]]);
             let (s, co) = sin_cos(v);
             let e = exp(v * F64x4::splat(3e-4));
             for i in 0..4 {

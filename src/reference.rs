@@ -9,7 +9,7 @@ use std::f64::consts::{FRAC_PI_2, PI};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{require_finite, require_positive, DdmrError, Result};
-use crate::simd::{Mask, Real};
+use crate::simd::{Mask, Real, MAX_LANES};
 
 /// The reference at one instant: pose and the feed-forward the controllers use
 /// (`T = f64`), or one per SIMD lane.
@@ -267,8 +267,8 @@ impl<T: Real> RefParams<T> {
             RefKind::Lemniscate => lemniscate::<T, M>(p[0], p[1], p[1] * t + p[2]),
             RefKind::RoundedSquare => {
                 // Line and arc: a branch on the segment, so one lane at a time.
-                let mut pt = [RefPoint::default(); 4];
-                let mut hd = [Heading::default(); 4];
+                let mut pt = [RefPoint::default(); MAX_LANES];
+                let mut hd = [Heading::default(); MAX_LANES];
                 for i in 0..T::LANES {
                     let s = p[2].lane(i) * t.lane(i) + p[3].lane(i);
                     (pt[i], hd[i]) =

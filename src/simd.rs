@@ -14,8 +14,8 @@
 //!   over [`Real`] too, so the lanes and `f64` evaluate the same polynomials. Their
 //!   accuracy against libm is tested there.
 //!
-//! [`F64x4`] is four `f64` in a 32-byte-aligned array with lane-wise operations: in the
-//! batch kernel's AVX2 clone (`multiversion`) the compiler turns them into 256-bit
+//! [`Lanes`] (four or eight `f64`: [`F64x4`], [`F64x8`]) is a 32-byte-aligned array with
+//! lane-wise operations: in the batch kernel's AVX2 clone (`multiversion`) the compiler turns them into 256-bit
 //! instructions, in the baseline clone into pairs of SSE2 ones. (`wide`'s `f64x4` was
 //! tried first: its representation and its sin/cos/exp are fixed when the crate is
 //! compiled, i.e. SSE2 for a portable wheel, whatever the run-time dispatch picks;
@@ -238,36 +238,39 @@ impl Real for f64 {
     }
 }
 
-/// Four `f64` lanes (see the module's documentation).
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+/// `L` `f64` lanes (see the module's documentation).
+#[derive(Debug, Clone, Copy, PartialEq)]
 #[repr(C, align(32))]
-pub struct F64x4(pub [f64; 4]);
+pub struct Lanes<const L: usize>(pub [f64; L]);
 
-/// A mask of [`F64x4`]: each lane all ones (true) or all zeros.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+/// A mask of [`Lanes`]: each lane all ones (true) or all zeros.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[repr(C, align(32))]
-pub struct M64x4(pub [u64; 4]);
+pub struct MaskLanes<const L: usize>(pub [u64; L]);
 
-macro_rules! lanewise {
-    ($f:expr) => {{
-        let f = $f;
-        [f(0), f(1), f(2), f(3)]
-    }};
-}
+/// Four lanes: one AVX2 register.
+pub type F64x4 = Lanes<4>;
+/// The mask of [`F64x4`].
+pub type M64x4 = MaskLanes<4>;
+/// Eight lanes: two AVX2 registers, two independent dependency chains.
+pub type F64x8 = Lanes<8>;
+
+/// The most lanes a [`Real`] holds.
+pub const MAX_LANES: usize = 8;
 
 macro_rules! binop {
     ($Tr:ident, $m:ident, $TrA:ident, $ma:ident, $op:tt) => {
-        impl $Tr for F64x4 {
-            type Output = F64x4;
+        impl<const L: usize> $Tr for Lanes<L> {
+            type Output = Lanes<L>;
             #[inline(always)]
-            fn $m(self, o: F64x4) -> F64x4 {
+            fn $m(self, o: Lanes<L>) -> Lanes<L> {
                 let (a, b) = (self.0, o.0);
-                F64x4(lanewise!(|i: usize| a[i] $op b[i]))
+                Lanes(std::array::from_fn(|i| a[i] $op b[i]))
             }
         }
-        impl $TrA for F64x4 {
+        impl<const L: usize> $TrA for Lanes<L> {
             #[inline(always)]
-            fn $ma(&mut self, o: F64x4) {
+            fn $ma(&mut self, o: Lanes<L>) {
                 *self = *self $op o;
             }
         }
@@ -277,197 +280,192 @@ binop!(Add, add, AddAssign, add_assign, +);
 binop!(Sub, sub, SubAssign, sub_assign, -);
 binop!(Mul, mul, MulAssign, mul_assign, *);
 
-impl Div for F64x4 {
-    type Output = F64x4;
+impl<const L: usize> Div for Lanes<L> {
+    type Output = Lanes<L>;
     #[inline(always)]
-    fn div(self, o: F64x4) -> F64x4 {
+    fn div(self, o: Lanes<L>) -> Lanes<L> {
         let (a, b) = (self.0, o.0);
-        F64x4(lanewise!(|i: usize| a[i] / b[i]))
+        Lanes(std::array::from_fn(|i| a[i] / b[i]))
     }
 }
 
-impl Neg for F64x4 {
-    type Output = F64x4;
+impl<const L: usize> Neg for Lanes<L> {
+    type Output = Lanes<L>;
     #[inline(always)]
-    fn neg(self) -> F64x4 {
-        self.flip_sign(M64x4([u64::MAX; 4]))
+    fn neg(self) -> Lanes<L> {
+        let a = self.bits();
+        Lanes::from_bits(std::array::from_fn(|i| a[i] ^ SIGN))
     }
 }
 
-impl F64x4 {
+/// All ones for true.
+#[inline(always)]
+fn ones(b: bool) -> u64 {
+    if b {
+        u64::MAX
+    } else {
+        0
+    }
+}
+
+impl<const L: usize> Lanes<L> {
     #[inline(always)]
-    fn bits(self) -> [u64; 4] {
+    fn bits(self) -> [u64; L] {
         let a = self.0;
-        lanewise!(|i: usize| a[i].to_bits())
+        std::array::from_fn(|i| a[i].to_bits())
     }
     #[inline(always)]
-    fn from_bits(b: [u64; 4]) -> F64x4 {
-        F64x4(lanewise!(|i: usize| f64::from_bits(b[i])))
+    fn from_bits(b: [u64; L]) -> Lanes<L> {
+        Lanes(std::array::from_fn(|i| f64::from_bits(b[i])))
     }
     #[inline(always)]
-    fn cmp(self, o: F64x4, f: impl Fn(f64, f64) -> bool) -> M64x4 {
+    fn cmp(self, o: Lanes<L>, f: impl Fn(f64, f64) -> bool) -> MaskLanes<L> {
         let (a, b) = (self.0, o.0);
-        M64x4(lanewise!(|i: usize| if f(a[i], b[i]) {
-            u64::MAX
-        } else {
-            0
-        }))
+        MaskLanes(std::array::from_fn(|i| ones(f(a[i], b[i]))))
     }
 }
 
-impl BitAnd for M64x4 {
-    type Output = M64x4;
+impl<const L: usize> BitAnd for MaskLanes<L> {
+    type Output = MaskLanes<L>;
     #[inline(always)]
-    fn bitand(self, o: M64x4) -> M64x4 {
+    fn bitand(self, o: MaskLanes<L>) -> MaskLanes<L> {
         let (a, b) = (self.0, o.0);
-        M64x4(lanewise!(|i: usize| a[i] & b[i]))
+        MaskLanes(std::array::from_fn(|i| a[i] & b[i]))
     }
 }
 
-impl BitOr for M64x4 {
-    type Output = M64x4;
+impl<const L: usize> BitOr for MaskLanes<L> {
+    type Output = MaskLanes<L>;
     #[inline(always)]
-    fn bitor(self, o: M64x4) -> M64x4 {
+    fn bitor(self, o: MaskLanes<L>) -> MaskLanes<L> {
         let (a, b) = (self.0, o.0);
-        M64x4(lanewise!(|i: usize| a[i] | b[i]))
+        MaskLanes(std::array::from_fn(|i| a[i] | b[i]))
     }
 }
 
-impl Not for M64x4 {
-    type Output = M64x4;
+impl<const L: usize> Not for MaskLanes<L> {
+    type Output = MaskLanes<L>;
     #[inline(always)]
-    fn not(self) -> M64x4 {
+    fn not(self) -> MaskLanes<L> {
         let a = self.0;
-        M64x4(lanewise!(|i: usize| !a[i]))
+        MaskLanes(std::array::from_fn(|i| !a[i]))
     }
 }
 
-impl Mask for M64x4 {
+impl<const L: usize> Mask for MaskLanes<L> {
     #[inline(always)]
     fn any(self) -> bool {
-        let a = self.0;
-        (a[0] | a[1] | a[2] | a[3]) != 0
+        self.0.iter().fold(0, |m, b| m | b) != 0
     }
     #[inline(always)]
     fn all(self) -> bool {
-        let a = self.0;
-        (a[0] & a[1] & a[2] & a[3]) == u64::MAX
+        self.0.iter().fold(u64::MAX, |m, b| m & b) == u64::MAX
     }
     #[inline(always)]
     fn bit(self, i: usize) -> bool {
         self.0[i] != 0
     }
     #[inline(always)]
-    fn splat_bool(b: bool) -> M64x4 {
-        M64x4([if b { u64::MAX } else { 0 }; 4])
+    fn splat_bool(b: bool) -> MaskLanes<L> {
+        MaskLanes([ones(b); L])
     }
     #[inline(always)]
-    fn from_bits_fn(mut f: impl FnMut(usize) -> bool) -> M64x4 {
-        M64x4([0, 1, 2, 3].map(|i| if f(i) { u64::MAX } else { 0 }))
+    fn from_bits_fn(mut f: impl FnMut(usize) -> bool) -> MaskLanes<L> {
+        MaskLanes(std::array::from_fn(|i| ones(f(i))))
     }
 }
 
-impl Real for F64x4 {
-    type Mask = M64x4;
-    const LANES: usize = 4;
+impl<const L: usize> Real for Lanes<L> {
+    type Mask = MaskLanes<L>;
+    const LANES: usize = L;
 
     #[inline(always)]
-    fn splat(x: f64) -> F64x4 {
-        F64x4([x; 4])
+    fn splat(x: f64) -> Lanes<L> {
+        Lanes([x; L])
     }
     #[inline(always)]
     fn lane(self, i: usize) -> f64 {
         self.0[i]
     }
     #[inline(always)]
-    fn from_fn(mut f: impl FnMut(usize) -> f64) -> F64x4 {
-        F64x4([f(0), f(1), f(2), f(3)])
+    fn from_fn(f: impl FnMut(usize) -> f64) -> Lanes<L> {
+        Lanes(std::array::from_fn(f))
     }
     #[inline(always)]
-    fn abs(self) -> F64x4 {
+    fn abs(self) -> Lanes<L> {
         let b = self.bits();
-        F64x4::from_bits(lanewise!(|i: usize| b[i] & !SIGN))
+        Lanes::from_bits(std::array::from_fn(|i| b[i] & !SIGN))
     }
     #[inline(always)]
-    fn sqrt(self) -> F64x4 {
+    fn sqrt(self) -> Lanes<L> {
         let a = self.0;
-        F64x4(lanewise!(|i: usize| a[i].sqrt()))
+        Lanes(std::array::from_fn(|i| a[i].sqrt()))
     }
     #[inline(always)]
-    fn copysign(self, sign: F64x4) -> F64x4 {
+    fn copysign(self, sign: Lanes<L>) -> Lanes<L> {
         let (a, s) = (self.bits(), sign.bits());
-        F64x4::from_bits(lanewise!(|i: usize| (a[i] & !SIGN) | (s[i] & SIGN)))
+        Lanes::from_bits(std::array::from_fn(|i| (a[i] & !SIGN) | (s[i] & SIGN)))
     }
     #[inline(always)]
-    fn flip_sign(self, m: M64x4) -> F64x4 {
+    fn flip_sign(self, m: MaskLanes<L>) -> Lanes<L> {
         let (a, m) = (self.bits(), m.0);
-        F64x4::from_bits(lanewise!(|i: usize| a[i] ^ (m[i] & SIGN)))
+        Lanes::from_bits(std::array::from_fn(|i| a[i] ^ (m[i] & SIGN)))
     }
     #[inline(always)]
-    fn select(m: M64x4, a: F64x4, b: F64x4) -> F64x4 {
+    fn select(m: MaskLanes<L>, a: Lanes<L>, b: Lanes<L>) -> Lanes<L> {
         let (m, a, b) = (m.0, a.bits(), b.bits());
-        F64x4::from_bits(lanewise!(|i: usize| (m[i] & a[i]) | (!m[i] & b[i])))
+        Lanes::from_bits(std::array::from_fn(|i| (m[i] & a[i]) | (!m[i] & b[i])))
     }
     #[inline(always)]
-    fn lt(self, o: F64x4) -> M64x4 {
+    fn lt(self, o: Lanes<L>) -> MaskLanes<L> {
         self.cmp(o, |a, b| a < b)
     }
     #[inline(always)]
-    fn gt(self, o: F64x4) -> M64x4 {
+    fn gt(self, o: Lanes<L>) -> MaskLanes<L> {
         self.cmp(o, |a, b| a > b)
     }
     #[inline(always)]
-    fn ge(self, o: F64x4) -> M64x4 {
+    fn ge(self, o: Lanes<L>) -> MaskLanes<L> {
         self.cmp(o, |a, b| a >= b)
     }
     #[inline(always)]
-    fn eq(self, o: F64x4) -> M64x4 {
+    fn eq(self, o: Lanes<L>) -> MaskLanes<L> {
         self.cmp(o, |a, b| a == b)
     }
     #[inline(always)]
-    fn ne(self, o: F64x4) -> M64x4 {
+    fn ne(self, o: Lanes<L>) -> MaskLanes<L> {
         self.cmp(o, |a, b| a != b)
     }
     #[inline(always)]
-    fn is_finite(self) -> M64x4 {
+    fn is_finite(self) -> MaskLanes<L> {
         let b = self.bits();
-        M64x4(lanewise!(|i: usize| if b[i] & EXP_MASK != EXP_MASK {
-            u64::MAX
-        } else {
-            0
-        }))
+        MaskLanes(std::array::from_fn(|i| ones(b[i] & EXP_MASK != EXP_MASK)))
     }
     #[inline(always)]
-    fn is_sign_negative(self) -> M64x4 {
+    fn is_sign_negative(self) -> MaskLanes<L> {
         let b = self.bits();
-        M64x4(lanewise!(|i: usize| if b[i] & SIGN != 0 {
-            u64::MAX
-        } else {
-            0
-        }))
+        MaskLanes(std::array::from_fn(|i| ones(b[i] & SIGN != 0)))
     }
     #[inline(always)]
-    fn round_small(self) -> F64x4 {
-        let m = F64x4::splat(ROUND_MAGIC);
+    fn round_small(self) -> Lanes<L> {
+        let m = Lanes::splat(ROUND_MAGIC);
         (self + m) - m
     }
     #[inline(always)]
-    fn low_bits(self) -> (M64x4, M64x4) {
-        let b = (self + F64x4::splat(ROUND_MAGIC)).bits();
-        let on = |x: u64| if x != 0 { u64::MAX } else { 0 };
+    fn low_bits(self) -> (MaskLanes<L>, MaskLanes<L>) {
+        let b = (self + Lanes::splat(ROUND_MAGIC)).bits();
         (
-            M64x4(lanewise!(|i: usize| on(b[i] & 1))),
-            M64x4(lanewise!(|i: usize| on(b[i] & 2))),
+            MaskLanes(std::array::from_fn(|i| ones(b[i] & 1 != 0))),
+            MaskLanes(std::array::from_fn(|i| ones(b[i] & 2 != 0))),
         )
     }
     #[inline(always)]
-    fn pow2(n: F64x4) -> F64x4 {
-        let b = (n + F64x4::splat(ROUND_MAGIC)).bits();
+    fn pow2(n: Lanes<L>) -> Lanes<L> {
+        let b = (n + Lanes::splat(ROUND_MAGIC)).bits();
         let m = ROUND_MAGIC.to_bits();
-        F64x4::from_bits(lanewise!(|i: usize| b[i]
-            .wrapping_sub(m)
-            .wrapping_add(1023)
-            << 52))
+        Lanes::from_bits(std::array::from_fn(|i| {
+            b[i].wrapping_sub(m).wrapping_add(1023) << 52
+        }))
     }
 }
 
@@ -477,9 +475,9 @@ mod tests {
 
     #[test]
     fn lane_operations_are_the_scalar_ones() {
-        let xs = [0.3, -1.7, 2.5e3, -0.0];
+        let xs: [f64; 4] = [0.3, -1.7, 2.5e3, -0.0];
         let ys = [1.1, 0.2, -7.0, 3.0];
-        let (x, y) = (F64x4(xs), F64x4(ys));
+        let (x, y) = (Lanes(xs), Lanes(ys));
         for i in 0..4 {
             assert_eq!((x + y).0[i], xs[i] + ys[i]);
             assert_eq!((x * y).0[i], xs[i] * ys[i]);
@@ -496,13 +494,13 @@ mod tests {
         assert_eq!(Real::low_bits(6.0), (false, true));
         assert_eq!(<f64 as Real>::pow2(-3.0), 0.125);
         assert_eq!(
-            <F64x4 as Real>::pow2(F64x4([0.0, 1.0, 10.0, -1022.0])).0[3],
+            <F64x4 as Real>::pow2(Lanes([0.0, 1.0, 10.0, -1022.0])).0[3],
             2f64.powi(-1022)
         );
-        assert!(!F64x4([1.0, f64::NAN, f64::INFINITY, 0.0])
+        assert!(!Lanes([1.0, f64::NAN, f64::INFINITY, 0.0])
             .is_finite()
             .bit(1));
-        assert!(F64x4([1.0, f64::NAN, f64::INFINITY, 0.0])
+        assert!(Lanes([1.0, f64::NAN, f64::INFINITY, 0.0])
             .is_finite()
             .bit(3));
     }

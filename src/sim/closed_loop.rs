@@ -15,7 +15,7 @@ use crate::integrate;
 use crate::plant::{actuate, dynamics, wheel_torques, wheel_velocities, PlantConsts};
 use crate::reference::{Heading, Poly, RefKind, RefParams, RefPoint};
 use crate::scenario::Scenario;
-use crate::simd::{Mask, Real};
+use crate::simd::{Mask, Real, MAX_LANES};
 
 // Indices of the continuous state (MODEL.md §2). ∫e_v, ∫e_w serve both the ASMC's
 // PI surface and the PID's integrators: the same integral.
@@ -95,7 +95,7 @@ pub(super) struct ExoParams<T: Real = f64> {
 #[allow(clippy::large_enum_variant)]
 enum ExoRef<T: Real> {
     Uniform(RefParams<T>),
-    Mixed([RefParams<f64>; 4]),
+    Mixed([RefParams<f64>; MAX_LANES]),
 }
 
 impl Default for ExoParams {
@@ -139,7 +139,7 @@ impl<T: Real> ExoParams<T> {
         let reference = if uniform {
             ExoRef::Uniform(RefParams::gather(kind, |i| *lanes(i).reference()))
         } else {
-            let mut m = [*lanes(0).reference(); 4];
+            let mut m = [*lanes(0).reference(); MAX_LANES];
             for (i, p) in m.iter_mut().enumerate().take(T::LANES) {
                 *p = *lanes(i).reference();
             }
@@ -159,8 +159,8 @@ impl<T: Real> ExoParams<T> {
         let (r, heading) = match &self.reference {
             ExoRef::Uniform(p) => p.eval::<Poly>(t),
             ExoRef::Mixed(p) => {
-                let mut pt = [RefPoint::default(); 4];
-                let mut hd = [Heading::default(); 4];
+                let mut pt = [RefPoint::default(); MAX_LANES];
+                let mut hd = [Heading::default(); MAX_LANES];
                 for i in 0..T::LANES {
                     (pt[i], hd[i]) = p[i].eval::<Poly>(t.lane(i));
                 }

@@ -22,7 +22,7 @@ use crate::control::nn_tuner::Sample;
 use crate::fault::FaultEffect;
 use crate::integrate::rk4;
 use crate::metrics::TorqueSums;
-use crate::simd::{Mask, Real};
+use crate::simd::{Mask, Real, MAX_LANES};
 
 /// One robot of a period: its episode and its run.
 pub(super) struct Lane<'a> {
@@ -145,13 +145,13 @@ pub(super) fn control_period<T: Real>(
     periods: &Periods,
     k_start: &Gains,
     lanes: &mut [Lane<'_>],
-) -> [Option<LaneEnd>; 4] {
+) -> [Option<LaneEnd>; MAX_LANES] {
     debug_assert_eq!(lanes.len(), T::LANES);
     let dt = cfg.physics_dt;
     let consts = Consts::<T>::gather(lanes);
     let mut hot = Hot::<T>::gather(lanes);
-    let mut ends: [Option<LaneEnd>; 4] = [None; 4];
-    let mut steps = [0u64; 4];
+    let mut ends: [Option<LaneEnd>; MAX_LANES] = [None; MAX_LANES];
+    let mut steps = [0u64; MAX_LANES];
     for (i, l) in lanes.iter().enumerate() {
         steps[i] = l.run.physics_steps;
     }
@@ -171,7 +171,7 @@ pub(super) fn control_period<T: Real>(
         T::splat(closed_loop.bounds.alpha[0]),
         T::splat(closed_loop.bounds.alpha[1]),
     );
-    let mut active = [true; 4];
+    let mut active = [true; MAX_LANES];
     let mut live = T::LANES;
     let one = T::splat(1.0);
     for _ in 0..periods.per_control {
@@ -179,7 +179,7 @@ pub(super) fn control_period<T: Real>(
         hot.fault_active = t0.ge(consts.onset);
         if nn {
             let mut changed = false;
-            let mut g = [Gains::PAPER; 4];
+            let mut g = [Gains::PAPER; MAX_LANES];
             for i in 0..T::LANES {
                 g[i] = Gains {
                     kx: hot.gains.kx.lane(i),
@@ -267,7 +267,7 @@ pub(super) fn control_period<T: Real>(
         hot.trig = hot.state[TH].sin_cos();
         // The sensors: each robot's noise from its own stream.
         let noise: [T; 5] = if noisy {
-            let mut n = [[0.0; 5]; 4];
+            let mut n = [[0.0; 5]; MAX_LANES];
             for i in 0..T::LANES {
                 if active[i] && consts.sensors.noisy(i) {
                     let ep = lanes[i].ep;
@@ -342,16 +342,16 @@ pub(super) fn control_period<T: Real>(
     ends
 }
 
-/// [`control_period`] for four robots in one `F64x4`, compiled for the CPU's best
-/// vector extension and chosen at run time (the abi3 wheel stays portable): AVX2 and
-/// AVX on x86-64, the baseline SSE2 otherwise. The numbers are the same whichever runs:
-/// no fused multiply-add is formed, and the elementary functions are the baseline's.
+/// [`control_period`] for four robots in one [`F64x4`](crate::simd::F64x4), compiled for
+/// the CPU's best vector extension and chosen at run time (the abi3 wheel stays portable):
+/// AVX2 and AVX on x86-64, the baseline SSE2 otherwise. The numbers are the same whichever
+/// runs: no fused multiply-add is formed.
 #[multiversion::multiversion(targets("x86_64+avx2+fma", "x86_64+avx"))]
 pub(super) fn control_period_x4(
     cfg: &SimConfig,
     periods: &Periods,
     k_start: &Gains,
     lanes: &mut [Lane<'_>; 4],
-) -> [Option<LaneEnd>; 4] {
+) -> [Option<LaneEnd>; MAX_LANES] {
     control_period::<crate::simd::F64x4>(cfg, periods, k_start, lanes)
 }

@@ -38,7 +38,7 @@ use crate::plant::PlantConsts;
 use crate::reference::{RefPoint, Reference};
 use crate::rng::{stream, STREAM_NN, STREAM_SCENARIO};
 use crate::scenario::{InitialStateOverride, Scenario, ScenarioSource};
-use crate::simd::Real;
+use crate::simd::{Real, MAX_LANES};
 use closed_loop::{Exo, ExoParams, Held, Loop};
 use config::Periods;
 use lanes::{Lane, LaneEnd};
@@ -314,45 +314,47 @@ impl Sim {
     /// One control period of four simulations with the same configuration in SIMD
     /// lanes (the batch's kernel): the same numbers as four [`Sim::step`]s.
     pub fn step4(sims: [&mut Sim; 4], actions: [&[f64]; 4]) -> Result<[StepOut; 4]> {
-        let [a, b, c, d] = sims;
-        let acc = [
-            a.begin_step(actions[0])?,
-            b.begin_step(actions[1])?,
-            c.begin_step(actions[2])?,
-            d.begin_step(actions[3])?,
-        ];
-        if [&b.cfg, &c.cfg, &d.cfg].iter().any(|cfg| **cfg != a.cfg) {
+        Sim::step_lanes(sims, actions, lanes::control_period_x4)
+    }
+
+    fn step_lanes<const L: usize>(
+        mut sims: [&mut Sim; L],
+        actions: [&[f64]; L],
+        kernel: impl FnOnce(
+            &SimConfig,
+            &Periods,
+            &Gains,
+            &mut [Lane<'_>; L],
+        ) -> [Option<LaneEnd>; MAX_LANES],
+    ) -> Result<[StepOut; L]> {
+        let mut acc = [None; L];
+        for i in 0..L {
+            acc[i] = Some(sims[i].begin_step(actions[i])?);
+        }
+        let (cfg, periods, k_start) = (sims[0].cfg, sims[0].periods, sims[0].k_start);
+        if sims.iter().any(|s| s.cfg != cfg) {
             return Err(DdmrError::argument(
                 "sims",
-                "the four simulations must share one configuration",
+                "the simulations stepped together must share one configuration",
             ));
         }
         let ends = {
-            fn lane(s: &mut Sim) -> Result<(&Episode, &mut Run)> {
-                let Sim { episode, run, .. } = s;
-                Ok((episode.as_ref().ok_or(DdmrError::NotReset)?, run))
-            }
-            let (cfg, periods, k_start) = (a.cfg, a.periods, a.k_start);
-            let (ea, ra) = lane(a)?;
-            let (eb, rb) = lane(b)?;
-            let (ec, rc) = lane(c)?;
-            let (ed, rd) = lane(d)?;
-            let mut ls = [
-                Lane { ep: ea, run: ra },
-                Lane { ep: eb, run: rb },
-                Lane { ep: ec, run: rc },
-                Lane { ep: ed, run: rd },
-            ];
-            lanes::control_period_x4(&cfg, &periods, &k_start, &mut ls)
+            let mut it = sims.iter_mut().map(|s| {
+                let Sim { episode, run, .. } = &mut **s;
+                Lane {
+                    ep: episode.as_ref().expect("begin_step checked the reset"),
+                    run,
+                }
+            });
+            let mut ls: [Lane<'_>; L] = std::array::from_fn(|_| it.next().expect("L sims"));
+            kernel(&cfg, &periods, &k_start, &mut ls)
         };
-        let [aa, ab, ac, ad] = acc;
-        let end = |i: usize| ends[i].expect("four robots, four ends");
-        Ok([
-            a.finish_step(aa, end(0)),
-            b.finish_step(ab, end(1)),
-            c.finish_step(ac, end(2)),
-            d.finish_step(ad, end(3)),
-        ])
+        let mut i = 0;
+        Ok(sims.map(|s| {
+            let out = s.finish_step(acc[i].expect("begun"), ends[i].expect("one end per robot"));
+            i += 1;
+            out
+        }))
     }
 
     /// The action's part of a step: checked, clipped into [−1, 1] and applied (gains or
