@@ -5,8 +5,8 @@
 //!
 //! Textbook methods (Cody & Waite's argument reduction, Muller, "Elementary Functions",
 //! ch. 11): the argument is reduced by a three-part constant (π/2, or ln 2 in two parts)
-//! and the function evaluated by a polynomial on the reduced interval, with no table and
-//! no branch. sin and cos use the classical minimax coefficients on [−π/4, π/4] (as in
+//! and the function evaluated by a polynomial on the reduced interval (Estrin's scheme),
+//! with no table and no branch. sin and cos use the classical minimax coefficients on [−π/4, π/4] (as in
 //! Cephes' `sin.c`); exp the Taylor series to degree 13 on |r| ≤ ln 2 / 2. Accuracy
 //! against libm (tested below): sin and cos within 2.3e-16 absolute for |x| ≤ 1e5 (θ of a
 //! robot that spins for hours), exp within 2 ulp on |x| ≤ 40 (tanh needs |x| ≤ 38.2).
@@ -45,14 +45,29 @@ const COS: [f64; 6] = [
 /// wide and VCL (a robot whose heading got there has long diverged).
 const SIN_COS_MAX: f64 = 1e15;
 
-/// p(x) = c[0] + c[1] x + … by Horner's rule.
+/// p(x) = c[0] + c[1] x + … (at most 12 coefficients) by Estrin's scheme: pairs
+/// c[2i] + c[2i+1] x, then pairs of those with x², x⁴, …: log₂ n multiply-add levels
+/// instead of Horner's n, a shorter dependency chain on the loop's critical path (each
+/// RK4 stage waits for tanh's exp).
 #[inline(always)]
-fn horner<T: Real>(x: T, c: &[f64]) -> T {
-    let mut p = T::splat(c[c.len() - 1]);
-    for &k in c[..c.len() - 1].iter().rev() {
-        p = p * x + T::splat(k);
+fn poly<T: Real>(x: T, c: &[f64]) -> T {
+    debug_assert!(!c.is_empty() && c.len() <= 12);
+    let mut n = c.len();
+    let mut v: [T; 12] = std::array::from_fn(|i| T::splat(if i < n { c[i] } else { 0.0 }));
+    let mut xp = x;
+    while n > 1 {
+        let m = n.div_ceil(2);
+        for i in 0..m {
+            v[i] = if 2 * i + 1 < n {
+                v[2 * i] + v[2 * i + 1] * xp
+            } else {
+                v[2 * i]
+            };
+        }
+        n = m;
+        xp = xp * xp;
     }
-    p
+    v[0]
 }
 
 /// (sin x, cos x); NaN for infinite or NaN x.
@@ -65,8 +80,8 @@ pub fn sin_cos<T: Real>(x: T) -> (T, T) {
     let q = (xr * k(TWO_OVER_PI)).round_small();
     let r = ((xr - q * k(PIO2_1)) - q * k(PIO2_2)) - q * k(PIO2_3);
     let r2 = r * r;
-    let s = r + r * r2 * horner(r2, &SIN);
-    let c = (k(1.0) - k(0.5) * r2) + r2 * r2 * horner(r2, &COS);
+    let s = r + r * r2 * poly(r2, &SIN);
+    let c = (k(1.0) - k(0.5) * r2) + r2 * r2 * poly(r2, &COS);
     // Quadrant q mod 4: sin x = (s, c, −s, −c)[q], cos x = (c, −s, −c, s)[q].
     let (odd, two) = q.low_bits();
     let sin_abs = T::select(odd, c, s);
@@ -109,7 +124,7 @@ pub fn exp<T: Real>(x: T) -> T {
     let xc = Real::clamp(x, k(EXP_MIN), k(EXP_MAX));
     let q = (xc * k(LOG2_E)).round_small();
     let r = (xc - q * k(LN2_HI)) - q * k(LN2_LO);
-    let p = k(1.0) + r + r * r * horner(r, &EXP_TAYLOR);
+    let p = k(1.0) + r + r * r * poly(r, &EXP_TAYLOR);
     // 2^q in two halves: q can reach 1024 at the top of the range.
     let h = (q * k(0.5)).round_small();
     let y = p * T::pow2(h) * T::pow2(q - h);

@@ -11,7 +11,7 @@ meant to alter the physics, regenerate the file and say why in the commit:
 libm's sin, cos and exp inside the loop; since the SIMD kernel (issue 11) the loop takes
 them from ``wide``'s polynomials in the single env and the batch alike, and
 ``test_agrees_with_the_libm_loop`` bounds the difference (1e-12 relative: it is a few
-ulp per step, 4e-14 on Table 3 and 1.5e-13 on the shipped policy when it was made).
+ulp per step, 1.5e-14 on Table 3 and 1.5e-13 on the shipped policy when it was made).
 """
 
 import json
