@@ -337,7 +337,8 @@ impl Batch {
             }
             // One chunk of envs per task; chunks large enough to amortise scheduling.
             let threads = rayon::current_num_threads().max(1);
-            let chunk = slots.len().div_ceil(threads * 4).max(1);
+            // Whole SIMD groups per chunk (a chunk of fewer than four envs has no group).
+            let chunk = slots.len().div_ceil(threads * 4).next_multiple_of(GROUP);
             let n_chunks = slots.len().div_ceil(chunk);
             let (info_chunks, final_chunks): (Vec<&mut [f64]>, Vec<&mut [f64]>) = if iw > 0 {
                 (
