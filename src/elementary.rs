@@ -42,7 +42,7 @@ const COS: [f64; 6] = [
 ];
 
 /// Beyond this |x| the quadrant is no longer exact: (sin, cos) = (0, 1) there, as in
-/// wide and VCL (a robot whose heading got there has long diverged).
+/// other vector libraries (a robot whose heading got there has long diverged).
 const SIN_COS_MAX: f64 = 1e15;
 
 /// p(x) = c[0] + c[1] x + … (at most 12 coefficients) by Estrin's scheme: pairs

@@ -7,9 +7,10 @@
 //! - `sensors`: what the controllers measure;
 //! - `reward`: the reward terms and their sums over a control period;
 //! - `observation`: the agent's observation;
+//! - `lanes`: a control period's physics steps, for one robot or four in SIMD lanes;
 //! - here: [`Sim`], the episode (what `reset` fixes) and the state that steps.
 //!
-//! The hot path (`physics_step`) allocates nothing and dispatches on plain enums.
+//! The hot path (`lanes::control_period`) allocates nothing and dispatches on plain enums.
 
 mod closed_loop;
 mod config;
