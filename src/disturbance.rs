@@ -3,7 +3,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::error::{require_finite, require_non_negative, require_positive, Result};
-use crate::math;
+use crate::simd::Real;
 
 /// Δ_i(t) = amplitude_i · sin(frequency_i · t + phase_i), added to u_i (i = 1, 2).
 /// The paper's Δ1 = 0.25 sin 3t, Δ2 = 0.75 cos 2t is amplitude (0.25, 0.75),
@@ -37,14 +37,21 @@ impl Disturbance {
         Ok(())
     }
 
-    /// (Δ1, Δ2) at time t.
+    /// (Δ1, Δ2) at time t, as the closed loop evaluates them ([`disturbance_at`]).
     #[inline(always)]
     pub fn at(&self, t: f64) -> [f64; 2] {
-        [
-            self.amplitude[0] * math::sin(self.frequency[0] * t + self.phase[0]),
-            self.amplitude[1] * math::sin(self.frequency[1] * t + self.phase[1]),
-        ]
+        disturbance_at(&[self.amplitude, self.frequency, self.phase], t)
     }
+}
+
+/// Δ_i(t) = amplitude_i · sin(frequency_i · t + phase_i) from `[amplitude, frequency,
+/// phase]`, for one robot or one per lane (the sine of [`Real::sin`]).
+#[inline(always)]
+pub fn disturbance_at<T: Real>([a, f, ph]: &[[T; 2]; 3], t: T) -> [T; 2] {
+    [
+        a[0] * (f[0] * t + ph[0]).sin(),
+        a[1] * (f[1] * t + ph[1]).sin(),
+    ]
 }
 
 /// The sensors: standard deviations of the white Gaussian noise on what the controllers

@@ -1,6 +1,6 @@
 //! The hot path's elementary functions in one place.
 //!
-//! [`sin_cos`] and [`sin`] are the platform's libm (Rust's `f64` methods), for what runs
+//! [`sin_cos`] is the platform's libm (Rust's `f64` methods), for what runs
 //! outside the closed loop's right-hand side (the NN tuner's samples, metrics). The loop
 //! itself takes its elementary functions from [`Real`] (`crate::simd`). `tanh` is
 //! computed through one `exp` as 1 − 2/(e^{2|x|} + 1): about three times faster than
@@ -16,12 +16,6 @@ use crate::simd::Real;
 #[inline(always)]
 pub fn sin_cos(x: f64) -> (f64, f64) {
     x.sin_cos()
-}
-
-/// sin x (libm).
-#[inline(always)]
-pub fn sin(x: f64) -> f64 {
-    x.sin()
 }
 
 /// tanh(x) = 1 − 2/(e^{2|x|} + 1), signed; exactly ±1 beyond |x| = 19.1. Generic over

@@ -10,6 +10,7 @@ use crate::control::kinematic::{command, command_rate, tracking_error_sc, Gains}
 use crate::control::pid::{self, PidConfig};
 use crate::control::smc::smc_law;
 use crate::control::{InnerController, VelocityFeedback};
+use crate::disturbance::disturbance_at;
 use crate::fault::FaultEffect;
 use crate::integrate;
 use crate::plant::{actuate, dynamics, wheel_torques, wheel_velocities, PlantConsts};
@@ -167,14 +168,10 @@ impl<T: Real> ExoParams<T> {
                 (RefPoint::gather(|i| pt[i]), Heading::gather(|i| hd[i]))
             }
         };
-        let [a, f, ph] = &self.dist;
         Exo {
             r,
             heading,
-            d: [
-                a[0] * (f[0] * t + ph[0]).sin(),
-                a[1] * (f[1] * t + ph[1]).sin(),
-            ],
+            d: disturbance_at(&self.dist, t),
         }
     }
 }
