@@ -144,7 +144,6 @@ fn batch(c: &mut Criterion) {
     let mut b = Batch::new(
         cfg,
         ScenarioSource::Fixed(Scenario::paper()),
-        "paper".into(),
         N,
         AutoresetMode::NextStep,
         None,

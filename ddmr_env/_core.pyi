@@ -18,7 +18,12 @@ __all__ = [
     "normalize_config_json",
     "__version__",
     "SCORE",
+    "INFO_SCHEMA",
     "INFO_NAMES",
+    "INFO_WIDTH",
+    "FAULT_KINDS",
+    "info_dict",
+    "info_dicts",
     "PRESETS",
     "SAMPLERS",
     "MAX_ENVS",
@@ -31,8 +36,16 @@ __version__: str
 #: [N m/s], effort_rate [N² m²], divergence); score = rmse_position/position +
 #: chattering/chattering + (effort/duration)/effort_rate + divergence·diverged.
 SCORE: dict[str, Any]
-#: Columns of the vector envs' info rows (ddmr::batch::INFO_NAMES).
+#: The info's layout, declared once (src/info.rs): one (key, width, type) per field in
+#: dict order, key dotted when nested ("fault.k_R"), type "float" | "bool" |
+#: "optional_float" (NaN: None) | "fault_kind" (an index into FAULT_KINDS, NaN: None).
+INFO_SCHEMA: list[tuple[str, int, str]]
+#: Column names of an info row ("pose[0]", "fault.k_R", ...).
 INFO_NAMES: list[str]
+#: Columns of an info row.
+INFO_WIDTH: int
+#: The fault kinds a "fault_kind" column indexes.
+FAULT_KINDS: list[str]
 #: Fixed scenarios by name, and samplers (a fresh draw every reset).
 PRESETS: list[str]
 SAMPLERS: list[str]
@@ -42,6 +55,12 @@ MAX_ENVS: int
 MAGNITUDE_LIMIT: float
 #: Observations are clipped into [-OBS_CLIP, OBS_CLIP] (ddmr::sim::OBS_CLIP).
 OBS_CLIP: float
+
+def info_dict(row: npt.NDArray[np.float64]) -> dict[str, Any]:
+    """The info dict of one row (what `Sim.info` returns), for rows a vector env wrote."""
+
+def info_dicts(rows: npt.NDArray[np.float64]) -> list[dict[str, Any]]:
+    """One info dict per row of an (N, INFO_WIDTH) array."""
 
 def preset_json(name: str) -> str:
     """JSON of a preset scenario (`paper`, `nominal`, `paper_torque_loe`)."""
@@ -75,9 +94,10 @@ class Sim:
     def set_scenario(self, scenario: str) -> None:
         """Replaces the scenario source used by the next `reset`."""
     def reset(
-        self, seed: int, initial_state_json: Optional[str] = None
+        self, seed: int, initial_state_json: Optional[str] = None, scenario: Optional[str] = None
     ) -> tuple[npt.NDArray[np.float32], dict[str, Any]]:
-        """Starts an episode; returns (observation, info)."""
+        """Starts an episode; returns (observation, info). `scenario` (a name or a scenario
+        JSON object) replaces the source for this episode only."""
     def step(
         self, action: npt.NDArray[np.float64]
     ) -> tuple[npt.NDArray[np.float32], float, bool, bool, dict[str, Any]]:
@@ -85,7 +105,9 @@ class Sim:
     def run_episode(self, action: list[float]) -> dict[str, Any]:
         """Runs to the end of the episode under a constant action; returns the metrics."""
     def info(self) -> dict[str, Any]:
-        """The info dict of ENV.md for the current state."""
+        """The info dict of ENV.md for the current state (the schema `INFO_SCHEMA`)."""
+    def info_row(self) -> npt.NDArray[np.float64]:
+        """The info as one row of `INFO_WIDTH` floats (the layout of the vector envs' rows)."""
     def metrics(self) -> dict[str, Any]:
         """Per-episode metrics so far (ENV.md)."""
     def scenario_json(self) -> str:
@@ -107,8 +129,6 @@ class Sim:
     def control_steps_per_episode(self) -> int: ...
     @property
     def config_json(self) -> str: ...
-    @property
-    def scenario_spec(self) -> str: ...
     def get_state(self) -> str:
         """Everything, as JSON: restoring it continues the same trajectory bitwise."""
     def set_state(self, state: str) -> None:
@@ -144,7 +164,7 @@ class Batch:
         info: Optional[npt.NDArray[np.float64]] = None,
     ) -> None:
         """Resets every env: `seeds[i]` seeds env i. Writes obs (N, D) and, if given,
-        info (N, INFO_WIDTH)."""
+        info (N, INFO_WIDTH) (the layout of `INFO_SCHEMA`)."""
     def reset_one(
         self,
         i: int,
@@ -171,8 +191,8 @@ class Batch:
         """Metrics of env `i`'s current episode."""
     def scenario_json(self, i: int) -> str:
         """Env `i`'s current scenario as JSON."""
-    def fault_kind(self, i: int) -> Optional[str]:
-        """Fault kind of env `i`'s scenario (None without a fault)."""
+    def reference_at(self, i: int, t: float) -> tuple[float, float, float]:
+        """The reference (x_r, y_r, θ_r) of env `i`'s episode at time t [s]."""
     @property
     def num_envs(self) -> int: ...
     @property
@@ -183,10 +203,6 @@ class Batch:
     def max_episode_steps(self) -> int: ...
     @property
     def observation_names(self) -> list[str]: ...
-    @property
-    def info_names(self) -> list[str]: ...
-    @property
-    def info_width(self) -> int: ...
     @property
     def autoreset_mode(self) -> str: ...
     def get_state(self) -> str: ...

@@ -1,11 +1,12 @@
 """The Python side of the native batch: buffers allocated once, per-env seeding that
-replays what N single envs would draw, and the info dict assembled from Rust's rows.
+replays what N single envs would draw, and the batched info arrays built from Rust's
+rows by the info schema (``_core.INFO_SCHEMA``, declared once in ``src/info.rs``).
 Shared by :class:`ddmr_env.DDMRFaultVectorEnv` and :class:`ddmr_env.sb3.DDMRVecEnv`."""
 
 from __future__ import annotations
 
 import json
-from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
+from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 import numpy.typing as npt
@@ -20,12 +21,36 @@ from .scenario import ScenarioLike, resolve_scenario
 #: render_mode values of the vector envs: no rendering, or one RGB frame per env.
 RENDER_MODES = (None, "rgb_array")
 
-# Columns of the Rust info rows (ddmr::batch::INFO_NAMES).
-_I = {name: k for k, name in enumerate(_core.INFO_NAMES)}
+_Column = Callable[[npt.NDArray[np.float64]], Any]
 
 
-# What the single env reports without a fault.
-_NO_FAULT = (None, 1.0, 1.0, None)
+def _column(width: int, ty: str) -> _Column:
+    """How a field's columns (an (N, width) slice of the rows) read as a batched array."""
+    if ty == "float":
+        return (lambda c: c[:, 0].copy()) if width == 1 else (lambda c: c.copy())
+    if ty == "bool":
+        return lambda c: c[:, 0] > 0.5
+    if ty == "optional_float":
+        return lambda c: np.array([None if np.isnan(x) else float(x) for x in c[:, 0]], dtype=object)
+    if ty == "fault_kind":
+        kinds = list(_core.FAULT_KINDS)
+        return lambda c: np.array([None if np.isnan(x) else kinds[int(x)] for x in c[:, 0]], dtype=object)
+    raise AssertionError(f"unknown info type {ty!r} in _core.INFO_SCHEMA")
+
+
+def _layout() -> List[Tuple[str, str, int, int, _Column]]:
+    """(group, name, first column, width, reader) per field of ``_core.INFO_SCHEMA``;
+    group "" for a top-level key."""
+    out, col = [], 0
+    for key, width, ty in _core.INFO_SCHEMA:
+        group, _, name = key.rpartition(".")
+        out.append((group, name, col, int(width), _column(int(width), ty)))
+        col += int(width)
+    assert col == _core.INFO_WIDTH, "INFO_SCHEMA's widths must add up to INFO_WIDTH"
+    return out
+
+
+_LAYOUT = _layout()
 
 
 class BatchEngine:
@@ -74,7 +99,7 @@ class BatchEngine:
         n, d, a = int(num_envs), self.core.observation_dim, self.core.action_dim
         self.n, self.obs_dim, self.act_dim = n, d, a
         self.full_info = full_info
-        w = self.core.info_width
+        w = _core.INFO_WIDTH
         self.obs = np.zeros((n, d), np.float32)
         self.final_obs = np.zeros((n, d), np.float32)
         self.reward = np.zeros(n, np.float64)
@@ -89,9 +114,6 @@ class BatchEngine:
         self.next_seeds = np.zeros(n, np.uint64)
         self.rngs: List[Any] = [seeding.np_random(None)[0] for _ in range(n)]
         self._primed = False
-        # Per env: the fault's (kind, k_R, k_L, onset) of the current / just-ended episode.
-        self.faults: List[Any] = [_NO_FAULT] * n
-        self.final_faults: List[Any] = [_NO_FAULT] * n
 
     # --- seeding ---------------------------------------------------------------------
     def seed(self, seed: Union[None, int, Sequence[Optional[int]]]) -> List[Any]:
@@ -118,7 +140,6 @@ class BatchEngine:
         for i in range(self.n):
             self.next_seeds[i] = core_seed(self.rngs[i])
         self._primed = True
-        self.faults = [self._fault(i) for i in range(self.n)]
         if self.render_mode is not None:
             if self.renderer is None:
                 self.renderer = BatchRenderer(self)
@@ -145,11 +166,8 @@ class BatchEngine:
             self.final_info,
         )
         done = np.flatnonzero(self.reset_flags)
-        # Faults of the episodes that just ended (for final_info / terminal infos).
-        self.final_faults = list(self.faults)
         for i in done:
             self.next_seeds[i] = core_seed(self.rngs[i])
-            self.faults[i] = self._fault(int(i))
         if self.renderer is not None:
             self.renderer.after_step(self.reset_flags)
         return done
@@ -162,76 +180,36 @@ class BatchEngine:
             self.renderer = BatchRenderer(self)
         return self.renderer.frames()
 
-    def _fault(self, i: int) -> Tuple[Any, ...]:
-        kind = self.core.fault_kind(i)
-        if kind is None:
-            return _NO_FAULT
-        f = json.loads(self.core.scenario_json(i))["fault"]
-        return (kind, float(f["k_R"]), float(f["k_L"]), float(f["onset"]))
-
     # --- info ------------------------------------------------------------------------
-    def info_dict(
-        self, rows: Optional[npt.NDArray[np.float64]], final: bool = False, with_masks: bool = True
-    ) -> Dict[str, Any]:
-        """The single env's info keys as batched arrays (Gymnasium vector style)."""
+    @staticmethod
+    def info_dict(rows: Optional[npt.NDArray[np.float64]], with_masks: bool = True) -> Dict[str, Any]:
+        """The single env's info keys as batched arrays (Gymnasium vector style), from
+        info rows by ``_core.INFO_SCHEMA``; with ``with_masks``, a ``_key`` mask beside
+        every top-level key."""
         assert rows is not None, "the info rows are kept only with full_info or a render_mode"
-        c = _I
-        n = rows.shape[0]
-        faults = self.final_faults if final else self.faults
-        out = {
-            "t": rows[:, c["t"]].copy(),
-            "pose": rows[:, c["pose_x"] : c["pose_theta"] + 1].copy(),
-            "ref_pose": rows[:, c["ref_x"] : c["ref_theta"] + 1].copy(),
-            "errors": rows[:, c["x_e"] : c["theta_e"] + 1].copy(),
-            "velocity": rows[:, c["v"] : c["w"] + 1].copy(),
-            "gains": rows[:, c["K_x"] : c["K_theta"] + 1].copy(),
-            "torques": rows[:, c["tau_R"] : c["tau_L"] + 1].copy(),
-            "fault": {
-                "kind": np.array([f[0] for f in faults], dtype=object),
-                "k_R": np.array([f[1] for f in faults]),
-                "k_L": np.array([f[2] for f in faults]),
-                "onset": np.array([f[3] for f in faults], dtype=object),
-                "active": rows[:, c["fault_active"]] > 0.5,
-            },
-            "params": {"m0": rows[:, c["m0"]].copy(), "I0": rows[:, c["I0"]].copy()},
-            "reward_terms": {
-                "position": rows[:, c["rt_position"]].copy(),
-                "heading": rows[:, c["rt_heading"]].copy(),
-                "torque": rows[:, c["rt_torque"]].copy(),
-                "smoothness": rows[:, c["rt_smoothness"]].copy(),
-                "torque_rate": rows[:, c["rt_torque_rate"]].copy(),
-                "divergence": rows[:, c["rt_divergence"]].copy(),
-            },
-            "diverged": rows[:, c["diverged"]] > 0.5,
-        }
+        out: Dict[str, Any] = {}
+        for group, name, col, width, read in _LAYOUT:
+            target = out.setdefault(group, {}) if group else out
+            target[name] = read(rows[:, col : col + width])
         if with_masks:
-            ones = np.ones(n, bool)
+            ones = np.ones(rows.shape[0], bool)
             for k in list(out):
                 out["_" + k] = ones
         return out
 
-    def row_info(self, rows: Optional[npt.NDArray[np.float64]], i: int, final: bool = False) -> Dict[str, Any]:
-        """Env i's info as the single env gives it (tuples and nested dicts)."""
+    @staticmethod
+    def row_infos(rows: Optional[npt.NDArray[np.float64]]) -> List[Dict[str, Any]]:
+        """Each env's info as the single env gives it (tuples and nested dicts)."""
         assert rows is not None, "the info rows are kept only with full_info or a render_mode"
-        c = _I
-        r = rows[i]
-        kind, k_r, k_l, onset = (self.final_faults if final else self.faults)[i]
-        return {
-            "t": float(r[c["t"]]),
-            "pose": tuple(float(x) for x in r[c["pose_x"] : c["pose_theta"] + 1]),
-            "ref_pose": tuple(float(x) for x in r[c["ref_x"] : c["ref_theta"] + 1]),
-            "errors": tuple(float(x) for x in r[c["x_e"] : c["theta_e"] + 1]),
-            "velocity": tuple(float(x) for x in r[c["v"] : c["w"] + 1]),
-            "gains": tuple(float(x) for x in r[c["K_x"] : c["K_theta"] + 1]),
-            "torques": tuple(float(x) for x in r[c["tau_R"] : c["tau_L"] + 1]),
-            "fault": {"kind": kind, "k_R": k_r, "k_L": k_l, "onset": onset, "active": bool(r[c["fault_active"]] > 0.5)},
-            "params": {"m0": float(r[c["m0"]]), "I0": float(r[c["I0"]])},
-            "reward_terms": {
-                k: float(r[c["rt_" + k]])
-                for k in ("position", "heading", "torque", "smoothness", "torque_rate", "divergence")
-            },
-            "diverged": bool(r[c["diverged"]] > 0.5),
-        }
+        infos: List[Dict[str, Any]] = _core.info_dicts(rows)
+        return infos
+
+    @staticmethod
+    def row_info(rows: Optional[npt.NDArray[np.float64]], i: int) -> Dict[str, Any]:
+        """Env i's info as the single env gives it."""
+        assert rows is not None, "the info rows are kept only with full_info or a render_mode"
+        info: Dict[str, Any] = _core.info_dict(rows[i])
+        return info
 
     # --- pickling --------------------------------------------------------------------
     def __getstate__(self) -> Dict[str, Any]:
@@ -243,5 +221,4 @@ class BatchEngine:
     def __setstate__(self, d: Dict[str, Any]) -> None:
         state = d.pop("core")
         self.__dict__.update(d)
-        self.core = _core.Batch(self.config_json, self.scenario_spec, self.n)
-        self.core.set_state(state)
+        self.core = _core.Batch.from_state(state)

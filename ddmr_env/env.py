@@ -348,6 +348,7 @@ class DDMRFaultEnv(gym.Env[ObsType, ActType]):
         self._trail: List[Any] = []
         self._ref_path: Optional[npt.NDArray[np.float64]] = None
         self._last_info: Dict[str, Any] = {}
+        self._episode_scenario: Optional["Scenario"] = None
 
     # --- Gymnasium API ---------------------------------------------------------------
     def reset(
@@ -382,13 +383,8 @@ class DDMRFaultEnv(gym.Env[ObsType, ActType]):
                     except (TypeError, ValueError):
                         raise ValueError(f'options["initial_state"]["{k}"] = {v!r} must be a number') from None
                 init_json = to_json(vals, 'options["initial_state"]')
-        if source is not None:
-            self._sim.set_scenario(source)
-        try:
-            obs, info = self._sim.reset(seed_for_core, init_json)
-        finally:
-            if source is not None:
-                self._sim.set_scenario(self._scenario_spec)
+        obs, info = self._sim.reset(seed_for_core, init_json, source)
+        self._episode_scenario = None
         self._last_info = info
         if self.render_mode is not None:
             self._start_render_episode(info)
@@ -437,10 +433,13 @@ class DDMRFaultEnv(gym.Env[ObsType, ActType]):
 
     @property
     def scenario(self) -> "Scenario":
-        """The current episode's scenario (after the random draw)."""
-        from .scenario import Scenario
+        """The current episode's scenario (after the random draw), read from the core once
+        per episode."""
+        if self._episode_scenario is None:
+            from .scenario import Scenario
 
-        return Scenario.from_json(self._sim.scenario_json())
+            self._episode_scenario = Scenario.from_core_json(self._sim.scenario_json())
+        return self._episode_scenario
 
     @property
     def core(self) -> _core.Sim:
@@ -451,7 +450,7 @@ class DDMRFaultEnv(gym.Env[ObsType, ActType]):
         from .render import reference_path
 
         self._trail = [info["pose"][:2]]
-        self._ref_path = reference_path(self._sim, self.episode_seconds)
+        self._ref_path = reference_path(self._sim.reference_at, self.episode_seconds)
 
     # --- pickling / deepcopy ---------------------------------------------------------
     def __getstate__(self) -> Dict[str, Any]:
@@ -463,5 +462,4 @@ class DDMRFaultEnv(gym.Env[ObsType, ActType]):
     def __setstate__(self, d: Dict[str, Any]) -> None:
         state = d.pop("_sim")
         self.__dict__.update(d)
-        self._sim = _core.Sim(self._config_json, self._scenario_spec)
-        self._sim.set_state(state)
+        self._sim = _core.Sim.from_state(state)

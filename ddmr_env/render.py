@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import json
 import math
-from typing import TYPE_CHECKING, Any, Dict, List, Optional, Tuple
+from typing import TYPE_CHECKING, Any, Callable, Dict, List, Optional, Tuple
 
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
@@ -126,11 +126,11 @@ class Renderer:
 REF_PATH_STEP = 0.05
 
 
-def reference_path(core_sim: Any, episode_seconds: float) -> np.ndarray:
-    """(x_r, y_r) every ``REF_PATH_STEP`` s over the episode, from a reset
-    ``ddmr_env._core.Sim``."""
+def reference_path(reference_at: Callable[[float], Tuple[float, float, float]], episode_seconds: float) -> np.ndarray:
+    """(x_r, y_r) every ``REF_PATH_STEP`` s over the episode, from the episode's
+    ``reference_at(t)`` (a reset ``ddmr_env._core.Sim``'s, or a batch env's)."""
     ts = np.arange(0.0, episode_seconds + 1e-9, REF_PATH_STEP)
-    return np.array([core_sim.reference_at(float(t))[:2] for t in ts])
+    return np.array([reference_at(float(t))[:2] for t in ts])
 
 
 class EpisodeView:
@@ -150,11 +150,7 @@ class BatchRenderer:
     view (reference path, empty trail) whenever that env resets."""
 
     def __init__(self, engine: "BatchEngine", size: int = 512) -> None:
-        from . import _core
-
         self._engine = engine
-        # One plain Sim evaluates each episode's reference path from its drawn scenario.
-        self._core = _core
         self._renderers = [Renderer(size) for _ in range(engine.n)]
         self._views: List[Optional[EpisodeView]] = [None] * engine.n
         cfg = json.loads(engine.config_json)
@@ -166,11 +162,9 @@ class BatchRenderer:
 
         e = self._engine
         assert e.info is not None
-        scenario_json = e.core.scenario_json(i)
-        sim = self._core.Sim(e.config_json, scenario_json)
-        sim.reset(0)
-        path = reference_path(sim, self._episode_seconds)
-        self._views[i] = EpisodeView(e.row_info(e.info, i), path, Scenario.from_json(scenario_json))
+        path = reference_path(lambda t: e.core.reference_at(i, t), self._episode_seconds)
+        scenario = Scenario.from_core_json(e.core.scenario_json(i))
+        self._views[i] = EpisodeView(e.row_info(e.info, i), path, scenario)
 
     def start_all(self) -> None:
         for i in range(self._engine.n):

@@ -80,13 +80,13 @@ class DDMRVecEnv(VecEnv):
         done_idx = e.step(self._actions)
         dones = e.terminated | e.truncated
         if e.full_info:
-            infos: List[Dict[str, Any]] = [e.row_info(e.info, i) for i in range(e.n)]
+            infos: List[Dict[str, Any]] = e.row_infos(e.info)
         else:
             infos = [{} for _ in range(e.n)]
         for i in done_idx:
             i = int(i)
             if e.full_info:
-                infos[i] = e.row_info(e.final_info, i, final=True)
+                infos[i] = e.row_info(e.final_info, i)
             infos[i]["terminal_observation"] = e.final_obs[i].copy()
             infos[i]["TimeLimit.truncated"] = bool(e.truncated[i] and not e.terminated[i])
         return e.obs.copy(), e.reward.astype(np.float32), dones, infos

@@ -114,6 +114,16 @@ class Scenario:
         return cls.from_dict(json.loads(s))
 
     @classmethod
+    def from_core_json(cls, s: str) -> "Scenario":
+        """A scenario from the JSON the core wrote (``Sim.scenario_json``): complete and
+        validated already, so it is not sent back to Rust to be checked again."""
+        d = json.loads(s)
+        obj = object.__new__(cls)
+        for k in cls.__dataclass_fields__:
+            object.__setattr__(obj, k, d[k])
+        return obj
+
+    @classmethod
     def preset(cls, name: str) -> "Scenario":
         """``"paper"`` (docs/model.md exactly), ``"nominal"`` (paper without the fault) or
         ``"paper_torque_loe"`` (the paper's 50 % LOE in the torques instead of the kinematics)."""

@@ -110,7 +110,7 @@ class DDMRFaultVectorEnv(VectorEnv[ObsType, ActType, npt.NDArray[Any]]):
             info["final_obs"] = final_obs
             info["_final_obs"] = mask
             if e.full_info:
-                fin = e.info_dict(e.final_info, final=True, with_masks=False)
+                fin = e.info_dict(e.final_info, with_masks=False)
                 for k in list(fin):
                     fin["_" + k] = mask
                 info["final_info"] = fin

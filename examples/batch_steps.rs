@@ -40,16 +40,7 @@ fn main() {
         println!("single: {n} sims x {steps} control steps, sum of rewards {total}");
         return;
     }
-    let mut b = Batch::new(
-        cfg,
-        source,
-        scenario.into(),
-        n,
-        AutoresetMode::NextStep,
-        None,
-        1,
-    )
-    .expect("batch");
+    let mut b = Batch::new(cfg, source, n, AutoresetMode::NextStep, None, 1).expect("batch");
     let (d, a) = (b.obs_dim(), b.action_dim());
     let mut obs = vec![0.0f32; n * d];
     let seeds: Vec<u64> = (0..n as u64).collect();

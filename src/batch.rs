@@ -5,7 +5,9 @@
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
+use crate::env::Env;
 use crate::error::{require_index, require_len, DdmrError, Result};
+use crate::info::INFO_WIDTH;
 use crate::scenario::ScenarioSource;
 use crate::sim::{Sim, SimConfig, StepOut, KERNEL_GROUPS};
 
@@ -22,41 +24,6 @@ pub enum AutoresetMode {
     SameStep,
 }
 
-/// Per-env info written by [`Batch::step`] when requested: the numeric part of the
-/// single env's info dict.
-pub const INFO_WIDTH: usize = 28;
-/// Column names of the info rows.
-pub const INFO_NAMES: [&str; INFO_WIDTH] = [
-    "t",
-    "pose_x",
-    "pose_y",
-    "pose_theta",
-    "ref_x",
-    "ref_y",
-    "ref_theta",
-    "x_e",
-    "y_e",
-    "theta_e",
-    "v",
-    "w",
-    "K_x",
-    "K_y",
-    "K_theta",
-    "tau_R",
-    "tau_L",
-    "fault_active",
-    "diverged",
-    "rt_position",
-    "rt_heading",
-    "rt_torque",
-    "rt_smoothness",
-    "rt_torque_rate",
-    "rt_divergence",
-    "m0",
-    "I0",
-    "episode_steps",
-];
-
 /// Output buffers of one batch step, each of length N (or N × width).
 pub struct BatchOut<'a> {
     pub obs: &'a mut [f32],
@@ -67,7 +34,8 @@ pub struct BatchOut<'a> {
     pub reset: &'a mut [bool],
     /// SameStep mode: the final observation of envs that finished this step.
     pub final_obs: &'a mut [f32],
-    /// N × INFO_WIDTH, or empty to skip the info rows. In SameStep mode the row of an env
+    /// N × [`INFO_WIDTH`] (the layout of [`crate::info::INFO_FIELDS`]), or empty to skip
+    /// the info rows. In SameStep mode the row of an env
     /// that finished holds the reset's info, as Gymnasium's.
     pub info: &'a mut [f64],
     /// SameStep mode, with `info` non-empty: the final step's info of envs that finished.
@@ -81,24 +49,25 @@ pub const MAX_ENVS: usize = 1 << 20;
 /// Below this many envs a step runs on the calling thread.
 pub const PARALLEL_MIN_ENVS: usize = 4;
 
-/// One sub-environment.
+/// One sub-environment: the same [`Env`] as the single env's.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 struct Slot {
-    sim: Sim,
-    /// Control steps in the current episode.
-    steps: u64,
+    env: Env,
     /// NextStep mode: the previous step ended the episode.
     pending_reset: bool,
-    last: StepOut,
+}
+
+impl Slot {
+    /// Control steps in the current episode.
+    fn steps(&self) -> u64 {
+        self.env.sim().control_steps_taken()
+    }
 }
 
 /// N independent closed loops with autoreset.
 #[derive(Debug, Serialize, Deserialize)]
 pub struct Batch {
     slots: Vec<Slot>,
-    source_spec: String,
-    #[serde(skip, default = "random_source")]
-    source: ScenarioSource,
     mode: AutoresetMode,
     /// Truncate after this many control steps (the single env's TimeLimit).
     max_episode_steps: u64,
@@ -109,17 +78,12 @@ pub struct Batch {
     threads: usize,
 }
 
-fn random_source() -> ScenarioSource {
-    ScenarioSource::Random
-}
-
 impl Batch {
     /// `n` loops with config `cfg`; `threads` = 0 uses rayon's global pool (all cores),
     /// 1 steps serially on the calling thread, k > 1 a pool of k threads.
     pub fn new(
         cfg: SimConfig,
         source: ScenarioSource,
-        source_spec: String,
         n: usize,
         mode: AutoresetMode,
         max_episode_steps: Option<u64>,
@@ -135,8 +99,8 @@ impl Batch {
                 format!("at most {MAX_ENVS} envs per batch"),
             ));
         }
-        let sim = Sim::new(cfg)?;
-        let horizon = sim.control_steps_per_episode();
+        let env = Env::new(cfg, source)?;
+        let horizon = env.sim().control_steps_per_episode();
         let max_steps = match max_episode_steps {
             Some(0) => {
                 return Err(DdmrError::config(
@@ -148,13 +112,11 @@ impl Batch {
             Some(m) => m.min(horizon),
             None => horizon,
         };
-        let obs_dim = sim.observation_dim();
+        let obs_dim = env.sim().observation_dim();
         let action_dim = cfg.action_dim();
         let slot = Slot {
-            sim,
-            steps: 0,
+            env,
             pending_reset: false,
-            last: StepOut::default(),
         };
         let mut slots = Vec::new();
         slots.try_reserve_exact(n).map_err(|_| {
@@ -166,8 +128,6 @@ impl Batch {
         slots.resize(n, slot);
         let mut b = Batch {
             slots,
-            source_spec,
-            source,
             mode,
             max_episode_steps: max_steps,
             obs_dim,
@@ -209,15 +169,15 @@ impl Batch {
     pub fn max_episode_steps(&self) -> u64 {
         self.max_episode_steps
     }
-    /// Env `i`'s loop; panics if `i` is out of range (see [`Batch::try_sim`]).
+    /// Env `i`'s loop; panics if `i` is out of range (see [`Batch::try_env`]).
     pub fn sim(&self, i: usize) -> &Sim {
-        &self.slots[i].sim
+        self.slots[i].env.sim()
     }
 
-    /// Env `i`'s loop, or an error naming the index.
-    pub fn try_sim(&self, i: usize) -> Result<&Sim> {
+    /// Env `i`, or an error naming the index.
+    pub fn try_env(&self, i: usize) -> Result<&Env> {
         require_index("i", i, self.num_envs())?;
-        Ok(&self.slots[i].sim)
+        Ok(&self.slots[i].env)
     }
 
     /// Resets env `i` with `seed`, writing its observation (and info row, if `info` is
@@ -234,15 +194,11 @@ impl Batch {
         if !info.is_empty() {
             require_len("info_row", info, INFO_WIDTH)?;
         }
-        let source = self.source;
         let slot = &mut self.slots[i];
-        slot.sim.reset(seed, &source, None)?;
-        slot.steps = 0;
-        slot.pending_reset = false;
-        slot.last = StepOut::default();
-        slot.sim.observe(obs);
+        slot.reset(seed)?;
+        slot.env.observe(obs);
         if !info.is_empty() {
-            write_info(slot, info);
+            slot.env.write_info(info);
         }
         Ok(())
     }
@@ -299,7 +255,6 @@ impl Batch {
             require_len("final_info", out.final_info, n * INFO_WIDTH)?;
         }
         let ctx = StepCtx {
-            source: self.source,
             mode: self.mode,
             max_steps: self.max_episode_steps,
         };
@@ -404,9 +359,14 @@ impl Batch {
     pub fn from_json(s: &str) -> Result<Batch> {
         let mut b: Batch =
             serde_json::from_str(s).map_err(|e| DdmrError::InvalidState(format!("batch: {e}")))?;
-        b.source = crate::scenario::ScenarioSource::parse(&b.source_spec)?;
+        if b.slots.is_empty() || b.slots.len() > MAX_ENVS {
+            return Err(DdmrError::InvalidState(format!(
+                "batch: {} envs (1 to {MAX_ENVS})",
+                b.slots.len()
+            )));
+        }
         for slot in &mut b.slots {
-            slot.sim.restore_derived();
+            slot.env.after_restore()?;
         }
         b.build_pool()?;
         Ok(b)
@@ -415,7 +375,6 @@ impl Batch {
 
 #[derive(Clone, Copy)]
 struct StepCtx {
-    source: ScenarioSource,
     mode: AutoresetMode,
     max_steps: u64,
 }
@@ -431,16 +390,16 @@ struct EnvOut<'a> {
     final_info: &'a mut [f64],
 }
 
-impl StepCtx {
+impl Slot {
+    /// A new episode from the env's own scenario source.
     #[inline]
-    fn reset_slot(&self, slot: &mut Slot, seed: u64) -> Result<()> {
-        slot.sim.reset(seed, &self.source, None)?;
-        slot.steps = 0;
-        slot.pending_reset = false;
-        slot.last = StepOut::default();
-        Ok(())
+    fn reset(&mut self, seed: u64) -> Result<()> {
+        self.pending_reset = false;
+        self.env.reset(seed, None, None)
     }
+}
 
+impl StepCtx {
     /// The envs of one chunk: pending resets first, then the physics in groups of four
     /// robots that evaluate the same kind of reference (SIMD lanes, [`Sim::step4`]), the
     /// rest one by one (the same numbers either way), then each env's outputs.
@@ -455,7 +414,7 @@ impl StepCtx {
             if self.pending(&mut slots[i], seeds[i], io.env(i, dims))? {
                 continue;
             }
-            let g = slots[i].sim.kernel_group();
+            let g = slots[i].env.sim().kernel_group();
             if n_waiting[g] < GROUP - 1 {
                 waiting[g][n_waiting[g]] = i;
                 n_waiting[g] += 1;
@@ -480,13 +439,13 @@ impl StepCtx {
             }
         }
         for &i in &rest[..n_rest] {
-            let r = slots[i].sim.step(action(i))?;
+            let r = slots[i].env.step(action(i))?;
             self.finish(&mut slots[i], r, seeds[i], io.env(i, dims))?;
         }
         Ok(())
     }
 
-    /// Steps envs `idx` together in SIMD lanes ([`Sim::step4`]) and writes their outputs.
+    /// Steps envs `idx` together in SIMD lanes ([`Env::step4`]) and writes their outputs.
     fn step_group<'x>(
         &self,
         idx: [usize; GROUP],
@@ -498,7 +457,7 @@ impl StepCtx {
         let group = slots
             .get_disjoint_mut(idx)
             .map_err(|_| DdmrError::argument("idx", "distinct envs"))?;
-        let r = Sim::step4(group.map(|s| &mut s.sim), idx.map(action))?;
+        let r = Env::step4(group.map(|s| &mut s.env), idx.map(action))?;
         for (k, &i) in idx.iter().enumerate() {
             let seed = io.seeds[i];
             self.finish(&mut slots[i], r[k], seed, io.env(i, dims))?;
@@ -513,23 +472,21 @@ impl StepCtx {
         if !(self.mode == AutoresetMode::NextStep && slot.pending_reset) {
             return Ok(false);
         }
-        self.reset_slot(slot, seed)?;
+        slot.reset(seed)?;
         *o.reset = true;
         *o.reward = 0.0;
         *o.terminated = false;
         *o.truncated = false;
-        slot.sim.observe(o.obs);
+        slot.env.observe(o.obs);
         if !o.info.is_empty() {
-            write_info(slot, o.info);
+            slot.env.write_info(o.info);
         }
         Ok(true)
     }
 
     /// What follows a slot's step `r`: its outputs, and its reset in SameStep mode.
     fn finish(&self, slot: &mut Slot, r: StepOut, seed: u64, o: EnvOut<'_>) -> Result<()> {
-        slot.steps += 1;
-        slot.last = r;
-        let truncated = !r.terminated && (r.truncated || slot.steps >= self.max_steps);
+        let truncated = !r.terminated && (r.truncated || slot.steps() >= self.max_steps);
         *o.reward = r.reward;
         *o.terminated = r.terminated;
         *o.truncated = truncated;
@@ -537,24 +494,24 @@ impl StepCtx {
         match self.mode {
             AutoresetMode::NextStep => {
                 if !o.info.is_empty() {
-                    write_info(slot, o.info);
+                    slot.env.write_info(o.info);
                 }
-                slot.sim.observe(o.obs);
+                slot.env.observe(o.obs);
                 slot.pending_reset = done;
             }
             AutoresetMode::SameStep => {
                 if done {
-                    slot.sim.observe(o.final_obs);
+                    slot.env.observe(o.final_obs);
                     if !o.info.is_empty() {
-                        write_info(slot, o.final_info);
+                        slot.env.write_info(o.final_info);
                     }
-                    self.reset_slot(slot, seed)?;
+                    slot.reset(seed)?;
                     *o.reset = true;
                 }
                 if !o.info.is_empty() {
-                    write_info(slot, o.info);
+                    slot.env.write_info(o.info);
                 }
-                slot.sim.observe(o.obs);
+                slot.env.observe(o.obs);
             }
         }
         Ok(())
@@ -610,48 +567,4 @@ struct ChunkIo<'a> {
     final_obs: &'a mut [f32],
     info: &'a mut [f64],
     final_info: &'a mut [f64],
-}
-
-/// The numeric info row of [`INFO_NAMES`].
-fn write_info(slot: &Slot, row: &mut [f64]) {
-    let s = &slot.sim;
-    let p = s.pose();
-    let r = s.reference_point();
-    let e = s.errors();
-    let v = s.velocity();
-    let k = s.gains();
-    let tau = s.torques();
-    let t = &slot.last.terms;
-    let params = &s.scenario().params;
-    let vals = [
-        s.time(),
-        p[0],
-        p[1],
-        p[2],
-        r.x,
-        r.y,
-        r.theta,
-        e[0],
-        e[1],
-        e[2],
-        v[0],
-        v[1],
-        k.kx,
-        k.ky,
-        k.kth,
-        tau[0],
-        tau[1],
-        s.fault_active() as u8 as f64,
-        s.diverged() as u8 as f64,
-        t.position,
-        t.heading,
-        t.torque,
-        t.smoothness,
-        t.torque_rate,
-        t.divergence,
-        params.m0(),
-        params.i0(),
-        slot.steps as f64,
-    ];
-    row.copy_from_slice(&vals);
 }

@@ -26,8 +26,10 @@ pub mod control;
 pub mod diagnostics;
 pub mod disturbance;
 pub mod elementary;
+pub mod env;
 pub mod error;
 pub mod fault;
+pub mod info;
 pub mod integrate;
 mod math;
 pub mod metrics;
@@ -44,6 +46,7 @@ mod python;
 
 pub use control::kinematic::Gains;
 pub use control::{InnerController, VelocityFeedback};
+pub use env::Env;
 pub use error::{DdmrError, Result};
 pub use fault::{Fault, FaultKind};
 pub use metrics::EpisodeMetrics;

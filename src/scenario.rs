@@ -237,8 +237,12 @@ pub const SAMPLERS: [&str; 4] = ["random", "ood", "broad", "torque"];
 /// Where a reset takes its scenario from.
 // `Fixed` is as large as a scenario (about 320 bytes) and the others are empty: kept
 // unboxed, the source stays `Copy` and a reset draws from it without an allocation.
+//
+// Serialised as the sampler's name or as the fixed scenario's object: the forms
+// [`ScenarioSource::parse`] reads (a preset name is read as its fixed scenario).
 #[allow(clippy::large_enum_variant)]
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(into = "SourceRepr", try_from = "SourceRepr")]
 pub enum ScenarioSource {
     /// The same scenario every episode.
     Fixed(Scenario),
@@ -273,6 +277,25 @@ impl ScenarioSource {
         }
     }
 
+    /// The sampler's name, `None` for a fixed scenario.
+    pub fn sampler_name(&self) -> Option<&'static str> {
+        match self {
+            ScenarioSource::Fixed(_) => None,
+            ScenarioSource::Random => Some("random"),
+            ScenarioSource::Ood => Some("ood"),
+            ScenarioSource::Broad => Some("broad"),
+            ScenarioSource::Torque => Some("torque"),
+        }
+    }
+
+    /// Checks a fixed scenario (a sampler's draws are valid by construction).
+    pub fn validate(&self) -> Result<()> {
+        match self {
+            ScenarioSource::Fixed(s) => s.validate(),
+            _ => Ok(()),
+        }
+    }
+
     /// The episode's scenario, drawn from `rng` if random.
     pub fn draw<R: Rng + ?Sized>(&self, rng: &mut R) -> Scenario {
         match self {
@@ -281,6 +304,34 @@ impl ScenarioSource {
             ScenarioSource::Ood => sample_ood(rng),
             ScenarioSource::Broad => sample_broad(rng),
             ScenarioSource::Torque => sample_torque(rng),
+        }
+    }
+}
+
+/// [`ScenarioSource`]'s serialised form.
+#[allow(clippy::large_enum_variant)]
+#[derive(Serialize, Deserialize)]
+#[serde(untagged)]
+enum SourceRepr {
+    Name(String),
+    Fixed(Scenario),
+}
+
+impl From<ScenarioSource> for SourceRepr {
+    fn from(s: ScenarioSource) -> SourceRepr {
+        match s {
+            ScenarioSource::Fixed(sc) => SourceRepr::Fixed(sc),
+            other => SourceRepr::Name(other.sampler_name().unwrap_or_default().to_string()),
+        }
+    }
+}
+
+impl TryFrom<SourceRepr> for ScenarioSource {
+    type Error = DdmrError;
+    fn try_from(r: SourceRepr) -> Result<ScenarioSource> {
+        match r {
+            SourceRepr::Name(n) => ScenarioSource::from_name(&n),
+            SourceRepr::Fixed(sc) => Ok(ScenarioSource::Fixed(sc)),
         }
     }
 }

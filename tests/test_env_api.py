@@ -349,7 +349,7 @@ def test_non_finite_state_terminates_cleanly():
     env = make(action_mode="torques", scenario="paper")
     obs0, _ = env.reset(seed=0)
     state = json.loads(env.unwrapped.core.get_state())
-    state["sim"]["run"]["state"][4] = 1e300
+    state["env"]["sim"]["run"]["state"][4] = 1e300
     env.unwrapped._sim = _core.Sim.from_state(json.dumps(state))
     obs, r, term, trunc, info = env.step(np.ones(2, np.float32))
     assert term and not trunc and info["diverged"] is True

@@ -8,7 +8,7 @@ use pyo3::types::PyDict;
 
 use super::errors::guard;
 use super::sim::{metrics_dict, parse_config};
-use crate::batch::{AutoresetMode, Batch, BatchOut, INFO_NAMES, INFO_WIDTH, PARALLEL_MIN_ENVS};
+use crate::batch::{AutoresetMode, Batch, BatchOut, PARALLEL_MIN_ENVS};
 use crate::error::DdmrError;
 use crate::scenario::ScenarioSource;
 
@@ -51,21 +51,13 @@ impl PyBatch {
                     ))
                 }
             };
-            let b = Batch::new(
-                cfg,
-                source,
-                scenario.to_string(),
-                num_envs,
-                mode,
-                max_episode_steps,
-                num_threads,
-            )?;
+            let b = Batch::new(cfg, source, num_envs, mode, max_episode_steps, num_threads)?;
             Ok(PyBatch { b })
         })
     }
 
     /// Resets every env: `seeds[i]` seeds env i. Writes obs (N, D) and, if given,
-    /// info (N, INFO_WIDTH).
+    /// info (N, INFO_WIDTH) (the layout of `INFO_SCHEMA`).
     #[pyo3(signature = (seeds, obs, info = None))]
     fn reset_all(
         &mut self,
@@ -154,26 +146,19 @@ impl PyBatch {
 
     /// Metrics of env `i`'s current episode.
     fn metrics<'py>(&self, py: Python<'py>, i: usize) -> PyResult<Bound<'py, PyDict>> {
-        let m = guard(|| Ok(self.b.try_sim(i)?.metrics()))?;
+        let m = guard(|| Ok(self.b.try_env(i)?.sim().metrics()))?;
         metrics_dict(py, &m)
     }
 
     /// Env `i`'s current scenario as JSON.
     fn scenario_json(&self, i: usize) -> PyResult<String> {
-        guard(|| Ok(self.b.try_sim(i)?.scenario().to_json()))
+        guard(|| Ok(self.b.try_env(i)?.sim().scenario().to_json()))
     }
 
-    /// Fault kind of env `i`'s scenario (None without a fault).
-    fn fault_kind(&self, i: usize) -> PyResult<Option<&'static str>> {
-        guard(|| {
-            Ok(self
-                .b
-                .try_sim(i)?
-                .scenario()
-                .fault
-                .as_ref()
-                .map(|f| f.kind.name()))
-        })
+    /// The reference (x_r, y_r, θ_r) of env `i`'s episode at time t [s].
+    fn reference_at(&self, i: usize, t: f64) -> PyResult<(f64, f64, f64)> {
+        let r = guard(|| Ok(self.b.try_env(i)?.sim().reference().eval(t)))?;
+        Ok((r.x, r.y, r.theta))
     }
 
     #[getter]
@@ -195,14 +180,6 @@ impl PyBatch {
     #[getter]
     fn observation_names(&self) -> Vec<String> {
         self.b.sim(0).observation_names()
-    }
-    #[getter]
-    fn info_names(&self) -> Vec<&'static str> {
-        INFO_NAMES.to_vec()
-    }
-    #[getter]
-    fn info_width(&self) -> usize {
-        INFO_WIDTH
     }
     #[getter]
     fn autoreset_mode(&self) -> &'static str {

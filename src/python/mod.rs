@@ -3,6 +3,7 @@
 
 mod batch;
 mod errors;
+mod info;
 mod sim;
 
 use pyo3::prelude::*;
@@ -86,7 +87,17 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     score.set_item("divergence", crate::metrics::score::DIVERGENCE)?;
     m.add("SCORE", score)?;
     // One source of truth for the names and limits the Python side needs.
-    m.add("INFO_NAMES", crate::batch::INFO_NAMES.to_vec())?;
+    // The info's layout (crate::info): one (key, width, type) per field, the column
+    // names of a row, its width, and the fault kinds a "fault_kind" column indexes.
+    m.add("INFO_SCHEMA", info::schema())?;
+    m.add("INFO_NAMES", crate::info::column_names())?;
+    m.add("INFO_WIDTH", crate::info::INFO_WIDTH)?;
+    m.add(
+        "FAULT_KINDS",
+        crate::info::FAULT_KINDS.map(|k| k.name()).to_vec(),
+    )?;
+    m.add_function(wrap_pyfunction!(info::py_info_dict, m)?)?;
+    m.add_function(wrap_pyfunction!(info::info_dicts, m)?)?;
     m.add("PRESETS", crate::scenario::PRESETS.to_vec())?;
     m.add("SAMPLERS", crate::scenario::SAMPLERS.to_vec())?;
     m.add("MAX_ENVS", crate::batch::MAX_ENVS)?;

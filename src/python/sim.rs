@@ -5,10 +5,12 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use super::errors::guard;
+use super::info::info_dict;
+use crate::env::Env;
 use crate::error::{DdmrError, Result};
 use crate::metrics::EpisodeMetrics;
 use crate::scenario::{InitialStateOverride, ScenarioSource};
-use crate::sim::{Sim, SimConfig, StepOut};
+use crate::sim::SimConfig;
 
 /// SimConfig from JSON (unknown fields rejected, then validated).
 pub fn parse_config(json: &str) -> Result<SimConfig> {
@@ -42,10 +44,9 @@ type StepTuple<'py> = (
 /// `scenario` is "random", "ood", "paper", "nominal" or a scenario JSON object.
 #[pyclass(name = "Sim", module = "ddmr_env._core")]
 pub struct PySim {
-    sim: Sim,
-    source: ScenarioSource,
-    source_spec: String,
-    last: StepOut,
+    /// The same env type as every slot of a `Batch`.
+    env: Env,
+    /// The observation buffer (allocated once).
     obs: Vec<f32>,
 }
 
@@ -69,35 +70,43 @@ pub fn metrics_dict<'py>(py: Python<'py>, m: &EpisodeMetrics) -> PyResult<Bound<
 }
 
 impl PySim {
-    /// The inverse of `get_state`. States saved before 0.2.1 hold the Sim as a JSON
-    /// string inside the JSON; they are read too.
-    fn restore(state: &str) -> Result<PySim> {
-        let bad = |m: String| DdmrError::InvalidState(m);
-        let v: serde_json::Value = serde_json::from_str(state).map_err(|e| bad(e.to_string()))?;
-        let sim: Sim = match &v["sim"] {
-            serde_json::Value::String(s) => Sim::from_json(s)?,
-            serde_json::Value::Null => return Err(bad("no `sim` field".into())),
-            other => Sim::from_value(other.clone())?,
-        };
-        let spec = v["source"]
-            .as_str()
-            .ok_or_else(|| bad("no `source` field".into()))?
-            .to_string();
-        let last: StepOut =
-            serde_json::from_value(v["last"].clone()).map_err(|e| bad(format!("last: {e}")))?;
-        let source = ScenarioSource::parse(&spec)?;
-        let n = sim.observation_dim();
-        Ok(PySim {
-            sim,
-            source,
-            source_spec: spec,
-            last,
+    fn wrap(env: Env) -> PySim {
+        let n = env.sim().observation_dim();
+        PySim {
+            env,
             obs: vec![0.0; n],
-        })
+        }
+    }
+
+    /// The inverse of `get_state`: `{"env": ...}`. States saved by 0.2 hold
+    /// `{"sim", "source", "last"}` (the Sim as a JSON string before 0.2.1, the source as
+    /// its spec string); they are read too.
+    fn restore(state: &str) -> Result<PySim> {
+        use serde_json::Value;
+        let bad = |m: String| DdmrError::InvalidState(m);
+        let mut v: Value = serde_json::from_str(state).map_err(|e| bad(e.to_string()))?;
+        if let Some(env) = v.get_mut("env") {
+            return Ok(PySim::wrap(Env::from_value(env.take())?));
+        }
+        let sim = match v["sim"].take() {
+            Value::String(s) => serde_json::from_str(&s).map_err(|e| bad(format!("sim: {e}")))?,
+            Value::Null => return Err(bad("no `env` field".into())),
+            other => other,
+        };
+        let source = match v["source"].take() {
+            Value::String(s) if s.trim_start().starts_with('{') => {
+                serde_json::from_str(&s).map_err(|e| bad(format!("source: {e}")))?
+            }
+            Value::String(s) => Value::String(s),
+            _ => return Err(bad("no `source` field".into())),
+        };
+        let last = v["last"].take();
+        let env = serde_json::json!({"sim": sim, "source": source, "last": last});
+        Ok(PySim::wrap(Env::from_value(env)?))
     }
 
     fn obs_array<'py>(&mut self, py: Python<'py>) -> Bound<'py, PyArray1<f32>> {
-        self.sim.observe(&mut self.obs);
+        self.env.observe(&mut self.obs);
         PyArray1::from_slice(py, &self.obs)
     }
 }
@@ -110,34 +119,27 @@ impl PySim {
         guard(|| {
             let cfg = parse_config(config_json)?;
             let source = ScenarioSource::parse(scenario)?;
-            let sim = Sim::new(cfg)?;
-            let n = sim.observation_dim();
-            Ok(PySim {
-                sim,
-                source,
-                source_spec: scenario.to_string(),
-                last: StepOut::default(),
-                obs: vec![0.0; n],
-            })
+            Ok(PySim::wrap(Env::new(cfg, source)?))
         })
     }
 
     /// Replaces the scenario source used by the next `reset`.
     fn set_scenario(&mut self, scenario: &str) -> PyResult<()> {
         guard(|| {
-            self.source = ScenarioSource::parse(scenario)?;
-            self.source_spec = scenario.to_string();
+            self.env.set_source(ScenarioSource::parse(scenario)?);
             Ok(())
         })
     }
 
-    /// Starts an episode; returns (observation, info).
-    #[pyo3(signature = (seed, initial_state_json = None))]
+    /// Starts an episode; returns (observation, info). `scenario` (a name or a scenario
+    /// JSON object) replaces the source for this episode only.
+    #[pyo3(signature = (seed, initial_state_json = None, scenario = None))]
     fn reset<'py>(
         &mut self,
         py: Python<'py>,
         seed: u64,
         initial_state_json: Option<&str>,
+        scenario: Option<&str>,
     ) -> PyResult<(Bound<'py, PyArray1<f32>>, Bound<'py, PyDict>)> {
         guard(|| {
             let init: Option<InitialStateOverride> = match initial_state_json {
@@ -150,9 +152,8 @@ impl PySim {
                 ),
                 None => None,
             };
-            self.sim.reset(seed, &self.source, init.as_ref())?;
-            self.last = StepOut::default();
-            Ok(())
+            let once = scenario.map(ScenarioSource::parse).transpose()?;
+            self.env.reset(seed, once.as_ref(), init.as_ref())
         })?;
         let obs = self.obs_array(py);
         Ok((obs, self.info(py)?))
@@ -165,8 +166,7 @@ impl PySim {
         action: PyReadonlyArray1<'py, f64>,
     ) -> PyResult<StepTuple<'py>> {
         let a = action.as_slice()?;
-        let out = guard(|| self.sim.step(a))?;
-        self.last = out;
+        let out = guard(|| self.env.step(a))?;
         let obs = self.obs_array(py);
         Ok((
             obs,
@@ -183,130 +183,78 @@ impl PySim {
         py: Python<'py>,
         action: Vec<f64>,
     ) -> PyResult<Bound<'py, PyDict>> {
-        let m = guard(|| self.sim.run_episode(&action))?;
+        let m = guard(|| self.env.run_episode(&action))?;
         metrics_dict(py, &m)
     }
 
-    /// The info dict of ENV.md for the current state.
+    /// The info dict of ENV.md for the current state (the schema `INFO_SCHEMA`).
     fn info<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let s = &self.sim;
-        let d = PyDict::new(py);
-        d.set_item("t", s.time())?;
-        let p = s.pose();
-        d.set_item("pose", (p[0], p[1], p[2]))?;
-        let r = s.reference_point();
-        d.set_item("ref_pose", (r.x, r.y, r.theta))?;
-        let e = s.errors();
-        d.set_item("errors", (e[0], e[1], e[2]))?;
-        let v = s.velocity();
-        d.set_item("velocity", (v[0], v[1]))?;
-        let k = s.gains();
-        d.set_item("gains", (k.kx, k.ky, k.kth))?;
-        let tau = s.torques();
-        d.set_item("torques", (tau[0], tau[1]))?;
-        let f = PyDict::new(py);
-        match &s.scenario().fault {
-            Some(fl) => {
-                f.set_item("kind", fl.kind.name())?;
-                f.set_item("k_R", fl.k_r)?;
-                f.set_item("k_L", fl.k_l)?;
-                f.set_item("onset", fl.onset)?;
-            }
-            None => {
-                f.set_item("kind", py.None())?;
-                f.set_item("k_R", 1.0)?;
-                f.set_item("k_L", 1.0)?;
-                f.set_item("onset", py.None())?;
-            }
-        }
-        f.set_item("active", s.fault_active())?;
-        d.set_item("fault", f)?;
-        let pr = PyDict::new(py);
-        let params = &s.scenario().params;
-        pr.set_item("m0", params.m0())?;
-        pr.set_item("I0", params.i0())?;
-        d.set_item("params", pr)?;
-        let t = &self.last.terms;
-        let rt = PyDict::new(py);
-        rt.set_item("position", t.position)?;
-        rt.set_item("heading", t.heading)?;
-        rt.set_item("torque", t.torque)?;
-        rt.set_item("smoothness", t.smoothness)?;
-        rt.set_item("torque_rate", t.torque_rate)?;
-        rt.set_item("divergence", t.divergence)?;
-        d.set_item("reward_terms", rt)?;
-        d.set_item("diverged", s.diverged())?;
-        Ok(d)
+        info_dict(py, &self.env.info_row())
+    }
+
+    /// The info as one row of `INFO_WIDTH` floats (the layout of the vector envs' rows).
+    fn info_row<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, &self.env.info_row())
     }
 
     /// Per-episode metrics so far (ENV.md).
     fn metrics<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        metrics_dict(py, &self.sim.metrics())
+        metrics_dict(py, &self.env.sim().metrics())
     }
 
     /// The episode's scenario as JSON (after any random draw).
     fn scenario_json(&self) -> String {
-        self.sim.scenario().to_json()
+        self.env.sim().scenario().to_json()
     }
 
     /// The continuous state (x, y, θ, v, w, ∫e_v, ∫e_w, γ̂, α̂, x_f1, x_f2).
     fn state(&self) -> Vec<f64> {
-        self.sim.state().to_vec()
+        self.env.sim().state().to_vec()
     }
 
     /// The reference (x_r, y_r, θ_r) at time t [s].
     fn reference_at(&self, t: f64) -> (f64, f64, f64) {
-        let r = self.sim.reference().eval(t);
+        let r = self.env.sim().reference().eval(t);
         (r.x, r.y, r.theta)
     }
 
     fn kinetic_energy(&self) -> f64 {
-        self.sim.kinetic_energy()
+        self.env.sim().kinetic_energy()
     }
 
     #[getter]
     fn time(&self) -> f64 {
-        self.sim.time()
+        self.env.sim().time()
     }
 
     #[getter]
     fn observation_names(&self) -> Vec<String> {
-        self.sim.observation_names()
+        self.env.sim().observation_names()
     }
 
     #[getter]
     fn observation_dim(&self) -> usize {
-        self.sim.observation_dim()
+        self.env.sim().observation_dim()
     }
 
     #[getter]
     fn action_dim(&self) -> usize {
-        self.sim.config().action_dim()
+        self.env.sim().config().action_dim()
     }
 
     #[getter]
     fn control_steps_per_episode(&self) -> u64 {
-        self.sim.control_steps_per_episode()
+        self.env.sim().control_steps_per_episode()
     }
 
     #[getter]
     fn config_json(&self) -> String {
-        serde_json::to_string(self.sim.config()).expect("config serialises")
-    }
-
-    #[getter]
-    fn scenario_spec(&self) -> String {
-        self.source_spec.clone()
+        serde_json::to_string(self.env.sim().config()).expect("config serialises")
     }
 
     /// Everything, as JSON: restoring it continues the same trajectory bitwise.
     fn get_state(&self) -> String {
-        serde_json::json!({
-            "sim": self.sim,
-            "source": self.source_spec,
-            "last": self.last,
-        })
-        .to_string()
+        serde_json::json!({ "env": self.env }).to_string()
     }
 
     /// Replaces this simulation by one saved with `get_state`.

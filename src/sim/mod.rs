@@ -531,23 +531,30 @@ impl Sim {
     pub fn from_value(v: serde_json::Value) -> Result<Sim> {
         let mut sim: Sim =
             serde_json::from_value(v).map_err(|e| DdmrError::InvalidState(format!("sim: {e}")))?;
+        sim.after_restore()?;
+        Ok(sim)
+    }
+
+    /// Checks a deserialised simulation as a reset would have (the config, the episode's
+    /// scenario, a finite state) and recomputes what its saved state leaves out.
+    pub(crate) fn after_restore(&mut self) -> Result<()> {
         let bad = |what: &str, e: DdmrError| DdmrError::InvalidState(format!("{what}: {e}"));
-        sim.periods = sim.cfg.periods().map_err(|e| bad("config", e))?;
-        if let Some(ep) = &sim.episode {
+        self.periods = self.cfg.periods().map_err(|e| bad("config", e))?;
+        if let Some(ep) = &self.episode {
             ep.scenario.validate().map_err(|e| bad("scenario", e))?;
         }
-        sim.restore_derived();
-        if !sim.run.state.iter().all(|x| x.is_finite()) {
+        self.restore_derived();
+        if !self.run.state.iter().all(|x| x.is_finite()) {
             return Err(DdmrError::InvalidState(
                 "sim: the state is not finite".into(),
             ));
         }
-        Ok(sim)
+        Ok(())
     }
 
     /// Recomputes what a saved state leaves out because it follows from the rest: the
     /// exogenous signals' parameters and values now, and sin, cos θ.
-    pub(crate) fn restore_derived(&mut self) {
+    fn restore_derived(&mut self) {
         if let Some(ep) = &mut self.episode {
             ep.exo_params = ExoParams::new(&ep.scenario);
             self.run.exo_now = ep.exo_params.at(self.run.time(self.cfg.physics_dt));
