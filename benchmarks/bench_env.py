@@ -47,7 +47,6 @@ actually obtain (if ~1, no 2-thread row can scale, whatever the code does).
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import platform
@@ -55,9 +54,12 @@ import shlex
 import statistics
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Annotated, Optional, Sequence
 
 import numpy as np
+import tyro
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
@@ -92,6 +94,28 @@ T_VS_JAX = 2.0  # JAX one core / native one thread, at least
 T_BATCH_SCALING = 1.9  # two threads / one, at least
 JAX_SIZES = (1, 64, 1024, 4096)
 JAX_SIZES_QUICK = (1024,)  # each size is one more XLA compile per worker (5-10 s)
+
+#: ``--no-jax`` and ``--only-jax``: plain switches (no ``--no-no-jax``), at most one of them.
+_JAX_SECTION = tyro.conf.create_mutex_group(required=False)
+
+
+@dataclass
+class Args:
+    quick: bool = False
+    """shrink every measurement (smoke test, < 60 s)"""
+    out: str = str(HERE / "results.md")
+    """Markdown file to write"""
+    torch_threads: int = 1
+    """torch.set_num_threads for the PPO rows"""
+    no_jax: Annotated[bool, tyro.conf.FlagCreatePairsOff, _JAX_SECTION] = False
+    """skip section 7 (native batch vs JAX)"""
+    only_jax: Annotated[bool, tyro.conf.FlagCreatePairsOff, _JAX_SECTION] = False
+    """run only section 7 (native batch vs JAX)"""
+
+
+def parse_args(argv: Optional[Sequence[str]] = None) -> Args:
+    """``Args`` from the command line (tyro: every field is a ``--flag``, its docstring the help)."""
+    return tyro.cli(Args, args=argv, description=__doc__.split("\n\n")[0])
 
 
 # ----------------------------------------------------------------------------------
@@ -716,16 +740,8 @@ def cores_obtainable(threads: int = 2, seconds: float = 0.3) -> float:
     return ((o1.user + o1.system) - (o0.user + o0.system)) / w
 
 
-def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--quick", action="store_true", help="shrink every measurement (smoke test, < 60 s)")
-    p.add_argument("--out", default=str(HERE / "results.md"), help="Markdown file to write (default: %(default)s)")
-    p.add_argument("--torch-threads", type=int, default=1, help="torch.set_num_threads for the PPO rows (default 1)")
-    p.add_argument("--no-jax", action="store_true", help="skip section 7 (native batch vs JAX)")
-    p.add_argument("--only-jax", action="store_true", help="run only section 7 (native batch vs JAX)")
-    args = p.parse_args(argv)
-    if args.no_jax and args.only_jax:
-        p.error("--no-jax and --only-jax exclude each other")
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    args = parse_args(argv)
     q = args.quick
 
     t_start = time.perf_counter()
@@ -1030,4 +1046,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    raise SystemExit(main(sys.argv[1:]))

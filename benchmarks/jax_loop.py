@@ -31,14 +31,16 @@ benchmarks/requirements.txt); nothing in the package or the test suite needs it.
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import os
 import sys
 import time
+from dataclasses import dataclass, field
+from typing import List, Optional, Sequence
 
 import numpy as np
+import tyro
 
 import jax
 
@@ -47,6 +49,33 @@ jax.config.update("jax_enable_x64", True)
 
 import jax.numpy as jnp  # noqa: E402
 from jax import lax  # noqa: E402
+
+#: Batch sizes timed by default (``--time``, ``--sizes``): bench_env.py's JAX rows.
+SIZES = [1, 64, 1024, 4096]
+
+
+@dataclass
+class Args:
+    check: bool = False
+    """agreement with _core.Sim over a full episode (RMSE and final state, per robot)"""
+    robots: int = 8
+    """--check: robots in the batch (robot 0 is the paper's, the others varied around it)"""
+    seconds: float = 20.0
+    """--check: episode length [s]"""
+    time: List[int] = field(default_factory=lambda: list(SIZES))
+    """batch sizes to time, ns per physics step per robot (what runs without --check, --worker)"""
+    worker: bool = False
+    """bench_env.py's timing subprocess (JSON lines on stdout, commands on stdin)"""
+    sizes: List[int] = field(default_factory=lambda: list(SIZES))
+    """--worker: batch sizes to compile"""
+    seed: int = 0
+    """seeds the varied robots (--check) and the timed batches' scenario values"""
+
+
+def parse_args(argv: Optional[Sequence[str]] = None) -> Args:
+    """``Args`` from the command line (tyro: every field is a ``--flag``, its docstring the help)."""
+    return tyro.cli(Args, args=argv, description=__doc__.split("\n\n")[0])
+
 
 # ---------------------------------------------------------------------------------
 # docs/model.md §1: robot parameters (Table 1) and what derives from them (eq. 26, 27, 44)
@@ -470,16 +499,8 @@ def worker(sizes, seed: int) -> None:
         print(json.dumps({"n": n, "ns": ns, "cpu_per_wall": cpu}), flush=True)
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--check", action="store_true", help="agreement with _core.Sim over a full 20 s episode")
-    ap.add_argument("--robots", type=int, default=8, help="--check: robots in the batch (0 is the paper's)")
-    ap.add_argument("--seconds", type=float, default=20.0, help="--check: episode length [s]")
-    ap.add_argument("--time", type=int, nargs="*", metavar="N", help="time these batch sizes (ns/robot-step)")
-    ap.add_argument("--worker", action="store_true", help="bench_env.py's timing subprocess")
-    ap.add_argument("--sizes", type=int, nargs="*", default=[1, 64, 1024, 4096], help="--worker: batch sizes")
-    ap.add_argument("--seed", type=int, default=0)
-    args = ap.parse_args(argv)
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    args = parse_args(argv)
     if args.worker:
         worker(args.sizes, args.seed)
         return 0
@@ -496,7 +517,7 @@ def main(argv=None) -> int:
             f"max absolute final-state difference {a['state_abs']:.2e}"
         )
         return 0
-    for n in args.time or [1, 64, 1024, 4096]:
+    for n in args.time or SIZES:
         t = Timer(n, steps_for(n), args.seed)
         probe = time.perf_counter()
         t.call()
@@ -507,4 +528,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    raise SystemExit(main(sys.argv[1:]))

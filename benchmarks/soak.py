@@ -10,14 +10,32 @@ with reset options, and provokes and catches a bad action. Prints resident memor
 after warm-up and at the end, and the counts. Not part of the test suite.
 """
 
-import argparse
 import pickle
+import sys
 import time
+from dataclasses import dataclass
+from typing import Optional, Sequence
 
 import numpy as np
+import tyro
 
 import ddmr_env
 from ddmr_env import DDMRFaultEnv, DDMRFaultVectorEnv
+
+
+@dataclass
+class Args:
+    physics_steps: int = 10_000_000
+    """physics steps to run in all (summed over the envs; 50 per env and vector step)"""
+    num_envs: int = 64
+    """sub-environments of the native vector env"""
+    seed: int = 0
+    """seeds the envs' resets and the random actions"""
+
+
+def parse_args(argv: Optional[Sequence[str]] = None) -> Args:
+    """``Args`` from the command line (tyro: every field is a ``--flag``, its docstring the help)."""
+    return tyro.cli(Args, args=argv, description=__doc__.split("\n\n")[0])
 
 
 def rss_mib() -> float:
@@ -28,12 +46,8 @@ def rss_mib() -> float:
     return float("nan")
 
 
-def main() -> None:
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--physics-steps", type=int, default=10_000_000)
-    p.add_argument("--num-envs", type=int, default=64)
-    p.add_argument("--seed", type=int, default=0)
-    args = p.parse_args()
+def main(argv: Optional[Sequence[str]] = None) -> None:
+    args = parse_args(argv)
 
     control_period, physics_dt = 0.05, 0.001
     per_step = int(round(control_period / physics_dt))  # physics steps per vector step and env
@@ -77,4 +91,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    main(sys.argv[1:])

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from typing import Any, Dict, List, Optional
 
-import argparse
+import argparse  # not tyro like the scripts: this module ships in the package, whose base deps lack tyro
 import json
 import os
 

@@ -24,18 +24,34 @@ Needs stable-baselines3 (torch); running the exported file does not.
 
 from __future__ import annotations
 
-import argparse
 import hashlib
 import json
 import os
 import pickle
 import sys
-from typing import Any, Dict, List, Optional
+from dataclasses import dataclass
+from typing import Any, Dict, List, Optional, Sequence
 
 import numpy as np
+import tyro
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 DEFAULT_MODEL = os.path.join(HERE, "models", "ppo_gains", "model.zip")
+
+
+@dataclass
+class Args:
+    model: str = DEFAULT_MODEL
+    """the SB3 model.zip (its config.json and vecnormalize.pkl beside it are read)"""
+    out: Optional[str] = None
+    """output JSON (None: policy.json beside the model)"""
+    check: int = 2000
+    """observations on which to compare the NumPy runner with SB3 (0: skip the check)"""
+
+
+def parse_args(argv: Optional[Sequence[str]] = None) -> Args:
+    """``Args`` from the command line (tyro: every field is a ``--flag``, its docstring the help)."""
+    return tyro.cli(Args, args=argv, description=__doc__.split("\n\n")[0])
 
 
 def _f(x: Any) -> Any:
@@ -174,12 +190,8 @@ def check(model_path: str, policy_path: str, n: int) -> float:
     return float(np.max(np.abs(mine - ref)))
 
 
-def main(argv: Optional[List[str]] = None) -> Dict[str, Any]:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--model", default=DEFAULT_MODEL, help="the SB3 model.zip (config.json, vecnormalize.pkl beside it)")
-    p.add_argument("--out", default=None, help="output JSON (default: policy.json beside the model)")
-    p.add_argument("--check", type=int, default=2000, help="observations to compare with SB3 (0: skip)")
-    args = p.parse_args(argv)
+def main(argv: Optional[Sequence[str]] = None) -> Dict[str, Any]:
+    args = parse_args(argv)
     out = args.out or os.path.join(os.path.dirname(os.path.abspath(args.model)), "policy.json")
     data = export(args.model, out)
     n_params = sum(len(l["bias"]) * (1 + len(l["weight"][0])) for l in data["layers"])
@@ -196,4 +208,4 @@ def main(argv: Optional[List[str]] = None) -> Dict[str, Any]:
 
 
 if __name__ == "__main__":
-    main()
+    main(sys.argv[1:])

@@ -8,10 +8,13 @@ torque 4_000_000+i; reset seeds are the same numbers. ``--check`` verifies the s
 writing them (the test suite runs it).
 """
 
-import argparse
 import json
 import os
 import sys
+from dataclasses import dataclass
+from typing import Optional, Sequence
+
+import tyro
 
 from ddmr_env import _core
 
@@ -24,6 +27,17 @@ PLAN = {
     "ood": ("ood", 3_000_000, 100),
     "torque": ("torque", 4_000_000, 100),
 }
+
+
+@dataclass
+class Args:
+    check: bool = False
+    """compare the shipped files with what the sampler draws now instead of writing them (exit 1 if any differs)"""
+
+
+def parse_args(argv: Optional[Sequence[str]] = None) -> Args:
+    """``Args`` from the command line (tyro: every field is a ``--flag``, its docstring the help)."""
+    return tyro.cli(Args, args=argv, description=__doc__.split("\n\n")[0])
 
 
 def build() -> dict:
@@ -41,10 +55,8 @@ def build() -> dict:
     return suites
 
 
-def main() -> int:
-    p = argparse.ArgumentParser()
-    p.add_argument("--check", action="store_true", help="compare with the shipped files instead of writing")
-    args = p.parse_args()
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    args = parse_args(argv)
     suites = build()
     bad = 0
     for name, entries in suites.items():
@@ -64,4 +76,4 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(main(sys.argv[1:]))
