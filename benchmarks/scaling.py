@@ -17,7 +17,6 @@ Usage (from the repository root, after ``make build``):
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import platform
@@ -26,12 +25,42 @@ import statistics
 import subprocess
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Optional, Sequence, Tuple
+
+import tyro
 
 HERE = Path(__file__).resolve().parent
 SIZES = (1, 4, 16, 64, 256, 1024, 4096, 16384, 65536)
 QUICK_SIZES = (1, 64, 4096)
 PHYS_PER_CONTROL = 50  # control period 50 ms / RK4 step 1 ms (the default config)
+
+
+@dataclass
+class Args:
+    quick: bool = False
+    """N = 1, 64, 4096 with short blocks (smoke test)"""
+    out: str = str(HERE / "scaling.md")
+    """Markdown table to write"""
+    plot: Optional[str] = None
+    """PNG plot (default: the --out path with .png)"""
+    scenario: str = "paper"
+    """scenario of every env"""
+    gain_source: str = "fixed"
+    """SimConfig gain_source"""
+    target: Optional[float] = None
+    """seconds per timed block (default 1.0, quick 0.15)"""
+    blocks: Optional[int] = None
+    """timed blocks per point (default 5, quick 3)"""
+    child: Optional[Tuple[int, int]] = None
+    """internal: measure the one point (N, THREADS) in this process and print it as JSON
+    (what each point's subprocess runs)"""
+
+
+def parse_args(argv: Optional[Sequence[str]] = None) -> Args:
+    """``Args`` from the command line (tyro: every field is a ``--flag``, its docstring the help)."""
+    return tyro.cli(Args, args=argv, description=__doc__.split("\n\n")[0])
 
 
 def rss_bytes() -> int:
@@ -89,7 +118,7 @@ def child(n: int, threads: int, scenario: str, gain_source: str, target_s: float
     }
 
 
-def run_point(n: int, threads: int, args) -> dict:
+def run_point(n: int, threads: int, args: Args) -> dict:
     cmd = [
         sys.executable,
         str(Path(__file__).resolve()),
@@ -160,17 +189,8 @@ def plot(points: dict, sizes, path: Path) -> None:
     plt.close(fig)
 
 
-def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--quick", action="store_true", help=f"N = {QUICK_SIZES}, short blocks (smoke test)")
-    p.add_argument("--out", default=str(HERE / "scaling.md"), help="Markdown table (default: %(default)s)")
-    p.add_argument("--plot", default=None, help="PNG plot (default: the --out path with .png)")
-    p.add_argument("--scenario", default="paper", help="scenario of every env (default: %(default)s)")
-    p.add_argument("--gain-source", default="fixed", help="SimConfig gain_source (default: %(default)s)")
-    p.add_argument("--target", type=float, default=None, help="seconds per timed block (default 1.0, quick 0.15)")
-    p.add_argument("--blocks", type=int, default=None, help="timed blocks per point (default 5, quick 3)")
-    p.add_argument("--child", type=int, nargs=2, metavar=("N", "THREADS"), help=argparse.SUPPRESS)
-    args = p.parse_args(argv)
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    args = parse_args(argv)
     if args.target is None:
         args.target = 0.15 if args.quick else 1.0
     if args.blocks is None:

@@ -25,6 +25,7 @@ __all__ = [
     "info_dict",
     "info_dicts",
     "PRESETS",
+    "GAIN_SOURCES",
     "SAMPLERS",
     "MAX_ENVS",
     "MAGNITUDE_LIMIT",
@@ -46,6 +47,8 @@ INFO_NAMES: list[str]
 INFO_WIDTH: int
 #: The fault kinds a "fault_kind" column indexes.
 FAULT_KINDS: list[str]
+#: The core's gain sources ("agent", "fixed", "nn_tuner").
+GAIN_SOURCES: list[str]
 #: Fixed scenarios by name, and samplers (a fresh draw every reset).
 PRESETS: list[str]
 SAMPLERS: list[str]

@@ -74,3 +74,20 @@ def test_jax_loop_flags():
     # what bench_env.py's JaxWorker runs
     a = jl.parse_args(["--worker", "--sizes", "1", "1024"])
     assert a.worker and a.sizes == [1, 1024]
+
+
+def test_scaling_flags():
+    sc = load("benchmarks/scaling.py")
+    a = sc.parse_args([])
+    assert (a.quick, a.scenario, a.gain_source, a.target, a.blocks, a.child) == (
+        False,
+        "paper",
+        "fixed",
+        None,
+        None,
+        None,
+    )
+    # what run_point's subprocess runs
+    a = sc.parse_args(["--child", "16", "2", "--scenario", "random", "--gain-source", "agent", "--target", "0.5"])
+    assert a.child == (16, 2) and a.scenario == "random" and a.target == 0.5
+    assert sc.parse_args(["--quick", "--blocks", "2"]).blocks == 2

@@ -19,8 +19,15 @@ import os
 from functools import lru_cache
 from typing import Any, Dict, Optional, Sequence, Tuple
 
-#: Baseline names accepted by ``gain_source`` and ``ddmr_env.evaluate``.
-BASELINES = ("fixed", "nn_tuner", "tuned", "nn_tuner_tuned")
+from .. import _core
+
+#: The baselines Python adds, by the core gain source each resolves to (with the shipped
+#: tuned gains as ``fixed_gains``).
+TUNED_SOURCES = {"tuned": "fixed", "nn_tuner_tuned": "nn_tuner"}
+
+#: Baseline names accepted by ``gain_source`` and ``ddmr_env.evaluate``: the core's
+#: (``_core.GAIN_SOURCES`` but ``"agent"``) and Python's tuned ones.
+BASELINES = tuple(g for g in _core.GAIN_SOURCES if g != "agent") + tuple(TUNED_SOURCES)
 
 TUNED_GAINS_PATH = os.path.join(os.path.dirname(__file__), "tuned_gains.json")
 
@@ -48,15 +55,18 @@ def tuned_gains(inner_controller: str, path: str = TUNED_GAINS_PATH) -> Tuple[fl
 def resolve_gain_source(
     gain_source: str, inner_controller: str, fixed_gains: Optional[Sequence[float]]
 ) -> Tuple[str, Optional[Tuple[float, float, float]]]:
-    """``(core gain_source, fixed_gains)`` for a public ``gain_source`` name."""
-    allowed = ("agent",) + BASELINES
+    """``(core gain_source, fixed_gains)`` for a public ``gain_source`` name. The names
+    come from the core (``_core.GAIN_SOURCES``) and :data:`TUNED_SOURCES`; the values of
+    ``fixed_gains`` (positive, finite) and which core source takes them are the Rust
+    validator's to check."""
+    allowed = tuple(_core.GAIN_SOURCES) + tuple(TUNED_SOURCES)
     if gain_source not in allowed:
         raise ValueError(f"gain_source={gain_source!r} is not allowed; choose one of {list(allowed)}")
     if fixed_gains is not None:
-        if gain_source not in ("fixed", "nn_tuner"):
+        if gain_source in TUNED_SOURCES:
             raise ValueError(
                 f"fixed_gains is used only with gain_source 'fixed' (the gains) or 'nn_tuner' (its start); "
-                f"got gain_source={gain_source!r}"
+                f"got gain_source={gain_source!r}, which brings its own tuned gains"
             )
         if isinstance(fixed_gains, (str, bytes)):
             raise ValueError(f"fixed_gains={fixed_gains!r} must be three numbers (Kx, Ky, Ktheta), not a string")
@@ -67,8 +77,6 @@ def resolve_gain_source(
         if len(g) != 3:
             raise ValueError(f"fixed_gains={fixed_gains!r} must be three numbers (Kx, Ky, Ktheta), got {len(g)}")
         return gain_source, g  # positivity and finiteness: the Rust validator
-    if gain_source == "tuned":
-        return "fixed", tuned_gains(inner_controller)
-    if gain_source == "nn_tuner_tuned":
-        return "nn_tuner", tuned_gains(inner_controller)
+    if gain_source in TUNED_SOURCES:
+        return TUNED_SOURCES[gain_source], tuned_gains(inner_controller)
     return gain_source, None

@@ -99,6 +99,12 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(info::py_info_dict, m)?)?;
     m.add_function(wrap_pyfunction!(info::info_dicts, m)?)?;
     m.add("PRESETS", crate::scenario::PRESETS.to_vec())?;
+    // The core's gain sources (the Python baselines "tuned" and "nn_tuner_tuned" resolve
+    // to two of them).
+    m.add(
+        "GAIN_SOURCES",
+        crate::sim::GainSource::ALL.map(|g| g.name()).to_vec(),
+    )?;
     m.add("SAMPLERS", crate::scenario::SAMPLERS.to_vec())?;
     m.add("MAX_ENVS", crate::batch::MAX_ENVS)?;
     m.add("MAGNITUDE_LIMIT", crate::error::MAGNITUDE_LIMIT)?;

@@ -37,6 +37,20 @@ pub enum GainSource {
     NnTuner,
 }
 
+impl GainSource {
+    /// Every gain source, in the order the docs list them.
+    pub const ALL: [GainSource; 3] = [GainSource::Agent, GainSource::Fixed, GainSource::NnTuner];
+
+    /// The name the config JSON uses.
+    pub fn name(&self) -> &'static str {
+        match self {
+            GainSource::Agent => "agent",
+            GainSource::Fixed => "fixed",
+            GainSource::NnTuner => "nn_tuner",
+        }
+    }
+}
+
 /// Reward weights (ENV.md "Reward").
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -220,7 +234,11 @@ impl SimConfig {
                 return Err(DdmrError::config(
                     "fixed_gains",
                     format!("{g:?}"),
-                    "is used only with gain_source \"fixed\" (the gains) or \"nn_tuner\" (its start)",
+                    format!(
+                        "is used only with gain_source \"fixed\" (the gains) or \"nn_tuner\" \
+                         (its start), not {:?}",
+                        self.gain_source.name()
+                    ),
                 ));
             }
         }
