@@ -31,11 +31,28 @@ def _column(width: int, ty: str) -> _Column:
     if ty == "bool":
         return lambda c: c[:, 0] > 0.5
     if ty == "optional_float":
-        return lambda c: np.array([None if np.isnan(x) else float(x) for x in c[:, 0]], dtype=object)
+        return _optional_floats
     if ty == "fault_kind":
-        kinds = list(_core.FAULT_KINDS)
-        return lambda c: np.array([None if np.isnan(x) else kinds[int(x)] for x in c[:, 0]], dtype=object)
+        return _fault_kinds
     raise AssertionError(f"unknown info type {ty!r} in _core.INFO_SCHEMA")
+
+
+def _optional_floats(c: npt.NDArray[np.float64]) -> npt.NDArray[np.object_]:
+    """An object array of floats, None where the row holds NaN."""
+    out = c[:, 0].astype(object)
+    out[np.isnan(c[:, 0])] = None
+    return out
+
+
+# The fault kinds by a "fault_kind" column's index; None (no fault) last, for NaN.
+_KINDS = np.array(list(_core.FAULT_KINDS) + [None], dtype=object)
+
+
+def _fault_kinds(c: npt.NDArray[np.float64]) -> npt.NDArray[np.object_]:
+    """An object array of fault-kind names, None where the row holds NaN (no fault)."""
+    idx = np.where(np.isnan(c[:, 0]), len(_KINDS) - 1, c[:, 0]).astype(np.intp)
+    out: npt.NDArray[np.object_] = _KINDS[idx]
+    return out
 
 
 def _layout() -> List[Tuple[str, str, int, int, _Column]]:
