@@ -518,8 +518,9 @@ impl StepCtx {
     }
 }
 
-/// Robots stepped together by the kernel (one vector of four lanes; eight, in two
-/// vectors, measured no faster).
+/// Robots stepped together by the kernel (one vector of four lanes). Eight, in two
+/// vectors, measured no faster with Horner's polynomials and, retried with Estrin's,
+/// 15-30 % slower (`examples/batch_steps 1024 60 paper|random`, alternated runs).
 const GROUP: usize = 4;
 
 /// Row widths of a step's buffers: action, observation, info (0: no info).
