@@ -49,8 +49,11 @@ Usage:
 import math
 import sys
 import time
+from dataclasses import dataclass
+from typing import Optional, Sequence
 
 import numpy as np
+import tyro
 
 # ---------------------------------------------------------------------------------
 # MODEL.md §1: robot parameters (Table 1) and derived quantities (eq. 26, 27, 44)
@@ -512,8 +515,22 @@ def run_episode(controller="asmc", seconds=20.0, dt=1e-3, gain_source="fixed", s
     }
 
 
-def main(argv):
-    if "--all" in argv:
+@dataclass
+class Args:
+    all: bool = False
+    """every controller (ASMC, SMC, PID) and gain source, T = 15 and 20 s, at full precision"""
+    numpy_state: bool = False
+    """time the variant whose RK4 state is a NumPy array"""
+
+
+def parse_args(argv: Optional[Sequence[str]] = None) -> Args:
+    """``Args`` from the command line (tyro: every field is a ``--flag``, its docstring the help)."""
+    return tyro.cli(Args, args=argv, description=__doc__.split("\n\n")[0])
+
+
+def main(argv: Optional[Sequence[str]] = None) -> None:
+    args = parse_args(argv)
+    if args.all:
         for ctrl in ("asmc", "smc", "pid"):
             for gs in ("fixed", "nn_tuner"):
                 for T in (15.0, 20.0):
@@ -525,10 +542,9 @@ def main(argv):
                         f"steps/s={r['steps_per_second']:.0f}"
                     )
         return
-    r = run_episode("asmc", 20.0, 1e-3, numpy_state="--numpy-state" in argv)
+    r = run_episode("asmc", 20.0, 1e-3, numpy_state=args.numpy_state)
     print(
-        f"ASMC, fixed gains K0, paper scenario, T = 20 s, RK4 dt = 1 ms"
-        f"{' (NumPy state)' if '--numpy-state' in argv else ''}"
+        f"ASMC, fixed gains K0, paper scenario, T = 20 s, RK4 dt = 1 ms{' (NumPy state)' if args.numpy_state else ''}"
     )
     print(f"rmse_x = {r['rmse_x']:.12f} m")
     print(f"rmse_y = {r['rmse_y']:.12f} m")

@@ -91,3 +91,10 @@ def test_scaling_flags():
     a = sc.parse_args(["--child", "16", "2", "--scenario", "random", "--gain-source", "agent", "--target", "0.5"])
     assert a.child == (16, 2) and a.scenario == "random" and a.target == 0.5
     assert sc.parse_args(["--quick", "--blocks", "2"]).blocks == 2
+
+
+def test_pure_python_loop_flags():
+    pp = load("benchmarks/pure_python_loop.py")
+    assert pp.parse_args([]) == pp.Args(all=False, numpy_state=False)
+    assert pp.parse_args(["--all"]).all
+    assert pp.parse_args(["--numpy-state"]).numpy_state
