@@ -16,6 +16,9 @@ __all__ = [
     "scenario_with_overrides",
     "default_config_json",
     "normalize_config_json",
+    "plan_episode",
+    "PLANNERS",
+    "PLANNER_DEFAULTS",
     "__version__",
     "SCORE",
     "INFO_SCHEMA",
@@ -52,6 +55,10 @@ GAIN_SOURCES: list[str]
 #: Fixed scenarios by name, and samplers (a fresh draw every reset).
 PRESETS: list[str]
 SAMPLERS: list[str]
+#: The planners of `plan_episode` ("oracle": privileged bound, "mppi": fair baseline).
+PLANNERS: list[str]
+#: The planner settings' defaults (PlannerConfig) as JSON.
+PLANNER_DEFAULTS: str
 #: The most envs one Batch holds.
 MAX_ENVS: int
 #: The largest magnitude any config or scenario number may have.
@@ -83,6 +90,13 @@ def default_config_json() -> str:
 
 def normalize_config_json(json: str) -> str:
     """Validates a configuration JSON and returns it in canonical form."""
+
+def plan_episode(config_json: str, scenario: str, seed: int, planner: str, planner_json: str = "{}") -> dict[str, Any]:
+    """Runs one episode (`config_json`, `scenario` a name or scenario JSON object, `seed`)
+    under the planner `planner` ("oracle" or "mppi") with settings `planner_json`.
+    Returns the episode's metrics dict plus `actions` (the applied actions, flattened,
+    steps × action_dim) and `baseline_steps` (control steps at which the baseline's
+    sequence was the cheapest)."""
 
 @final
 class Sim:

@@ -9,6 +9,7 @@ import numpy as np
 
 from .baselines import BASELINES
 from .env import DDMRFaultEnv
+from .planners import PLANNERS, evaluate_planner
 from .scenario import Scenario
 from .stats import mean_ci, paired_difference
 from .suites import SuiteLike, load_suite
@@ -124,7 +125,11 @@ def evaluate(
             obs → action, or a baseline name ``"fixed"``, ``"nn_tuner"``, ``"tuned"``,
             ``"nn_tuner_tuned"`` (the env then runs with that ``gain_source`` and
             ignores the action; ``fixed_gains=(Kx, Ky, Kθ)`` in ``env_kwargs`` sets the
-            gains of ``"fixed"`` and the start of ``"nn_tuner"``).
+            gains of ``"fixed"`` and the start of ``"nn_tuner"``), or a planner name
+            ``"oracle"`` (privileged bound) or ``"mppi"`` (fair model-predictive
+            baseline): then :func:`ddmr_env.planners.evaluate_planner` runs it, with
+            ``action_mode``, ``inner_controller``, ``planner_<setting>`` and
+            ``num_threads`` from ``env_kwargs``.
         suite: ``"paper"``, ``"test"``, ``"validation"``, ``"ood"``, ``"torque"``, a suite JSON path or
             a list of ``{"scenario", "seed"}`` entries.
         progress: a tqdm bar over the episodes.
@@ -140,6 +145,8 @@ def evaluate(
     chattering, saturation, score (lower is better), return, diverged. Identical inputs
     give identical numbers.
     """
+    if isinstance(policy, str) and policy in PLANNERS:
+        return evaluate_planner(policy, suite, progress=progress, **env_kwargs)
     for k in ("scenario", "gain_source", "render_mode"):
         if k in env_kwargs:
             raise ValueError(f"evaluate() sets {k!r} itself; do not pass it")

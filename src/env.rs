@@ -94,6 +94,16 @@ impl Env {
         row
     }
 
+    /// This env with its simulation replaced by [`Sim::nominal_model`]: what the fair
+    /// MPPI plans on.
+    pub fn nominal_model(&self) -> Result<Env> {
+        Ok(Env {
+            sim: self.sim.nominal_model()?,
+            source: self.source,
+            last: self.last,
+        })
+    }
+
     pub fn sim(&self) -> &Sim {
         &self.sim
     }

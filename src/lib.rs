@@ -34,6 +34,7 @@ pub mod integrate;
 mod math;
 pub mod metrics;
 pub mod params;
+pub mod plan;
 pub mod plant;
 pub mod reference;
 pub mod rng;

@@ -200,6 +200,26 @@ impl MetricsAcc {
         }
     }
 
+    /// The score if the run so far were followed by `tail_samples` more samples of
+    /// squared position error `tail_pos2` and ended at `duration` (the planners' cost,
+    /// [`crate::sim::Sim::projected_score`]).
+    pub fn projected_score(
+        &self,
+        duration: f64,
+        tail_samples: f64,
+        tail_pos2: f64,
+        diverged: bool,
+    ) -> f64 {
+        let n = (self.n as f64 + tail_samples).max(1.0);
+        let rmse = ((self.sx + self.sy + tail_samples * tail_pos2) / n).sqrt();
+        let chattering = if duration > 0.0 {
+            self.torque.tv / duration
+        } else {
+            0.0
+        };
+        score::of(rmse, chattering, self.torque.effort, duration, diverged)
+    }
+
     pub fn finish(&self, duration: f64, onset: Option<f64>, diverged: bool) -> EpisodeMetrics {
         let n = self.n.max(1) as f64;
         let (post, rec) = match onset {

@@ -4,6 +4,7 @@
 mod batch;
 mod errors;
 mod info;
+mod plan;
 mod sim;
 
 use pyo3::prelude::*;
@@ -77,6 +78,15 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(scenario_with_overrides, m)?)?;
     m.add_function(wrap_pyfunction!(default_config_json, m)?)?;
     m.add_function(wrap_pyfunction!(normalize_config_json, m)?)?;
+    m.add_function(wrap_pyfunction!(plan::plan_episode, m)?)?;
+    m.add(
+        "PLANNERS",
+        crate::plan::PlannerKind::ALL.map(|k| k.name()).to_vec(),
+    )?;
+    m.add(
+        "PLANNER_DEFAULTS",
+        serde_json::to_string(&crate::plan::PlannerConfig::default()).expect("serialises"),
+    )?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     // The episode score's definition (crate::metrics::score), for reports and docs.
     let score = pyo3::types::PyDict::new(m.py());

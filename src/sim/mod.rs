@@ -562,6 +562,113 @@ impl Sim {
         self.run.trig = Real::sin_cos(self.run.state[TH]);
     }
 
+    // --- what the planners (crate::plan) read and build ------------------------------
+
+    /// The episode score ([`crate::metrics::score`]) projected to the end of the episode
+    /// from what has run so far: the position error's squares summed so far plus
+    /// `tail_samples` more samples at the current position error, the chattering and
+    /// effort so far, all over the episode's full duration, and the divergence term.
+    /// Every rollout forked from one state shares its past, so comparing this number
+    /// between rollouts compares what they add; the tail is the planners' terminal cost.
+    pub fn projected_score(&self, tail_samples: f64) -> f64 {
+        let [xe, ye, _] = self.errors();
+        let duration = self.periods.control_steps as f64 * self.cfg.control_period;
+        self.run.metrics.projected_score(
+            duration,
+            tail_samples,
+            xe * xe + ye * ye,
+            self.run.diverged,
+        )
+    }
+
+    /// Metric samples per control step (the planners' terminal cost counts in these).
+    pub fn metric_samples_per_control(&self) -> f64 {
+        (self.periods.per_control as f64) / (self.periods.per_metric as f64)
+    }
+
+    /// Control steps left in the episode.
+    pub fn remaining_control_steps(&self) -> u64 {
+        self.periods
+            .control_steps
+            .saturating_sub(self.run.control_steps)
+    }
+
+    /// The commanded wheel torques (clipped to the torque limit) at the start of the
+    /// last physics step: what a torques-mode action would have to command to apply them.
+    pub fn commanded_torques(&self) -> [f64; 2] {
+        self.run.outputs.tau_cmd
+    }
+
+    /// A copy of this simulation whose world is what a practitioner models: the
+    /// nominal robot (Table 1 parameters), no fault, no disturbance, exact sensors, the
+    /// same reference, torque limit and controller state (integrators, adaptive
+    /// estimates, gains), and as its plant state the *measured* pose and velocities
+    /// (truth plus the sensors' current error: the filtered measurement when the
+    /// scenario filters). The fair MPPI plans on it (docs/env.md "Planners").
+    pub fn nominal_model(&self) -> Result<Sim> {
+        let ep = self.episode.as_ref().ok_or(DdmrError::NotReset)?;
+        let sc = Scenario {
+            params: crate::params::RobotParams::default(),
+            fault: None,
+            disturbance: None,
+            sensor_noise: None,
+            ..ep.scenario
+        };
+        let mut m = self.clone();
+        let err = m.run.sensors.error;
+        for (k, e) in [X, Y, TH, V, W].into_iter().zip(err) {
+            m.run.state[k] += e;
+        }
+        m.run.sensors.set([0.0; 5], m.run.sensors.filtered());
+        m.run.fault_active = false;
+        m.episode = Some(Episode::new(&m.cfg, sc));
+        m.restore_derived();
+        Ok(m)
+    }
+
+    /// A copy of this simulation run by the classical stack instead of the agent:
+    /// `gain_source = fixed` with `gains`, gains mode, one physics step per control step
+    /// (so that its commanded torques can be read at every physics step); the same
+    /// world, plant state and random streams. In torques mode the velocity loop's own
+    /// states (integrators, adaptive estimates) start from their initial values, since
+    /// a torques-mode loop does not run them.
+    pub fn classical_twin(&self, gains: [f64; 3]) -> Result<Sim> {
+        let ep = self.episode.as_ref().ok_or(DdmrError::NotReset)?;
+        let cfg = SimConfig {
+            action_mode: ActionMode::Gains,
+            gain_source: GainSource::Fixed,
+            fixed_gains: Some(gains),
+            control_period: self.cfg.physics_dt,
+            obs_history: 0,
+            observe_fault: false,
+            ..self.cfg
+        };
+        let periods = cfg.periods()?;
+        let per = self.periods.per_control as u64;
+        let mut run = self.run.clone();
+        run.control_steps = self.run.control_steps * per;
+        run.gains = Gains::from_array(gains);
+        run.history = History::default();
+        if !self.cfg.classical() {
+            let (g0, a0) = cfg.asmc.initial_estimates();
+            run.state[GAM] = g0;
+            run.state[ALP] = a0;
+            for k in [IEV, IEW, XF1, XF2] {
+                run.state[k] = 0.0;
+            }
+        }
+        let mut twin = Sim {
+            cfg,
+            periods,
+            k0: self.k0,
+            k_start: Gains::from_array(gains),
+            episode: Some(Episode::new(&cfg, ep.scenario)),
+            run,
+        };
+        twin.restore_derived();
+        Ok(twin)
+    }
+
     /// Kinetic energy ½ m0 v² + ½ I0 w² of the true robot.
     pub fn kinetic_energy(&self) -> f64 {
         let y = &self.run.state;

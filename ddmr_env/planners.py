@@ -1,0 +1,154 @@
+"""Planners (docs/env.md "Planners"): ``"oracle"``, the clairvoyant bound, and ``"mppi"``,
+the fair model-predictive baseline, run on a suite by :func:`evaluate_planner` (which
+``ddmr_env.evaluate("oracle" | "mppi", ...)`` calls).
+
+Both are the same sampling-based receding-horizon optimiser in the Rust core
+(``src/plan/``: MPPI with a few refinement iterations per control step, warm-started
+from the previous plan shifted by one step, the tuned classical stack's action
+sequence always among the candidates, the applied action the first of the cheapest
+sequence rolled out). They differ in what they plan on:
+
+* ``"oracle"`` (privileged, a bound, never ranked): the forked true simulator, which
+  knows the fault's kind, size and onset, the disturbance and the future sensor noise.
+* ``"mppi"`` (fair, ranked): the nominal, fault-free robot at the controller's nominal
+  parameters (Table 1), no disturbance, exact sensors, restarted at every control step
+  from the measured (filtered) state and the controller's own state.
+
+The cost of a rollout is the episode score projected to the end of the episode: the
+score's own terms (position RMSE, chattering, effort, divergence) over what has run
+plus the rollout, with the position error at the horizon's end held for
+``terminal_horizons`` horizons as the terminal cost.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from concurrent.futures import ThreadPoolExecutor
+from typing import Any, Dict, Iterable, List, Mapping, Optional
+
+from . import _core
+from .baselines import tuned_gains
+from .env import build_config
+from .scenario import to_json
+from .suites import SuiteLike, load_suite
+
+#: The planners by name (the core's list).
+PLANNERS = tuple(_core.PLANNERS)
+
+#: The optimiser's settings and their defaults (the core's ``PlannerConfig``); pass them
+#: to :func:`evaluate_planner` / ``evaluate`` as ``planner_<name>=...``.
+PLANNER_DEFAULTS: Dict[str, Any] = json.loads(_core.PLANNER_DEFAULTS)
+
+#: Planners that see what no deployed controller can: their rows are ``[privileged]``.
+PRIVILEGED = ("oracle",)
+
+
+def planner_settings(**planner_kwargs: Any) -> Dict[str, Any]:
+    """``planner_<name>`` kwargs as the core's settings dict; an unknown name raises a
+    ``ValueError`` listing the allowed ones (values are the core's to check)."""
+    out: Dict[str, Any] = {}
+    for k, v in planner_kwargs.items():
+        name = k[len("planner_") :] if k.startswith("planner_") else k
+        if name not in PLANNER_DEFAULTS:
+            allowed = sorted(f"planner_{n}" for n in PLANNER_DEFAULTS)
+            raise ValueError(f"unknown planner setting {k!r}; allowed: {allowed}")
+        out[name] = list(v) if isinstance(v, (tuple, list)) else v
+    return out
+
+
+def evaluate_planner(
+    planner: str,
+    suite: SuiteLike = "test",
+    action_mode: str = "gains",
+    inner_controller: str = "asmc",
+    num_threads: Optional[int] = None,
+    progress: bool = True,
+    limit: Optional[int] = None,
+    core_config: Optional[Mapping[str, Any]] = None,
+    **kwargs: Any,
+) -> Dict[str, Any]:
+    """Runs ``planner`` (``"oracle"`` or ``"mppi"``) over every episode of ``suite`` and
+    returns the same ``{"episodes", "aggregate", "suite", "policy", "env_kwargs"}`` as
+    :func:`ddmr_env.evaluate`, plus ``"privileged"`` and ``"planner"`` (the settings used).
+
+    Args:
+        planner: ``"oracle"`` (privileged bound) or ``"mppi"`` (fair baseline).
+        suite: a suite name, JSON path or list of entries (as ``evaluate``).
+        action_mode: ``"gains"`` plans the gain schedule K = K0 ⊙ 10^a around the inner
+            loop ``inner_controller``, with K0 = that loop's tuned gains (so a = 0 is the
+            tuned baseline); ``"torques"`` plans the wheel torques.
+        inner_controller: the velocity loop of gains mode, and the loop whose tuned
+            gains give the baseline sequence always among the candidates.
+        num_threads: episodes planned at once (default: the CPUs); each episode is
+            planned on one thread, so results do not depend on it.
+        progress: a tqdm bar over the episodes.
+        limit: only the first ``limit`` entries of the suite.
+        core_config: further core ``SimConfig`` fields, as for the env.
+        **kwargs: ``planner_<setting>`` (``samples``, ``horizon``, ``iterations``,
+            ``noise_std``, ``noise_correlation``, ``temperature``,
+            ``terminal_horizons``, ``seed``, ``baseline_gains``; defaults in
+            :data:`PLANNER_DEFAULTS`), and the env kwargs ``build_config`` takes
+            (``episode_seconds``, ``control_period``, ...).
+
+    Bad settings (zero samples, a horizon longer than the episode, a NaN temperature)
+    raise ``ValueError`` naming the setting.
+    """
+    from .evaluation import aggregate
+
+    if planner not in PLANNERS:
+        raise ValueError(f"unknown planner {planner!r}; allowed: {list(PLANNERS)}")
+    pk = {k: v for k, v in kwargs.items() if k.startswith("planner_")}
+    env_kwargs = {k: v for k, v in kwargs.items() if not k.startswith("planner_")}
+    for k in ("scenario", "gain_source", "render_mode", "fixed_gains"):
+        if k in env_kwargs:
+            raise ValueError(f"evaluate_planner() sets {k!r} itself; do not pass it")
+    settings = planner_settings(**pk)
+    gains = tuned_gains(inner_controller)
+    settings.setdefault("baseline_gains", list(gains))
+    cc: Dict[str, Any] = dict(core_config or {})
+    if action_mode == "gains":
+        cc.setdefault("k0", list(settings["baseline_gains"]))
+    config_json = build_config(action_mode=action_mode, inner_controller=inner_controller, core_config=cc, **env_kwargs)
+    planner_json = to_json(settings, "planner")
+    name = suite if isinstance(suite, str) else "custom"
+    entries = load_suite(suite)
+    if limit is not None:
+        entries = entries[:limit]
+    if not entries:
+        raise ValueError(f"suite {name!r} has no entries to plan")
+
+    def run(e: Dict[str, Any]) -> Dict[str, Any]:
+        m = dict(
+            _core.plan_episode(config_json, to_json(e["scenario"], "scenario"), int(e["seed"]), planner, planner_json)
+        )
+        m.pop("actions")
+        sc = e["scenario"]
+        m.update(
+            name=e["name"],
+            seed=e["seed"],
+            steps=math.ceil(m["duration"] / json.loads(config_json)["control_period"] - 1e-9),
+            fault=None if sc.get("fault") is None else sc["fault"]["kind"],
+            reference=sc["reference"]["kind"],
+        )
+        return m
+
+    threads = num_threads or os.cpu_count() or 1
+    episodes: List[Dict[str, Any]] = []
+    with ThreadPoolExecutor(max_workers=threads) as pool:
+        it: Iterable[Dict[str, Any]] = pool.map(run, entries)
+        if progress:
+            from tqdm.auto import tqdm
+
+            it = tqdm(it, total=len(entries), desc=f"plan {planner}/{action_mode} on {name}", unit="ep", leave=False)
+        episodes = list(it)
+    return {
+        "suite": name,
+        "policy": planner,
+        "privileged": planner in PRIVILEGED,
+        "planner": settings,
+        "env_kwargs": dict(env_kwargs, action_mode=action_mode, inner_controller=inner_controller),
+        "episodes": episodes,
+        "aggregate": aggregate(episodes),
+    }

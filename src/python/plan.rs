@@ -1,0 +1,66 @@
+//! `ddmr_env._core.plan_episode`: one suite episode under a planner (`crate::plan`),
+//! run entirely in Rust with the GIL released.
+
+use numpy::PyArray1;
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use super::errors::guard;
+use super::sim::{metrics_dict, parse_config};
+use crate::env::Env;
+use crate::error::{DdmrError, Result};
+use crate::plan::{plan_episode as run_planner, PlannerConfig, PlannerKind};
+use crate::scenario::ScenarioSource;
+
+/// PlannerConfig from JSON (unknown fields rejected; validated against the episode).
+pub fn parse_planner(json: &str) -> Result<PlannerConfig> {
+    let de = &mut serde_json::Deserializer::from_str(json);
+    serde_path_to_error::deserialize(de).map_err(|e| {
+        let path = e.path().to_string();
+        DdmrError::InvalidConfig {
+            field: if path == "." {
+                "planner".into()
+            } else {
+                format!("planner.{path}")
+            },
+            value: json.chars().take(200).collect(),
+            reason: e.into_inner().to_string(),
+        }
+    })
+}
+
+/// Runs one episode (`config_json`, `scenario` a name or scenario JSON object, `seed`)
+/// under the planner `planner` ("oracle" or "mppi") with settings `planner_json`.
+/// Returns the episode's metrics dict plus `actions` (the applied actions, flattened,
+/// steps × action_dim) and `baseline_steps` (control steps at which the baseline's
+/// sequence was the cheapest).
+#[pyfunction]
+#[pyo3(signature = (config_json, scenario, seed, planner, planner_json = "{}"))]
+pub fn plan_episode<'py>(
+    py: Python<'py>,
+    config_json: &str,
+    scenario: &str,
+    seed: u64,
+    planner: &str,
+    planner_json: &str,
+) -> PyResult<Bound<'py, PyDict>> {
+    let (cfg, source, kind, pc) = guard(|| {
+        Ok((
+            parse_config(config_json)?,
+            ScenarioSource::parse(scenario)?,
+            PlannerKind::from_name(planner)?,
+            parse_planner(planner_json)?,
+        ))
+    })?;
+    let out = py.detach(|| {
+        guard(|| {
+            let mut env = Env::new(cfg, source)?;
+            env.reset(seed, None, None)?;
+            run_planner(&mut env, kind, &pc, seed)
+        })
+    })?;
+    let d = metrics_dict(py, &out.metrics)?;
+    d.set_item("actions", PyArray1::from_vec(py, out.actions))?;
+    d.set_item("baseline_steps", out.baseline_steps)?;
+    Ok(d)
+}
