@@ -154,7 +154,9 @@ def evaluate(
     entries = load_suite(suite)
     baseline = policy if isinstance(policy, str) else None
     if baseline is not None and baseline not in BASELINES:
-        raise ValueError(f"unknown baseline {baseline!r}; allowed: {list(BASELINES)} or a model/callable")
+        raise ValueError(
+            f"unknown baseline {baseline!r}; allowed: {list(BASELINES)}, a planner {list(PLANNERS)} or a model/callable"
+        )
     gain_source = baseline if baseline is not None else "agent"
     act = None if baseline is not None else _as_callable(policy, obs_transform)
     env = DDMRFaultEnv(scenario="paper", gain_source=gain_source, **env_kwargs)

@@ -28,9 +28,11 @@ import os
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any, Dict, Iterable, List, Mapping, Optional
 
+from gymnasium.utils import seeding
+
 from . import _core
 from .baselines import tuned_gains
-from .env import build_config
+from .env import build_config, core_seed
 from .scenario import to_json
 from .suites import SuiteLike, load_suite
 
@@ -120,9 +122,10 @@ def evaluate_planner(
         raise ValueError(f"suite {name!r} has no entries to plan")
 
     def run(e: Dict[str, Any]) -> Dict[str, Any]:
-        m = dict(
-            _core.plan_episode(config_json, to_json(e["scenario"], "scenario"), int(e["seed"]), planner, planner_json)
-        )
+        # The core seed an env reset with seed=entry["seed"] hands to Rust (Gymnasium's
+        # seeding, then one draw), so the planner runs exactly the episode `evaluate` runs.
+        seed = core_seed(seeding.np_random(int(e["seed"]))[0])
+        m = dict(_core.plan_episode(config_json, to_json(e["scenario"], "scenario"), seed, planner, planner_json))
         m.pop("actions")
         sc = e["scenario"]
         m.update(
