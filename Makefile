@@ -6,7 +6,8 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.ddmr-deps
 export VIRTUAL_ENV := $(abspath $(VENV))
 
-.PHONY: demo test rust-test py-test typecheck lint wheel-test docs build bench train export-policy paper tune-baselines sweep sweep-smoke leaderboard clean
+# (headroom: the clairvoyant planner's bound and the fair MPPI on test, ood, torque)
+.PHONY: headroom demo test rust-test py-test typecheck lint wheel-test docs build bench train export-policy paper tune-baselines sweep sweep-smoke leaderboard clean
 
 # Python extras the build installs: `test` (SB3 + torch, Ray Tune, Optuna, RLlib, pytest)
 # unless a target needs less; `make demo` only runs the shipped policy, from its exported
@@ -121,6 +122,12 @@ sweep: build
 	$(PY) training/sweep.py --name i13_sac_torques --algos sac --action-modes torques --seeds 0 1 2 --budgets 150000 $(I13) $(OFF_ARGS)"
 	$(PY) training/sweep.py --name i13_ppo_gains_random --algos ppo --action-modes gains --seeds 0 1 2 --budgets 500000 --concurrency 1 --train-args="--obs-history 4 --scenario random $(PPO_ARGS) --k0 tuned"
 	$(PY) training/sweep.py --name i13_ppo_gains_privileged --algos ppo --action-modes gains --seeds 0 1 --budgets 1000000 $(I13) $(PPO_ARGS) --k0 tuned --observe-fault true"
+
+# The headroom table (training/headroom.py): the oracle's bound and the fair MPPI on every
+# entry of test, ood and torque -> runs/headroom/, README.md and docs/headroom.md (about
+# 75 min on 2 cores; rows are cached, so an interrupted run continues).
+headroom: build
+	$(PY) training/headroom.py --update-readme README.md --update-docs docs/headroom.md
 
 sweep-smoke: build
 	$(PY) training/sweep.py --smoke

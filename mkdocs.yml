@@ -10,6 +10,7 @@ nav:
   - Home: README.md
   - The model: model.md
   - The environment: env.md
+  - Headroom: headroom.md
   - API reference: api.md
 markdown_extensions:
   - tables
