@@ -134,7 +134,7 @@ sweep-smoke: build
 
 # The README's leaderboard from the sweeps above -> runs/leaderboard/leaderboard.md
 leaderboard: build
-	$(PY) training/leaderboard.py --sweeps $(addprefix runs/sweeps/,$(SWEEPS)) --update-readme README.md
+	$(PY) training/leaderboard.py --sweeps $(addprefix runs/sweeps/,$(SWEEPS)) $(if $(wildcard runs/headroom),--headroom runs/headroom) --update-readme README.md
 
 clean:
 	rm -rf $(VENV) target runs out

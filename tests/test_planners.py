@@ -99,11 +99,16 @@ def test_an_empty_suite_and_unknown_planners_are_refused():
         ddmr_env.evaluate("mppi", suite="test", progress=False, fixed_gains=(1.0, 1.0, 1.0))
 
 
-def test_headroom_smoke_writes_its_table(tmp_path):
-    spec = importlib.util.spec_from_file_location("_ddmr_headroom", ROOT / "training" / "headroom.py")
+def _script(name: str):
+    spec = importlib.util.spec_from_file_location(f"_ddmr_{name}", ROOT / "training" / f"{name}.py")
     mod = importlib.util.module_from_spec(spec)
-    sys.modules["_ddmr_headroom"] = mod  # tyro reads the Args annotations there
+    sys.modules[f"_ddmr_{name}"] = mod  # tyro reads the Args annotations there
     spec.loader.exec_module(mod)
+    return mod
+
+
+def test_headroom_smoke_writes_its_table_and_the_leaderboard_reads_its_rows(tmp_path):
+    mod = _script("headroom")
     readme = tmp_path / "R.md"
     readme.write_text("a\n<!-- headroom -->\nold\n<!-- /headroom -->\nb\n")
     rep = mod.main(
@@ -121,3 +126,13 @@ def test_headroom_smoke_writes_its_table(tmp_path):
     text = readme.read_text()
     assert "old" not in text and "`test`" in text and text.startswith("a\n") and text.endswith("b\n")
     assert (tmp_path / "h" / "headroom.md").exists()
+    # The leaderboard's planner rows: the fair MPPI ranked, the oracles privileged.
+    rows = _script("leaderboard").planner_rows(str(tmp_path / "h"), ["test"])
+    kinds = {m.label: m.kind for m in rows}
+    ctrl = rep["suites"]["test"]["best"].split(" / ")[1]  # the best classical row's loop
+    assert kinds == {
+        f"mppi gains / {ctrl}": "baseline",
+        f"oracle gains / {ctrl} [privileged]": "privileged",
+        "oracle torques [privileged]": "privileged",
+    }
+    assert len(rows) == 3 and all(len(m.runs["test"][0]) == 3 for m in rows)

@@ -11,6 +11,8 @@ Rows:
   ``fixed`` (K0), ``tuned``, ``nn_tuner`` (from K0), ``nn_tuner_tuned`` under ASMC, and
   ``tuned`` under SMC and PID (the strongest constant gains of each velocity loop);
 * the shipped agent ``training/models/ppo_gains`` (one run), evaluated here;
+* with ``--headroom runs/headroom``, the planners of ``training/headroom.py``: the fair
+  ``mppi`` (ranked) and the ``oracle`` in gains and torques mode ([privileged]);
 * each sweep method = (algorithm, action mode, budget), one run per training seed, from
   the ``suites/<suite>/results.json`` that ``training/sweep.py`` wrote for each trial.
 
@@ -63,6 +65,9 @@ class Args:
     """output folder"""
     resamples: int = 2000
     """bootstrap resamples"""
+    headroom: Optional[str] = None
+    """the folder ``training/headroom.py`` wrote (``runs/headroom``): adds its planner rows,
+    the fair ``mppi`` (ranked) and the ``oracle`` in both action modes ([privileged])"""
     update_readme: Optional[str] = None
     """also replace each suite's table in this Markdown file between the markers
     ``<!-- leaderboard:SUITE -->`` and ``<!-- /leaderboard:SUITE -->`` (how README.md's
@@ -180,6 +185,33 @@ def sweep_rows(sweeps: List[str], suites: List[str]) -> List[Method]:
     for m, key in zip(rows, sorted(groups)):
         if labels[m.label] > 1:
             m.label += f" ({key[0]})"
+    return rows
+
+
+def planner_rows(folder: str, suites: List[str]) -> List[Method]:
+    """The planner rows of a headroom run: one per ``{planner}_{mode}_{ctrl}.json`` present
+    for every suite (the headroom script caches one per suite)."""
+    found: Dict[str, Dict[str, List[dict]]] = {}
+    for s in suites:
+        for p in sorted(glob.glob(os.path.join(folder, s, "*.json"))):
+            name = os.path.basename(p)[: -len(".json")]
+            parts = name.split("_")
+            if parts[0] not in ("oracle", "mppi") or len(parts) != 3:
+                continue
+            with open(p) as f:
+                eps = json.load(f)["episodes"]
+            found.setdefault(name, {})[s] = [{_key(e): e for e in eps}]
+    rows = []
+    for name, runs in sorted(found.items()):
+        if set(runs) != set(suites):
+            print(f"skipping planner {name}: not run on every suite of {suites}", file=sys.stderr)
+            continue
+        planner, mode, ctrl = name.split("_")
+        label = f"{planner} {mode}{f' / {ctrl.upper()}' if mode == 'gains' else ''}"
+        if planner == "oracle":
+            rows.append(Method(label + " [privileged]", "privileged", runs, "clairvoyant planner, a bound"))
+        else:
+            rows.append(Method(label, "baseline", runs, "fair MPPI on the nominal model"))
     return rows
 
 
@@ -376,6 +408,8 @@ def main(argv=None) -> dict:
     if args.shipped:
         methods.append(shipped_row(args.shipped, args.suites))
     methods += sweep_rows(args.sweeps, args.suites)
+    if args.headroom:
+        methods += planner_rows(args.headroom, args.suites)
     os.makedirs(args.out, exist_ok=True)
     boards, md = [], []
     cmd = "python training/leaderboard.py " + " ".join(sys.argv[1:] if argv is None else argv)
@@ -392,8 +426,9 @@ def main(argv=None) -> dict:
     md.append("Rows: " + "; ".join(f"{m.label} ({m.note})" for m in methods) + ".\n")
     if any(m.kind == "privileged" for m in methods):
         md.append(
-            "Rows marked [privileged] observe the fault (`observe_fault=True`): they are listed "
-            "for teacher-student reference and never ranked against the fair rows.\n"
+            "Rows marked [privileged] observe the fault (`observe_fault=True`) or, for the oracle "
+            "planner, plan on the true simulator: they are listed for reference (teacher-student, "
+            "the headroom bound) and never ranked against the fair rows.\n"
         )
     path = os.path.join(args.out, "leaderboard.md")
     with open(path, "w") as f:
