@@ -120,6 +120,7 @@ def build_config(
     fixed_gains: Optional[Sequence[float]] = None,
     obs_history: int = CORE_DEFAULTS["obs_history"],
     observe_fault: bool = CORE_DEFAULTS["observe_fault"],
+    reward_mode: str = CORE_DEFAULTS["reward_mode"],
 ) -> str:
     """The env kwargs as the Rust ``SimConfig`` JSON, validated by Rust (the one
     validator: a bad value raises ``ValueError`` naming the field and, for a choice, the
@@ -141,6 +142,7 @@ def build_config(
         "max_torque": _number(max_torque),
         "obs_history": _plain(obs_history),
         "observe_fault": _plain(observe_fault),
+        "reward_mode": reward_mode,
     }
     if gains is not None:
         cfg["fixed_gains"] = list(gains)
@@ -248,6 +250,14 @@ class DDMRFaultEnv(gym.Env[ObsType, ActType]):
     On divergence the remaining steps are charged at (divergence_bound² + 2 w_theta)
     each, so diverging never pays.
 
+    ``reward_mode="score"`` replaces this shaped reward by minus the step's increment of
+    the episode score's terms (position RMSE / 0.1 m over the samples so far, chattering
+    and effort so far over ``episode_seconds``, + 10 on divergence; at the episode's last
+    step the episode's own score): the undiscounted return is then −score + S0, S0 =
+    the reset state's position error / 0.1 m. ``info["reward_terms"]`` holds the
+    increments as position, torque_rate (chattering), torque (effort) and divergence,
+    heading and smoothness 0.
+
     ## Starting State
 
     From the scenario: the paper starts at rest at the origin; ``random`` starts up to
@@ -272,6 +282,7 @@ class DDMRFaultEnv(gym.Env[ObsType, ActType]):
     ``episode_seconds`` [s] = 20, ``control_period`` [s] = 0.05, ``physics_dt`` [s] = 0.001
     (must divide control_period), ``render_mode`` (None | "rgb_array" | "human"),
     ``reward_weights`` (dict of w_theta, w_tau, tau_ref [N m], w_delta, w_rate),
+    ``reward_mode`` ("shaped" | "score": the reward above, or minus the score's increments),
     ``divergence_bound`` [m] = 5, ``max_torque`` [N m] = 10 (torques-mode scale),
     ``core_config`` (dict of further Rust ``SimConfig`` fields: ``asmc``, ``pid``,
     ``nn_tuner``, ``k0``, ``u2_gain``, ``metric_period``, ``recovery_band``). Sensor
@@ -307,6 +318,7 @@ class DDMRFaultEnv(gym.Env[ObsType, ActType]):
         fixed_gains: Optional[Sequence[float]] = None,
         obs_history: int = CORE_DEFAULTS["obs_history"],
         observe_fault: bool = CORE_DEFAULTS["observe_fault"],
+        reward_mode: str = CORE_DEFAULTS["reward_mode"],
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
@@ -327,6 +339,7 @@ class DDMRFaultEnv(gym.Env[ObsType, ActType]):
             fixed_gains,
             obs_history,
             observe_fault,
+            reward_mode,
         )
         self._scenario_spec = resolve_scenario(scenario)
         self._sim = _core.Sim(self._config_json, self._scenario_spec)

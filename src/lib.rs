@@ -54,4 +54,4 @@ pub use metrics::EpisodeMetrics;
 pub use params::RobotParams;
 pub use reference::{RefPoint, Reference};
 pub use scenario::{Scenario, ScenarioSource};
-pub use sim::{ActionMode, GainSource, RewardConfig, Sim, SimConfig, StepOut};
+pub use sim::{ActionMode, GainSource, RewardConfig, RewardMode, Sim, SimConfig, StepOut};

@@ -36,15 +36,30 @@ pub mod score {
         duration: f64,
         diverged: bool,
     ) -> f64 {
+        let [p, c, e, d] = parts(rmse_position, chattering, effort, duration, diverged);
+        p + c + e + d
+    }
+
+    /// The score's four terms (position, chattering, effort, divergence); `of` is their
+    /// sum in this order.
+    pub fn parts(
+        rmse_position: f64,
+        chattering: f64,
+        effort: f64,
+        duration: f64,
+        diverged: bool,
+    ) -> [f64; 4] {
         let effort_rate = if duration > 0.0 {
             effort / duration
         } else {
             0.0
         };
-        rmse_position / POSITION
-            + chattering / CHATTERING
-            + effort_rate / EFFORT_RATE
-            + if diverged { DIVERGENCE } else { 0.0 }
+        [
+            rmse_position / POSITION,
+            chattering / CHATTERING,
+            effort_rate / EFFORT_RATE,
+            if diverged { DIVERGENCE } else { 0.0 },
+        ]
     }
 }
 
@@ -210,6 +225,19 @@ impl MetricsAcc {
         tail_pos2: f64,
         diverged: bool,
     ) -> f64 {
+        let [p, c, e, d] = self.score_parts(duration, tail_samples, tail_pos2, diverged);
+        p + c + e + d
+    }
+
+    /// The terms of [`MetricsAcc::projected_score`] ([`score::parts`]). With no tail
+    /// and `duration` the time run, they are those of [`MetricsAcc::finish`]'s score.
+    pub fn score_parts(
+        &self,
+        duration: f64,
+        tail_samples: f64,
+        tail_pos2: f64,
+        diverged: bool,
+    ) -> [f64; 4] {
         let n = (self.n as f64 + tail_samples).max(1.0);
         let rmse = ((self.sx + self.sy + tail_samples * tail_pos2) / n).sqrt();
         let chattering = if duration > 0.0 {
@@ -217,7 +245,7 @@ impl MetricsAcc {
         } else {
             0.0
         };
-        score::of(rmse, chattering, self.torque.effort, duration, diverged)
+        score::parts(rmse, chattering, self.torque.effort, duration, diverged)
     }
 
     pub fn finish(&self, duration: f64, onset: Option<f64>, diverged: bool) -> EpisodeMetrics {

@@ -136,3 +136,31 @@ def test_headroom_smoke_writes_its_table_and_the_leaderboard_reads_its_rows(tmp_
         "oracle torques [privileged]": "privileged",
     }
     assert len(rows) == 3 and all(len(m.runs["test"][0]) == 3 for m in rows)
+
+
+# --- reward_mode="score" (issue 20's first step: a reward equal to the ranked objective) ---
+
+
+@pytest.mark.parametrize("action_mode", ["gains", "torques"])
+def test_score_reward_return_is_minus_the_score_plus_the_reset_states(action_mode):
+    import gymnasium as gym
+    from gymnasium.utils.env_checker import check_env
+
+    env = ddmr_env.DDMRFaultEnv(action_mode=action_mode, reward_mode="score", episode_seconds=4.0, scenario="random")
+    check_env(env, skip_render_check=True)
+    rng = np.random.default_rng(0)
+    for seed in (0, 1):
+        obs, info = env.reset(seed=seed)
+        s0 = math.hypot(info["errors"][0], info["errors"][1]) / 0.1
+        ret, done = 0.0, False
+        while not done:
+            obs, r, term, trunc, info = env.step(0.3 * rng.standard_normal(env.action_space.shape))
+            assert sum(info["reward_terms"].values()) == pytest.approx(r, abs=1e-15)
+            ret += r
+            done = term or trunc
+        assert ret == pytest.approx(s0 - env.metrics()["score"], abs=1e-9)
+    v = gym.make_vec("DDMRFault-v0", num_envs=2, vectorization_mode="vector_entry_point", reward_mode="score")
+    v.reset(seed=0)
+    v.close()
+    with pytest.raises(ValueError, match="reward_mode"):
+        ddmr_env.DDMRFaultEnv(reward_mode="scor")

@@ -51,6 +51,18 @@ impl GainSource {
     }
 }
 
+/// What the per-step reward is (docs/env.md "Reward").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum RewardMode {
+    /// The shaped tracking reward of [`RewardConfig`]'s weights.
+    #[default]
+    Shaped,
+    /// Minus the step's increment of the episode score's terms: the undiscounted return
+    /// is minus the episode's score plus the score of the reset state.
+    Score,
+}
+
 /// Reward weights (ENV.md "Reward").
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -111,6 +123,8 @@ pub struct SimConfig {
     /// Torques-mode action scale τ_max [N m] (10).
     pub max_torque: f64,
     pub reward: RewardConfig,
+    /// The shaped reward, or minus the score's increments (`RewardMode`).
+    pub reward_mode: RewardMode,
     /// Position error [m] beyond which the episode terminates as diverged (5).
     pub divergence_bound: f64,
     /// Metric sample period [s] (0.01, Table 3's sampling).
@@ -143,6 +157,7 @@ impl Default for SimConfig {
             velocity_feedback: VelocityFeedback::Dynamic,
             max_torque: 10.0,
             reward: RewardConfig::default(),
+            reward_mode: RewardMode::Shaped,
             divergence_bound: 5.0,
             metric_period: 0.01,
             recovery_band: 0.1,

@@ -24,7 +24,7 @@ use std::sync::LazyLock;
 use serde::{Deserialize, Serialize};
 
 pub use closed_loop::{LoopOutputs, ALP, GAM, IEV, IEW, N, TH, V, W, X, XF1, XF2, Y};
-pub use config::{ActionMode, GainSource, RewardConfig, SimConfig};
+pub use config::{ActionMode, GainSource, RewardConfig, RewardMode, SimConfig};
 pub use observation::{OBS_CLIP, OBS_NAMES_GAINS, OBS_NAMES_TORQUES, PREVIEW};
 pub use reward::{RewardTerms, StepOut};
 
@@ -133,6 +133,10 @@ struct Run {
     fault_active: bool,
     diverged: bool,
     metrics: MetricsAcc,
+    /// The score's terms (position, chattering, effort, divergence) after the last step
+    /// over the full episode's duration: the score reward's previous value.
+    #[serde(default)]
+    score_parts: [f64; 4],
 }
 
 impl Run {
@@ -155,6 +159,7 @@ impl Run {
             fault_active: false,
             diverged: false,
             metrics: MetricsAcc::default(),
+            score_parts: [0.0; 4],
         }
     }
 
@@ -215,6 +220,9 @@ impl Run {
             )
             .1;
         run.sample_metrics(cfg, ep.onset());
+        run.score_parts = run
+            .metrics
+            .score_parts(cfg.episode_seconds, 0.0, 0.0, false);
         run
     }
 
@@ -406,6 +414,30 @@ impl Sim {
             let f = self.frame(pose);
             self.run.history.push(f);
             self.run.period = PeriodAcc::start(pose);
+        }
+        if self.cfg.reward_mode == RewardMode::Score {
+            // The episode's own score at its end (duration = the time run), else the
+            // score so far over the whole episode's duration: the increments telescope
+            // to the final score minus the reset state's.
+            let end = diverged || truncated;
+            let duration = if end {
+                self.run.time(self.cfg.physics_dt)
+            } else {
+                self.cfg.episode_seconds
+            };
+            let now = self
+                .run
+                .metrics
+                .score_parts(duration, 0.0, 0.0, self.run.diverged);
+            let d = |k: usize| -(now[k] - self.run.score_parts[k]);
+            terms = RewardTerms {
+                position: d(0),
+                torque_rate: d(1),
+                torque: d(2),
+                divergence: d(3),
+                ..RewardTerms::default()
+            };
+            self.run.score_parts = now;
         }
         let total = terms.total();
         self.run.metrics.ret += total;
