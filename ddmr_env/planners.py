@@ -46,6 +46,12 @@ PLANNER_DEFAULTS: Dict[str, Any] = json.loads(_core.PLANNER_DEFAULTS)
 #: Planners that see what no deployed controller can: their rows are ``[privileged]``.
 PRIVILEGED = ("oracle",)
 
+#: Per-planner defaults over :data:`PLANNER_DEFAULTS`. The fair MPPI's model is wrong
+#: (nominal payload, no fault, no disturbance), so it plans in a trust region around the
+#: tuned gains: ``deviation_cost`` 30, chosen on the first 8 `validation` entries among
+#: 0, 3 and 30 (``benchmarks/tune_mppi.py``; 0 lets the model's optimism diverge).
+PLANNER_OVERRIDES: Dict[str, Dict[str, Any]] = {"oracle": {}, "mppi": {"deviation_cost": 30.0}}
+
 
 def planner_settings(**planner_kwargs: Any) -> Dict[str, Any]:
     """``planner_<name>`` kwargs as the core's settings dict; an unknown name raises a
@@ -90,8 +96,9 @@ def evaluate_planner(
         core_config: further core ``SimConfig`` fields, as for the env.
         **kwargs: ``planner_<setting>`` (``samples``, ``horizon``, ``iterations``,
             ``noise_std``, ``noise_correlation``, ``temperature``,
-            ``terminal_horizons``, ``seed``, ``baseline_gains``; defaults in
-            :data:`PLANNER_DEFAULTS`), and the env kwargs ``build_config`` takes
+            ``terminal_horizons``, ``deviation_cost``, ``seed``, ``baseline_gains``;
+            defaults in :data:`PLANNER_DEFAULTS`, with :data:`PLANNER_OVERRIDES` over them:
+            the fair MPPI's ``deviation_cost`` is 30), and the env kwargs ``build_config`` takes
             (``episode_seconds``, ``control_period``, ...).
 
     Bad settings (zero samples, a horizon longer than the episode, a NaN temperature)
@@ -106,7 +113,7 @@ def evaluate_planner(
     for k in ("scenario", "gain_source", "render_mode", "fixed_gains"):
         if k in env_kwargs:
             raise ValueError(f"evaluate_planner() sets {k!r} itself; do not pass it")
-    settings = planner_settings(**pk)
+    settings = dict(PLANNER_OVERRIDES[planner], **planner_settings(**pk))
     gains = tuned_gains(inner_controller)
     settings.setdefault("baseline_gains", list(gains))
     cc: Dict[str, Any] = dict(core_config or {})

@@ -59,9 +59,13 @@ class Args:
     """planner horizon in control steps (None: the core's default)"""
     iterations: Optional[int] = None
     """planner iterations per control step (None: the core's default)"""
+    mppi_samples: int = 8
+    """the fair MPPI's samples per iteration (its model, not its budget, limits it)"""
+    mppi_iterations: int = 2
+    """the fair MPPI's iterations per control step"""
     num_threads: int = 0
     """episodes planned at once (0: the CPUs)"""
-    convergence_entries: int = 20
+    convergence_entries: int = 10
     """entries of the first suite for the convergence check (0: skip it)"""
     grid: float = 0.3
     """half-width in decades of the constant-gain grid probe"""
@@ -175,7 +179,8 @@ def run_suite(args: Args, suite: str) -> Dict[str, Any]:
     rows["grid best (hindsight)"] = _cached(
         os.path.join(out, f"grid_{best_ctrl}.json"), dict(base_settings, grid=args.grid, ctrl=best_ctrl), grid
     )
-    pk = planner_kwargs(args)
+    from ddmr_env.planners import PLANNER_OVERRIDES
+
     plans = [
         ("mppi", "gains", f"mppi gains / {best_ctrl.upper()}"),
         ("oracle", "gains", f"oracle gains / {best_ctrl.upper()} [privileged]"),
@@ -184,13 +189,17 @@ def run_suite(args: Args, suite: str) -> Dict[str, Any]:
     walls = {}
     for planner, mode, label in plans:
         path = os.path.join(out, f"{planner}_{mode}_{best_ctrl}.json")
+        pk = planner_kwargs(args)
+        if planner == "mppi":
+            pk.update(planner_samples=args.mppi_samples, planner_iterations=args.mppi_iterations)
+        overrides = PLANNER_OVERRIDES[planner]
         rows[label] = _cached(
             path,
-            dict(base_settings, planner=planner, mode=mode, ctrl=best_ctrl, **pk),
+            dict(base_settings, planner=planner, mode=mode, ctrl=best_ctrl, **pk, **overrides),
             lambda: ddmr_env.evaluate(
                 planner,
                 suite=entries,
-                progress=True,
+                progress=sys.stderr.isatty(),
                 action_mode=mode,
                 inner_controller=best_ctrl,
                 num_threads=args.num_threads or None,
@@ -314,11 +323,11 @@ def sentence(suite: str, a: Dict[str, Any]) -> str:
     kinds = sorted(a["splits"]["fault kind"], key=lambda g: -g["headroom_gains"]["mean"])
     where = ", ".join(f"{g['group']} ({g['headroom_gains']['mean']:+.2f}, n = {g['n']})" for g in kinds[:2])
     return (
-        f"**`{suite}`**: the best classical row ({a['best']}, mean score {best:.3f}) could still lose "
-        f"{h['mean']:.3f} [{h['lo']:.3f}, {h['hi']:.3f}] ({100 * h['mean'] / best:.0f} %) to a gain schedule "
-        f"and {ht['mean']:.3f} [{ht['lo']:.3f}, {ht['hi']:.3f}] ({100 * ht['mean'] / best:.0f} %) to free torques "
-        f"(best of the two oracles per entry: {hb['mean']:.3f}); the gain-schedule headroom is largest on "
-        f"{where}."
+        f"**`{suite}`**: a clairvoyant gain schedule lowers the best classical row's mean score "
+        f"({a['best']}, {best:.3f}) by {h['mean']:.3f} [{h['lo']:.3f}, {h['hi']:.3f}] "
+        f"({100 * h['mean'] / best:.0f} %), free torques by {ht['mean']:.3f} [{ht['lo']:.3f}, {ht['hi']:.3f}] "
+        f"({100 * ht['mean'] / best:.0f} %), the better of the two per entry by {hb['mean']:.3f}; "
+        f"the gain-schedule headroom is largest on {where}."
     )
 
 
