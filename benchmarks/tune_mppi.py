@@ -39,7 +39,7 @@ def main(argv: "List[str] | None" = None) -> None:
     args = tyro.cli(Args, args=argv)
     ent = load_suite("validation")[: args.entries]
     t = ddmr_env.evaluate("tuned", suite=ent, progress=False, inner_controller=args.inner_controller)
-    print(f"| row | mean score | diverged | wall [s] |\n|---|---:|---:|---:|")
+    print("| row | mean score | diverged | wall [s] |\n|---|---:|---:|---:|")
     print(f"| tuned / {args.inner_controller.upper()} | {statistics.mean(e['score'] for e in t['episodes']):.4f} | "
           f"{t['aggregate']['diverged']['count']} | |")  # fmt: skip
     for dc in args.costs:
