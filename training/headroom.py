@@ -255,11 +255,17 @@ def analyse(res: Dict[str, Any], args: Args) -> Dict[str, Any]:
         "torques": stats.paired_difference(b, t, n_resamples=args.resamples, seed=args.seed),
         "mppi_vs_best": stats.paired_difference(col(mp, "score"), b, n_resamples=args.resamples, seed=args.seed),
         "best_of_oracles": stats.paired_difference(b, np.minimum(o, t), n_resamples=args.resamples, seed=args.seed),
+        # The tightest bound we have per entry: the best of every privileged controller
+        # (both oracles and the hindsight grid), each a controller that ran the episode.
+        "bound": stats.paired_difference(
+            b, np.minimum(np.minimum(o, t), g), n_resamples=args.resamples, seed=args.seed
+        ),
     }
     checks = {
         "oracle_gains_below_best_fraction": float(np.mean(o < b)),
         "oracle_gains_new_divergences": int(np.sum((od > 0) & (bd == 0))),
         "oracle_gains_beats_grid_fraction": float(np.mean(o < g)),
+        "oracle_gains_mean_minus_grid": float(np.mean(o - g)),
         "grid_headroom": stats.paired_difference(b, g, n_resamples=args.resamples, seed=args.seed),
     }
     splits: Dict[str, List[Dict[str, Any]]] = {}
@@ -282,6 +288,7 @@ def analyse(res: Dict[str, Any], args: Args) -> Dict[str, Any]:
                     "headroom_torques": stats.paired_difference(
                         b[idx], t[idx], n_resamples=args.resamples, seed=args.seed
                     ),
+                    "headroom_bound": float(np.mean(b[idx] - np.minimum(np.minimum(o[idx], t[idx]), g[idx]))),
                 }
             )
         splits[split] = lst
@@ -318,7 +325,7 @@ def convergence(args: Args, suite: str, ctrl: str) -> Dict[str, Any]:
 
 
 def sentence(suite: str, a: Dict[str, Any]) -> str:
-    h, ht, hb = a["headroom"]["gains"], a["headroom"]["torques"], a["headroom"]["best_of_oracles"]
+    h, ht, hb = a["headroom"]["gains"], a["headroom"]["torques"], a["headroom"]["bound"]
     best = next(r for r in a["table"] if r["label"] == a["best"])["score"]["mean"]
     kinds = sorted(a["splits"]["fault kind"], key=lambda g: -g["headroom_gains"]["mean"])
     where = ", ".join(f"{g['group']} ({g['headroom_gains']['mean']:+.2f}, n = {g['n']})" for g in kinds[:2])
@@ -326,7 +333,8 @@ def sentence(suite: str, a: Dict[str, Any]) -> str:
         f"**`{suite}`**: a clairvoyant gain schedule lowers the best classical row's mean score "
         f"({a['best']}, {best:.3f}) by {h['mean']:.3f} [{h['lo']:.3f}, {h['hi']:.3f}] "
         f"({100 * h['mean'] / best:.0f} %), free torques by {ht['mean']:.3f} [{ht['lo']:.3f}, {ht['hi']:.3f}] "
-        f"({100 * ht['mean'] / best:.0f} %), the better of the two per entry by {hb['mean']:.3f}; "
+        f"({100 * ht['mean'] / best:.0f} %), the best privileged controller per entry (either "
+        f"oracle or the hindsight grid) by {hb['mean']:.3f} ({100 * hb['mean'] / best:.0f} %); "
         f"the gain-schedule headroom is largest on {where}."
     )
 
@@ -350,22 +358,25 @@ def markdown(suite: str, a: Dict[str, Any]) -> str:
         "",
         f"- Headroom (best classical − oracle, paired): gains {_ci(h['gains'])}, "
         f"torques {_ci(h['torques'])}, best of the two per entry {_ci(h['best_of_oracles'])}; "
-        f"grid probe (best classical − per-entry best constant gains) {_ci(c['grid_headroom'])}.",
+        f"grid probe (best classical − per-entry best constant gains) {_ci(c['grid_headroom'])}; "
+        f"best privileged controller per entry (oracles and grid) {_ci(h['bound'])}.",
         f"- Fair MPPI − best classical (paired): {_ci(h['mppi_vs_best'])} "
         f"({h['mppi_vs_best']['wins']} wins / {h['mppi_vs_best']['losses']} losses).",
         f"- Oracle (gains) below the best classical row on {100 * c['oracle_gains_below_best_fraction']:.0f} % "
         f"of entries; divergences it adds: {c['oracle_gains_new_divergences']}; it beats the per-entry best "
-        f"of the grid on {100 * c['oracle_gains_beats_grid_fraction']:.0f} % of entries.",
+        f"of the grid on {100 * c['oracle_gains_beats_grid_fraction']:.0f} % of entries (mean oracle − grid "
+        f"{c['oracle_gains_mean_minus_grid']:+.3f}).",
         "",
         "| split | group | n | best classical | oracle gains | oracle torques | headroom gains [95 % CI] "
-        "| headroom torques [95 % CI] |",
-        "|---|---|---:|---:|---:|---:|---|---|",
+        "| headroom torques [95 % CI] | headroom, best privileged |",
+        "|---|---|---:|---:|---:|---:|---|---|---:|",
     ]
     for split, groups in a["splits"].items():
         for g in groups:
             lines.append(
                 f"| {split} | {g['group']} | {g['n']} | {g['best']:.3f} | {g['oracle_gains']:.3f} "
-                f"| {g['oracle_torques']:.3f} | {_ci(g['headroom_gains'])} | {_ci(g['headroom_torques'])} |"
+                f"| {g['oracle_torques']:.3f} | {_ci(g['headroom_gains'])} | {_ci(g['headroom_torques'])} "
+                f"| {g['headroom_bound']:.3f} |"
             )
     return "\n".join(lines)
 
