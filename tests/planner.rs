@@ -270,55 +270,21 @@ fn bad_planner_settings_name_the_setting() {
     let cfg = short(ActionMode::Gains);
     let mut env = Env::new(cfg, ScenarioSource::parse("paper").unwrap()).unwrap();
     env.reset(0, None, None).unwrap();
+    let with = |f: fn(&mut PlannerConfig)| {
+        let mut pc = PlannerConfig::default();
+        f(&mut pc);
+        pc
+    };
     let cases: [(&str, PlannerConfig); 7] = [
-        (
-            "samples",
-            PlannerConfig {
-                samples: 0,
-                ..Default::default()
-            },
-        ),
-        (
-            "horizon",
-            PlannerConfig {
-                horizon: 61,
-                ..Default::default()
-            },
-        ),
-        (
-            "horizon",
-            PlannerConfig {
-                horizon: 0,
-                ..Default::default()
-            },
-        ),
-        (
-            "iterations",
-            PlannerConfig {
-                iterations: 0,
-                ..Default::default()
-            },
-        ),
-        (
-            "temperature",
-            PlannerConfig {
-                temperature: f64::NAN,
-                ..Default::default()
-            },
-        ),
-        (
-            "noise_std",
-            PlannerConfig {
-                noise_std: -1.0,
-                ..Default::default()
-            },
-        ),
+        ("samples", with(|c| c.samples = 0)),
+        ("horizon", with(|c| c.horizon = 61)),
+        ("horizon", with(|c| c.horizon = 0)),
+        ("iterations", with(|c| c.iterations = 0)),
+        ("temperature", with(|c| c.temperature = f64::NAN)),
+        ("noise_std", with(|c| c.noise_std = -1.0)),
         (
             "baseline_gains",
-            PlannerConfig {
-                baseline_gains: Some([1.0, 0.0, 1.0]),
-                ..Default::default()
-            },
+            with(|c| c.baseline_gains = Some([1.0, 0.0, 1.0])),
         ),
     ];
     for (field, pc) in cases {

@@ -22,7 +22,7 @@ use serde::{Deserialize, Serialize};
 use super::fork::Fork;
 use crate::control::kinematic::Gains;
 use crate::env::Env;
-use crate::error::{DdmrError, Result};
+use crate::error::{require_non_negative, require_positive, DdmrError, Result};
 use crate::metrics::EpisodeMetrics;
 use crate::rng::{normal, stream};
 use crate::sim::{ActionMode, Sim};
@@ -162,13 +162,7 @@ impl PlannerConfig {
                 &format!("must be between 1 and {MAX_ITERATIONS}"),
             );
         }
-        if !(self.noise_std > 0.0 && self.noise_std.is_finite()) {
-            return bad(
-                "noise_std",
-                self.noise_std.to_string(),
-                "must be positive and finite",
-            );
-        }
+        require_positive("planner.noise_std", self.noise_std)?;
         if !(self.noise_correlation >= 0.0 && self.noise_correlation < 1.0) {
             return bad(
                 "noise_correlation",
@@ -176,27 +170,9 @@ impl PlannerConfig {
                 "must be in [0, 1)",
             );
         }
-        if !(self.temperature > 0.0 && self.temperature.is_finite()) {
-            return bad(
-                "temperature",
-                self.temperature.to_string(),
-                "must be positive and finite",
-            );
-        }
-        if !(self.terminal_horizons >= 0.0 && self.terminal_horizons.is_finite()) {
-            return bad(
-                "terminal_horizons",
-                self.terminal_horizons.to_string(),
-                "must be non-negative and finite",
-            );
-        }
-        if !(self.deviation_cost >= 0.0 && self.deviation_cost.is_finite()) {
-            return bad(
-                "deviation_cost",
-                self.deviation_cost.to_string(),
-                "must be non-negative and finite",
-            );
-        }
+        require_positive("planner.temperature", self.temperature)?;
+        require_non_negative("planner.terminal_horizons", self.terminal_horizons)?;
+        require_non_negative("planner.deviation_cost", self.deviation_cost)?;
         if let Some(g) = self.baseline_gains {
             if !g.iter().all(|k| *k > 0.0 && k.is_finite()) {
                 return bad(
@@ -378,8 +354,7 @@ impl Planner {
         let mut a = [0.0; 3];
         a[..d].copy_from_slice(&best[..d]);
         self.mean[..(h - 1) * d].copy_from_slice(&best[d..]);
-        let last = best[(h - 1) * d..].to_vec();
-        self.mean[(h - 1) * d..].copy_from_slice(&last);
+        self.mean[(h - 1) * d..].copy_from_slice(&best[(h - 1) * d..]);
         let _ = self.rng.random::<u8>(); // keeps the stream's position tied to the step count
         Ok((a, best_is_baseline))
     }
