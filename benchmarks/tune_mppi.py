@@ -1,7 +1,7 @@
 """Chooses the fair MPPI's trust region: its mean score on the first entries of the
 `validation` suite for each ``deviation_cost``, beside the tuned constant gains.
 
-    python benchmarks/tune_mppi.py                      # 8 entries, costs 0 3 30 (about 4 min on 2 cores)
+    python benchmarks/tune_mppi.py                      # 8 entries, costs 0 3 30 (about 2 min on 2 cores)
     python benchmarks/tune_mppi.py --costs 0 1 10 100 --entries 20
 
 The shipped default (``ddmr_env.planners.PLANNER_OVERRIDES["mppi"]``) is the best of the
