@@ -95,8 +95,10 @@ def plan_episode(config_json: str, scenario: str, seed: int, planner: str, plann
     """Runs one episode (`config_json`, `scenario` a name or scenario JSON object, `seed`)
     under the planner `planner` ("oracle" or "mppi") with settings `planner_json`.
     Returns the episode's metrics dict plus `actions` (the applied actions, flattened,
-    steps × action_dim) and `baseline_steps` (control steps at which the baseline's
-    sequence was the cheapest)."""
+    steps × action_dim), `baseline_steps` (control steps whose applied action was the
+    baseline's) and, for the oracle in gains mode with hindsight, `hindsight_score` and
+    `hindsight_action` (the best constant gain of the hindsight grid: its whole-episode
+    score, which the episode's never exceeds, and its action; `None` otherwise)."""
 
 @final
 class Sim:

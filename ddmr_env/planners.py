@@ -18,6 +18,16 @@ The cost of a rollout is the episode score projected to the end of the episode: 
 score's own terms (position RMSE, chattering, effort, divergence) over what has run
 plus the rollout, with the position error at the horizon's end held for
 ``terminal_horizons`` horizons as the terminal cost.
+
+The oracle in gains mode also has **hindsight** (``hindsight_grid``, ``hindsight_span``,
+``replan_every``), which makes it a bound on whole episodes: it starts from the best of
+the 27 constant gains K_b ⊙ 10^a, a ∈ {−0.3, 0, 0.3}³ around the baseline's, each rolled
+over the whole episode, as its *incumbent* plan, and every ``replan_every`` steps rolls
+the cheapest plans of its window search to the episode's end (then the incumbent's
+constant gains), replacing the incumbent only with a plan whose whole episode scores
+lower. Its score is therefore never above any of those constant gains (the tuned ones
+included: they are the grid's centre); each episode's ``hindsight_score`` is the grid's
+best.
 """
 
 from __future__ import annotations
@@ -96,7 +106,9 @@ def evaluate_planner(
         core_config: further core ``SimConfig`` fields, as for the env.
         **kwargs: ``planner_<setting>`` (``samples``, ``horizon``, ``iterations``,
             ``noise_std``, ``noise_correlation``, ``temperature``,
-            ``terminal_horizons``, ``deviation_cost``, ``seed``, ``baseline_gains``;
+            ``terminal_horizons``, ``deviation_cost``, ``seed``, ``baseline_gains``,
+            and the oracle's hindsight in gains mode: ``hindsight_grid``,
+            ``hindsight_span``, ``replan_every``;
             defaults in :data:`PLANNER_DEFAULTS`, with :data:`PLANNER_OVERRIDES` over them:
             the fair MPPI's ``deviation_cost`` is 30), and the env kwargs ``build_config`` takes
             (``episode_seconds``, ``control_period``, ...).
@@ -134,6 +146,7 @@ def evaluate_planner(
         seed = core_seed(seeding.np_random(int(e["seed"]))[0])
         m = dict(_core.plan_episode(config_json, to_json(e["scenario"], "scenario"), seed, planner, planner_json))
         m.pop("actions")
+        m.pop("hindsight_action")
         sc = e["scenario"]
         m.update(
             name=e["name"],

@@ -1,7 +1,8 @@
 //! The planners' building blocks (`ddmr::plan`): a fork of an episode is the episode's
 //! future, bit for bit; the classical twin is the classical stack; the nominal model
 //! is the truth when the world is nominal; the oracle is deterministic, replayable and
-//! never worse than the baseline it always considers; bad settings name themselves.
+//! never worse than the baseline it always considers, and with hindsight never worse than
+//! any constant gain of its grid; bad settings name themselves.
 
 use ddmr::plan::{plan_episode, Fork, PlannerConfig, PlannerKind};
 use ddmr::{
@@ -143,10 +144,12 @@ fn the_nominal_model_is_the_truth_in_a_nominal_world() {
         env.sim().state().map(f64::to_bits),
         model.sim().state().map(f64::to_bits)
     );
+    // The same window search on both (the oracle's hindsight off: the MPPI has none).
     let pc = PlannerConfig {
         samples: 4,
         horizon: 4,
         iterations: 2,
+        hindsight_grid: 0,
         ..PlannerConfig::default()
     };
     let run = |kind| {
@@ -240,6 +243,87 @@ fn the_oracle_is_deterministic_replayable_and_beats_its_baseline() {
     }
 }
 
+/// The whole-episode score of constant action `a` in gains mode around K0 = `g`.
+fn constant_action_score(cfg: SimConfig, a: [f64; 3], source: &ScenarioSource, seed: u64) -> f64 {
+    let mut env = Env::new(cfg, *source).unwrap();
+    env.reset(seed, None, None).unwrap();
+    env.run_episode(&a).unwrap().score
+}
+
+#[test]
+fn with_hindsight_the_oracle_beats_every_constant_gain_of_its_grid() {
+    // The grid's best whole-episode score is the planner's starting incumbent, and an
+    // incumbent is only replaced by a plan whose whole episode scores lower: the
+    // episode never scores above any constant gain of the grid, diverging ones included.
+    let g = [6.73, 46.55, 35.11];
+    for (inner, source, replan) in [
+        (InnerController::Asmc, "random", 1),
+        (InnerController::Smc, "ood", 2),
+        (InnerController::Asmc, "ood", 3),
+    ] {
+        let cfg = SimConfig {
+            inner_controller: inner,
+            k0: g,
+            ..short(ActionMode::Gains)
+        };
+        let pc = PlannerConfig {
+            samples: 6,
+            horizon: 6,
+            iterations: 2,
+            baseline_gains: Some(g),
+            replan_every: replan,
+            ..PlannerConfig::default()
+        };
+        let source = ScenarioSource::parse(source).unwrap();
+        for seed in [0u64, 3] {
+            let mut grid = Vec::new();
+            for i in 0..27 {
+                let o = |j: usize| [-0.3, 0.0, 0.3][j];
+                let a = [o(i / 9), o(i / 3 % 3), o(i % 3)];
+                grid.push(constant_action_score(cfg, a, &source, seed));
+            }
+            let best = grid.iter().copied().fold(f64::INFINITY, f64::min);
+            let mut e = Env::new(cfg, source).unwrap();
+            e.reset(seed, None, None).unwrap();
+            let out = plan_episode(&mut e, PlannerKind::Oracle, &pc, seed).unwrap();
+            let (hs, ha) = out.hindsight.expect("gains-mode oracle has hindsight");
+            assert_eq!(
+                hs.to_bits(),
+                best.to_bits(),
+                "the grid's best, as a plain env scores it"
+            );
+            assert_eq!(
+                constant_action_score(cfg, ha, &source, seed).to_bits(),
+                hs.to_bits()
+            );
+            assert!(
+                out.metrics.score <= best,
+                "{inner:?} {source:?} seed {seed}: oracle {} > grid best {best}",
+                out.metrics.score
+            );
+            assert!(!out.metrics.diverged || grid.iter().all(|s| *s >= 10.0));
+        }
+    }
+    // The fair MPPI and torques mode have no hindsight.
+    let cfg = SimConfig {
+        k0: g,
+        ..short(ActionMode::Gains)
+    };
+    let pc = PlannerConfig {
+        samples: 2,
+        horizon: 4,
+        iterations: 1,
+        ..PlannerConfig::default()
+    };
+    let source = ScenarioSource::parse("random").unwrap();
+    let mut e = Env::new(cfg, source).unwrap();
+    e.reset(1, None, None).unwrap();
+    assert!(plan_episode(&mut e, PlannerKind::Mppi, &pc, 1)
+        .unwrap()
+        .hindsight
+        .is_none());
+}
+
 #[test]
 fn the_oracle_with_only_the_baseline_is_the_baseline() {
     // An infinite deviation cost leaves the baseline's sequence the only affordable one.
@@ -250,6 +334,7 @@ fn the_oracle_with_only_the_baseline_is_the_baseline() {
         iterations: 1,
         deviation_cost: 1e9,
         baseline_gains: Some(g),
+        hindsight_grid: 0,
         ..PlannerConfig::default()
     };
     let cfg = SimConfig {
@@ -275,7 +360,11 @@ fn bad_planner_settings_name_the_setting() {
         f(&mut pc);
         pc
     };
-    let cases: [(&str, PlannerConfig); 7] = [
+    let cases: [(&str, PlannerConfig); 11] = [
+        ("hindsight_grid", with(|c| c.hindsight_grid = 10)),
+        ("hindsight_span", with(|c| c.hindsight_span = f64::INFINITY)),
+        ("replan_every", with(|c| c.replan_every = 0)),
+        ("replan_every", with(|c| c.replan_every = 17)),
         ("samples", with(|c| c.samples = 0)),
         ("horizon", with(|c| c.horizon = 61)),
         ("horizon", with(|c| c.horizon = 0)),

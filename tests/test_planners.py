@@ -41,6 +41,8 @@ def test_whole_episode_oracle_never_scores_above_the_tuned_baseline(ctrl):
     for a, b in zip(o["episodes"], t["episodes"]):
         assert (a["name"], a["seed"]) == (b["name"], b["seed"])
         assert a["score"] <= b["score"] + 1e-12, (a["name"], a["score"], b["score"])
+        # Its hindsight grid's centre is the tuned gains; the episode never scores above the grid's best.
+        assert a["score"] <= a["hindsight_score"] <= b["score"]
     # It does find something better than the tuned gains on some entry.
     assert any(a["score"] < b["score"] - 1e-6 for a, b in zip(o["episodes"], t["episodes"]))
 
@@ -81,6 +83,8 @@ def test_mppi_is_ranked_deterministic_and_thread_count_free():
         ({"planner_iterations": 0}, "planner.iterations"),
         ({"planner_temperature": float("nan")}, "planner.temperature"),
         ({"planner_noise_std": 0.0}, "planner.noise_std"),
+        ({"planner_replan_every": 0}, "planner.replan_every"),
+        ({"planner_hindsight_grid": 12}, "planner.hindsight_grid"),
         ({"planner_samplez": 3}, "planner_samples"),
         ({"planner_baseline_gains": (1.0, -2.0, 3.0), "action_mode": "torques"}, "planner.baseline_gains"),
     ],
@@ -122,7 +126,9 @@ def test_headroom_smoke_writes_its_table_and_the_leaderboard_reads_its_rows(tmp_
     labels = [r["label"] for r in a["table"]]
     assert "grid best (hindsight)" in labels and any(lb.startswith("oracle torques") for lb in labels)
     assert a["n"] == 3 and math.isfinite(a["headroom"]["gains"]["mean"])
-    assert set(rep["convergence"]["rows"]) == {"default", "2x samples", "2x horizon"}
+    assert set(rep["convergence"]["rows"]) == {"default", "2x samples", "2x horizon", "replanning every step"}
+    # The oracle's hindsight grid is the probe's grid: never above it on any entry.
+    assert a["checks"]["oracle_gains_mean_minus_grid"] <= 0.0
     text = readme.read_text()
     assert "old" not in text and "`test`" in text and text.startswith("a\n") and text.endswith("b\n")
     assert (tmp_path / "h" / "headroom.md").exists()

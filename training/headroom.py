@@ -13,7 +13,8 @@ Per suite (``test``, ``ood``, ``torque`` by default), on identical entries:
 * ``mppi`` (fair, ranked): the model-predictive baseline on the nominal model, gains
   mode around the best row's inner loop;
 * ``oracle`` in gains mode (the best row's inner loop) and in torques mode (privileged
-  bounds, never ranked): ``ddmr_env.planners``.
+  bounds, never ranked): ``ddmr_env.planners``. In gains mode its hindsight grid is the
+  grid probe's, so it never scores above the probe on any entry.
 
 The table gives, per row, the mean score with its bootstrap 95 % CI, position RMSE,
 chattering, saturation and divergences; the **headroom** is the paired difference best
@@ -23,7 +24,8 @@ docs/headroom.md are computed here: the fraction of entries on which the oracle 
 scores below the best classical row, divergences the oracle adds, and the fraction on which
 it beats the per-entry best of the grid. **Convergence**: on the first
 ``--convergence-entries`` entries of the first suite, the oracle (gains) again with twice
-the samples and with twice the horizon; the relative change of the mean score is reported.
+the samples, with twice the horizon and replanning every step; the relative change of the
+mean score is reported.
 
 Every row is cached in ``OUT/SUITE/ROW.json`` with the settings it ran with: rerunning
 after an interruption continues where it stopped, and a changed setting reruns that row.
@@ -120,6 +122,14 @@ def planner_kwargs(args: Args, scale_samples: int = 1, scale_horizon: int = 1) -
     }
 
 
+def resolved(planner: str, pk: Dict[str, Any]) -> Dict[str, Any]:
+    """Every setting ``planner`` runs with (the core's defaults, the planner's overrides,
+    ``pk``): a row's cache key, so that a changed default reruns it."""
+    from ddmr_env.planners import PLANNER_DEFAULTS, PLANNER_OVERRIDES, planner_settings
+
+    return dict(PLANNER_DEFAULTS, **PLANNER_OVERRIDES[planner], **planner_settings(**pk))
+
+
 def fault_size(e: dict) -> Optional[float]:
     f = e.get("_fault")
     if f is None or f["kind"] not in ("kinematic_loe", "torque_loe"):
@@ -179,7 +189,6 @@ def run_suite(args: Args, suite: str) -> Dict[str, Any]:
     rows["grid best (hindsight)"] = _cached(
         os.path.join(out, f"grid_{best_ctrl}.json"), dict(base_settings, grid=args.grid, ctrl=best_ctrl), grid
     )
-    from ddmr_env.planners import PLANNER_OVERRIDES
 
     plans = [
         ("mppi", "gains", f"mppi gains / {best_ctrl.upper()}"),
@@ -192,10 +201,9 @@ def run_suite(args: Args, suite: str) -> Dict[str, Any]:
         pk = planner_kwargs(args)
         if planner == "mppi":
             pk.update(planner_samples=args.mppi_samples, planner_iterations=args.mppi_iterations)
-        overrides = PLANNER_OVERRIDES[planner]
         rows[label] = _cached(
             path,
-            dict(base_settings, planner=planner, mode=mode, ctrl=best_ctrl, **pk, **overrides),
+            dict(base_settings, planner=planner, mode=mode, ctrl=best_ctrl, resolved=resolved(planner, pk)),
             lambda: ddmr_env.evaluate(
                 planner,
                 suite=entries,
@@ -302,9 +310,11 @@ def convergence(args: Args, suite: str, ctrl: str) -> Dict[str, Any]:
     n = args.convergence_entries
     entries = load_suite(suite)[:n]
     out: Dict[str, Any] = {"suite": suite, "entries": n, "rows": {}}
-    for name, ks, kh in (("default", 1, 1), ("2x samples", 2, 1), ("2x horizon", 1, 2)):
-        pk = planner_kwargs(args, ks, kh)
-        settings = dict(suite=suite, n=n, ctrl=ctrl, ddmr_env=ddmr_env.__version__, **pk)
+    variants = (("default", 1, 1, {}), ("2x samples", 2, 1, {}), ("2x horizon", 1, 2, {}))
+    variants += (("replanning every step", 1, 1, {"planner_replan_every": 1}),)
+    for name, ks, kh, extra in variants:
+        pk = dict(planner_kwargs(args, ks, kh), **extra)
+        settings = dict(suite=suite, n=n, ctrl=ctrl, ddmr_env=ddmr_env.__version__, resolved=resolved("oracle", pk))
         eps = _cached(
             os.path.join(args.out, "convergence", f"{name.replace(' ', '_')}.json"),
             settings,
@@ -317,7 +327,7 @@ def convergence(args: Args, suite: str, ctrl: str) -> Dict[str, Any]:
                 **pk,
             )["episodes"],
         )
-        out["rows"][name] = {"settings": pk, "score": float(np.mean([e["score"] for e in eps]))}
+        out["rows"][name] = {"settings": resolved("oracle", pk), "score": float(np.mean([e["score"] for e in eps]))}
     d = out["rows"]["default"]["score"]
     for r in out["rows"].values():
         r["change"] = (r["score"] - d) / d
@@ -415,13 +425,13 @@ def main(argv: Optional[List[str]] = None) -> Dict[str, Any]:
             f"Convergence of the oracle (gains / {ctrl.upper()}) on the first {conv['entries']} entries of "
             f"`{conv['suite']}`:",
             "",
-            "| settings | samples | horizon | iterations | mean score | change |",
-            "|---|---:|---:|---:|---:|---:|",
+            "| settings | samples | horizon | iterations | replan every | mean score | change |",
+            "|---|---:|---:|---:|---:|---:|---:|",
         ]
         for name, r in conv["rows"].items():
             s = r["settings"]
             lines.append(
-                f"| {name} | {s['planner_samples']} | {s['planner_horizon']} | {s['planner_iterations']} "
+                f"| {name} | {s['samples']} | {s['horizon']} | {s['iterations']} | {s['replan_every']} "
                 f"| {r['score']:.4f} | {100 * r['change']:+.1f} % |"
             )
         parts.append("\n".join(lines))

@@ -14,6 +14,18 @@
 //! applies the first action of the *cheapest sequence rolled out*, which is never
 //! costlier over the window than the baseline's, since the baseline's is always rolled
 //! out.
+//!
+//! The oracle in gains mode adds hindsight, which makes it a bound on whole episodes
+//! rather than on windows ([`PlannerConfig::hindsight_grid`]): before the first step it
+//! rolls every constant gain of a grid around the baseline's to the episode's end and
+//! takes the cheapest as its baseline and first *incumbent*, a plan whose whole-episode
+//! score is known (its actions, then the baseline's constant gains to the end). Each
+//! step, the cheapest sequences of the window search are rolled to the episode's end the
+//! same way, and one replaces the incumbent only if its whole-episode score is lower; the
+//! step applies the incumbent's first action and shifts it, the baseline's gains
+//! appended, which leaves its whole-episode score unchanged. The episode's score is
+//! therefore the last incumbent's, never above the best constant gain of the grid (and
+//! the baseline's own gains are the grid's centre).
 
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
@@ -105,6 +117,18 @@ pub struct PlannerConfig {
     /// The tuned classical stack's constant gains (Kx, Ky, Kθ), whose sequence is
     /// always a candidate; `None`: K0.
     pub baseline_gains: Option<[f64; 3]>,
+    /// Hindsight of the oracle in gains mode (ignored by the fair MPPI, which has none,
+    /// and in torques mode, which has no constant baseline): points per gain of the grid
+    /// of constant gains around the baseline's, `hindsight_span` decades either side
+    /// (3: 27 constant gains, each rolled over the whole episode); 0: no hindsight, the
+    /// window search alone.
+    pub hindsight_grid: usize,
+    /// Half-width of the hindsight grid in decades of gain (0.3).
+    pub hindsight_span: f64,
+    /// With hindsight: control steps between searches (2); in between, the incumbent's
+    /// next actions are applied as they stand (each search costs about as much again in
+    /// whole-episode rollouts of its challengers).
+    pub replan_every: usize,
 }
 
 impl Default for PlannerConfig {
@@ -120,6 +144,9 @@ impl Default for PlannerConfig {
             deviation_cost: 0.0,
             seed: 0,
             baseline_gains: None,
+            hindsight_grid: 3,
+            hindsight_span: 0.3,
+            replan_every: 2,
         }
     }
 }
@@ -128,6 +155,10 @@ impl Default for PlannerConfig {
 pub const MAX_SAMPLES: usize = 4096;
 /// The most refinement iterations per control step.
 pub const MAX_ITERATIONS: usize = 100;
+/// The most hindsight grid points per gain (9³ = 729 whole-episode rollouts).
+pub const MAX_HINDSIGHT_GRID: usize = 9;
+/// Sequences of each step's window search rolled to the episode's end (one SIMD group).
+const FULL_CHECKS: usize = 4;
 
 impl PlannerConfig {
     /// Checks every setting against the episode of `sim`; the error names the first bad
@@ -173,6 +204,21 @@ impl PlannerConfig {
         require_positive("planner.temperature", self.temperature)?;
         require_non_negative("planner.terminal_horizons", self.terminal_horizons)?;
         require_non_negative("planner.deviation_cost", self.deviation_cost)?;
+        if self.hindsight_grid > MAX_HINDSIGHT_GRID {
+            return bad(
+                "hindsight_grid",
+                self.hindsight_grid.to_string(),
+                &format!("must be between 0 and {MAX_HINDSIGHT_GRID}"),
+            );
+        }
+        require_non_negative("planner.hindsight_span", self.hindsight_span)?;
+        if self.replan_every == 0 || self.replan_every > self.horizon {
+            return bad(
+                "replan_every",
+                self.replan_every.to_string(),
+                "must be between 1 and the horizon",
+            );
+        }
         if let Some(g) = self.baseline_gains {
             if !g.iter().all(|k| *k > 0.0 && k.is_finite()) {
                 return bad(
@@ -192,8 +238,12 @@ pub struct PlannedEpisode {
     pub metrics: EpisodeMetrics,
     /// The actions applied, control step after control step (steps × action_dim).
     pub actions: Vec<f64>,
-    /// Control steps at which the baseline's sequence was the cheapest rolled out.
+    /// Control steps whose applied action was the baseline's.
     pub baseline_steps: u64,
+    /// With hindsight ([`PlannerConfig::hindsight_grid`]): the whole-episode score of the
+    /// best constant gain of the grid, which the episode's score never exceeds, and that
+    /// gain as an action.
+    pub hindsight: Option<(f64, [f64; 3])>,
 }
 
 /// Runs the episode `env` has been reset to, from its current state to its end, under
@@ -210,6 +260,12 @@ pub fn plan_episode(
         return Err(DdmrError::argument("env", "its episode has ended"));
     }
     let mut planner = Planner::new(env.sim(), pc, seed);
+    if kind == PlannerKind::Oracle
+        && env.sim().config().action_mode == ActionMode::Gains
+        && pc.hindsight_grid > 0
+    {
+        planner.hindsight(env)?;
+    }
     let d = env.sim().config().action_dim();
     let mut actions = Vec::new();
     let mut baseline_steps = 0;
@@ -230,7 +286,46 @@ pub fn plan_episode(
         metrics: env.sim().metrics(),
         actions,
         baseline_steps,
+        hindsight: planner.incumbent.map(|inc| (inc.grid_score, inc.tail)),
     })
+}
+
+/// The final score of every copy of `fork` (already stepped through its first actions)
+/// continued under its own constant action from `tails` (`fork.len()` × d) to the
+/// episode's end.
+fn finish_episodes(fork: &mut Fork, tails: &[f64]) -> Result<Vec<f64>> {
+    while !fork.all_done() {
+        fork.step(tails)?;
+    }
+    Ok((0..fork.len())
+        .map(|k| fork.env(k).sim().metrics().score)
+        .collect())
+}
+
+/// The oracle's hindsight: a plan whose whole-episode score is known.
+#[derive(Debug, Clone)]
+struct Incumbent {
+    /// h × d actions, then `tail` to the episode's end.
+    seq: Vec<f64>,
+    /// The best constant gain of the grid, as an action: the baseline's sequence.
+    tail: [f64; 3],
+    /// The whole-episode score of `seq` then `tail`.
+    score: f64,
+    /// The whole-episode score of `tail` alone.
+    grid_score: f64,
+}
+
+impl Incumbent {
+    /// Its first action (and whether it is the baseline's); then the plan shifted by one
+    /// step with the baseline's gains appended, which is the same whole episode.
+    fn apply(&mut self, d: usize, h: usize) -> ([f64; 3], bool) {
+        let mut a = [0.0; 3];
+        a[..d].copy_from_slice(&self.seq[..d]);
+        self.seq.copy_within(d.., 0);
+        let tail = self.tail;
+        self.seq[(h - 1) * d..].copy_from_slice(&tail[..d]);
+        (a, a == tail)
+    }
 }
 
 /// The optimiser's state between control steps.
@@ -251,6 +346,9 @@ struct Planner {
     /// The baseline's constant gains.
     gains: Gains,
     first: bool,
+    incumbent: Option<Incumbent>,
+    /// Control steps decided so far.
+    steps: usize,
 }
 
 impl Planner {
@@ -271,13 +369,64 @@ impl Planner {
             step_actions: vec![0.0; m * d],
             gains: pc.baseline_gains.map_or(k0, Gains::from_array),
             first: true,
+            incumbent: None,
+            steps: 0,
         }
+    }
+
+    /// Rolls every constant gain of the hindsight grid over the whole episode from
+    /// `root` (gains mode) and makes the cheapest the baseline and the incumbent. The grid
+    /// is a = a_b + o, o ∈ {−span, …, span}³ (`hindsight_grid` points per gain), a_b the
+    /// baseline's action, clipped into [−1, 1]; its centre (o = 0) comes first, so a tie
+    /// keeps the baseline's own gains.
+    fn hindsight(&mut self, root: &Env) -> Result<()> {
+        let (d, n) = (self.d, self.pc.hindsight_grid);
+        let k0 = Gains::from_array(root.sim().config().k0);
+        let centre = self.gains.to_action(&k0).map(|x| x.clamp(-1.0, 1.0));
+        let offset = |i: usize| {
+            if n == 1 {
+                0.0
+            } else {
+                -self.pc.hindsight_span + 2.0 * self.pc.hindsight_span * i as f64 / (n - 1) as f64
+            }
+        };
+        let mut grid = vec![centre];
+        for i in 0..n * n * n {
+            let o = [offset(i / (n * n)), offset(i / n % n), offset(i % n)];
+            if o != [0.0; 3] {
+                grid.push(std::array::from_fn(|j| (centre[j] + o[j]).clamp(-1.0, 1.0)));
+            }
+        }
+        let tails: Vec<f64> = grid.iter().flat_map(|a| a[..d].to_vec()).collect();
+        let mut fork = Fork::new(root, grid.len())?;
+        let scores = finish_episodes(&mut fork, &tails)?;
+        let mut best = 0;
+        for (k, s) in scores.iter().enumerate() {
+            if *s < scores[best] {
+                best = k;
+            }
+        }
+        let tail = grid[best];
+        self.incumbent = Some(Incumbent {
+            seq: (0..self.h).flat_map(|_| tail[..d].to_vec()).collect(),
+            tail,
+            score: scores[best],
+            grid_score: scores[best],
+        });
+        Ok(())
     }
 
     /// The action to apply at `root`'s state (and whether it came from the baseline's
     /// sequence).
     fn decide(&mut self, root: &Env) -> Result<([f64; 3], bool)> {
         let (d, h) = (self.d, self.h);
+        let step = self.steps;
+        self.steps += 1;
+        if let Some(inc) = self.incumbent.as_mut() {
+            if !step.is_multiple_of(self.pc.replan_every) {
+                return Ok(inc.apply(d, h));
+            }
+        }
         let m = self.pc.samples + 2;
         let sim = root.sim();
         let remaining = sim.remaining_control_steps() as usize;
@@ -285,9 +434,17 @@ impl Planner {
         let spc = sim.metric_samples_per_control();
         let tail = (self.pc.terminal_horizons * (h * spc as usize) as f64)
             .min(remaining.saturating_sub(h_eff) as f64 * spc);
-        let baseline = baseline_sequence(root, &self.gains, h)?;
+        let baseline = match &self.incumbent {
+            Some(inc) => {
+                self.mean.copy_from_slice(&inc.seq);
+                (0..h).flat_map(|_| inc.tail[..d].to_vec()).collect()
+            }
+            None => baseline_sequence(root, &self.gains, h)?,
+        };
         if self.first {
-            self.mean.copy_from_slice(&baseline);
+            if self.incumbent.is_none() {
+                self.mean.copy_from_slice(&baseline);
+            }
             self.first = false;
         }
         let mut fork = match self.fork.take() {
@@ -350,13 +507,71 @@ impl Planner {
             }
         }
         self.fork = Some(fork);
-        // The warm start: the best sequence shifted by one step, its last action held.
         let mut a = [0.0; 3];
+        if self.incumbent.is_some() {
+            self.challenge(root, &best, h_eff)?;
+            let _ = self.rng.random::<u8>();
+            return Ok(self.incumbent.as_mut().expect("set above").apply(d, h));
+        }
+        // The warm start: the best sequence shifted by one step, its last action held.
         a[..d].copy_from_slice(&best[..d]);
         self.mean[..(h - 1) * d].copy_from_slice(&best[d..]);
         self.mean[(h - 1) * d..].copy_from_slice(&best[(h - 1) * d..]);
         let _ = self.rng.random::<u8>(); // keeps the stream's position tied to the step count
         Ok((a, best_is_baseline))
+    }
+
+    /// Rolls `best` and the cheapest sequences of the last iteration (up to
+    /// [`FULL_CHECKS`] distinct ones) over their first `h_eff` steps and then the
+    /// baseline's gains to the episode's end; the cheapest replaces the incumbent if its
+    /// whole-episode score is lower.
+    fn challenge(&mut self, root: &Env, best: &[f64], h_eff: usize) -> Result<()> {
+        let (d, h) = (self.d, self.h);
+        let m = self.pc.samples + 2;
+        let inc = self.incumbent.as_ref().expect("hindsight");
+        let mut order: Vec<usize> = (0..m).collect();
+        order.sort_by(|i, j| self.costs[*i].total_cmp(&self.costs[*j]));
+        let mut seqs: Vec<&[f64]> = vec![best];
+        for k in order {
+            if seqs.len() == FULL_CHECKS {
+                break;
+            }
+            let row = &self.cands[k * h * d..(k + 1) * h * d];
+            if self.costs[k] < f64::MAX && !seqs.contains(&row) && row != inc.seq.as_slice() {
+                seqs.push(row);
+            }
+        }
+        if best == inc.seq.as_slice() {
+            seqs.remove(0);
+        }
+        if seqs.is_empty() {
+            return Ok(());
+        }
+        let mut fork = Fork::new(root, seqs.len())?;
+        let mut step = vec![0.0; seqs.len() * d];
+        for t in 0..h_eff {
+            for (k, row) in seqs.iter().enumerate() {
+                step[k * d..(k + 1) * d].copy_from_slice(&row[t * d..(t + 1) * d]);
+            }
+            fork.step(&step)?;
+        }
+        let tails: Vec<f64> = seqs.iter().flat_map(|_| inc.tail[..d].to_vec()).collect();
+        let scores = finish_episodes(&mut fork, &tails)?;
+        let mut winner = None;
+        let mut low = inc.score;
+        for (k, s) in scores.iter().enumerate() {
+            if *s < low {
+                low = *s;
+                winner = Some(k);
+            }
+        }
+        if let Some(k) = winner {
+            let seq = seqs[k].to_vec();
+            let inc = self.incumbent.as_mut().expect("hindsight");
+            inc.seq = seq;
+            inc.score = low;
+        }
+        Ok(())
     }
 
     /// The plan ← the candidates' softmax(−cost / λ)-weighted mean, λ = temperature ×

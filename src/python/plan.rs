@@ -32,8 +32,10 @@ pub fn parse_planner(json: &str) -> Result<PlannerConfig> {
 /// Runs one episode (`config_json`, `scenario` a name or scenario JSON object, `seed`)
 /// under the planner `planner` ("oracle" or "mppi") with settings `planner_json`.
 /// Returns the episode's metrics dict plus `actions` (the applied actions, flattened,
-/// steps × action_dim) and `baseline_steps` (control steps at which the baseline's
-/// sequence was the cheapest).
+/// steps × action_dim), `baseline_steps` (control steps whose applied action was the
+/// baseline's) and, for the oracle in gains mode with hindsight, `hindsight_score` and
+/// `hindsight_action` (the best constant gain of the hindsight grid: its whole-episode
+/// score, which the episode's never exceeds, and its action; `None` otherwise).
 #[pyfunction]
 #[pyo3(signature = (config_json, scenario, seed, planner, planner_json = "{}"))]
 pub fn plan_episode<'py>(
@@ -62,5 +64,11 @@ pub fn plan_episode<'py>(
     let d = metrics_dict(py, &out.metrics)?;
     d.set_item("actions", PyArray1::from_vec(py, out.actions))?;
     d.set_item("baseline_steps", out.baseline_steps)?;
+    let (grid_score, grid_action) = match out.hindsight {
+        Some((s, a)) => (Some(s), Some(a.to_vec())),
+        None => (None, None),
+    };
+    d.set_item("hindsight_score", grid_score)?;
+    d.set_item("hindsight_action", grid_action)?;
     Ok(d)
 }
