@@ -85,6 +85,7 @@ def evaluate_planner(
     progress: bool = True,
     limit: Optional[int] = None,
     core_config: Optional[Mapping[str, Any]] = None,
+    return_actions: bool = False,
     **kwargs: Any,
 ) -> Dict[str, Any]:
     """Runs ``planner`` (``"oracle"`` or ``"mppi"``) over every episode of ``suite`` and
@@ -104,6 +105,9 @@ def evaluate_planner(
         progress: a tqdm bar over the episodes.
         limit: only the first ``limit`` entries of the suite.
         core_config: further core ``SimConfig`` fields, as for the env.
+        return_actions: keep each episode's applied actions (``"actions"``, steps ×
+            action_dim) and, with hindsight, ``"hindsight_action"`` (a teacher's
+            dataset: ``training/distill.py``).
         **kwargs: ``planner_<setting>`` (``samples``, ``horizon``, ``iterations``,
             ``noise_std``, ``noise_correlation``, ``temperature``,
             ``terminal_horizons``, ``deviation_cost``, ``seed``, ``baseline_gains``,
@@ -145,8 +149,10 @@ def evaluate_planner(
         # seeding, then one draw), so the planner runs exactly the episode `evaluate` runs.
         seed = core_seed(seeding.np_random(int(e["seed"]))[0])
         m = dict(_core.plan_episode(config_json, to_json(e["scenario"], "scenario"), seed, planner, planner_json))
-        m.pop("actions")
-        m.pop("hindsight_action")
+        acts = m.pop("actions")
+        ha = m.pop("hindsight_action")
+        if return_actions:
+            m.update(actions=acts.reshape(-1, 3 if action_mode == "gains" else 2), hindsight_action=ha)
         sc = e["scenario"]
         m.update(
             name=e["name"],
