@@ -7,7 +7,7 @@ STAMP  := $(VENV)/.ddmr-deps
 export VIRTUAL_ENV := $(abspath $(VENV))
 
 # (headroom: the clairvoyant planner's bound and the fair MPPI on test, ood, torque)
-.PHONY: headroom demo test rust-test py-test typecheck lint wheel-test docs build bench train export-policy paper tune-baselines sweep sweep-smoke leaderboard clean
+.PHONY: sweep-residual-score headroom demo test rust-test py-test typecheck lint wheel-test docs build bench train export-policy paper tune-baselines sweep sweep-smoke leaderboard clean
 
 # Python extras the build installs: `test` (SB3 + torch, Ray Tune, Optuna, RLlib, pytest)
 # unless a target needs less; `make demo` only runs the shipped policy, from its exported
@@ -122,6 +122,13 @@ sweep: build
 	$(PY) training/sweep.py --name i13_sac_torques --algos sac --action-modes torques --seeds 0 1 2 --budgets 150000 $(I13) $(OFF_ARGS)"
 	$(PY) training/sweep.py --name i13_ppo_gains_random --algos ppo --action-modes gains --seeds 0 1 2 --budgets 500000 --concurrency 1 --train-args="--obs-history 4 --scenario random $(PPO_ARGS) --k0 tuned"
 	$(PY) training/sweep.py --name i13_ppo_gains_privileged --algos ppo --action-modes gains --seeds 0 1 --budgets 1000000 $(I13) $(PPO_ARGS) --k0 tuned --observe-fault true"
+
+# Issue 20's recipe (docs/env.md "Training aids"): the residual gain schedule around the tuned
+# gains that starts as exactly the tuned baseline (zero mean head, log-std -2, a 50 k-step value
+# warm-up) and learns the score itself (reward_mode score); checkpoints chosen by validation score.
+# PPO, 5 seeds, the leaderboard's residual-PPO settings (`broad`, H = 4, 16 envs, batch 512).
+sweep-residual-score: build
+	$(PY) training/sweep.py --name i20_ppo_residual_score --algos ppo --action-modes gains --seeds 0 1 2 3 4 --budgets 1000000 $(I13) $(PPO_ARGS) --recipe residual-score"
 
 # The headroom table (training/headroom.py): the oracle's bound and the fair MPPI on every
 # entry of test, ood and torque -> runs/headroom/, README.md and docs/headroom.md (about

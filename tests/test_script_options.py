@@ -100,3 +100,74 @@ def test_leaderboard_updates_the_readme_between_markers(tmp_path):
     with pytest.raises(SystemExit, match="markers"):
         lb.update_readme(str(readme), {"ood": "x"}, "cmd")
     assert np.isfinite(_board(lb, [("ref", "baseline", [1, 2, 3, 4])])["rows"][0]["score_mean"]["point"])
+
+
+def test_train_recipe_fills_the_flags_not_given_and_the_given_ones_win():
+    train = load_script("train")
+    a = train.parse_args(["--recipe", "residual-score"])
+    assert (a.action_mode, a.reward_mode, a.k0, a.zero_init_head, a.log_std_init) == (
+        "gains",
+        "score",
+        "tuned",
+        True,
+        -2.0,
+    )
+    assert (a.value_warmup_steps, a.residual_bound) == (50_000, 1.0)
+    kw = train.env_kwargs(a)
+    assert kw["reward_mode"] == "score" and kw["core_config"] == {"k0": list(baselines.tuned_gains("asmc"))}
+    b = train.parse_args(["--recipe", "residual-score", "--log-std-init", "-1.5", "--value-warmup-steps=0"])
+    assert (b.log_std_init, b.value_warmup_steps, b.reward_mode) == (-1.5, 0, "score")
+    plain = train.parse_args([])
+    assert (plain.recipe, plain.reward_mode, plain.zero_init_head, plain.value_warmup_steps) == (
+        None,
+        "shaped",
+        False,
+        0,
+    )
+    assert (plain.residual_bound, plain.action_rate_penalty, plain.eval_entries, plain.log_std_init) == (
+        1.0,
+        0.0,
+        0,
+        -1.0,
+    )
+    with pytest.raises(SystemExit, match="--recipe"):
+        train.parse_args(["--recipe", "fast"])
+    # a run's saved config, turned back into flags by sweep.py, is the same config
+    sweep = load_script("sweep")
+    saved = json.loads(json.dumps(vars(b)))
+    assert vars(train.parse_args(sweep.train_flags(saved).split())) == saved
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--recipe", "residual-score", "--action-mode", "torques"], "needs --action-mode gains"),
+        (["--residual-bound", "0.5", "--action-mode", "torques"], "needs --action-mode gains"),
+        (["--residual-bound", "1.5"], "must lie in"),
+        (["--residual-bound", "0"], "must lie in"),
+        (["--value-warmup-steps", "-1"], ">= 0"),
+        (["--algo", "a2c"], "--algo"),
+    ],
+)
+def test_train_rejects_flags_that_cannot_mean_what_they_say(argv, message):
+    train = load_script("train")
+    with pytest.raises(SystemExit, match=message):
+        train.check_args(train.parse_args(argv))
+
+
+def test_leaderboard_names_the_recipe_of_a_sweep(tmp_path):
+    lb = load_script("leaderboard")
+    for sweep, extra in (("old", {}), ("new", {"recipe": "residual-score", "reward_mode": "score"})):
+        for seed in (0, 1):
+            run = tmp_path / sweep / "runs" / f"r{seed}"
+            (run / "suites" / "t").mkdir(parents=True)
+            args = dict(algo="ppo", action_mode="gains", total_timesteps=1000, seed=seed, k0="tuned", **extra)
+            (run / "config.json").write_text(json.dumps({"args": args}))
+            eps = [{"name": "e0", "seed": 0, "score": 1.0}]
+            (run / "suites" / "t" / "results.json").write_text(json.dumps({"policies": {"p": {"episodes": eps}}}))
+    rows = lb.sweep_rows([str(tmp_path / "old"), str(tmp_path / "new")], ["t"])
+    assert sorted(r.label for r in rows) == [
+        "PPO gains / ASMC (1k) K0=tuned",
+        "PPO gains / ASMC (1k) K0=tuned, residual-score",
+    ]
+    assert all(len(r.runs["t"]) == 2 for r in rows)

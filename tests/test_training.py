@@ -90,9 +90,10 @@ def strict_json(path):
         return json.load(f, parse_constant=bad)
 
 
-def eval_means(npz_path) -> dict:
-    d = np.load(npz_path)
-    return {int(t): float(r) for t, r in zip(d["timesteps"], d["results"].mean(axis=1))}
+def eval_means(scores_json) -> dict:
+    """{step: mean validation score} of a run's eval/scores.json."""
+    d = json.loads(Path(scores_json).read_text())
+    return {e["step"]: e["mean_score"] for e in d["evaluations"]}
 
 
 def metrics_of(e: dict, keys=tuple(METRICS) + ("diverged", "duration")) -> dict:
@@ -151,7 +152,7 @@ def first_run(tmp_path_factory):
         "snapshot": snap,
         "files": sorted(str(p.relative_to(run)) for p in run.rglob("*") if p.is_file()),
         "model_steps": PPO.load(run / "model.zip", device="cpu").num_timesteps,
-        "evals": eval_means(run / "eval" / "evaluations.npz"),
+        "evals": eval_means(run / "eval" / "scores.json"),
     }
 
 
@@ -159,7 +160,6 @@ def first_run(tmp_path_factory):
 def resumed_run(first_run, tmp_path_factory):
     """`--resume` of the first run to 2048 steps (with a new `--export`), recording what
     train.py loads and every validation evaluation of the resumed run."""
-    import stable_baselines3.common.callbacks as sb3_callbacks
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecNormalize
 
@@ -176,19 +176,17 @@ def resumed_run(first_run, tmp_path_factory):
         vn_loads.append(str(path))
         return orig_vn_load(path, venv)
 
-    class RecordingEvalCallback(sb3_callbacks.EvalCallback):
-        def _on_step(self) -> bool:
-            before, n = self.best_mean_reward, len(self.evaluations_timesteps)
-            cont = super()._on_step()
-            if len(self.evaluations_timesteps) > n:
-                evals.append((self.num_timesteps, float(self.last_mean_reward), self.best_mean_reward != before))
-            return cont
+    class RecordingScoreCallback(train.ValidationScoreCallback):
+        def evaluate_and_select(self) -> bool:
+            new_best = super().evaluate_and_select()
+            evals.append((self.num_timesteps, self.history.evaluations[-1]["mean_score"], new_best))
+            return new_best
 
     export_dir = tmp_path_factory.mktemp("resume") / "export"
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(PPO, "load", classmethod(recording_load))
         mp.setattr(VecNormalize, "load", staticmethod(recording_vn_load))
-        mp.setattr(train, "EvalCallback", RecordingEvalCallback)  # train.py's own (module-level) import
+        mp.setattr(train, "ValidationScoreCallback", RecordingScoreCallback)  # train.py's own (module-level) import
         run_dir = train.main(
             [
                 "--resume",
@@ -222,7 +220,7 @@ def test_train_writes_config_checkpoints_and_final_model(first_run):
         "vecnormalize.pkl",
         "best/best_model.zip",
         "best/vecnormalize.pkl",
-        "eval/evaluations.npz",
+        "eval/scores.json",
     }
     for n in (512, 1024):
         want |= {f"checkpoints/model_{n}_steps.zip", f"checkpoints/model_vecnormalize_{n}_steps.pkl"}
@@ -256,6 +254,7 @@ def test_train_writes_config_checkpoints_and_final_model(first_run):
         "control_period": 0.05,
         "obs_history": 0,
         "observe_fault": False,
+        "reward_mode": "shaped",
     }
     assert cfg["ddmr_env"] == ddmr_env.__version__
 
@@ -273,10 +272,12 @@ def test_export_copies_best_model_stats_config_and_provenance(first_run):
     assert prov[0].startswith("command: python training/train.py ") and "--export" in prov[0]
     assert f"run directory: {first_run['run_dir']}" in prov
     assert "model: best/best_model.zip" in prov
-    hist = [line for line in prov if line.startswith("validation mean return by step: ")]
+    hist = [line for line in prov if line.startswith("validation mean score by step (20 entries of validation): ")]
     assert len(hist) == 1
-    steps = [int(x.split(":")[0]) for x in hist[0].split(": ", 1)[1].split(", ")]
+    steps = [int(x.split(":")[0]) for x in hist[0].split("): ", 1)[1].split(", ")]
     assert steps == sorted(first_run["evals"])
+    best_step = min(first_run["evals"], key=lambda t: (first_run["evals"][t], t))
+    assert f"best validation checkpoint: step {best_step}, mean score {first_run['evals'][best_step]:.4f}" in prov
 
     # ... and the export is usable as is by evaluate.py's loader
     ev = load_script("evaluate")
@@ -318,25 +319,45 @@ def test_resume_continues_from_last_checkpoint(first_run, resumed_run):
 
 
 def test_resume_keeps_the_validation_history(first_run, resumed_run):
-    """eval/evaluations.npz (and the provenance built from it) must still hold the
+    """eval/scores.json (and the provenance built from it) must still hold the
     evaluations from before the interruption."""
-    after = eval_means(Path(resumed_run["run_dir"]) / "eval" / "evaluations.npz")
+    after = eval_means(Path(resumed_run["run_dir"]) / "eval" / "scores.json")
     assert sorted(after) == list(range(512, RESUMED_STEPS + 1, 512)), (
-        f"evaluations.npz after --resume covers steps {sorted(after)}; before it covered {sorted(first_run['evals'])}"
+        f"scores.json after --resume covers steps {sorted(after)}; before it covered {sorted(first_run['evals'])}"
     )
     for t, r in first_run["evals"].items():
-        assert after[t] == pytest.approx(r, rel=1e-6)
+        assert after[t] == r
 
 
 def test_resume_does_not_replace_best_model_with_a_worse_one(first_run, resumed_run):
-    """best/ is the best validation model of the run: after a resume a new "best" must
-    beat the best evaluation from before the interruption."""
-    best_before = max(first_run["evals"].values())
-    spurious = [(t, r) for t, r, new_best in resumed_run["evals"] if new_best and r <= best_before]
+    """best/ is the lowest-scoring validation model of the run: after a resume a new
+    "best" must beat the best evaluation from before the interruption."""
+    best_before = min(first_run["evals"].values())
+    spurious = [(t, r) for t, r, new_best in resumed_run["evals"] if new_best and r >= best_before]
     assert not spurious, (
         f"after --resume, best/ was replaced by models scoring {spurious} on validation, "
-        f"worse than the pre-interruption best {best_before:.3f}"
+        f"no better than the pre-interruption best {best_before:.4f}"
     )
+
+
+def test_best_model_is_the_lowest_validation_score_as_evaluate_scores_it(resumed_run):
+    """best/ holds the evaluation with the lowest mean score of eval/scores.json, and that
+    score is exactly what training/evaluate.py (the leaderboard's evaluation) gives the
+    saved best model with its saved statistics on the same entries."""
+    run = Path(resumed_run["run_dir"])
+    rec = json.loads((run / "eval" / "scores.json").read_text())
+    best = min(rec["evaluations"], key=lambda e: (e["mean_score"], e["step"]))
+    assert rec["best"] == {"step": best["step"], "mean_score": best["mean_score"]}
+    assert [e["step"] for e in rec["evaluations"] if e["new_best"]][-1] == best["step"]
+    ev = load_script("evaluate")
+    spec = ev.load_model(str(run / "best" / "best_model.zip"), ev.parse_args([]))
+    assert spec.policy.num_timesteps == best["step"]
+    got = ddmr_env.evaluate(
+        spec.policy, "validation", progress=False, obs_transform=spec.obs_transform, **spec.env_kwargs
+    )
+    assert [e["name"] for e in got["episodes"]] == rec["entries"]
+    assert [e["score"] for e in got["episodes"]] == best["scores"]
+    assert got["aggregate"]["score"]["mean"] == best["mean_score"]
 
 
 def test_resume_exports_where_the_command_line_says(first_run, resumed_run):

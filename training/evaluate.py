@@ -99,6 +99,7 @@ ENV_KWARGS = (
     "core_config",
     "obs_history",
     "observe_fault",
+    "reward_mode",
 )
 ALGOS = ("ppo", "sac", "td3")
 

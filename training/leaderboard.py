@@ -141,6 +141,8 @@ def sweep_rows(sweeps: List[str], suites: List[str]) -> List[Method]:
                 int(a.get("obs_history", 0) or 0),
                 str(a.get("k0", "paper")),
                 bool(a.get("observe_fault", False)),
+                str(a.get("recipe") or ""),
+                str(a.get("reward_mode", "shaped")),
             )
             if int(a["seed"]) in seeds.get(key, []):
                 print(f"skipping {run}: seed {a['seed']} of this method is already in", file=sys.stderr)
@@ -162,7 +164,7 @@ def sweep_rows(sweeps: List[str], suites: List[str]) -> List[Method]:
     rows = []
     labels: Dict[str, int] = {}
     for key, runs in sorted(groups.items()):
-        sweep, algo, mode, ctrl, budget, scenario, hist, k0, priv = key
+        sweep, algo, mode, ctrl, budget, scenario, hist, k0, priv, recipe, reward_mode = key
         # Torques mode has no velocity loop under the agent: no controller in its name.
         label = f"{algo.upper()} {mode}{f' / {ctrl.upper()}' if mode == 'gains' else ''} ({budget // 1000}k)"
         extras = [
@@ -171,6 +173,7 @@ def sweep_rows(sweeps: List[str], suites: List[str]) -> List[Method]:
                 f"K0={k0}" if k0 != "paper" and mode == "gains" else "",
                 f"H={hist}" if hist else "",
                 scenario if scenario != "random" else "",
+                recipe or (f"reward={reward_mode}" if reward_mode != "shaped" else ""),
             )
             if x
         ]

@@ -10,10 +10,11 @@
 
 Each trial is one point of (algorithm × action mode × seed × budget): it runs
 ``training/train.py`` into ``STORAGE/NAME/runs/<run>/`` (exactly the run folder that
-train.py writes: config.json, checkpoints/, best/, eval/, model.zip) and then
-``training/evaluate.py`` on the best validation model, writing
+train.py writes: config.json, checkpoints/, best/, eval/scores.json, model.zip) and then
+``training/evaluate.py`` on the best validation model (the lowest validation score), writing
 ``<run>/suites/<suite>/results.json`` for every ``--eval-suites`` suite. The trial
-reports the mean score, position RMSE, chattering and divergences of each suite to Tune.
+reports the mean score, position RMSE, chattering and divergences of each suite, and the
+best validation score and its step, to Tune.
 
 Interruptions: Tune keeps the experiment state in ``STORAGE/NAME``; running the same
 command again restores it (``Tuner.restore``): finished trials are kept, unfinished
@@ -71,9 +72,10 @@ class Args:
     smoke: bool = False
     """2 trials (PPO gains, seeds 0 and 1) at 1024 steps, evaluated on `paper`: an end-to-end check"""
     export_best: Optional[str] = None
-    """after the sweep, score every run's best model on the validation suite and copy the
-    best run's model, VecNormalize statistics and config into this folder, with
-    provenance.txt (how training/models/ppo_gains is chosen)"""
+    """after the sweep, copy the run whose best model has the lowest mean validation score
+    (the score train.py chose best/ by, from each run's eval/scores.json; runs without one
+    are evaluated on the validation suite) into this folder: model, VecNormalize statistics,
+    config and provenance.txt (how training/models/ppo_gains is chosen)"""
 
 
 def run_name(config: dict) -> str:
@@ -170,6 +172,11 @@ def trial(config: dict) -> None:
         preexec_fn=_die_with_parent,
     )
     report = {"run_dir": run_dir}
+    if os.path.exists(scores_path(run_dir)):
+        with open(scores_path(run_dir)) as f:
+            best = json.load(f)["best"]
+        if best is not None:
+            report["validation/best_score"], report["validation/best_step"] = best["mean_score"], best["step"]
     for suite in config["eval_suites"]:
         with open(os.path.join(out, suite, "results.json")) as f:
             res = next(iter(json.load(f)["policies"].values()))
@@ -181,7 +188,8 @@ def trial(config: dict) -> None:
 
 
 def train_flags(saved: dict) -> str:
-    """The train.py flags that reproduce a run's saved config (those not at their default)."""
+    """The train.py flags that reproduce a run's saved config (those not at their default,
+    or not at their ``--recipe`` value)."""
     import dataclasses
     import importlib.util
 
@@ -190,9 +198,12 @@ def train_flags(saved: dict) -> str:
     sys.modules[spec.name] = mod
     spec.loader.exec_module(mod)
     skip = {"run_name", "runs_dir", "resume", "progress_bar", "export"}
+    # A recipe fills the flags not given: what it sets is the default to differ from.
+    recipe = mod.RECIPES.get(saved.get("recipe"), {})
     out = []
     for f in dataclasses.fields(mod.Args):
         default = f.default_factory() if f.default_factory is not dataclasses.MISSING else f.default
+        default = recipe.get(f.name, default)
         v = saved.get(f.name, default)
         if f.name in skip or v == default:
             continue
@@ -205,41 +216,69 @@ def train_flags(saved: dict) -> str:
     return " ".join(out)
 
 
+def scores_path(run_dir: str) -> str:
+    """The run's validation record, written by train.py (``ddmr_env.sb3_training.ScoreHistory``)."""
+    return os.path.join(run_dir, "eval", "scores.json")
+
+
+def validation_score(run: str) -> tuple:
+    """(mean validation score of the run's best model, the entries it is over, where it
+    came from). From the run's own record when it has one: the score by which train.py
+    chose best/, computed by ``ddmr_env.evaluate`` as training/evaluate.py computes it.
+    Runs without one (trained before the record existed, or with --eval-freq 0) have
+    their best model evaluated on the whole `validation` suite by training/evaluate.py."""
+    path = scores_path(run)
+    if os.path.exists(path):
+        with open(path) as f:
+            d = json.load(f)
+        if d["best"] is not None:
+            return d["best"]["mean_score"], tuple(d["entries"]), f"eval/scores.json, step {d['best']['step']}"
+    out = os.path.join(run, "suites")
+    res_path = os.path.join(out, "validation", "results.json")
+    if not os.path.exists(res_path):
+        subprocess.run(
+            [
+                sys.executable,
+                EVALUATE,
+                "--models",
+                best_model(run),
+                "--suites",
+                "validation",
+                "--controllers",
+                "--baselines",
+                "--plot-episodes",
+                "0",
+                "--out",
+                out,
+            ],
+            check=True,
+            stdout=subprocess.DEVNULL,
+        )
+    with open(res_path) as f:
+        pol = next(iter(json.load(f)["policies"].values()))
+    return pol["aggregate"]["score"]["mean"], tuple(e["name"] for e in pol["episodes"]), "training/evaluate.py"
+
+
 def export_best(exp: str, dest: str, command: str) -> str:
-    """Copies the run of ``exp`` whose best model has the lowest mean validation score."""
+    """Copies the run of ``exp`` whose best model has the lowest mean validation score
+    (``validation_score``; every run's score must be over the same entries)."""
     import shutil
 
     scored = []
     for cfg in sorted(glob.glob(os.path.join(exp, "runs", "*", "config.json"))):
         run = os.path.dirname(cfg)
-        out = os.path.join(run, "suites")
-        res_path = os.path.join(out, "validation", "results.json")
-        if not os.path.exists(res_path):
-            subprocess.run(
-                [
-                    sys.executable,
-                    EVALUATE,
-                    "--models",
-                    best_model(run),
-                    "--suites",
-                    "validation",
-                    "--controllers",
-                    "--baselines",
-                    "--plot-episodes",
-                    "0",
-                    "--out",
-                    out,
-                ],
-                check=True,
-                stdout=subprocess.DEVNULL,
-            )
-        with open(res_path) as f:
-            agg = next(iter(json.load(f)["policies"].values()))["aggregate"]
-        scored.append((agg["score"]["mean"], run))
+        score, entries, source = validation_score(run)
+        scored.append((score, run, entries, source))
     if not scored:
         raise SystemExit(f"no finished run under {exp}/runs")
-    scored.sort()
-    score, run = scored[0]
+    if len({entries for _, _, entries, _ in scored}) > 1:
+        raise SystemExit(
+            "the runs' validation scores are over different entries (--eval-entries differs, or some runs have "
+            "no eval/scores.json): "
+            + ", ".join(f"{os.path.basename(r)}: {len(e)} entries ({src})" for _, r, e, src in scored)
+        )
+    scored.sort(key=lambda x: (x[0], x[1]))
+    score, run, entries, source = scored[0]
     os.makedirs(dest, exist_ok=True)
     model = best_model(run)
     shutil.copy(model, os.path.join(dest, "model.zip"))
@@ -252,18 +291,15 @@ def export_best(exp: str, dest: str, command: str) -> str:
     lines = [
         f"command: {command}",
         f"chosen: {os.path.basename(run)} ({os.path.relpath(model, run)}), the lowest mean validation score "
-        f"of the sweep's runs",
-        "validation score by run: " + ", ".join(f"{os.path.basename(r)}: {v:.4f}" for v, r in scored),
+        f"of the sweep's runs ({len(entries)} entries)",
+        "validation score by run: " + ", ".join(f"{os.path.basename(r)}: {v:.4f} ({src})" for v, r, _, src in scored),
         "reproduce this run alone: python training/train.py " + train_flags(a),
     ]
-    evals = os.path.join(run, "eval", "evaluations.npz")
-    if os.path.exists(evals):
-        import numpy as np
-
-        d = np.load(evals)
+    if os.path.exists(scores_path(run)):
+        with open(scores_path(run)) as f:
+            evals = json.load(f)["evaluations"]
         lines.append(
-            "validation mean return by step: "
-            + ", ".join(f"{int(t)}: {r:.2f}" for t, r in zip(d["timesteps"], d["results"].mean(axis=1)))
+            "validation mean score by step: " + ", ".join(f"{e['step']}: {e['mean_score']:.4f}" for e in evals)
         )
     with open(os.path.join(dest, "provenance.txt"), "w") as f:
         f.write("\n".join(lines) + "\n")

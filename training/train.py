@@ -8,11 +8,17 @@ cleanrl-style: one ``Args`` dataclass parsed by tyro (every field is a ``--flag`
 ``--observe-fault true``, as ``make train`` and the sweeps pass them), seeding at the top, a
 run directory ``runs/{env_id}__{algo}__{seed}__{time}/`` holding ``config.json`` (the
 resolved config), ``tb/`` (TensorBoard), ``checkpoints/`` (model, VecNormalize stats and,
-for SAC/TD3, the replay buffer every ``checkpoint_freq`` steps), ``best/`` (the
-EvalCallback's best model on the ``validation`` suite, disjoint from ``test``) and the
-final ``model.zip`` + ``vecnormalize.pkl``. ``--resume RUN_DIR`` continues from the
-last checkpoint of RUN_DIR after an interruption, with the same config, to
+for SAC/TD3, the replay buffer every ``checkpoint_freq`` steps), ``best/`` (the checkpoint
+with the lowest mean score on the ``validation`` suite, disjoint from ``test``, evaluated
+every ``eval_freq`` steps by ``ddmr_env.evaluate`` as the leaderboard evaluates), ``eval/scores.json``
+(every validation evaluation: step, mean score, mean return, divergences, per-entry
+scores) and the final ``model.zip`` + ``vecnormalize.pkl``. ``--resume RUN_DIR`` continues
+from the last checkpoint of RUN_DIR after an interruption, with the same config, to
 ``total_timesteps``.
+
+The residual warm start (docs/env.md "Training aids"): ``--recipe residual-score`` is
+``--reward-mode score --k0 tuned --zero-init-head true --log-std-init -2
+--value-warmup-steps 50000 --residual-bound 1`` in gains mode; flags given beside it win.
 """
 
 from __future__ import annotations
@@ -28,20 +34,41 @@ import time
 from dataclasses import dataclass, field
 from typing import Annotated, List, Optional
 
-import numpy as np
 import torch
 import tyro
 from stable_baselines3 import PPO, SAC, TD3
-from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback, EvalCallback
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback
 from stable_baselines3.common.utils import set_random_seed
-from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor, VecNormalize
+from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize
 
 import ddmr_env
 from ddmr_env.baselines import tuned_gains
 from ddmr_env.sb3 import DDMRVecEnv
-from ddmr_env.suites import SuiteEnv, load_suite
+from ddmr_env.sb3_training import (
+    ActionRatePenalty,
+    BoundedActions,
+    ScoreHistory,
+    ValidationScoreCallback,
+    ValueWarmup,
+    zero_mean_head,
+)
 
 ALGOS = {"ppo": PPO, "sac": SAC, "td3": TD3}
+
+#: Named sets of flags (``--recipe NAME``); a flag given on the command line wins over
+#: its recipe value. ``residual-score``: a residual gain schedule that starts as the tuned
+#: baseline and learns the ranked objective (docs/env.md "Training aids").
+RECIPES = {
+    "residual-score": dict(
+        action_mode="gains",
+        reward_mode="score",
+        k0="tuned",
+        zero_init_head=True,
+        log_std_init=-2.0,
+        value_warmup_steps=50_000,
+        residual_bound=1.0,
+    ),
+}
 
 #: A bool flag that takes a value, as this script's flags always have:
 #: ``--observe-fault true`` (1/true/yes, any case: True; anything else: False).
@@ -108,7 +135,9 @@ class Args:
     ent_coef: float = 0.0
     """PPO: entropy bonus"""
     log_std_init: float = -1.0
-    """PPO/SAC: initial log std of the Gaussian policy (−1: std 0.37 in the [−1, 1] action box)"""
+    """PPO: initial log std of the Gaussian policy (−1: std 0.37 in the [−1, 1] action box); SAC:
+    only with --zero-init-head true, which sets the actor's log-std layer to it (SB3's SAC
+    ignores log_std_init without gSDE)"""
     clip_range: float = 0.2
     """PPO: clipping parameter"""
     target_kl: Optional[float] = None
@@ -117,8 +146,30 @@ class Args:
     """SAC/TD3: replay buffer size"""
     learning_starts: int = 5_000
     """SAC/TD3: steps before learning"""
+    reward_mode: str = "shaped"
+    """shaped | score: the env's reward (score: minus the increments of the episode score, so the
+    return is −score + S0; docs/env.md "Reward")"""
     eval_freq: int = 50_000
-    """evaluate on the validation suite every this many env steps (0: never)"""
+    """evaluate the validation score every this many env steps and keep the lowest-scoring
+    checkpoint in best/ (0: never)"""
+    eval_entries: int = 0
+    """validation entries per evaluation (0: all 20 of `validation`; N: its first N)"""
+    zero_init_head: Bool = False
+    """residual warm start: zero the last layer of the policy's mean, so that the untrained
+    policy's deterministic action is a = 0 (with --k0 tuned: exactly the tuned baseline)"""
+    value_warmup_steps: int = 0
+    """value-only warm-up: updates made at ≤ this many env steps train the critic alone, the
+    actor frozen (0: off)"""
+    residual_bound: float = 1.0
+    """gains mode: the agent's action box [−b, b], b in decades of K/K0 (1: the env's own box,
+    K ∈ [K0/10, 10 K0]; 0.5: K ∈ [K0/3.16, 3.16 K0])"""
+    action_rate_penalty: float = 0.0
+    """training reward − λ‖a_t − a_{t−1}‖² (gains mode: decades² per control step), any
+    reward mode; not in the evaluation's return (0: off)"""
+    recipe: Optional[str] = None
+    """a named set of the flags above (residual-score: gains, --reward-mode score, --k0 tuned,
+    --zero-init-head true, --log-std-init -2, --value-warmup-steps 50000, --residual-bound 1);
+    flags given on the command line win"""
     checkpoint_freq: int = 25_000
     """checkpoint every this many env steps"""
     runs_dir: str = "runs"
@@ -136,9 +187,36 @@ class Args:
     config into this directory (how training/models/ppo_gains was made)"""
 
 
+def _given(argv, name: str) -> bool:
+    """Whether the field ``name`` was given as a flag in ``argv``."""
+    flag = "--" + name.replace("_", "-")
+    return any(x == flag or x.startswith(flag + "=") for x in argv)
+
+
 def parse_args(argv=None) -> Args:
-    """``Args`` from the command line (tyro; every field is a ``--flag``)."""
-    return tyro.cli(Args, args=argv, description=__doc__.splitlines()[0])
+    """``Args`` from the command line (tyro; every field is a ``--flag``), with ``--recipe``'s
+    values for the flags not given."""
+    args = tyro.cli(Args, args=argv, description=__doc__.splitlines()[0])
+    if args.recipe is None:
+        return args
+    if args.recipe not in RECIPES:
+        raise SystemExit(f"--recipe {args.recipe!r}: choose one of {list(RECIPES)}")
+    given = sys.argv[1:] if argv is None else list(argv)
+    return dataclasses.replace(args, **{k: v for k, v in RECIPES[args.recipe].items() if not _given(given, k)})
+
+
+def check_args(args: Args) -> None:
+    """Rejects flag combinations that cannot mean what they say."""
+    if args.algo not in ALGOS:
+        raise SystemExit(f"--algo {args.algo!r}: choose one of {list(ALGOS)}")
+    if not (0.0 < args.residual_bound <= 1.0):
+        raise SystemExit(f"--residual-bound {args.residual_bound}: must lie in (0, 1] (decades; 1 is the env's box)")
+    if args.residual_bound < 1.0 and args.action_mode != "gains":
+        raise SystemExit("--residual-bound bounds the gains residual: it needs --action-mode gains")
+    if args.recipe is not None and args.action_mode != "gains":
+        raise SystemExit(f"--recipe {args.recipe}: a residual gain schedule, it needs --action-mode gains")
+    if args.value_warmup_steps < 0 or args.eval_entries < 0 or args.action_rate_penalty < 0:
+        raise SystemExit("--value-warmup-steps, --eval-entries and --action-rate-penalty must be >= 0")
 
 
 def k0_of(args: Args) -> Optional[List[float]]:
@@ -164,6 +242,7 @@ def env_kwargs(args: Args) -> dict:
         control_period=args.control_period,
         obs_history=args.obs_history,
         observe_fault=args.observe_fault,
+        reward_mode=args.reward_mode,
     )
     k0 = k0_of(args)
     if k0 is not None:
@@ -173,30 +252,14 @@ def env_kwargs(args: Args) -> dict:
 
 def make_vec_env(args: Args, seed: int):
     # (max_episode_steps left at None: whole episodes, episode_seconds / control_period steps)
-    venv = DDMRVecEnv(args.num_envs, num_threads=args.num_threads, scenario=args.scenario, **env_kwargs(args))
+    venv: VecEnv = DDMRVecEnv(args.num_envs, num_threads=args.num_threads, scenario=args.scenario, **env_kwargs(args))
     venv.seed(seed)
+    if args.residual_bound < 1.0:
+        # The agent's box: a saved model keeps it, so its actions stay inside it at evaluation.
+        venv = BoundedActions(venv, args.residual_bound)
+    if args.action_rate_penalty > 0:
+        venv = ActionRatePenalty(venv, args.action_rate_penalty)
     return VecMonitor(venv)
-
-
-def make_eval_env(args: Args):
-    # Wrapped like the training env (VecMonitor, then VecNormalize) so that SB3 can sync
-    # the normalisation statistics into it.
-    return VecMonitor(DummyVecEnv([lambda: SuiteEnv("validation", **env_kwargs(args))]))
-
-
-class SaveNormalizationOnBest(BaseCallback):
-    """Saves the VecNormalize statistics next to EvalCallback's best model, so the best
-    model can be used without the run's last statistics."""
-
-    def __init__(self, run_dir: str) -> None:
-        super().__init__()
-        self.run_dir = run_dir
-
-    def _on_step(self) -> bool:
-        vn = self.model.get_vec_normalize_env()
-        if vn is not None:
-            vn.save(os.path.join(self.run_dir, "best", "vecnormalize.pkl"))
-        return True
 
 
 def last_checkpoint(run_dir: str):
@@ -215,20 +278,9 @@ def last_checkpoint(run_dir: str):
     return path, (vn if os.path.exists(vn) else None), (rb if os.path.exists(rb) else None), steps
 
 
-def restore_eval_history(cb, run_dir: str, steps: int) -> None:
-    """Gives a resumed run's EvalCallback the history and best score up to the resumed
-    checkpoint, so that evaluations.npz stays whole and best/ is only replaced by a
-    better model."""
-    path = os.path.join(run_dir, "eval", "evaluations.npz")
-    if not os.path.exists(path):
-        return
-    d = np.load(path)
-    keep = d["timesteps"] <= steps
-    cb.evaluations_timesteps = [int(t) for t in d["timesteps"][keep]]
-    cb.evaluations_results = [list(r) for r in d["results"][keep]]
-    cb.evaluations_length = [list(r) for r in d["ep_lengths"][keep]]
-    if keep.any():
-        cb.best_mean_reward = float(np.max(d["results"][keep].mean(axis=1)))
+def scores_path(run_dir: str) -> str:
+    """The run's validation record (``ddmr_env.sb3_training.ScoreHistory`` as JSON)."""
+    return os.path.join(run_dir, "eval", "scores.json")
 
 
 def main(argv=None) -> str:
@@ -237,19 +289,18 @@ def main(argv=None) -> str:
         with open(os.path.join(args.resume, "config.json")) as f:
             saved = json.load(f)["args"]
         given = sys.argv[1:] if argv is None else list(argv)
-        flag = lambda name: any(x == name or x.startswith(name + "=") for x in given)  # noqa: E731
         # From the command line: where to resume, the progress bar, and (if given) a new
-        # total and export directory; everything else is the run's saved config.
+        # total and export directory; everything else is the run's saved config (its
+        # recipe already resolved into it).
         saved.update(
             resume=args.resume,
             progress_bar=args.progress_bar,
-            total_timesteps=args.total_timesteps if flag("--total-timesteps") else saved["total_timesteps"],
-            export=args.export if flag("--export") else saved.get("export"),
+            total_timesteps=args.total_timesteps if _given(given, "total_timesteps") else saved["total_timesteps"],
+            export=args.export if _given(given, "export") else saved.get("export"),
         )
-        args = Args(**saved)
+        args = Args(**{f.name: saved[f.name] for f in dataclasses.fields(Args) if f.name in saved})
 
-    if args.algo not in ALGOS:
-        raise SystemExit(f"--algo {args.algo!r}: choose one of {list(ALGOS)}")
+    check_args(args)
     torch.set_num_threads(args.torch_threads)
     set_random_seed(args.seed)
 
@@ -275,7 +326,6 @@ def main(argv=None) -> str:
     # A resumed run seeds its envs past the steps already taken, so that it does not
     # replay the scenario sequence of the run's start.
     venv = make_vec_env(args, args.seed + (resume_from[3] if resume_from else 0))
-    eval_env = make_eval_env(args) if args.eval_freq > 0 else None
     Algo = ALGOS[args.algo]
     if args.resume:
         model_path, vn_path, rb_path, steps = resume_from
@@ -316,11 +366,11 @@ def main(argv=None) -> str:
             model = Algo(
                 "MlpPolicy", venv, buffer_size=args.buffer_size, learning_starts=args.learning_starts, **common
             )
-    if eval_env is not None and args.normalize:
-        eval_env = VecNormalize(eval_env, training=False, norm_reward=False)
+        if args.zero_init_head:
+            zero_mean_head(model, log_std=args.log_std_init if args.algo in ("ppo", "sac") else None)
 
     per_call = args.num_envs
-    callbacks = [
+    callbacks: List[BaseCallback] = [
         CheckpointCallback(
             save_freq=max(args.checkpoint_freq // per_call, 1),
             save_path=os.path.join(run_dir, "checkpoints"),
@@ -329,19 +379,20 @@ def main(argv=None) -> str:
             save_vecnormalize=args.normalize,
         )
     ]
-    if eval_env is not None:
-        eval_cb = EvalCallback(
-            eval_env,
-            n_eval_episodes=len(load_suite("validation")),
+    if args.value_warmup_steps > 0:
+        callbacks.append(ValueWarmup(args.value_warmup_steps))
+    if args.eval_freq > 0:
+        # The selection rule of every algorithm: the lowest mean validation score.
+        score_cb = ValidationScoreCallback(
+            env_kwargs(args),
             eval_freq=max(args.eval_freq // per_call, 1),
-            best_model_save_path=os.path.join(run_dir, "best"),
-            log_path=os.path.join(run_dir, "eval"),
-            deterministic=True,
-            callback_on_new_best=SaveNormalizationOnBest(run_dir),
+            best_dir=os.path.join(run_dir, "best"),
+            history_path=scores_path(run_dir),
+            n_entries=args.eval_entries,
         )
         if resume_from is not None:
-            restore_eval_history(eval_cb, run_dir, resume_from[3])
-        callbacks.append(eval_cb)
+            score_cb.restore(resume_from[3])
+        callbacks.append(score_cb)
     remaining = args.total_timesteps - model.num_timesteps
     if remaining > 0:
         model.learn(
@@ -375,21 +426,31 @@ def export(run_dir: str, dest: str, argv) -> None:
     if os.path.exists(src_vn):
         shutil.copy(src_vn, os.path.join(dest, "vecnormalize.pkl"))
     shutil.copy(os.path.join(run_dir, "config.json"), os.path.join(dest, "config.json"))
-    evals = os.path.join(run_dir, "eval", "evaluations.npz")
     lines = [
         f"command: python training/train.py {' '.join(argv if argv is not None else sys.argv[1:])}",
         f"run directory: {run_dir}",
         f"model: {os.path.relpath(src_model, run_dir)}",
     ]
-    if os.path.exists(evals):
-        d = np.load(evals)
-        lines.append(
-            "validation mean return by step: "
-            + ", ".join(f"{int(t)}: {r:.2f}" for t, r in zip(d["timesteps"], d["results"].mean(axis=1)))
-        )
+    lines += score_lines(run_dir)
     with open(os.path.join(dest, "provenance.txt"), "w") as f:
         f.write("\n".join(lines) + "\n")
     print(f"exported {src_model} to {dest}")
+
+
+def score_lines(run_dir: str) -> List[str]:
+    """Provenance lines from the run's validation record: the mean score by step and the
+    best checkpoint."""
+    if not os.path.exists(scores_path(run_dir)):
+        return []
+    h = ScoreHistory.load(scores_path(run_dir))
+    best = h.best
+    if best is None:
+        return []
+    return [
+        f"validation mean score by step ({len(h.entries)} entries of {h.suite}): "
+        + ", ".join(f"{e['step']}: {e['mean_score']:.4f}" for e in h.evaluations),
+        f"best validation checkpoint: step {best['step']}, mean score {best['mean_score']:.4f}",
+    ]
 
 
 if __name__ == "__main__":
