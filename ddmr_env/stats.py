@@ -33,6 +33,7 @@ import numpy as np
 from scipy import stats as _sps
 
 __all__ = [
+    "headroom_closed",
     "mean_ci",
     "paired_difference",
     "iqm",
@@ -197,6 +198,53 @@ def paired_difference(
             p_value = math.nan
     out["p_value"] = p_value
     return out
+
+
+def headroom_closed(
+    best: Any,
+    method: Any,
+    bound: Any,
+    confidence: float = 0.95,
+    n_resamples: int = 2000,
+    seed: SeedLike = 0,
+) -> Dict[str, float]:
+    """The fraction of the headroom a method closes, paired on the SAME suite entries:
+    ``sum(best - method) / sum(best - bound)`` over entries (1: the method reaches the
+    bound, 0: it ties the best classical row, negative: it is worse), with a percentile
+    bootstrap CI that resamples entries (the same entries in numerator and denominator).
+
+    ``best[i]``, ``method[i]``, ``bound[i]``: the best classical row's, the method's and
+    the bound's (the oracle's) score on entry ``i``; triples with a NaN are dropped.
+    Returns ``point``, ``lo``, ``hi``, ``n`` and ``headroom`` (the mean of best − bound);
+    NaN when the headroom is not positive.
+    """
+    arrs = [np.asarray(x, dtype=float).ravel() for x in (best, method, bound)]
+    if len({a.size for a in arrs}) != 1:
+        raise ValueError(
+            "headroom_closed needs best, method and bound of the same length (the same suite entries), "
+            f"got {[a.size for a in arrs]}"
+        )
+    keep = ~np.any([np.isnan(a) for a in arrs], axis=0)
+    b, m, o = (a[keep] for a in arrs)
+    n = int(b.size)
+    gain, room = b - m, b - o
+    nan = {"point": math.nan, "lo": math.nan, "hi": math.nan, "n": n, "headroom": math.nan}
+    if n == 0 or room.sum() <= 0:
+        return dict(nan, headroom=float(room.mean()) if n else math.nan)
+    confidence = _check_confidence(confidence)
+    rng = np.random.default_rng(seed)
+    idx = rng.integers(0, n, size=(_check_n_resamples(n_resamples), n))
+    den = room[idx].sum(axis=1)
+    ok = den > 0
+    samples = gain[idx].sum(axis=1)[ok] / den[ok]
+    lo, hi = _percentile_interval(samples, confidence) if samples.size else (math.nan, math.nan)
+    return {
+        "point": float(gain.sum() / room.sum()),
+        "lo": float(lo),
+        "hi": float(hi),
+        "n": n,
+        "headroom": float(room.mean()),
+    }
 
 
 # --- 2-D: runs x tasks ---------------------------------------------------------------------

@@ -77,3 +77,25 @@ class SuiteEnv(gym.Wrapper[ObsType, ActType, ObsType, ActType]):
         opts = dict(options or {})
         opts["scenario"] = Scenario.from_dict(e["scenario"])
         return self.env.reset(seed=e["seed"], options=opts)
+
+
+def fault_bins(fault: Optional[Mapping[str, Any]]) -> Dict[str, str]:
+    """The groups an entry's fault (its scenario's ``"fault"``, or None) falls in, as the
+    headroom table and the leaderboard split them: ``"fault kind"``, ``"fault size
+    min(k)"`` (the loss-of-effectiveness faults' min(k_R, k_L) in three bins) and
+    ``"onset"``."""
+    k = None
+    if fault is not None and fault["kind"] in ("kinematic_loe", "torque_loe"):
+        k = float(min(fault["k_R"], fault["k_L"]))
+    onset = None if fault is None else float(fault["onset"])
+    return {
+        "fault kind": "none" if fault is None else str(fault["kind"]),
+        "fault size min(k)": (
+            "n/a" if k is None else ("k < 0.3" if k < 0.3 else "0.3 ≤ k < 0.6" if k < 0.6 else "k ≥ 0.6")
+        ),
+        "onset": (
+            "no fault"
+            if onset is None
+            else ("onset < 6 s" if onset < 6 else "6 ≤ onset < 10 s" if onset < 10 else "onset ≥ 10 s")
+        ),
+    }

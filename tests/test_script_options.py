@@ -55,7 +55,7 @@ def test_exported_provenance_flags_rebuild_the_same_config():
         assert again[k] == saved[k], k
 
 
-def _board(lb, kinds_scores):
+def _board(lb, kinds_scores, reference="ref"):
     """A leaderboard board over fake methods: kind -> per-entry scores."""
     keys = [(f"e{i}", i) for i in range(4)]
     methods = []
@@ -70,12 +70,35 @@ def _board(lb, kinds_scores):
                 "saturation": 0.0,
                 "effort": 1.0,
                 "diverged": False,
+                "fault": "kinematic_loe" if k[1] % 2 else None,
             }
             for k, s in zip(keys, scores)
         }
-        methods.append(lb.Method(label, kind, {"t": [run]}))
+        methods.append(lb.Method(label, kind, {"t": [run]}, classical=label.startswith("tuned")))
     args = lb.Args(resamples=200)
-    return lb.rank_suite(methods, "t", "ref", args)
+    return lb.rank_suite(methods, "t", reference, args)
+
+
+def test_the_reference_best_is_the_best_classical_row_and_headroom_closed_is_paired():
+    lb = load_script("leaderboard")
+    rows = [
+        ("tuned / ASMC", "baseline", [3, 3, 3, 3]),
+        ("tuned / SMC", "baseline", [2, 2, 2, 2]),
+        ("mppi gains / SMC", "baseline", [1.9, 1.9, 1.9, 1.9]),  # not classical: never the reference
+        ("oracle gains / SMC [privileged]", "privileged", [1, 1, 1, 1]),
+        ("agent", "sweep", [1.5, 1.5, 2, 2]),
+    ]
+    board = _board(lb, rows, reference="best")
+    assert board["reference"] == "tuned / SMC" and board["bound"].startswith("oracle gains")
+    by = {r["label"]: r for r in board["rows"]}
+    assert by["agent"]["headroom_closed"]["point"] == pytest.approx(0.25)  # (0.5 + 0.5) / 4
+    assert by["tuned / ASMC"]["headroom_closed"]["point"] == pytest.approx(-1.0)
+    assert by["oracle gains / SMC [privileged]"]["headroom_closed"]["point"] == pytest.approx(1.0)
+    # Per fault kind (faults on the odd seeds): each kind has one entry closed half-way and one not at all.
+    split = by["agent"]["headroom_closed_by"]
+    assert split["none"]["point"] == pytest.approx(0.25) and split["kinematic_loe"]["point"] == pytest.approx(0.25)
+    md = lb.markdown(board)
+    assert "headroom closed" in md and "25 %" in md
 
 
 def test_privileged_rows_are_listed_after_the_fair_ones_and_unranked():

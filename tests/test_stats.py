@@ -238,3 +238,25 @@ def test_performance_profile_ci_band_contains_point():
     np.testing.assert_allclose(point, stats.performance_profile(s, taus))
     assert np.all(lo <= point) and np.all(point <= hi)
     assert np.any(hi > lo)
+
+
+def test_headroom_closed_is_the_share_of_the_paired_gap_and_resamples_entries():
+    rng = np.random.default_rng(3)
+    best = 1.0 + rng.random(200)
+    bound = best - 0.5 - 0.1 * rng.random(200)
+    half = best - 0.5 * (best - bound)  # closes exactly half on every entry
+    r = stats.headroom_closed(best, half, bound, n_resamples=500)
+    assert r["point"] == pytest.approx(0.5) and r["lo"] == pytest.approx(0.5) and r["hi"] == pytest.approx(0.5)
+    assert stats.headroom_closed(best, bound, bound)["point"] == pytest.approx(1.0)
+    assert stats.headroom_closed(best, best, bound)["point"] == 0.0
+    worse = best + 0.2
+    assert stats.headroom_closed(best, worse, bound)["point"] < 0
+    noisy = half + 0.3 * rng.standard_normal(200)
+    r = stats.headroom_closed(best, noisy, bound, n_resamples=500)
+    assert r["lo"] < r["point"] < r["hi"] and r["lo"] < 0.5 < r["hi"] and r["n"] == 200
+    # NaN triples are dropped; no headroom gives NaN; lengths must agree.
+    best[0] = np.nan
+    assert stats.headroom_closed(best, half, bound)["n"] == 199
+    assert math.isnan(stats.headroom_closed(bound, bound, best)["point"])
+    with pytest.raises(ValueError, match="same length"):
+        stats.headroom_closed(best, half[:5], bound)

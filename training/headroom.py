@@ -130,28 +130,10 @@ def resolved(planner: str, pk: Dict[str, Any]) -> Dict[str, Any]:
     return dict(PLANNER_DEFAULTS, **PLANNER_OVERRIDES[planner], **planner_settings(**pk))
 
 
-def fault_size(e: dict) -> Optional[float]:
-    f = e.get("_fault")
-    if f is None or f["kind"] not in ("kinematic_loe", "torque_loe"):
-        return None
-    return float(min(f["k_R"], f["k_L"]))
-
-
 def _bins(e: dict) -> Dict[str, str]:
-    f = e.get("_fault")
-    k = fault_size(e)
-    onset = None if f is None else float(f["onset"])
-    return {
-        "fault kind": "none" if f is None else f["kind"],
-        "fault size min(k)": (
-            "n/a" if k is None else ("k < 0.3" if k < 0.3 else "0.3 ≤ k < 0.6" if k < 0.6 else "k ≥ 0.6")
-        ),
-        "onset": (
-            "no fault"
-            if onset is None
-            else ("onset < 6 s" if onset < 6 else "6 ≤ onset < 10 s" if onset < 10 else "onset ≥ 10 s")
-        ),
-    }
+    from ddmr_env.suites import fault_bins
+
+    return fault_bins(e.get("_fault"))
 
 
 def run_suite(args: Args, suite: str) -> Dict[str, Any]:

@@ -57,8 +57,10 @@ class Args:
     """sweep experiment folders (training/sweep.py's STORAGE/NAME)"""
     suites: List[str] = field(default_factory=lambda: ["test", "ood"])
     """suites to rank on (each sweep trial must have been evaluated on them)"""
-    reference: str = "tuned / ASMC"
-    """the row every other is compared with (paired differences, probability of improvement)"""
+    reference: str = "best"
+    """the row every other is compared with (paired differences, probability of improvement):
+    a row's label, or ``best``: the best classical row of each suite (lowest mean score among
+    the classical baselines, per suite)"""
     shipped: Optional[str] = os.path.join(ROOT, "training", "models", "ppo_gains")
     """the shipped agent's folder (None: leave it out)"""
     out: str = "runs/leaderboard"
@@ -82,6 +84,7 @@ class Method:
     kind: str  # baseline | shipped | sweep
     runs: Dict[str, List[dict]]  # suite -> per run: {entry key: episode dict}
     note: str = ""
+    classical: bool = False  # a classical controller (candidate for the best classical row)
 
 
 def _key(e: dict) -> tuple:
@@ -105,7 +108,7 @@ def baseline_rows(suites: List[str]) -> List[Method]:
         for s in suites:
             r = ddmr_env.evaluate(src, suite=s, progress=False, inner_controller=ctrl)
             runs[s] = [{_key(e): e for e in r["episodes"]}]
-        rows.append(Method(f"{src} / {ctrl.upper()}", "baseline", runs, note))
+        rows.append(Method(f"{src} / {ctrl.upper()}", "baseline", runs, note, classical=True))
     return rows
 
 
@@ -238,13 +241,25 @@ def _fmt_ci(d: dict, fmt: str = ".2f") -> str:
 def rank_suite(methods: List[Method], suite: str, ref_label: str, args: Args) -> dict:
     from ddmr_env import stats
 
-    ref = next((m for m in methods if m.label == ref_label), None)
-    if ref is None:
-        raise SystemExit(f"--reference {ref_label!r} is not a row; rows: {[m.label for m in methods]}")
     keys = sorted(set.intersection(*(set(k for run in m.runs[suite] for k in run) for m in methods)))
     if not keys:
         raise SystemExit(f"the rows share no entry of suite {suite!r}")
+    if ref_label == "best":
+        classical = [m for m in methods if m.classical]
+        if not classical:
+            raise SystemExit("--reference best needs the classical baseline rows")
+        ref = min(classical, key=lambda m: float(np.mean(np.nanmean(_matrix(m, suite, keys, "score"), axis=0))))
+        ref_label = ref.label
+    else:
+        found = next((m for m in methods if m.label == ref_label), None)
+        if found is None:
+            raise SystemExit(f"--reference {ref_label!r} is not a row; rows: {[m.label for m in methods]}")
+        ref = found
     ref_score = _matrix(ref, suite, keys, "score")
+    ref_entry = np.nanmean(ref_score, axis=0)
+    # The bound of "headroom closed": the gains-mode oracle (training/headroom.py), if present.
+    oracle = next((m for m in methods if m.label.startswith("oracle gains")), None)
+    bound = np.nanmean(_matrix(oracle, suite, keys, "score"), axis=0) if oracle is not None else None
     rows = []
     for m in methods:
         sc = _matrix(m, suite, keys, "score")
@@ -259,6 +274,11 @@ def rank_suite(methods: List[Method], suite: str, ref_label: str, args: Args) ->
         )
         poi = stats.probability_of_improvement(sc, ref_score, lower_is_better=True)
         div = _matrix(m, suite, keys, "diverged")
+        closed = (
+            stats.headroom_closed(ref_entry, per_entry, bound, n_resamples=args.resamples, seed=args.seed)
+            if bound is not None
+            else None
+        )
         rows.append(
             {
                 "label": m.label,
@@ -276,12 +296,45 @@ def rank_suite(methods: List[Method], suite: str, ref_label: str, args: Args) ->
                 "effort": float(np.nanmean(_matrix(m, suite, keys, "effort"))),
                 "diverged": int(np.nansum(div)),
                 "diverged_of": int(div.size),
+                "headroom_closed": closed,
+                "headroom_closed_by": _closed_by(m, ref, bound, suite, keys, args) if bound is not None else {},
                 "_scores": sc,
             }
         )
     # Privileged rows (they observe the fault) are listed after the fair ones, unranked.
     rows.sort(key=lambda r: (r["kind"] == "privileged", r["score_mean"]["point"]))
-    return {"suite": suite, "entries": len(keys), "reference": ref_label, "rows": rows}
+    return {
+        "suite": suite,
+        "entries": len(keys),
+        "reference": ref_label,
+        "bound": oracle.label if oracle is not None else None,
+        "rows": rows,
+    }
+
+
+def _closed_by(m: Method, ref: Method, bound: np.ndarray, suite: str, keys: List[tuple], args: Args) -> dict:
+    """Headroom closed per fault kind and per fault size (paired on the entries of each
+    group; the groups of ``ddmr_env.suites.fault_bins``), keyed ``"kind: group"``."""
+    from ddmr_env import stats
+    from ddmr_env.suites import fault_bins, load_suite
+
+    try:
+        faults = {_key(e): e["scenario"].get("fault") for e in load_suite(suite)}
+        bins = [fault_bins(faults.get(k)) for k in keys]
+    except ValueError:  # not a shipped suite: the episodes' fault kinds only
+        first = ref.runs[suite][0]
+        bins = [{"fault kind": first[k].get("fault") or "none", "fault size min(k)": "n/a"} for k in keys]
+    per = np.nanmean(_matrix(m, suite, keys, "score"), axis=0)
+    ref_entry = np.nanmean(_matrix(ref, suite, keys, "score"), axis=0)
+    out = {}
+    for split in ("fault kind", "fault size min(k)"):
+        names = np.array([b[split] for b in bins])
+        for g in sorted(set(names)):
+            i = names == g
+            if split == "fault size min(k)" and g == "n/a":
+                continue
+            out[g] = stats.headroom_closed(ref_entry[i], per[i], bound[i], n_resamples=args.resamples, seed=args.seed)
+    return out
 
 
 def markdown(board: dict) -> str:
@@ -290,8 +343,9 @@ def markdown(board: dict) -> str:
         f"### `{s}` ({board['entries']} entries; reference: {ref})",
         "",
         "| # | method | runs | mean score [95 % CI] | IQM score [95 % CI] | Δ score vs ref [95 % CI] (W/L) "
-        "| P(better than ref) | position RMSE [m] | chattering [N m/s] | saturation | diverged |",
-        "|---:|---|---:|---|---|---|---:|---:|---:|---:|---:|",
+        "| P(better than ref) | headroom closed [95 % CI] | position RMSE [m] | chattering [N m/s] "
+        "| saturation | diverged |",
+        "|---:|---|---:|---|---|---|---:|---|---:|---:|---:|---:|",
     ]
     rank = 0
     for r in board["rows"]:
@@ -308,10 +362,33 @@ def markdown(board: dict) -> str:
         )
         lines.append(
             f"| {i} | {r['label']} | {r['runs']} | {_fmt_ci(r['score_mean'])} | {_fmt_ci(r['score_iqm'])} | {delta} "
-            f"| {r['poi_vs_reference']:.2f} | {r['rmse_position']:.3f} | {r['chattering']:.0f} "
+            f"| {r['poi_vs_reference']:.2f} | {_pct(r['headroom_closed'])} | {r['rmse_position']:.3f} "
+            f"| {r['chattering']:.0f} "
             f"| {r['saturation']:.3f} | {r['diverged']}/{r['diverged_of']} |"
         )
+    if board.get("bound"):
+        lines += [
+            "",
+            f"Headroom closed = Σ(ref − method) / Σ(ref − bound) over the entries, bound = {board['bound']} "
+            "(paired percentile-bootstrap CI over entries). By fault kind and by fault size min(k), learned rows:",
+            "",
+        ]
+        kinds = sorted({k for r in board["rows"] for k in r["headroom_closed_by"]})
+        lines.append("| method | " + " | ".join(kinds) + " |")
+        lines.append("|---|" + "---|" * len(kinds))
+        for r in board["rows"]:
+            if r["kind"] in ("sweep", "shipped"):
+                by = r["headroom_closed_by"]
+                lines.append(f"| {r['label']} | " + " | ".join(_pct(by.get(k)) for k in kinds) + " |")
     return "\n".join(lines) + "\n"
+
+
+def _pct(d: Optional[dict]) -> str:
+    if d is None or not math.isfinite(d.get("point", float("nan"))):
+        return "–"
+    if not (math.isfinite(d["lo"]) and math.isfinite(d["hi"])):
+        return f"{100 * d['point']:.0f} %"
+    return f"{100 * d['point']:.0f} % [{100 * d['lo']:.0f}, {100 * d['hi']:.0f}]"
 
 
 def figures(board: dict, out: str, args: Args) -> Dict[str, str]:
