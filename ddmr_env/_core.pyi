@@ -1,7 +1,7 @@
 """Type stubs for the compiled module ``ddmr_env._core`` (src/python/). Keep in step
 with the ``#[pymethods]`` there."""
 
-from typing import Any, Optional, final
+from typing import Any, Callable, Optional, final
 
 import numpy as np
 import numpy.typing as npt
@@ -91,12 +91,22 @@ def default_config_json() -> str:
 def normalize_config_json(json: str) -> str:
     """Validates a configuration JSON and returns it in canonical form."""
 
-def plan_episode(config_json: str, scenario: str, seed: int, planner: str, planner_json: str = "{}") -> dict[str, Any]:
+def plan_episode(
+    config_json: str,
+    scenario: str,
+    seed: int,
+    planner: str,
+    planner_json: str = "{}",
+    cancel: Optional[Callable[[], object]] = None,
+) -> dict[str, Any]:
     """Runs one episode (`config_json`, `scenario` a name or scenario JSON object, `seed`)
     under the planner `planner` ("oracle" or "mppi") with settings `planner_json`.
     Returns the episode's metrics dict plus `actions` (the applied actions, flattened,
     steps × action_dim) and `baseline_steps` (control steps at which the baseline's
-    sequence was the cheapest)."""
+    sequence was the cheapest). Ctrl-C stops it before a control step
+    (KeyboardInterrupt). So does `cancel`, a callable polled as often, by returning true
+    (InterruptedError): how a thread other than the main one, where Python runs no
+    signal handler, is stopped."""
 
 @final
 class Sim:
@@ -120,7 +130,9 @@ class Sim:
     ) -> tuple[npt.NDArray[np.float32], float, bool, bool, dict[str, Any]]:
         """One control step: (observation, reward, terminated, truncated, info)."""
     def run_episode(self, action: list[float]) -> dict[str, Any]:
-        """Runs to the end of the episode under a constant action; returns the metrics."""
+        """Runs to the end of the episode under a constant action; returns the metrics.
+        Ctrl-C stops it after a whole control step (KeyboardInterrupt); `reset` starts
+        the next episode as usual."""
     def info(self) -> dict[str, Any]:
         """The info dict of ENV.md for the current state (the schema `INFO_SCHEMA`)."""
     def info_row(self) -> npt.NDArray[np.float64]:
@@ -163,6 +175,9 @@ class Batch:
 
     Batch(config_json, scenario, num_envs, autoreset_mode="next_step",
           max_episode_steps=None, num_threads=0)
+
+    One thread at a time: a call while another thread's call on the same batch runs
+    raises RuntimeError. Its worker threads are started again in a forked child.
     """
 
     def __new__(
@@ -181,7 +196,8 @@ class Batch:
         info: Optional[npt.NDArray[np.float64]] = None,
     ) -> None:
         """Resets every env: `seeds[i]` seeds env i. Writes obs (N, D) and, if given,
-        info (N, INFO_WIDTH) (the layout of `INFO_SCHEMA`)."""
+        info (N, INFO_WIDTH) (the layout of `INFO_SCHEMA`). Ctrl-C stops it part-way;
+        the batch then steps only after a whole `reset_all`."""
     def reset_one(
         self,
         i: int,
@@ -203,7 +219,9 @@ class Batch:
         info: Optional[npt.NDArray[np.float64]] = None,
         final_info: Optional[npt.NDArray[np.float64]] = None,
     ) -> None:
-        """One control step of every env, in place. The GIL is released for N >= 4."""
+        """One control step of every env, in place. The GIL is released for N >= 4. A step
+        over many envs runs in rounds and Ctrl-C stops it between two (KeyboardInterrupt);
+        the batch then steps only after `reset_all`."""
     def metrics(self, i: int) -> dict[str, Any]:
         """Metrics of env `i`'s current episode."""
     def scenario_json(self, i: int) -> str:

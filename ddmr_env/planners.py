@@ -25,6 +25,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import threading
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any, Dict, Iterable, List, Mapping, Optional
 
@@ -132,7 +133,8 @@ def evaluate_planner(
         # The core seed an env reset with seed=entry["seed"] hands to Rust (Gymnasium's
         # seeding, then one draw), so the planner runs exactly the episode `evaluate` runs.
         seed = core_seed(seeding.np_random(int(e["seed"]))[0])
-        m = dict(_core.plan_episode(config_json, to_json(e["scenario"], "scenario"), seed, planner, planner_json))
+        sc_json = to_json(e["scenario"], "scenario")
+        m = dict(_core.plan_episode(config_json, sc_json, seed, planner, planner_json, cancel=stop.is_set))
         m.pop("actions")
         sc = e["scenario"]
         m.update(
@@ -146,13 +148,22 @@ def evaluate_planner(
 
     threads = num_threads or os.cpu_count() or 1
     episodes: List[Dict[str, Any]] = []
+    # The episodes run on worker threads, where Python runs no signal handler: Ctrl-C
+    # reaches the main thread, which then stops them through `cancel` (within a control
+    # step) instead of waiting for every planned episode.
+    stop = threading.Event()
     with ThreadPoolExecutor(max_workers=threads) as pool:
         it: Iterable[Dict[str, Any]] = pool.map(run, entries)
         if progress:
             from tqdm.auto import tqdm
 
             it = tqdm(it, total=len(entries), desc=f"plan {planner}/{action_mode} on {name}", unit="ep", leave=False)
-        episodes = list(it)
+        try:
+            episodes = list(it)
+        except BaseException:
+            stop.set()
+            pool.shutdown(wait=True, cancel_futures=True)
+            raise
     return {
         "suite": name,
         "policy": planner,

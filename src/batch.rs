@@ -1,6 +1,8 @@
 //! N closed loops stepped together (ENV.md "Vector environments"): each with its own
 //! scenario draw and seed, autoreset in Rust, outputs written into caller-provided
-//! buffers (no allocation per step), in parallel with rayon for large N.
+//! buffers (no allocation per step), in parallel with rayon for large N (on pools that
+//! survive a fork, `crate::pool`). A step over many envs runs in rounds, with the
+//! caller's [`Check`] between them, so that it can be stopped part-way.
 
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -8,6 +10,8 @@ use serde::{Deserialize, Serialize};
 use crate::env::Env;
 use crate::error::{require_index, require_len, DdmrError, Result};
 use crate::info::INFO_WIDTH;
+use crate::interrupt::{never, Check};
+use crate::pool::Pool;
 use crate::scenario::ScenarioSource;
 use crate::sim::{Sim, SimConfig, StepOut, KERNEL_GROUPS};
 
@@ -49,6 +53,12 @@ pub const MAX_ENVS: usize = 1 << 20;
 /// Below this many envs a step runs on the calling thread.
 pub const PARALLEL_MIN_ENVS: usize = 4;
 
+/// Physics steps (summed over the envs) of one round of a batch step: the caller's check
+/// runs between rounds. At 0.2-0.8 µs per env and physics step (a loaded 2-core VM) a
+/// round takes 15-50 ms on one thread; at the default 50 physics steps per control step,
+/// a step of up to 1308 envs is one round, with no check at all.
+pub const ROUND_PHYSICS_STEPS: usize = 1 << 16;
+
 /// One sub-environment: the same [`Env`] as the single env's.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 struct Slot {
@@ -74,8 +84,11 @@ pub struct Batch {
     obs_dim: usize,
     action_dim: usize,
     #[serde(skip)]
-    pool: Option<rayon::ThreadPool>,
+    pool: Pool,
     threads: usize,
+    /// The last step was interrupted part-way: no step until the next `reset_all`.
+    #[serde(default)]
+    interrupted: bool,
 }
 
 impl Batch {
@@ -132,26 +145,12 @@ impl Batch {
             max_episode_steps: max_steps,
             obs_dim,
             action_dim,
-            pool: None,
+            pool: Pool::default(),
             threads,
+            interrupted: false,
         };
-        b.build_pool()?;
+        b.pool = Pool::new(threads)?;
         Ok(b)
-    }
-
-    fn build_pool(&mut self) -> Result<()> {
-        // 1 thread = serial on the calling thread: no pool, no thread hop.
-        self.pool = if self.threads > 1 {
-            Some(
-                rayon::ThreadPoolBuilder::new()
-                    .num_threads(self.threads)
-                    .build()
-                    .map_err(|e| DdmrError::config("num_threads", self.threads, e.to_string()))?,
-            )
-        } else {
-            None
-        };
-        Ok(())
     }
 
     pub fn num_envs(&self) -> usize {
@@ -205,6 +204,18 @@ impl Batch {
 
     /// Resets every env; `seeds[i]` seeds env i.
     pub fn reset_all(&mut self, seeds: &[u64], obs: &mut [f32], info: &mut [f64]) -> Result<()> {
+        self.reset_all_checked(seeds, obs, info, &mut never)
+    }
+
+    /// [`Batch::reset_all`], calling `check` after each env; an interrupted reset leaves
+    /// the batch to be reset again before it steps.
+    pub fn reset_all_checked(
+        &mut self,
+        seeds: &[u64],
+        obs: &mut [f32],
+        info: &mut [f64],
+        check: &mut Check<'_>,
+    ) -> Result<()> {
         let n = self.num_envs();
         require_len("seeds", seeds, n)?;
         require_len("obs", obs, n * self.obs_dim)?;
@@ -212,6 +223,7 @@ impl Batch {
             require_len("info", info, n * INFO_WIDTH)?;
         }
         let d = self.obs_dim;
+        self.interrupted = true;
         for i in 0..n {
             let info_row = if info.is_empty() {
                 &mut [][..]
@@ -219,13 +231,41 @@ impl Batch {
                 &mut info[i * INFO_WIDTH..(i + 1) * INFO_WIDTH]
             };
             self.reset_one(i, seeds[i], &mut obs[i * d..(i + 1) * d], info_row)?;
+            if i + 1 < n {
+                check()?;
+            }
         }
+        self.interrupted = false;
         Ok(())
     }
 
     /// One control step of every env. `actions` is N × action_dim (row-major);
     /// `next_seeds[i]` seeds env i if it resets during this call.
     pub fn step(&mut self, actions: &[f64], next_seeds: &[u64], out: BatchOut<'_>) -> Result<()> {
+        self.step_checked(actions, next_seeds, out, &mut never)
+    }
+
+    /// Envs per round of a step: about [`ROUND_PHYSICS_STEPS`] physics steps, in whole
+    /// SIMD groups.
+    fn round_envs(&self) -> usize {
+        let per_env = self.slots[0].env.sim().physics_steps_per_control().max(1);
+        (ROUND_PHYSICS_STEPS / per_env).next_multiple_of(GROUP)
+    }
+
+    /// [`Batch::step`] in rounds of [`Batch::round_envs`] envs, calling `check` between
+    /// them (the numbers do not depend on the rounds). Interrupted, the step has stepped
+    /// the rounds before and not the others, and the batch refuses to step until
+    /// [`Batch::reset_all`].
+    pub fn step_checked(
+        &mut self,
+        actions: &[f64],
+        next_seeds: &[u64],
+        out: BatchOut<'_>,
+        check: &mut Check<'_>,
+    ) -> Result<()> {
+        if self.interrupted {
+            return Err(DdmrError::StepInterrupted);
+        }
         let n = self.num_envs();
         let (d, a) = (self.obs_dim, self.action_dim);
         let want_info = !out.info.is_empty();
@@ -260,94 +300,49 @@ impl Batch {
         };
         let iw = if want_info { INFO_WIDTH } else { 0 };
         let BatchOut {
-            obs,
-            reward,
-            terminated,
-            truncated,
-            reset,
-            final_obs,
-            info,
-            final_info,
+            mut obs,
+            mut reward,
+            mut terminated,
+            mut truncated,
+            mut reset,
+            mut final_obs,
+            mut info,
+            mut final_info,
         } = out;
         let serial = self.threads == 1 || n < PARALLEL_MIN_ENVS;
         let dims = Dims { a, d, iw };
-        let mut work = |slots: &mut [Slot]| -> Result<()> {
-            if serial {
-                return ctx.step_chunk(
-                    slots,
-                    dims,
-                    ChunkIo {
-                        actions,
-                        seeds: next_seeds,
-                        obs,
-                        reward,
-                        terminated,
-                        truncated,
-                        reset,
-                        final_obs,
-                        info,
-                        final_info,
-                    },
-                );
-            }
-            // One chunk of envs per task; chunks large enough to amortise scheduling.
-            let threads = rayon::current_num_threads().max(1);
-            // Whole SIMD groups per chunk (a chunk of fewer than four envs has no group).
-            let chunk = slots.len().div_ceil(threads * 4).next_multiple_of(GROUP);
-            let n_chunks = slots.len().div_ceil(chunk);
-            let (info_chunks, final_chunks): (Vec<&mut [f64]>, Vec<&mut [f64]>) = if iw > 0 {
-                (
-                    info.chunks_mut(chunk * iw).collect(),
-                    final_info.chunks_mut(chunk * iw).collect(),
-                )
-            } else {
-                (
-                    (0..n_chunks).map(|_| &mut [][..]).collect(),
-                    (0..n_chunks).map(|_| &mut [][..]).collect(),
-                )
+        let round = self.round_envs();
+        let (mut actions, mut next_seeds) = (actions, next_seeds);
+        let mut slots = &mut self.slots[..];
+        while !slots.is_empty() {
+            let k = round.min(slots.len());
+            let (now, later) = std::mem::take(&mut slots).split_at_mut(k);
+            slots = later;
+            let io = ChunkIo {
+                actions: split(&mut actions, k * a),
+                seeds: split(&mut next_seeds, k),
+                obs: split_mut(&mut obs, k * d),
+                reward: split_mut(&mut reward, k),
+                terminated: split_mut(&mut terminated, k),
+                truncated: split_mut(&mut truncated, k),
+                reset: split_mut(&mut reset, k),
+                final_obs: split_mut(&mut final_obs, k * d),
+                info: split_mut(&mut info, k * iw),
+                final_info: split_mut(&mut final_info, k * iw),
             };
-            slots
-                .par_chunks_mut(chunk)
-                .zip(actions.par_chunks(chunk * a))
-                .zip(next_seeds.par_chunks(chunk))
-                .zip(obs.par_chunks_mut(chunk * d))
-                .zip(reward.par_chunks_mut(chunk))
-                .zip(terminated.par_chunks_mut(chunk))
-                .zip(truncated.par_chunks_mut(chunk))
-                .zip(reset.par_chunks_mut(chunk))
-                .zip(final_obs.par_chunks_mut(chunk * d))
-                .zip(
-                    info_chunks
-                        .into_par_iter()
-                        .zip(final_chunks.into_par_iter()),
-                )
-                .try_for_each(
-                    |(((((((((sl, ac), sd), ob), rw), te), tr), rs), fo), (inf, fin))| {
-                        ctx.step_chunk(
-                            sl,
-                            dims,
-                            ChunkIo {
-                                actions: ac,
-                                seeds: sd,
-                                obs: ob,
-                                reward: rw,
-                                terminated: te,
-                                truncated: tr,
-                                reset: rs,
-                                final_obs: fo,
-                                info: inf,
-                                final_info: fin,
-                            },
-                        )
-                    },
-                )
-        };
-        match &self.pool {
-            // Small batches run on the calling thread: handing them to the pool only
-            // adds a thread hop.
-            Some(p) if !serial => p.install(|| work(&mut self.slots)),
-            _ => work(&mut self.slots),
+            let stepped = if serial {
+                ctx.step_chunk(now, dims, io)
+            } else {
+                self.pool
+                    .install(self.threads, || ctx.step_parallel(now, dims, io))?
+            };
+            stepped?;
+            if !slots.is_empty() && check().is_err() {
+                self.interrupted = true;
+                return Err(DdmrError::Interrupted);
+            }
         }
+        Ok(())
     }
 
     /// Everything, as JSON (pickling).
@@ -368,7 +363,7 @@ impl Batch {
         for slot in &mut b.slots {
             slot.env.after_restore()?;
         }
-        b.build_pool()?;
+        b.pool = Pool::new(b.threads)?;
         Ok(b)
     }
 }
@@ -400,6 +395,75 @@ impl Slot {
 }
 
 impl StepCtx {
+    /// The envs of `slots` split into chunks stepped in parallel on the current rayon
+    /// pool (each chunk as [`StepCtx::step_chunk`]).
+    fn step_parallel(&self, slots: &mut [Slot], dims: Dims, io: ChunkIo<'_>) -> Result<()> {
+        let Dims { a, d, iw } = dims;
+        let ChunkIo {
+            actions,
+            seeds,
+            obs,
+            reward,
+            terminated,
+            truncated,
+            reset,
+            final_obs,
+            info,
+            final_info,
+        } = io;
+        // One chunk of envs per task; chunks large enough to amortise scheduling.
+        let threads = rayon::current_num_threads().max(1);
+        // Whole SIMD groups per chunk (a chunk of fewer than four envs has no group).
+        let chunk = slots.len().div_ceil(threads * 4).next_multiple_of(GROUP);
+        let n_chunks = slots.len().div_ceil(chunk);
+        let (info_chunks, final_chunks): (Vec<&mut [f64]>, Vec<&mut [f64]>) = if iw > 0 {
+            (
+                info.chunks_mut(chunk * iw).collect(),
+                final_info.chunks_mut(chunk * iw).collect(),
+            )
+        } else {
+            (
+                (0..n_chunks).map(|_| &mut [][..]).collect(),
+                (0..n_chunks).map(|_| &mut [][..]).collect(),
+            )
+        };
+        slots
+            .par_chunks_mut(chunk)
+            .zip(actions.par_chunks(chunk * a))
+            .zip(seeds.par_chunks(chunk))
+            .zip(obs.par_chunks_mut(chunk * d))
+            .zip(reward.par_chunks_mut(chunk))
+            .zip(terminated.par_chunks_mut(chunk))
+            .zip(truncated.par_chunks_mut(chunk))
+            .zip(reset.par_chunks_mut(chunk))
+            .zip(final_obs.par_chunks_mut(chunk * d))
+            .zip(
+                info_chunks
+                    .into_par_iter()
+                    .zip(final_chunks.into_par_iter()),
+            )
+            .try_for_each(
+                |(((((((((sl, ac), sd), ob), rw), te), tr), rs), fo), (inf, fin))| {
+                    self.step_chunk(
+                        sl,
+                        dims,
+                        ChunkIo {
+                            actions: ac,
+                            seeds: sd,
+                            obs: ob,
+                            reward: rw,
+                            terminated: te,
+                            truncated: tr,
+                            reset: rs,
+                            final_obs: fo,
+                            info: inf,
+                            final_info: fin,
+                        },
+                    )
+                },
+            )
+    }
+
     /// The envs of one chunk: pending resets first, then the physics in groups of four
     /// robots that evaluate the same kind of reference (SIMD lanes, [`Sim::step4`]), the
     /// rest one by one (the same numbers either way), then each env's outputs.
@@ -568,4 +632,18 @@ struct ChunkIo<'a> {
     final_obs: &'a mut [f32],
     info: &'a mut [f64],
     final_info: &'a mut [f64],
+}
+
+/// The first `k` values of `*rest`, leaving the others in `*rest`.
+fn split<'a, T>(rest: &mut &'a [T], k: usize) -> &'a [T] {
+    let (now, later) = rest.split_at(k);
+    *rest = later;
+    now
+}
+
+/// The first `k` values of `*rest`, leaving the others in `*rest`.
+fn split_mut<'a, T>(rest: &mut &'a mut [T], k: usize) -> &'a mut [T] {
+    let (now, later) = std::mem::take(rest).split_at_mut(k);
+    *rest = later;
+    now
 }

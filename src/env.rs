@@ -9,6 +9,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{DdmrError, Result};
 use crate::info::{write_info_row, INFO_WIDTH};
+use crate::interrupt::{never, Check};
 use crate::metrics::EpisodeMetrics;
 use crate::scenario::{InitialStateOverride, ScenarioSource};
 use crate::sim::{Sim, SimConfig, StepOut};
@@ -55,11 +56,22 @@ impl Env {
 
     /// Runs to the end of the episode under a constant action; returns its metrics.
     pub fn run_episode(&mut self, action: &[f64]) -> Result<EpisodeMetrics> {
+        self.run_episode_checked(action, &mut never)
+    }
+
+    /// [`Env::run_episode`], calling `check` after every control step but the last (see
+    /// [`crate::interrupt`]).
+    pub fn run_episode_checked(
+        &mut self,
+        action: &[f64],
+        check: &mut Check<'_>,
+    ) -> Result<EpisodeMetrics> {
         loop {
             let o = self.step(action)?;
             if o.terminated || o.truncated {
                 return Ok(self.sim.metrics());
             }
+            check()?;
         }
     }
 

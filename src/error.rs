@@ -31,6 +31,21 @@ pub enum DdmrError {
     /// Memory for the requested number of environments could not be allocated.
     #[error("out of memory: {0}")]
     OutOfMemory(String),
+    /// A long call was stopped by its caller's check ([`crate::interrupt::Check`]).
+    #[error("interrupted")]
+    Interrupted,
+    /// A batch step was interrupted part-way: some envs stepped, others did not.
+    #[error(
+        "the last step of this batch was interrupted part-way (some envs stepped, the others \
+         not): reset it before stepping it again"
+    )]
+    StepInterrupted,
+}
+
+impl From<crate::interrupt::Interrupted> for DdmrError {
+    fn from(_: crate::interrupt::Interrupted) -> Self {
+        DdmrError::Interrupted
+    }
 }
 
 impl DdmrError {

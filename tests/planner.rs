@@ -3,6 +3,7 @@
 //! is the truth when the world is nominal; the oracle is deterministic, replayable and
 //! never worse than the baseline it always considers; bad settings name themselves.
 
+use ddmr::interrupt::never;
 use ddmr::plan::{plan_episode, Fork, PlannerConfig, PlannerKind};
 use ddmr::{
     ActionMode, DdmrError, Env, GainSource, InnerController, Scenario, ScenarioSource, SimConfig,
@@ -152,7 +153,7 @@ fn the_nominal_model_is_the_truth_in_a_nominal_world() {
     let run = |kind| {
         let mut e = Env::new(cfg, ScenarioSource::Fixed(sc)).unwrap();
         e.reset(1, None, None).unwrap();
-        plan_episode(&mut e, kind, &pc, 1).unwrap()
+        plan_episode(&mut e, kind, &pc, 1, &mut never).unwrap()
     };
     let (o, m) = (run(PlannerKind::Oracle), run(PlannerKind::Mppi));
     assert_eq!(o.metrics.score.to_bits(), m.metrics.score.to_bits());
@@ -215,7 +216,7 @@ fn the_oracle_is_deterministic_replayable_and_beats_its_baseline() {
             let run = || {
                 let mut e = Env::new(cfg, source).unwrap();
                 e.reset(seed, None, None).unwrap();
-                plan_episode(&mut e, PlannerKind::Oracle, &pc, seed).unwrap()
+                plan_episode(&mut e, PlannerKind::Oracle, &pc, seed, &mut never).unwrap()
             };
             let (a, b) = (run(), run());
             assert_eq!(a.actions, b.actions, "deterministic");
@@ -259,7 +260,7 @@ fn the_oracle_with_only_the_baseline_is_the_baseline() {
     let source = ScenarioSource::parse("random").unwrap();
     let mut e = Env::new(cfg, source).unwrap();
     e.reset(5, None, None).unwrap();
-    let out = plan_episode(&mut e, PlannerKind::Oracle, &pc, 5).unwrap();
+    let out = plan_episode(&mut e, PlannerKind::Oracle, &pc, 5, &mut never).unwrap();
     assert!(out.actions.iter().all(|a| *a == 0.0));
     let base = baseline_score(InnerController::Asmc, g, &source, 5);
     assert_eq!(out.metrics.score.to_bits(), base.to_bits());
@@ -288,7 +289,7 @@ fn bad_planner_settings_name_the_setting() {
         ),
     ];
     for (field, pc) in cases {
-        match plan_episode(&mut env.clone(), PlannerKind::Oracle, &pc, 0) {
+        match plan_episode(&mut env.clone(), PlannerKind::Oracle, &pc, 0, &mut never) {
             Err(DdmrError::InvalidConfig { field: f, .. }) => {
                 assert_eq!(f, format!("planner.{field}"))
             }

@@ -23,6 +23,7 @@ use super::fork::Fork;
 use crate::control::kinematic::Gains;
 use crate::env::Env;
 use crate::error::{require_non_negative, require_positive, DdmrError, Result};
+use crate::interrupt::Check;
 use crate::metrics::EpisodeMetrics;
 use crate::rng::{normal, stream};
 use crate::sim::{ActionMode, Sim};
@@ -198,12 +199,14 @@ pub struct PlannedEpisode {
 
 /// Runs the episode `env` has been reset to, from its current state to its end, under
 /// the planner `kind` with settings `pc`; `seed` is the episode's (the perturbations
-/// are drawn from it and `pc.seed`). Deterministic.
+/// are drawn from it and `pc.seed`). Deterministic. `check` runs before every control
+/// step's planning (`crate::interrupt`; `&mut never` to run to the end).
 pub fn plan_episode(
     env: &mut Env,
     kind: PlannerKind,
     pc: &PlannerConfig,
     seed: u64,
+    check: &mut Check<'_>,
 ) -> Result<PlannedEpisode> {
     pc.validate(env.sim())?;
     if env.sim().control_steps_taken() > 0 && env.sim().remaining_control_steps() == 0 {
@@ -214,6 +217,7 @@ pub fn plan_episode(
     let mut actions = Vec::new();
     let mut baseline_steps = 0;
     loop {
+        check()?;
         let model = match kind {
             PlannerKind::Oracle => None,
             PlannerKind::Mppi => Some(env.nominal_model()?),

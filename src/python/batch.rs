@@ -1,12 +1,22 @@
 //! `ddmr_env._core.Batch`: N closed loops stepped in one call, writing into NumPy
 //! buffers that the caller allocated once.
+//!
+//! A step over many envs releases the GIL, so a second Python thread can call the same
+//! batch meanwhile: the batch sits behind a lock that such a call finds taken, and it
+//! raises an error that says so (instead of pyo3's bare "Already borrowed"). The buffers
+//! are borrowed only once the lock is held, for the same reason.
 
-use numpy::{PyReadonlyArray1, PyReadonlyArray2, PyReadwriteArray1, PyReadwriteArray2};
+use std::sync::{Mutex, MutexGuard, TryLockError};
+
+use numpy::{
+    PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyReadwriteArray1,
+    PyReadwriteArray2,
+};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use super::errors::guard;
+use super::errors::{busy_err, guard, guard_interruptible};
 use super::sim::{metrics_dict, parse_config};
 use crate::batch::{AutoresetMode, Batch, BatchOut, PARALLEL_MIN_ENVS};
 use crate::error::DdmrError;
@@ -16,13 +26,55 @@ use crate::scenario::ScenarioSource;
 ///
 /// Batch(config_json, scenario, num_envs, autoreset_mode="next_step",
 ///       max_episode_steps=None, num_threads=0)
-#[pyclass(name = "Batch", module = "ddmr_env._core")]
+///
+/// One thread at a time: a call while another thread's call on the same batch runs
+/// raises RuntimeError. Its worker threads are started again in a forked child.
+#[pyclass(name = "Batch", module = "ddmr_env._core", frozen)]
 pub struct PyBatch {
-    b: Batch,
+    b: Mutex<Batch>,
 }
 
 fn slice_err(name: &str) -> PyErr {
     PyValueError::new_err(format!("`{name}` must be a C-contiguous NumPy array"))
+}
+
+/// A buffer to write into, borrowed from NumPy (an error naming it if it is in use).
+fn rw1<'py, T: numpy::Element>(
+    a: &Bound<'py, PyArray1<T>>,
+    name: &str,
+) -> PyResult<PyReadwriteArray1<'py, T>> {
+    a.try_readwrite().map_err(|e| buffer_err(name, e))
+}
+
+/// See [`rw1`].
+fn rw2<'py, T: numpy::Element>(
+    a: &Bound<'py, PyArray2<T>>,
+    name: &str,
+) -> PyResult<PyReadwriteArray2<'py, T>> {
+    a.try_readwrite().map_err(|e| buffer_err(name, e))
+}
+
+fn buffer_err(name: &str, e: numpy::BorrowError) -> PyErr {
+    PyValueError::new_err(format!(
+        "`{name}` cannot be written: {e} (a buffer is not shared between concurrent calls)"
+    ))
+}
+
+impl PyBatch {
+    /// The batch, or the error of a call from a second thread while one runs.
+    fn batch(&self) -> PyResult<MutexGuard<'_, Batch>> {
+        match self.b.try_lock() {
+            Ok(b) => Ok(b),
+            Err(TryLockError::WouldBlock) => Err(busy_err("vector env (ddmr_env._core.Batch)")),
+            // A panic is caught inside every call (`guard`), so the lock is never
+            // poisoned by one; if it were, the batch is still whole memory.
+            Err(TryLockError::Poisoned(p)) => Ok(p.into_inner()),
+        }
+    }
+
+    fn wrap(b: Batch) -> PyBatch {
+        PyBatch { b: Mutex::new(b) }
+    }
 }
 
 #[pymethods]
@@ -52,68 +104,81 @@ impl PyBatch {
                 }
             };
             let b = Batch::new(cfg, source, num_envs, mode, max_episode_steps, num_threads)?;
-            Ok(PyBatch { b })
+            Ok(PyBatch::wrap(b))
         })
     }
 
     /// Resets every env: `seeds[i]` seeds env i. Writes obs (N, D) and, if given,
-    /// info (N, INFO_WIDTH) (the layout of `INFO_SCHEMA`).
+    /// info (N, INFO_WIDTH) (the layout of `INFO_SCHEMA`). Ctrl-C stops it part-way;
+    /// the batch then steps only after a whole `reset_all`.
     #[pyo3(signature = (seeds, obs, info = None))]
     fn reset_all(
-        &mut self,
+        &self,
         seeds: PyReadonlyArray1<'_, u64>,
-        mut obs: PyReadwriteArray2<'_, f32>,
-        info: Option<PyReadwriteArray2<'_, f64>>,
+        obs: &Bound<'_, PyArray2<f32>>,
+        info: Option<&Bound<'_, PyArray2<f64>>>,
     ) -> PyResult<()> {
+        let mut b = self.batch()?;
         let seeds = seeds.as_slice().map_err(|_| slice_err("seeds"))?;
+        let mut obs = rw2(obs, "obs")?;
         let obs = obs.as_slice_mut().map_err(|_| slice_err("obs"))?;
-        let mut info = info;
+        let mut info = info.map(|a| rw2(a, "info")).transpose()?;
         let info_s: &mut [f64] = match info.as_mut() {
             Some(a) => a.as_slice_mut().map_err(|_| slice_err("info"))?,
             None => &mut [],
         };
-        guard(|| self.b.reset_all(seeds, obs, info_s))
+        guard_interruptible(|check| b.reset_all_checked(seeds, obs, info_s, check))
     }
 
     /// Resets env `i` with `seed` into the rows `obs_row` (D,) and `info_row`.
     #[pyo3(signature = (i, seed, obs_row, info_row = None))]
     fn reset_one(
-        &mut self,
+        &self,
         i: usize,
         seed: u64,
-        mut obs_row: PyReadwriteArray1<'_, f32>,
-        info_row: Option<PyReadwriteArray1<'_, f64>>,
+        obs_row: &Bound<'_, PyArray1<f32>>,
+        info_row: Option<&Bound<'_, PyArray1<f64>>>,
     ) -> PyResult<()> {
+        let mut b = self.batch()?;
+        let mut obs_row = rw1(obs_row, "obs_row")?;
         let obs = obs_row.as_slice_mut().map_err(|_| slice_err("obs_row"))?;
-        let mut info_row = info_row;
+        let mut info_row = info_row.map(|a| rw1(a, "info_row")).transpose()?;
         let info_s: &mut [f64] = match info_row.as_mut() {
             Some(a) => a.as_slice_mut().map_err(|_| slice_err("info_row"))?,
             None => &mut [],
         };
-        guard(|| self.b.reset_one(i, seed, obs, info_s))
+        guard(|| b.reset_one(i, seed, obs, info_s))
     }
 
-    /// One control step of every env, in place. The GIL is released for N >= 4.
+    /// One control step of every env, in place. The GIL is released for N >= 4. A step
+    /// over many envs runs in rounds and Ctrl-C stops it between two (KeyboardInterrupt);
+    /// the batch then steps only after `reset_all`.
     #[allow(clippy::too_many_arguments)]
     #[pyo3(signature = (actions, next_seeds, obs, reward, terminated, truncated, reset, final_obs, info = None, final_info = None))]
     fn step(
-        &mut self,
+        &self,
         py: Python<'_>,
         actions: PyReadonlyArray2<'_, f64>,
         next_seeds: PyReadonlyArray1<'_, u64>,
-        mut obs: PyReadwriteArray2<'_, f32>,
-        mut reward: PyReadwriteArray1<'_, f64>,
-        mut terminated: PyReadwriteArray1<'_, bool>,
-        mut truncated: PyReadwriteArray1<'_, bool>,
-        mut reset: PyReadwriteArray1<'_, bool>,
-        mut final_obs: PyReadwriteArray2<'_, f32>,
-        info: Option<PyReadwriteArray2<'_, f64>>,
-        final_info: Option<PyReadwriteArray2<'_, f64>>,
+        obs: &Bound<'_, PyArray2<f32>>,
+        reward: &Bound<'_, PyArray1<f64>>,
+        terminated: &Bound<'_, PyArray1<bool>>,
+        truncated: &Bound<'_, PyArray1<bool>>,
+        reset: &Bound<'_, PyArray1<bool>>,
+        final_obs: &Bound<'_, PyArray2<f32>>,
+        info: Option<&Bound<'_, PyArray2<f64>>>,
+        final_info: Option<&Bound<'_, PyArray2<f64>>>,
     ) -> PyResult<()> {
+        let mut guard_b = self.batch()?;
+        let (mut obs, mut reward) = (rw2(obs, "obs")?, rw1(reward, "reward")?);
+        let mut terminated = rw1(terminated, "terminated")?;
+        let mut truncated = rw1(truncated, "truncated")?;
+        let mut reset = rw1(reset, "reset")?;
+        let mut final_obs = rw2(final_obs, "final_obs")?;
         let actions = actions.as_slice().map_err(|_| slice_err("actions"))?;
         let next_seeds = next_seeds.as_slice().map_err(|_| slice_err("next_seeds"))?;
-        let mut info = info;
-        let mut final_info = final_info;
+        let mut info = info.map(|a| rw2(a, "info")).transpose()?;
+        let mut final_info = final_info.map(|a| rw2(a, "final_info")).transpose()?;
         let out = BatchOut {
             obs: obs.as_slice_mut().map_err(|_| slice_err("obs"))?,
             reward: reward.as_slice_mut().map_err(|_| slice_err("reward"))?,
@@ -136,9 +201,11 @@ impl PyBatch {
                 None => &mut [],
             },
         };
-        let b = &mut self.b;
+        let b: &mut Batch = &mut guard_b;
         if b.num_envs() >= PARALLEL_MIN_ENVS {
-            py.detach(|| guard(|| b.step(actions, next_seeds, out)))
+            py.detach(|| {
+                guard_interruptible(|check| b.step_checked(actions, next_seeds, out, check))
+            })
         } else {
             guard(|| b.step(actions, next_seeds, out))
         }
@@ -146,68 +213,70 @@ impl PyBatch {
 
     /// Metrics of env `i`'s current episode.
     fn metrics<'py>(&self, py: Python<'py>, i: usize) -> PyResult<Bound<'py, PyDict>> {
-        let m = guard(|| Ok(self.b.try_env(i)?.sim().metrics()))?;
+        let b = self.batch()?;
+        let m = guard(|| Ok(b.try_env(i)?.sim().metrics()))?;
         metrics_dict(py, &m)
     }
 
     /// Env `i`'s current scenario as JSON.
     fn scenario_json(&self, i: usize) -> PyResult<String> {
-        guard(|| Ok(self.b.try_env(i)?.sim().scenario().to_json()))
+        let b = self.batch()?;
+        guard(|| Ok(b.try_env(i)?.sim().scenario().to_json()))
     }
 
     /// The reference (x_r, y_r, θ_r) of env `i`'s episode at time t [s].
     fn reference_at(&self, i: usize, t: f64) -> PyResult<(f64, f64, f64)> {
-        let r = guard(|| Ok(self.b.try_env(i)?.sim().reference().eval(t)))?;
+        let b = self.batch()?;
+        let r = guard(|| Ok(b.try_env(i)?.sim().reference().eval(t)))?;
         Ok((r.x, r.y, r.theta))
     }
 
     #[getter]
-    fn num_envs(&self) -> usize {
-        self.b.num_envs()
+    fn num_envs(&self) -> PyResult<usize> {
+        Ok(self.batch()?.num_envs())
     }
     #[getter]
-    fn observation_dim(&self) -> usize {
-        self.b.obs_dim()
+    fn observation_dim(&self) -> PyResult<usize> {
+        Ok(self.batch()?.obs_dim())
     }
     #[getter]
-    fn action_dim(&self) -> usize {
-        self.b.action_dim()
+    fn action_dim(&self) -> PyResult<usize> {
+        Ok(self.batch()?.action_dim())
     }
     #[getter]
-    fn max_episode_steps(&self) -> u64 {
-        self.b.max_episode_steps()
+    fn max_episode_steps(&self) -> PyResult<u64> {
+        Ok(self.batch()?.max_episode_steps())
     }
     #[getter]
-    fn observation_names(&self) -> Vec<String> {
-        self.b.sim(0).observation_names()
+    fn observation_names(&self) -> PyResult<Vec<String>> {
+        Ok(self.batch()?.sim(0).observation_names())
     }
     #[getter]
-    fn autoreset_mode(&self) -> &'static str {
-        match self.b.mode() {
+    fn autoreset_mode(&self) -> PyResult<&'static str> {
+        Ok(match self.batch()?.mode() {
             AutoresetMode::NextStep => "next_step",
             AutoresetMode::SameStep => "same_step",
-        }
+        })
     }
 
-    fn get_state(&self) -> String {
-        self.b.to_json()
+    fn get_state(&self) -> PyResult<String> {
+        Ok(self.batch()?.to_json())
     }
 
-    fn set_state(&mut self, state: &str) -> PyResult<()> {
-        self.b = guard(|| Batch::from_json(state))?;
+    fn set_state(&self, state: &str) -> PyResult<()> {
+        let restored = guard(|| Batch::from_json(state))?;
+        *self.batch()? = restored;
         Ok(())
     }
 
     /// A batch restored from `get_state` (what unpickling calls).
     #[staticmethod]
     fn from_state(state: &str) -> PyResult<Self> {
-        Ok(PyBatch {
-            b: guard(|| Batch::from_json(state))?,
-        })
+        Ok(PyBatch::wrap(guard(|| Batch::from_json(state))?))
     }
 
     fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (String,))> {
         let from_state = slf.get_type().getattr("from_state")?;
-        Ok((from_state, (slf.borrow().get_state(),)))
+        Ok((from_state, (slf.get().get_state()?,)))
     }
 }

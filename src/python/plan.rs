@@ -2,10 +2,11 @@
 //! run entirely in Rust with the GIL released.
 
 use numpy::PyArray1;
+use pyo3::exceptions::PyInterruptedError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use super::errors::guard;
+use super::errors::{guard, guard_polling};
 use super::sim::{metrics_dict, parse_config};
 use crate::env::Env;
 use crate::error::{DdmrError, Result};
@@ -33,9 +34,12 @@ pub fn parse_planner(json: &str) -> Result<PlannerConfig> {
 /// under the planner `planner` ("oracle" or "mppi") with settings `planner_json`.
 /// Returns the episode's metrics dict plus `actions` (the applied actions, flattened,
 /// steps × action_dim) and `baseline_steps` (control steps at which the baseline's
-/// sequence was the cheapest).
+/// sequence was the cheapest). Ctrl-C stops it before a control step
+/// (KeyboardInterrupt). So does `cancel`, a callable polled as often, by returning true
+/// (InterruptedError): how a thread other than the main one, where Python runs no
+/// signal handler, is stopped.
 #[pyfunction]
-#[pyo3(signature = (config_json, scenario, seed, planner, planner_json = "{}"))]
+#[pyo3(signature = (config_json, scenario, seed, planner, planner_json = "{}", cancel = None))]
 pub fn plan_episode<'py>(
     py: Python<'py>,
     config_json: &str,
@@ -43,6 +47,7 @@ pub fn plan_episode<'py>(
     seed: u64,
     planner: &str,
     planner_json: &str,
+    cancel: Option<Py<PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let (cfg, source, kind, pc) = guard(|| {
         Ok((
@@ -52,11 +57,20 @@ pub fn plan_episode<'py>(
             parse_planner(planner_json)?,
         ))
     })?;
+    let poll = |py: Python<'_>| {
+        py.check_signals()?;
+        match &cancel {
+            Some(c) if c.bind(py).call0()?.is_truthy()? => Err(PyInterruptedError::new_err(
+                "plan_episode was cancelled: its `cancel` returned true",
+            )),
+            _ => Ok(()),
+        }
+    };
     let out = py.detach(|| {
-        guard(|| {
+        guard_polling(poll, |check| {
             let mut env = Env::new(cfg, source)?;
             env.reset(seed, None, None)?;
-            run_planner(&mut env, kind, &pc, seed)
+            run_planner(&mut env, kind, &pc, seed, check)
         })
     })?;
     let d = metrics_dict(py, &out.metrics)?;

@@ -4,7 +4,7 @@ use numpy::{PyArray1, PyReadonlyArray1};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use super::errors::guard;
+use super::errors::{guard, guard_interruptible};
 use super::info::info_dict;
 use crate::env::Env;
 use crate::error::{DdmrError, Result};
@@ -178,12 +178,14 @@ impl PySim {
     }
 
     /// Runs to the end of the episode under a constant action; returns the metrics.
+    /// Ctrl-C stops it after a whole control step (KeyboardInterrupt); `reset` starts
+    /// the next episode as usual.
     fn run_episode<'py>(
         &mut self,
         py: Python<'py>,
         action: Vec<f64>,
     ) -> PyResult<Bound<'py, PyDict>> {
-        let m = guard(|| self.env.run_episode(&action))?;
+        let m = guard_interruptible(|check| self.env.run_episode_checked(&action, check))?;
         metrics_dict(py, &m)
     }
 

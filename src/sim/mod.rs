@@ -546,6 +546,10 @@ impl Sim {
     pub fn control_steps_per_episode(&self) -> u64 {
         self.periods.control_steps
     }
+    /// Physics steps per control step (control_period / physics_dt).
+    pub fn physics_steps_per_control(&self) -> usize {
+        self.periods.per_control
+    }
     /// The whole simulation state as JSON (bitwise round trip): pickling.
     pub fn to_json(&self) -> String {
         serde_json::to_string(self).expect("a Sim always serialises")
