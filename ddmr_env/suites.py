@@ -19,7 +19,9 @@ a complete :class:`~ddmr_env.Scenario`.
 from __future__ import annotations
 
 import json
+import numbers
 import os
+from dataclasses import MISSING
 from typing import Any, Dict, Iterable, List, Mapping, Optional, Tuple, Union
 
 import gymnasium as gym
@@ -34,26 +36,69 @@ SuiteLike = Union[str, Iterable[Mapping[str, Any]]]
 
 
 def load_suite(suite: SuiteLike) -> List[Dict[str, Any]]:
-    """A suite by name, from a JSON file path, or as given (a list of entries)."""
+    """A suite by name, from a JSON file path, or as given (a list of entries).
+
+    Every entry is checked here, so that a bad file fails before any episode runs: an
+    error names the file, the entry (index and name) and the field. A suite with no
+    entries is an error too.
+    """
+    where = "suite"
     if isinstance(suite, str):
         path = suite
         if suite in SUITES:
             path = os.path.join(SUITE_DIR, f"{suite}.json")
         elif not os.path.exists(suite):
             raise ValueError(f"unknown suite {suite!r}; allowed: {list(SUITES)} or a path to a suite JSON file")
-        with open(path) as f:
-            entries = json.load(f)
+        where = f"suite file {path}"
+        try:
+            with open(path) as f:
+                raw: Any = json.load(f)
+        except json.JSONDecodeError as e:
+            raise ValueError(f"{where}: not valid JSON: {e}") from None
+        if not isinstance(raw, list):
+            raise ValueError(f"{where}: must hold a JSON list of entries, not a {type(raw).__name__}")
+        entries: List[Any] = raw
     else:
         entries = list(suite)
-    out = []
-    for k, e in enumerate(entries):
-        if not isinstance(e, Mapping) or "scenario" not in e:
-            raise ValueError(f"suite entry {k} must be a dict with 'scenario' (and optionally 'seed', 'name')")
-        sc = e["scenario"]
-        if isinstance(sc, Scenario):
-            sc = sc.to_dict()
-        out.append({"name": e.get("name", f"episode-{k:03d}"), "seed": int(e.get("seed", k)), "scenario": sc})
-    return out
+    if not entries:
+        raise ValueError(f"{where} has no entries; a suite needs at least one")
+    return [_entry(e, k, where) for k, e in enumerate(entries)]
+
+
+#: The fields a suite entry's scenario must give (the dataclass's fields without a default).
+_REQUIRED = tuple(
+    n for n, f in Scenario.__dataclass_fields__.items() if f.default is MISSING and f.default_factory is MISSING
+)
+
+
+def _entry(e: Any, k: int, where: str) -> Dict[str, Any]:
+    """Suite entry ``k`` as ``{"name", "seed", "scenario"}``, checked; errors name
+    ``where`` (the file), the entry and the field."""
+    if not isinstance(e, Mapping):
+        raise ValueError(f"{where}: entry {k} must be a dict with 'scenario' (and optionally 'seed', 'name')")
+    name = e.get("name", f"episode-{k:03d}")
+    at = f"{where}: entry {k} ({name!r})"
+    if not isinstance(name, str):
+        raise ValueError(f"{at}: field 'name' must be a string, not {name!r}")
+    if "scenario" not in e:
+        raise ValueError(f"{at}: missing field 'scenario'")
+    seed = e.get("seed", k)
+    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0:
+        raise ValueError(f"{at}: field 'seed' must be an integer >= 0 (the env's reset seed), not {seed!r}")
+    sc = e["scenario"]
+    if isinstance(sc, Scenario):
+        sc = sc.to_dict()
+    elif not isinstance(sc, Mapping):
+        raise ValueError(f"{at}: field 'scenario' must be a dict of Scenario fields, not {type(sc).__name__}")
+    else:
+        missing = [f for f in _REQUIRED if f not in sc]
+        if missing:
+            raise ValueError(f"{at}: field 'scenario' lacks {', '.join(repr(f) for f in missing)}")
+        try:
+            Scenario.from_dict(sc)
+        except (ValueError, TypeError) as err:
+            raise ValueError(f"{at}: field 'scenario': {err}") from None
+    return {"name": name, "seed": int(seed), "scenario": sc}
 
 
 class SuiteEnv(gym.Wrapper[ObsType, ActType, ObsType, ActType]):

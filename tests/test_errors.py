@@ -218,3 +218,99 @@ def test_non_finite_config_values_are_named(where, value, key):
         call()
     msg = str(exc.value)
     assert key in msg and "finite" in msg, msg
+
+
+# --- suite files (issue 24) -----------------------------------------------------------
+
+
+def _suite_file(tmp_path, entries, name="bad_suite.json"):
+    path = tmp_path / name
+    path.write_text(__import__("json").dumps(entries))
+    return str(path)
+
+
+def _paper_entry(name, seed=0):
+    return {"name": name, "seed": seed, "scenario": ddmr_env.Scenario.preset("paper").to_dict()}
+
+
+def test_suite_entry_missing_scenario_fields_names_file_entry_and_fields(tmp_path):
+    second = {"name": "second", "seed": 1, "scenario": {"reference": {"kind": "circle"}}}
+    path = _suite_file(tmp_path, [_paper_entry("first"), second])
+    for call in (lambda: ddmr_env.load_suite(path), lambda: ddmr_env.evaluate("fixed", suite=path, progress=False)):
+        with pytest.raises(ValueError) as exc:
+            call()
+        msg = str(exc.value)
+        for part in (path, "entry 1", "'second'", "scenario", "params", "fault", "torque_limit"):
+            assert part in msg, f"{part!r} not in {msg!r}"
+
+
+def test_suite_entry_with_a_bad_scenario_value_names_the_field(tmp_path):
+    bad = _paper_entry("broken", seed=7)
+    bad["scenario"]["fault"]["k_R"] = 2.0
+    path = _suite_file(tmp_path, [_paper_entry("ok"), _paper_entry("ok2"), bad])
+    with pytest.raises(ValueError) as exc:
+        ddmr_env.load_suite(path)
+    msg = str(exc.value)
+    for part in (path, "entry 2", "'broken'", "fault.k_R", "[0, 1]"):
+        assert part in msg, f"{part!r} not in {msg!r}"
+
+
+@pytest.mark.parametrize(
+    "entry,must_mention",
+    [
+        (dict(seed=-1), ["entry 1", "'seed'", "-1"]),
+        (dict(seed="3"), ["entry 1", "'seed'", "'3'"]),
+        (dict(name=5), ["entry 1", "'name'"]),
+        (dict(scenario="paper"), ["entry 1", "'scenario'", "dict"]),
+        (dict(scenario=None), ["entry 1", "'scenario'"]),
+    ],
+    ids=lambda x: repr(x) if isinstance(x, dict) else None,
+)
+def test_suite_entry_bad_fields_are_named(tmp_path, entry, must_mention):
+    e = dict(_paper_entry("entry-b"), **entry)
+    path = _suite_file(tmp_path, [_paper_entry("entry-a"), e])
+    with pytest.raises(ValueError) as exc:
+        ddmr_env.load_suite(path)
+    for part in [path] + must_mention:
+        assert part in str(exc.value), f"{part!r} not in {exc.value!s}"
+
+
+def test_suite_entry_without_scenario_is_named(tmp_path):
+    path = _suite_file(tmp_path, [_paper_entry("a"), {"name": "no-scenario", "seed": 3}])
+    with pytest.raises(ValueError, match=r"entry 1 \('no-scenario'\): missing field 'scenario'"):
+        ddmr_env.load_suite(path)
+
+
+def test_suite_file_that_is_not_a_list_or_not_json_names_the_file(tmp_path):
+    path = _suite_file(tmp_path, {"entries": []})
+    with pytest.raises(ValueError, match="JSON list") as exc:
+        ddmr_env.load_suite(path)
+    assert path in str(exc.value)
+    broken = tmp_path / "cut.json"
+    broken.write_text('[{"name": "a", "seed": 0, "scen')
+    with pytest.raises(ValueError, match="not valid JSON") as exc:
+        ddmr_env.load_suite(str(broken))
+    assert str(broken) in str(exc.value)
+
+
+@pytest.mark.parametrize("policy", ["fixed", "oracle"])
+def test_an_empty_suite_is_an_error(tmp_path, policy):
+    path = _suite_file(tmp_path, [])
+    for suite in (path, []):
+        with pytest.raises(ValueError, match="no entries") as exc:
+            ddmr_env.evaluate(policy, suite=suite, progress=False)
+        if isinstance(suite, str):
+            assert path in str(exc.value)
+    with pytest.raises(ValueError, match="no entries"):
+        ddmr_env.SuiteEnv([])
+
+
+def test_shipped_suites_load_unchanged():
+    import json
+
+    for name in ddmr_env.suites.SUITES:
+        with open(f"{ddmr_env.suites.SUITE_DIR}/{name}.json") as f:
+            raw = json.load(f)
+        loaded = ddmr_env.load_suite(name)
+        assert [e["scenario"] for e in loaded] == [e["scenario"] for e in raw]
+        assert [(e["name"], e["seed"]) for e in loaded] == [(e["name"], e["seed"]) for e in raw]
