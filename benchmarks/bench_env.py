@@ -1040,7 +1040,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     print(text)
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(text)
+    from ddmr_env._atomic import write_text
+
+    write_text(out, text)
     log(f"wrote {out} ({total_s:.0f} s)")
     return 0
 

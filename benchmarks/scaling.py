@@ -185,7 +185,10 @@ def plot(points: dict, sizes, path: Path) -> None:
     ax2.set_title("memory (fresh process per point)")
     fig.suptitle("ddmr_env._core.Batch, paper scenario, zero actions")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    from ddmr_env._atomic import atomic_path
+
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110)
     plt.close(fig)
 
 
@@ -255,7 +258,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     text = "\n".join(lines) + "\n"
     print(text)
     out = Path(args.out)
-    out.write_text(text)
+    from ddmr_env._atomic import write_text
+
+    write_text(out, text)
     png = Path(args.plot) if args.plot else out.with_suffix(".png")
     plot(points, sizes, png)
     print(f"wrote {out} and {png} ({wall:.0f} s)", file=sys.stderr)

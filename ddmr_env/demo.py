@@ -10,11 +10,12 @@ from __future__ import annotations
 from typing import Any, Dict, List, Optional
 
 import argparse  # not tyro like the scripts: this module ships in the package, whose base deps lack tyro
-import json
 import os
 
 import gymnasium as gym
 import numpy as np
+
+from ._atomic import atomic_path, write_json
 
 
 def main(argv: Optional[List[str]] = None) -> Dict[str, Any]:
@@ -47,10 +48,12 @@ def main(argv: Optional[List[str]] = None) -> Dict[str, Any]:
         frame = env.render()
         frames += 1
         if frames == 120:  # just after the fault at 6 s
-            Image.fromarray(frame).save(os.path.join(args.out, "frame_6s.png"))
+            with atomic_path(os.path.join(args.out, "frame_6s.png")) as tmp:
+                Image.fromarray(frame).save(tmp)
         if term or trunc:
             break
-    Image.fromarray(frame).save(os.path.join(args.out, "frame_final.png"))
+    with atomic_path(os.path.join(args.out, "frame_final.png")) as tmp:
+        Image.fromarray(frame).save(tmp)
     base = env.unwrapped
     assert isinstance(base, DDMRFaultEnv)
     m = base.metrics()
@@ -73,10 +76,10 @@ def main(argv: Optional[List[str]] = None) -> Dict[str, Any]:
     ax.legend(loc="upper right", fontsize=8)
     ax.set_title("Paper scenario: 50 % kinematic LOE at 6 s")
     fig.tight_layout()
-    fig.savefig(os.path.join(args.out, "trajectory.png"), dpi=120)
+    with atomic_path(os.path.join(args.out, "trajectory.png")) as tmp:
+        fig.savefig(tmp, dpi=120)
     plt.close(fig)
-    with open(os.path.join(args.out, "metrics.json"), "w") as f:
-        json.dump(m, f, indent=2)
+    write_json(os.path.join(args.out, "metrics.json"), m, indent=2)
     print(f"episode of {frames} control steps; metrics:")
     for key, v in m.items():
         print(f"  {key:20s} {v}")

@@ -270,9 +270,7 @@ print("recovered", flush=True)
 @pytest.mark.parametrize("call", list(_LONG_CALLS))
 def test_ctrl_c_interrupts_a_long_core_call_within_half_a_second(call):
     script = _CHILD.format(setup=textwrap.dedent(_LONG_CALLS[call]))
-    child = subprocess.Popen(
-        [sys.executable, "-c", script], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
-    )
+    child = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         line = child.stdout.readline().split()
         assert line and line[0] == "go", f"the child did not start: {line} {child.stderr.read()}"

@@ -159,7 +159,6 @@ def first_run(tmp_path_factory):
 def resumed_run(first_run, tmp_path_factory):
     """`--resume` of the first run to 2048 steps (with a new `--export`), recording what
     train.py loads and every validation evaluation of the resumed run."""
-    import stable_baselines3.common.callbacks as sb3_callbacks
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecNormalize
 
@@ -176,7 +175,7 @@ def resumed_run(first_run, tmp_path_factory):
         vn_loads.append(str(path))
         return orig_vn_load(path, venv)
 
-    class RecordingEvalCallback(sb3_callbacks.EvalCallback):
+    class RecordingEvalCallback(train.AtomicEvalCallback):
         def _on_step(self) -> bool:
             before, n = self.best_mean_reward, len(self.evaluations_timesteps)
             cont = super()._on_step()
@@ -188,7 +187,7 @@ def resumed_run(first_run, tmp_path_factory):
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(PPO, "load", classmethod(recording_load))
         mp.setattr(VecNormalize, "load", staticmethod(recording_vn_load))
-        mp.setattr(train, "EvalCallback", RecordingEvalCallback)  # train.py's own (module-level) import
+        mp.setattr(train, "AtomicEvalCallback", RecordingEvalCallback)  # train.py's own EvalCallback
         run_dir = train.main(
             [
                 "--resume",

@@ -15,7 +15,6 @@ Writes ``runs/{env_id}__{exp_name}__{seed}__{time}/``: TensorBoard events,
 aggregate) and, with ``--capture-video``, ``videos/`` of env 0.
 """
 
-import json
 import os
 import random
 import time
@@ -32,6 +31,7 @@ from torch.distributions.normal import Normal
 from torch.utils.tensorboard import SummaryWriter
 
 import ddmr_env
+from ddmr_env._atomic import atomic_path, write_json
 
 
 @dataclass
@@ -349,7 +349,8 @@ if __name__ == "__main__":
 
     if args.save_model:
         model_path = os.path.join(run_dir, "agent.pt")
-        torch.save(agent.state_dict(), model_path)
+        with atomic_path(model_path) as tmp:  # written whole or not at all
+            torch.save(agent.state_dict(), tmp)
         print(f"model saved to {model_path}")
 
     if args.eval_suite:
@@ -366,8 +367,11 @@ if __name__ == "__main__":
         # the suite sets each episode's scenario
         result = ddmr_env.evaluate(policy, suite=args.eval_suite, progress=False, action_mode=args.action_mode)
         agg = {k: v for k, v in result["aggregate"].items()}
-        with open(os.path.join(run_dir, "eval.json"), "w") as f:
-            json.dump({"suite": args.eval_suite, "global_step": global_step, "aggregate": agg}, f, indent=2)
+        write_json(
+            os.path.join(run_dir, "eval.json"),
+            {"suite": args.eval_suite, "global_step": global_step, "aggregate": agg},
+            indent=2,
+        )
         s = agg["score"]
         print(
             f"{args.eval_suite}: score {s['mean']:.3f} [{s['lo']:.3f}, {s['hi']:.3f}], "

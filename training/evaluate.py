@@ -46,6 +46,8 @@ if _HERE not in sys.path:
     sys.path.insert(0, _HERE)
 from figures import write_figures  # noqa: E402
 
+from ddmr_env._atomic import atomic_open, write_text  # noqa: E402
+
 
 @dataclass
 class Args:
@@ -365,7 +367,7 @@ def write_csv(path: str, specs: List[PolicySpec], results: Dict[str, dict], suit
     import ddmr_env.evaluation as ev
 
     metric_cols = list(ev.METRICS) + ["diverged", "duration"]
-    with open(path, "w", newline="") as f:
+    with atomic_open(path, "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(list(CSV_META) + metric_cols)
         for s in specs:
@@ -419,8 +421,7 @@ def write_json(path: str, specs: List[PolicySpec], results: Dict[str, dict], sui
             for s in specs
         },
     }
-    with open(path, "w") as f:
-        json.dump(_jsonable(doc), f, indent=1)
+    write_text(path, json.dumps(_jsonable(doc), indent=1))
 
 
 # --- main -------------------------------------------------------------------------------
@@ -455,8 +456,7 @@ def main(argv: Optional[List[str]] = None) -> dict:
             "csv": os.path.join(d, "episodes.csv"),
             "json": os.path.join(d, "results.json"),
         }
-        with open(paths["table"], "w") as f:
-            f.write(table)
+        write_text(paths["table"], table)
         write_csv(paths["csv"], specs, results, name)
         write_json(paths["json"], specs, results, name)
         t0 = time.perf_counter()
@@ -467,11 +467,9 @@ def main(argv: Optional[List[str]] = None) -> dict:
         outputs[name] = paths
         all_results[name] = results
     outputs["summary"] = os.path.join(args.out, "summary.md")
-    with open(outputs["summary"], "w") as f:
-        f.write("# Evaluation\n\n" + "\n".join(summary))
+    write_text(outputs["summary"], "# Evaluation\n\n" + "\n".join(summary))
     outputs["report"] = os.path.join(args.out, "report.md")
-    with open(outputs["report"], "w") as f:
-        f.write(report(specs, all_results, outputs, args, argv, time.perf_counter() - t_start))
+    write_text(outputs["report"], report(specs, all_results, outputs, args, argv, time.perf_counter() - t_start))
     print(f"done in {time.perf_counter() - t_start:.1f} s; wrote:")
     for name, paths in outputs.items():
         if name in ("summary", "report"):

@@ -143,9 +143,9 @@ def export(model_path: str, out_path: str) -> Dict[str, Any]:
         "action": {"dim": int(low.size), "low": _f(low), "high": _f(high)},
     }
     os.makedirs(os.path.dirname(os.path.abspath(out_path)), exist_ok=True)
-    with open(out_path, "w") as f:
-        json.dump(data, f, separators=(",", ":"))
-        f.write("\n")
+    from ddmr_env._atomic import write_text
+
+    write_text(out_path, json.dumps(data, separators=(",", ":")) + "\n")
     return data
 
 

@@ -15,6 +15,8 @@ from typing import Any, Dict, List, Optional
 
 import numpy as np
 
+from ddmr_env._atomic import atomic_path
+
 _CTRL_COLOR = {"asmc": "tab:blue", "smc": "tab:orange", "pid": "tab:green"}
 _MODEL_COLORS = ("tab:red", "tab:purple", "tab:brown", "tab:pink", "tab:olive", "tab:cyan", "black", "tab:gray")
 
@@ -83,7 +85,8 @@ def _finish(fig, axes, specs, styles, title, path):
     fig.suptitle(title, fontsize=12)
     fig.legend(handles, labels, loc="lower center", ncol=ncol, fontsize=9, frameon=False)
     fig.tight_layout(rect=(0, legend_in / fig.get_figheight(), 1, 0.97))
-    fig.savefig(path, dpi=110)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110)
     plt.close(fig)
 
 
@@ -210,7 +213,8 @@ def plot_metrics(path, specs, results, suite):
         fontsize=12,
     )
     fig.tight_layout(rect=(0, 0, 1, 0.96))
-    fig.savefig(path, dpi=110)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110)
     plt.close(fig)
 
 

@@ -41,6 +41,8 @@ from typing import Any, Callable, Dict, List, Optional, Tuple
 
 import numpy as np
 
+from ddmr_env._atomic import write_json, write_text
+
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 
@@ -97,10 +99,7 @@ def _cached(path: str, settings: Dict[str, Any], run: Callable[[], List[dict]]) 
     t0 = time.time()
     eps = run()
     os.makedirs(os.path.dirname(path), exist_ok=True)
-    tmp = path + ".tmp"
-    with open(tmp, "w") as f:
-        json.dump({"settings": settings, "wall_seconds": time.time() - t0, "episodes": eps}, f, default=float)
-    os.replace(tmp, path)
+    write_json(path, {"settings": settings, "wall_seconds": time.time() - t0, "episodes": eps}, default=float)
     print(f"  {os.path.basename(path)}: {len(eps)} episodes in {time.time() - t0:.0f} s", file=sys.stderr)
     return eps
 
@@ -388,9 +387,7 @@ def _replace(path: str, text: str) -> None:
     if a not in s or b not in s:
         raise SystemExit(f"{path} has no {a} ... {b} markers")
     i, j = s.index(a) + len(a), s.index(b)
-    with open(path + ".tmp", "w") as f:
-        f.write(s[:i] + "\n" + text + "\n" + s[j:])
-    os.replace(path + ".tmp", path)
+    write_text(path, s[:i] + "\n" + text + "\n" + s[j:])
 
 
 def main(argv: Optional[List[str]] = None) -> Dict[str, Any]:
@@ -427,8 +424,7 @@ def main(argv: Optional[List[str]] = None) -> Dict[str, Any]:
         parts.append("\n".join(lines))
     full = "\n\n".join(parts)
     summary = "\n".join(sentences)
-    with open(os.path.join(args.out, "headroom.md"), "w") as f:
-        f.write(summary + "\n\n" + full + "\n")
+    write_text(os.path.join(args.out, "headroom.md"), summary + "\n\n" + full + "\n")
 
     def plain(o: Any) -> Any:
         if isinstance(o, dict):
@@ -439,8 +435,7 @@ def main(argv: Optional[List[str]] = None) -> Dict[str, Any]:
             return o.item()
         return o
 
-    with open(os.path.join(args.out, "headroom.json"), "w") as f:
-        json.dump(plain(report), f, indent=1, default=float)
+    write_json(os.path.join(args.out, "headroom.json"), plain(report), indent=1, default=float)
     if args.update_readme:
         _replace(args.update_readme, summary)
     if args.update_docs:

@@ -47,6 +47,8 @@ from typing import Dict, List, Optional
 
 import numpy as np
 
+from ddmr_env._atomic import atomic_path, write_json, write_text
+
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 
@@ -349,7 +351,8 @@ def figures(board: dict, out: str, args: Args) -> Dict[str, str]:
     ax.legend(fontsize=7, loc="lower right")
     fig.tight_layout()
     prof = os.path.join(out, f"profile_{s}.png")
-    fig.savefig(prof, dpi=110)
+    with atomic_path(prof) as tmp:
+        fig.savefig(tmp, dpi=110)
     plt.close(fig)
 
     fig, ax = plt.subplots(figsize=(7, 0.45 * len(rows) + 1.2))
@@ -364,7 +367,8 @@ def figures(board: dict, out: str, args: Args) -> Dict[str, str]:
     ax.set_title(f"`{s}`")
     fig.tight_layout()
     iqm = os.path.join(out, f"iqm_{s}.png")
-    fig.savefig(iqm, dpi=110)
+    with atomic_path(iqm) as tmp:
+        fig.savefig(tmp, dpi=110)
     plt.close(fig)
     return {"profile": prof, "iqm": iqm}
 
@@ -379,8 +383,7 @@ def update_readme(path: str, tables: Dict[str, str], cmd: str) -> None:
         if i < 0 or j < i:
             raise SystemExit(f"{path} has no {start} … {end} markers")
         text = text[: i + len(start)] + f"\n\n{table}\n" + text[j:]
-    with open(path, "w") as f:
-        f.write(text)
+    write_text(path, text)
     print(f"updated the leaderboard tables of {path} ({cmd})")
 
 
@@ -431,10 +434,10 @@ def main(argv=None) -> dict:
             "the headroom bound) and never ranked against the fair rows.\n"
         )
     path = os.path.join(args.out, "leaderboard.md")
-    with open(path, "w") as f:
-        f.write("\n".join(md))
-    with open(os.path.join(args.out, "leaderboard.json"), "w") as f:
-        json.dump(_jsonable({"command": cmd.strip(), "boards": boards}), f, indent=1)
+    write_text(path, "\n".join(md))
+    write_json(
+        os.path.join(args.out, "leaderboard.json"), _jsonable({"command": cmd.strip(), "boards": boards}), indent=1
+    )
     print("\n".join(md))
     print(f"wrote {path} in {time.time() - t0:.0f} s")
     if args.update_readme:

@@ -17,6 +17,7 @@ from typing import Optional, Sequence
 import tyro
 
 from ddmr_env import _core
+from ddmr_env._atomic import write_text
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 OUT = os.path.join(HERE, "..", "ddmr_env", "suites")
@@ -69,8 +70,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                     bad += 1
         else:
             os.makedirs(OUT, exist_ok=True)
-            with open(path, "w") as f:
-                f.write(text)
+            write_text(path, text)
             print(f"wrote {path} ({len(entries)} entries)")
     return 1 if bad else 0
 

@@ -40,6 +40,8 @@ from typing import Dict, List, Optional
 import numpy as np
 import tyro
 
+from ddmr_env._atomic import atomic_open, atomic_path, write_text
+
 
 @dataclass
 class Args:
@@ -213,7 +215,8 @@ def _save(fig, path):
     import matplotlib.pyplot as plt
 
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=120)
     plt.close(fig)
 
 
@@ -390,7 +393,7 @@ def write_traces_csv(path: str, traces: Dict[str, dict]) -> None:
         "e_y",
         "theta_e",
     ]
-    with open(path, "w", newline="") as f:
+    with atomic_open(path, "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(cols)
         for c, tr in traces.items():
@@ -483,8 +486,7 @@ def claims_report(args: Args, wheel_rows: List[dict]):
     if args.adaptation_suites:
         out += ["", *adaptation_section(args.adaptation_suites)]
     path = os.path.join(args.out, "claims.md")
-    with open(path, "w") as fh:
-        fh.write("\n".join(out) + "\n")
+    write_text(path, "\n".join(out) + "\n")
     return path, cells
 
 
@@ -577,8 +579,7 @@ def main(argv: Optional[List[str]] = None) -> dict:
 
     md = table_markdown(rows, args, checks)
     table_path = os.path.join(args.out, "table.md")
-    with open(table_path, "w") as f:
-        f.write(md)
+    write_text(table_path, md)
     print(md)
     with open(claims_path) as fh:
         print(fh.read())

@@ -365,9 +365,9 @@ def json_safe(x: Any) -> Any:
 
 
 def write_json(path: str, obj: Any) -> None:
-    with open(path, "w") as f:
-        json.dump(json_safe(obj), f, indent=2, allow_nan=False)
-        f.write("\n")
+    from ddmr_env._atomic import write_text
+
+    write_text(path, json.dumps(json_safe(obj), indent=2, allow_nan=False) + "\n")
 
 
 def _get(d: dict, *keys, default=None):

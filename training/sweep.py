@@ -38,6 +38,9 @@ from typing import List, Optional
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 TRAIN = os.path.join(HERE, "train.py")
+# checkpoints.py is a library module beside this script (which checkpoints are whole).
+if HERE not in sys.path:
+    sys.path.insert(0, HERE)
 EVALUATE = os.path.join(HERE, "evaluate.py")
 
 
@@ -96,6 +99,28 @@ def _die_with_parent() -> None:
         ctypes.CDLL("libc.so.6", use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
 
 
+def run_state(run_dir: str, log) -> tuple:
+    """(finished, resumable) for a trial's run folder: finished when its final model
+    opens, resumable when it has a complete checkpoint (``checkpoints.py``; the
+    incomplete ones after it are written to ``log``)."""
+    if HERE not in sys.path:  # a Ray worker runs this function without the module's top
+        sys.path.insert(0, HERE)
+    from checkpoints import latest_complete, zip_problem
+
+    model = os.path.join(run_dir, "model.zip")
+    if os.path.exists(model) and zip_problem(model) is None:
+        return True, False
+    cfg = os.path.join(run_dir, "config.json")
+    if not os.path.exists(cfg):
+        return False, False
+    with open(cfg) as f:
+        a = json.load(f)["args"]
+    ck, skipped = latest_complete(run_dir, normalize=a.get("normalize", True), replay_buffer=a.get("algo") != "ppo")
+    for why in skipped:
+        print(f"{run_dir}: skipping checkpoint {why}", file=log, flush=True)
+    return False, ck is not None
+
+
 def trial(config: dict) -> None:
     """One Ray Tune trial: train (or resume) one run, evaluate it, report."""
     from ray import tune
@@ -112,12 +137,13 @@ def trial(config: dict) -> None:
 
     lock = open(os.path.join(runs_dir, f"{name}.lock"), "w")
     fcntl.flock(lock, fcntl.LOCK_EX)
-    if os.path.exists(os.path.join(run_dir, "model.zip")):
+    done, resumable = run_state(run_dir, log)
+    if done:
         argv = None  # trained to the end already (interrupted during its evaluation)
-    elif glob.glob(os.path.join(run_dir, "checkpoints", "model_*_steps.zip")):
+    elif resumable:
         argv = ["--resume", run_dir, "--progress-bar", "false"]
     else:
-        if os.path.isdir(run_dir):  # started but never checkpointed: start over
+        if os.path.isdir(run_dir):  # started but never checkpointed whole: start over
             import shutil
 
             shutil.rmtree(run_dir)
@@ -207,7 +233,7 @@ def train_flags(saved: dict) -> str:
 
 def export_best(exp: str, dest: str, command: str) -> str:
     """Copies the run of ``exp`` whose best model has the lowest mean validation score."""
-    import shutil
+    from ddmr_env._atomic import copy_file, write_text
 
     scored = []
     for cfg in sorted(glob.glob(os.path.join(exp, "runs", "*", "config.json"))):
@@ -242,11 +268,11 @@ def export_best(exp: str, dest: str, command: str) -> str:
     score, run = scored[0]
     os.makedirs(dest, exist_ok=True)
     model = best_model(run)
-    shutil.copy(model, os.path.join(dest, "model.zip"))
     vn = os.path.join(os.path.dirname(model), "vecnormalize.pkl")
     if os.path.exists(vn):
-        shutil.copy(vn, os.path.join(dest, "vecnormalize.pkl"))
-    shutil.copy(os.path.join(run, "config.json"), os.path.join(dest, "config.json"))
+        copy_file(vn, os.path.join(dest, "vecnormalize.pkl"))
+    copy_file(os.path.join(run, "config.json"), os.path.join(dest, "config.json"))
+    copy_file(model, os.path.join(dest, "model.zip"))
     with open(os.path.join(run, "config.json")) as f:
         a = json.load(f)["args"]
     lines = [
@@ -265,8 +291,7 @@ def export_best(exp: str, dest: str, command: str) -> str:
             "validation mean return by step: "
             + ", ".join(f"{int(t)}: {r:.2f}" for t, r in zip(d["timesteps"], d["results"].mean(axis=1)))
         )
-    with open(os.path.join(dest, "provenance.txt"), "w") as f:
-        f.write("\n".join(lines) + "\n")
+    write_text(os.path.join(dest, "provenance.txt"), "\n".join(lines) + "\n")
     print(f"exported {model} (validation score {score:.4f}) to {dest}")
     return run
 
@@ -317,16 +342,17 @@ def main(argv=None) -> str:
             "eval_suites": list(args.eval_suites),
             "runs_dir": runs_dir,
         }
-        with open(os.path.join(exp, "sweep.json"), "w") as f:
-            json.dump(
-                {
-                    "command": "python training/sweep.py " + " ".join(sys.argv[1:] if argv is None else argv),
-                    "args": vars(args),
-                    "started": time.strftime("%Y-%m-%d %H:%M:%S"),
-                },
-                f,
-                indent=1,
-            )
+        from ddmr_env._atomic import write_json
+
+        write_json(
+            os.path.join(exp, "sweep.json"),
+            {
+                "command": "python training/sweep.py " + " ".join(sys.argv[1:] if argv is None else argv),
+                "args": vars(args),
+                "started": time.strftime("%Y-%m-%d %H:%M:%S"),
+            },
+            indent=1,
+        )
         tuner = tune.Tuner(
             trainable,
             param_space=space,

@@ -11,18 +11,19 @@ resolved config), ``tb/`` (TensorBoard), ``checkpoints/`` (model, VecNormalize s
 for SAC/TD3, the replay buffer every ``checkpoint_freq`` steps), ``best/`` (the
 EvalCallback's best model on the ``validation`` suite, disjoint from ``test``) and the
 final ``model.zip`` + ``vecnormalize.pkl``. ``--resume RUN_DIR`` continues from the
-last checkpoint of RUN_DIR after an interruption, with the same config, to
-``total_timesteps``.
+latest complete checkpoint of RUN_DIR after an interruption, with the same config, to
+``total_timesteps``; it says which later checkpoints it skipped and why.
+
+Every file here is written atomically (``ddmr_env._atomic``: a temporary file in the same
+folder, renamed into place when whole), so a full disk or a kill part-way leaves the
+previous files and no truncated one.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import glob
 import json
 import os
-import re
-import shutil
 import sys
 import time
 from dataclasses import dataclass, field
@@ -37,9 +38,16 @@ from stable_baselines3.common.utils import set_random_seed
 from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor, VecNormalize
 
 import ddmr_env
+from ddmr_env._atomic import atomic_open, atomic_path, copy_file, write_json, write_text
 from ddmr_env.baselines import tuned_gains
 from ddmr_env.sb3 import DDMRVecEnv
 from ddmr_env.suites import SuiteEnv, load_suite
+
+# checkpoints.py is a library module beside this script (which checkpoints are whole).
+_HERE = os.path.dirname(os.path.abspath(__file__))
+if _HERE not in sys.path:
+    sys.path.insert(0, _HERE)
+from checkpoints import Checkpoint, checkpoint_problem, checkpoints  # noqa: E402
 
 ALGOS = {"ppo": PPO, "sac": SAC, "td3": TD3}
 
@@ -184,35 +192,100 @@ def make_eval_env(args: Args):
     return VecMonitor(DummyVecEnv([lambda: SuiteEnv("validation", **env_kwargs(args))]))
 
 
-class SaveNormalizationOnBest(BaseCallback):
-    """Saves the VecNormalize statistics next to EvalCallback's best model, so the best
-    model can be used without the run's last statistics."""
+def save_model(model, path: str) -> None:
+    """``model.save(path)``, atomically."""
+    with atomic_open(path, "wb") as f:
+        model.save(f)
+
+
+def save_vecnormalize(vn, path: str) -> None:
+    """``VecNormalize.save(path)``, atomically."""
+    with atomic_path(path) as tmp:
+        vn.save(tmp)
+
+
+class SaveBestModel(BaseCallback):
+    """EvalCallback's ``callback_on_new_best``: saves the new best model to
+    ``best/best_model.zip`` with its VecNormalize statistics beside it (so the best model
+    can be used without the run's last statistics), each atomically, the statistics
+    first."""
 
     def __init__(self, run_dir: str) -> None:
         super().__init__()
-        self.run_dir = run_dir
+        self.best_dir = os.path.join(run_dir, "best")
 
     def _on_step(self) -> bool:
+        os.makedirs(self.best_dir, exist_ok=True)
         vn = self.model.get_vec_normalize_env()
         if vn is not None:
-            vn.save(os.path.join(self.run_dir, "best", "vecnormalize.pkl"))
+            save_vecnormalize(vn, os.path.join(self.best_dir, "vecnormalize.pkl"))
+        save_model(self.model, os.path.join(self.best_dir, "best_model.zip"))
         return True
 
 
-def last_checkpoint(run_dir: str):
-    """(model path, vecnormalize path or None, replay buffer path or None, steps)."""
-    best = None
-    for path in glob.glob(os.path.join(run_dir, "checkpoints", "model_*_steps.zip")):
-        m = re.search(r"model_(\d+)_steps\.zip$", path)
-        if m and (best is None or int(m.group(1)) > best[1]):
-            best = (path, int(m.group(1)))
-    if best is None:
-        raise SystemExit(f"no checkpoint under {run_dir}/checkpoints to resume from")
-    path, steps = best
-    ck = os.path.join(run_dir, "checkpoints")
-    vn = os.path.join(ck, f"model_vecnormalize_{steps}_steps.pkl")
-    rb = os.path.join(ck, f"model_replay_buffer_{steps}_steps.pkl")
-    return path, (vn if os.path.exists(vn) else None), (rb if os.path.exists(rb) else None), steps
+class AtomicEvalCallback(EvalCallback):
+    """SB3's EvalCallback with ``eval/evaluations.npz`` written atomically (the best model
+    is saved by :class:`SaveBestModel`)."""
+
+    def _on_step(self) -> bool:
+        due = self.eval_freq > 0 and self.n_calls % self.eval_freq == 0
+        if self.log_path is None or not due:
+            return super()._on_step()
+        final = self.log_path  # np.savez adds ".npz"
+        with atomic_path(final + ".npz") as tmp:
+            self.log_path = tmp[: -len(".npz")]
+            try:
+                return super()._on_step()
+            finally:
+                self.log_path = final
+
+
+class AtomicCheckpointCallback(CheckpointCallback):
+    """SB3's CheckpointCallback with every file written atomically, and the model zip
+    last: a checkpoint's model is there only once its replay buffer and VecNormalize
+    statistics are."""
+
+    def _on_step(self) -> bool:
+        if self.n_calls % self.save_freq != 0:
+            return True
+        if self.save_replay_buffer and getattr(self.model, "replay_buffer", None) is not None:
+            with atomic_path(self._checkpoint_path("replay_buffer_", extension="pkl")) as tmp:
+                self.model.save_replay_buffer(tmp)
+        vn = self.model.get_vec_normalize_env()
+        if self.save_vecnormalize and vn is not None:
+            save_vecnormalize(vn, self._checkpoint_path("vecnormalize_", extension="pkl"))
+        save_model(self.model, self._checkpoint_path(extension="zip"))
+        return True
+
+
+def resume_checkpoint(args: Args, run_dir: str):
+    """(model, venv, checkpoint): the run's latest complete checkpoint loaded onto a new
+    training env (seeded past the checkpoint's steps, so that the resumed run does not
+    replay the scenario sequence of the run's start) in its VecNormalize. Later
+    checkpoints that are incomplete (their model zip does not open, a file beside it is
+    missing or cut short) or fail to load are skipped, each with a line saying why."""
+    Algo = ALGOS[args.algo]
+    found = checkpoints(run_dir, normalize=args.normalize, replay_buffer=args.algo != "ppo")
+    for ck in found:
+        problem = checkpoint_problem(ck)
+        if problem is None:
+            venv = make_vec_env(args, args.seed + ck.steps)
+            try:
+                if ck.vecnormalize is not None:
+                    venv = VecNormalize.load(ck.vecnormalize, venv)
+                model = Algo.load(ck.model, env=venv, device="cpu")
+                if ck.replay_buffer is not None and hasattr(model, "load_replay_buffer"):
+                    model.load_replay_buffer(ck.replay_buffer)
+                return model, venv, ck
+            except Exception as e:  # files that looked whole but do not load
+                venv.close()
+                problem = f"does not load ({type(e).__name__}: {e})"
+        print(f"skipping checkpoint {os.path.basename(ck.model)}: {problem}", flush=True)
+    where = os.path.join(run_dir, "checkpoints")
+    raise SystemExit(
+        f"no complete checkpoint under {where} to resume from ({len(found)} found, none complete); "
+        "start the run again without --resume"
+    )
 
 
 def restore_eval_history(cb, run_dir: str, steps: int) -> None:
@@ -259,33 +332,26 @@ def main(argv=None) -> str:
         name = args.run_name or f"{args.env_id}__{args.algo}__{args.seed}__{int(time.time())}"
         run_dir = os.path.join(args.runs_dir, name)
         os.makedirs(run_dir, exist_ok=False)
-    with open(os.path.join(run_dir, "config.json"), "w") as f:
-        json.dump(
-            {
-                "args": dataclasses.asdict(args),
-                "env_kwargs": env_kwargs(args),
-                "algo": args.algo,
-                "ddmr_env": ddmr_env.__version__,
-            },
-            f,
-            indent=2,
-        )
+    write_json(
+        os.path.join(run_dir, "config.json"),
+        {
+            "args": dataclasses.asdict(args),
+            "env_kwargs": env_kwargs(args),
+            "algo": args.algo,
+            "ddmr_env": ddmr_env.__version__,
+        },
+        indent=2,
+    )
 
-    resume_from = last_checkpoint(run_dir) if args.resume else None
-    # A resumed run seeds its envs past the steps already taken, so that it does not
-    # replay the scenario sequence of the run's start.
-    venv = make_vec_env(args, args.seed + (resume_from[3] if resume_from else 0))
+    resume_from: Optional[Checkpoint] = None
+    if args.resume:
+        model, venv, resume_from = resume_checkpoint(args, run_dir)
+        print(f"resuming {run_dir} from {resume_from.model} ({resume_from.steps} steps)", flush=True)
+    else:
+        venv = make_vec_env(args, args.seed)
     eval_env = make_eval_env(args) if args.eval_freq > 0 else None
     Algo = ALGOS[args.algo]
-    if args.resume:
-        model_path, vn_path, rb_path, steps = resume_from
-        if args.normalize:
-            venv = VecNormalize.load(vn_path, venv)
-        model = Algo.load(model_path, env=venv, device="cpu")
-        if rb_path is not None and hasattr(model, "load_replay_buffer"):
-            model.load_replay_buffer(rb_path)
-        print(f"resuming {run_dir} from {model_path} ({steps} steps)")
-    else:
+    if not args.resume:
         if args.normalize:
             venv = VecNormalize(venv, norm_obs=True, norm_reward=True, gamma=args.gamma)
         policy_kwargs = dict(net_arch=list(args.net_arch))
@@ -321,7 +387,7 @@ def main(argv=None) -> str:
 
     per_call = args.num_envs
     callbacks = [
-        CheckpointCallback(
+        AtomicCheckpointCallback(
             save_freq=max(args.checkpoint_freq // per_call, 1),
             save_path=os.path.join(run_dir, "checkpoints"),
             name_prefix="model",
@@ -330,17 +396,17 @@ def main(argv=None) -> str:
         )
     ]
     if eval_env is not None:
-        eval_cb = EvalCallback(
+        eval_cb = AtomicEvalCallback(
             eval_env,
             n_eval_episodes=len(load_suite("validation")),
             eval_freq=max(args.eval_freq // per_call, 1),
-            best_model_save_path=os.path.join(run_dir, "best"),
+            best_model_save_path=None,  # SaveBestModel saves it, atomically
             log_path=os.path.join(run_dir, "eval"),
             deterministic=True,
-            callback_on_new_best=SaveNormalizationOnBest(run_dir),
+            callback_on_new_best=SaveBestModel(run_dir),
         )
         if resume_from is not None:
-            restore_eval_history(eval_cb, run_dir, resume_from[3])
+            restore_eval_history(eval_cb, run_dir, resume_from.steps)
         callbacks.append(eval_cb)
     remaining = args.total_timesteps - model.num_timesteps
     if remaining > 0:
@@ -351,9 +417,10 @@ def main(argv=None) -> str:
             reset_num_timesteps=not args.resume,
             tb_log_name=args.algo,
         )
-    model.save(os.path.join(run_dir, "model.zip"))
+    # The statistics first: sweep.py takes model.zip as the sign of a finished run.
     if args.normalize:
-        model.get_vec_normalize_env().save(os.path.join(run_dir, "vecnormalize.pkl"))
+        save_vecnormalize(model.get_vec_normalize_env(), os.path.join(run_dir, "vecnormalize.pkl"))
+    save_model(model, os.path.join(run_dir, "model.zip"))
     print(f"trained {model.num_timesteps} steps; run directory: {run_dir}")
     if args.export:
         export(run_dir, args.export, argv)
@@ -371,10 +438,10 @@ def export(run_dir: str, dest: str, argv) -> None:
         if os.path.exists(best)
         else os.path.join(run_dir, "vecnormalize.pkl")
     )
-    shutil.copy(src_model, os.path.join(dest, "model.zip"))
     if os.path.exists(src_vn):
-        shutil.copy(src_vn, os.path.join(dest, "vecnormalize.pkl"))
-    shutil.copy(os.path.join(run_dir, "config.json"), os.path.join(dest, "config.json"))
+        copy_file(src_vn, os.path.join(dest, "vecnormalize.pkl"))
+    copy_file(os.path.join(run_dir, "config.json"), os.path.join(dest, "config.json"))
+    copy_file(src_model, os.path.join(dest, "model.zip"))
     evals = os.path.join(run_dir, "eval", "evaluations.npz")
     lines = [
         f"command: python training/train.py {' '.join(argv if argv is not None else sys.argv[1:])}",
@@ -387,8 +454,7 @@ def export(run_dir: str, dest: str, argv) -> None:
             "validation mean return by step: "
             + ", ".join(f"{int(t)}: {r:.2f}" for t, r in zip(d["timesteps"], d["results"].mean(axis=1)))
         )
-    with open(os.path.join(dest, "provenance.txt"), "w") as f:
-        f.write("\n".join(lines) + "\n")
+    write_text(os.path.join(dest, "provenance.txt"), "\n".join(lines) + "\n")
     print(f"exported {src_model} to {dest}")
 
 

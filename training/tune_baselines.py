@@ -93,10 +93,19 @@ def search(args: Args, controller: str) -> dict:
     name = f"{controller}__{args.suite}__seed{args.seed}__n{args.trials}"
     storage = os.path.abspath(args.storage)
     path = os.path.join(storage, name)
+    tuner = None
     if tune.Tuner.can_restore(path):
-        print(f"resuming the search in {path}")
-        tuner = tune.Tuner.restore(path, trainable=trial, resume_errored=True)
-    else:
+        try:
+            tuner = tune.Tuner.restore(path, trainable=trial, resume_errored=True)
+            print(f"resuming the search in {path}")
+        except Exception as e:  # an experiment state cut short (a full disk, a kill)
+            aside = f"{path}.unreadable-{int(time.time())}"
+            os.replace(path, aside)
+            print(
+                f"skipping the search state in {path}: it does not restore ({type(e).__name__}: {e}); "
+                f"moved it to {aside} and starting the search again"
+            )
+    if tuner is None:
         space = {n: tune.uniform(-1.0, 1.0) for n in NAMES}
         space.update(controller=controller, suite=args.suite)
         algo = OptunaSearch(
@@ -195,10 +204,10 @@ def main(argv=None) -> dict:
         "controllers": controllers,
     }
     if args.out:
+        from ddmr_env._atomic import write_text
+
         os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
-        with open(args.out, "w") as f:
-            json.dump(doc, f, indent=1, allow_nan=False, default=lambda o: None)
-            f.write("\n")
+        write_text(args.out, json.dumps(doc, indent=1, allow_nan=False, default=lambda o: None) + "\n")
         print(f"wrote {args.out}")
     return doc
 
