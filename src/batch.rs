@@ -92,8 +92,9 @@ pub struct Batch {
 }
 
 impl Batch {
-    /// `n` loops with config `cfg`; `threads` = 0 uses rayon's global pool (all cores),
-    /// 1 steps serially on the calling thread, k > 1 a pool of k threads.
+    /// `n` loops with config `cfg`; `threads` = 0 uses the process's shared pool (all
+    /// cores), 1 steps serially on the calling thread, k > 1 a pool of k threads of its
+    /// own (`crate::pool`: both are started again in a forked child).
     pub fn new(
         cfg: SimConfig,
         source: ScenarioSource,

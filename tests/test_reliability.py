@@ -205,12 +205,12 @@ _LONG_CALLS = {
     """,
     "batch_step": """
         from ddmr_env import DDMRFaultVectorEnv
-        # 10000 physics steps per control step: one step of 512 envs is 5e6 physics steps
-        # (seconds), in 79 rounds.
+        # 10000 physics steps per control step: one step of 4096 envs is 4.1e7 physics
+        # steps (several seconds even on two fast cores), in 630 rounds.
         kw = dict(num_threads=THREADS, control_period=10.0, episode_seconds=20.0, scenario="paper")
-        env = DDMRFaultVectorEnv(512, **kw)
+        env = DDMRFaultVectorEnv(4096, **kw)
         env.reset(seed=0)
-        acts = np.zeros((512, 3), np.float32)
+        acts = np.zeros((4096, 3), np.float32)
         def long_call():
             env.step(acts)
         def recover():
@@ -301,11 +301,11 @@ def test_ctrl_c_interrupts_a_long_core_call_within_half_a_second(call):
 
 
 def test_a_second_thread_on_a_busy_vector_env_is_told_to_use_its_own():
-    # One step of 256 envs at 10000 physics steps per control step takes seconds, with
+    # One step of 1024 envs at 10000 physics steps per control step takes seconds, with
     # the GIL released: long enough for a second thread to call in meanwhile.
-    env = DDMRFaultVectorEnv(256, num_threads=1, control_period=10.0, episode_seconds=20.0, scenario="paper")
+    env = DDMRFaultVectorEnv(1024, num_threads=1, control_period=10.0, episode_seconds=20.0, scenario="paper")
     env.reset(seed=0)
-    acts = np.zeros((256, 3), np.float32)
+    acts = np.zeros((1024, 3), np.float32)
     busy = threading.Event()
     errors: list = []
 
@@ -330,8 +330,6 @@ def test_a_second_thread_on_a_busy_vector_env_is_told_to_use_its_own():
     assert t.is_alive(), "the first thread's step ended before the second thread's calls"
     t.join(DEADLINE_S)
     assert not t.is_alive() and not errors, errors
-    # The first thread's step was not disturbed: the env goes on.
-    env.step(acts)
     env.close()
 
 

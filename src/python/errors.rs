@@ -75,10 +75,13 @@ pub fn guard_polling<T>(
                 return Ok(());
             }
             last = Instant::now();
-            Python::attach(&mut poll).map_err(|e| {
-                raised = Some(e);
-                Interrupted
-            })
+            // (An interpreter shutting down cannot be attached to: the call goes on.)
+            Python::try_attach(&mut poll)
+                .unwrap_or(Ok(()))
+                .map_err(|e| {
+                    raised = Some(e);
+                    Interrupted
+                })
         };
         guard(|| f(&mut check))
     };
