@@ -267,6 +267,21 @@ def save_checkpoint(algo, run_dir: str, meta: dict) -> str:
     return final
 
 
+def complete_checkpoint(run_dir: str) -> Optional[str]:
+    """The run's latest complete checkpoint folder (it holds ``META``, written after the
+    checkpoint itself), or None. ``save_checkpoint`` swaps a new checkpoint in through
+    ``checkpoint.tmp`` and ``checkpoint.old``: a kill between the two renames leaves the
+    new one in ``.tmp`` and the previous one in ``.old``. The folders skipped are printed
+    with why."""
+    final = os.path.join(run_dir, CHECKPOINT)
+    for path in (final, final + ".tmp", final + ".old"):
+        if os.path.exists(os.path.join(path, META)):
+            return path
+        if os.path.isdir(path):
+            print(f"skipping checkpoint {path}: no {META} in it (its save did not finish)", flush=True)
+    return None
+
+
 def module_path(checkpoint: str) -> str:
     """The RLModule inside an algorithm checkpoint."""
     from ray.rllib.core import COMPONENT_LEARNER, COMPONENT_LEARNER_GROUP, COMPONENT_RL_MODULE, DEFAULT_MODULE_ID
@@ -423,8 +438,10 @@ def main(argv: Optional[List[str]] = None) -> dict:
     ckpt_dir = os.path.join(run_dir, CHECKPOINT)
     meta: dict = dict(iterations=0, timesteps=0, seed=args.seed)
     if args.resume:
-        if not os.path.exists(os.path.join(ckpt_dir, META)):
-            raise SystemExit(f"--resume {args.resume}: no {CHECKPOINT}/{META} in it (no checkpoint saved yet)")
+        found = complete_checkpoint(run_dir)
+        if found is None:
+            raise SystemExit(f"--resume {args.resume}: no {CHECKPOINT}/{META} in it (no complete checkpoint saved yet)")
+        ckpt_dir = found
         with open(os.path.join(ckpt_dir, META)) as f:
             meta = json.load(f)
     os.makedirs(run_dir, exist_ok=True)

@@ -134,7 +134,7 @@ class Args:
     run_name: Optional[str] = None
     """override the run directory name"""
     resume: Optional[str] = None
-    """a run directory to continue from its last checkpoint"""
+    """a run directory to continue from its latest complete checkpoint (later incomplete ones are skipped, each with a line saying why)"""
     torch_threads: int = 1
     """torch CPU threads (1 leaves the other core to the simulation)"""
     progress_bar: Bool = True
