@@ -97,11 +97,10 @@ class ScoreHistory:
 
     def save(self, path: str) -> None:
         """Writes the JSON atomically (a killed run never leaves half a file)."""
+        from ._atomic import write_json
+
         os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
-        tmp = path + ".tmp"
-        with open(tmp, "w") as f:
-            json.dump(self.to_dict(), f, indent=1)
-        os.replace(tmp, path)
+        write_json(path, self.to_dict(), indent=1)
 
     @classmethod
     def load(cls, path: str) -> "ScoreHistory":
@@ -223,11 +222,16 @@ class ValidationScoreCallback(BaseCallback):
             agg["diverged"]["count"],
         )
         if new_best and self.best_dir is not None:
+            from ._atomic import atomic_path
+
             os.makedirs(self.best_dir, exist_ok=True)
-            self.model.save(os.path.join(self.best_dir, "best_model.zip"))
+            # Each file atomically, the statistics first (ddmr_env._atomic).
             vn = self.model.get_vec_normalize_env()
             if vn is not None:
-                vn.save(os.path.join(self.best_dir, "vecnormalize.pkl"))
+                with atomic_path(os.path.join(self.best_dir, "vecnormalize.pkl")) as tmp:
+                    vn.save(tmp)
+            with atomic_path(os.path.join(self.best_dir, "best_model.zip")) as tmp:
+                self.model.save(tmp)
         if self.history_path is not None:
             self.history.save(self.history_path)
         best = self.history.best

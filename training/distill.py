@@ -43,6 +43,8 @@ from typing import Any, Dict, List, Optional, Sequence
 import numpy as np
 import tyro
 
+from ddmr_env._atomic import atomic_open, atomic_path, write_json
+
 HERE = os.path.dirname(os.path.abspath(__file__))
 
 
@@ -144,10 +146,7 @@ def teacher(args: Args) -> List[Dict[str, Any]]:
         for e, m in zip(entries, r["episodes"])
     ]
     os.makedirs(args.out, exist_ok=True)
-    tmp = path + ".tmp"
-    with open(tmp, "w") as f:
-        json.dump({"settings": settings, "wall_seconds": time.time() - t0, "episodes": eps}, f)
-    os.replace(tmp, path)
+    write_json(path, {"settings": settings, "wall_seconds": time.time() - t0, "episodes": eps})
     print(
         f"teacher: {len(eps)} oracle episodes in {time.time() - t0:.0f} s, mean score {np.mean([e['score'] for e in eps]):.4f}"
     )
@@ -256,17 +255,21 @@ def main(argv: Optional[Sequence[str]] = None) -> Dict[str, Any]:
         print(f"epoch {epoch}: loss {tot / len(Xt):.5f} held-out {held:.5f} validation score {score:.4f}")
         if score < best:
             best = score
-            model.save(os.path.join(args.out, "model.zip"))
-            venv.save(os.path.join(args.out, "vecnormalize.pkl"))
+            with atomic_path(os.path.join(args.out, "vecnormalize.pkl")) as tmp:
+                venv.save(tmp)
+            with atomic_open(os.path.join(args.out, "model.zip"), "wb") as f:
+                model.save(f)
     config = {
         "args": dict(asdict(args), algo="ppo", action_mode="gains"),
         "env_kwargs": kw,
         "ddmr_env": ddmr_env.__version__,
     }
-    with open(os.path.join(args.out, "config.json"), "w") as f:
-        json.dump(config, f, indent=2)
-    with open(os.path.join(args.out, "history.json"), "w") as f:
-        json.dump({"teacher_mean_score": float(np.mean([e["score"] for e in eps])), "epochs": history}, f, indent=2)
+    write_json(os.path.join(args.out, "config.json"), config, indent=2)
+    write_json(
+        os.path.join(args.out, "history.json"),
+        {"teacher_mean_score": float(np.mean([e["score"] for e in eps])), "epochs": history},
+        indent=2,
+    )
     print(f"student: best validation score {best:.4f}; {args.out}/model.zip")
     return {"best_validation_score": best, "history": history}
 

@@ -13,8 +13,12 @@ with the lowest mean score on the ``validation`` suite, disjoint from ``test``, 
 every ``eval_freq`` steps by ``ddmr_env.evaluate`` as the leaderboard evaluates), ``eval/scores.json``
 (every validation evaluation: step, mean score, mean return, divergences, per-entry
 scores) and the final ``model.zip`` + ``vecnormalize.pkl``. ``--resume RUN_DIR`` continues
-from the last checkpoint of RUN_DIR after an interruption, with the same config, to
-``total_timesteps``.
+from the latest complete checkpoint of RUN_DIR after an interruption, with the same
+config, to ``total_timesteps``; it says which later checkpoints it skipped and why.
+
+Every file here is written atomically (``ddmr_env._atomic``: a temporary file in the same
+folder, renamed into place when whole), so a full disk or a kill part-way leaves the
+previous files and no truncated one.
 
 The residual warm start (docs/env.md "Training aids"): ``--recipe residual-score`` is
 ``--reward-mode score --k0 tuned --zero-init-head true --log-std-init -2
@@ -24,11 +28,8 @@ The residual warm start (docs/env.md "Training aids"): ``--recipe residual-score
 from __future__ import annotations
 
 import dataclasses
-import glob
 import json
 import os
-import re
-import shutil
 import sys
 import time
 from dataclasses import dataclass, field
@@ -42,6 +43,7 @@ from stable_baselines3.common.utils import set_random_seed
 from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize
 
 import ddmr_env
+from ddmr_env._atomic import atomic_open, atomic_path, copy_file, write_json, write_text
 from ddmr_env.baselines import tuned_gains
 from ddmr_env.sb3 import DDMRVecEnv
 from ddmr_env.sb3_training import (
@@ -52,6 +54,12 @@ from ddmr_env.sb3_training import (
     ValueWarmup,
     zero_mean_head,
 )
+
+# checkpoints.py is a library module beside this script (which checkpoints are whole).
+_HERE = os.path.dirname(os.path.abspath(__file__))
+if _HERE not in sys.path:
+    sys.path.insert(0, _HERE)
+from checkpoints import Checkpoint, checkpoint_problem, checkpoints  # noqa: E402
 
 ALGOS = {"ppo": PPO, "sac": SAC, "td3": TD3}
 
@@ -177,7 +185,7 @@ class Args:
     run_name: Optional[str] = None
     """override the run directory name"""
     resume: Optional[str] = None
-    """a run directory to continue from its last checkpoint"""
+    """a run directory to continue from its latest complete checkpoint (later incomplete ones are skipped, each with a line saying why)"""
     torch_threads: int = 1
     """torch CPU threads (1 leaves the other core to the simulation)"""
     progress_bar: Bool = True
@@ -262,20 +270,64 @@ def make_vec_env(args: Args, seed: int):
     return VecMonitor(venv)
 
 
-def last_checkpoint(run_dir: str):
-    """(model path, vecnormalize path or None, replay buffer path or None, steps)."""
-    best = None
-    for path in glob.glob(os.path.join(run_dir, "checkpoints", "model_*_steps.zip")):
-        m = re.search(r"model_(\d+)_steps\.zip$", path)
-        if m and (best is None or int(m.group(1)) > best[1]):
-            best = (path, int(m.group(1)))
-    if best is None:
-        raise SystemExit(f"no checkpoint under {run_dir}/checkpoints to resume from")
-    path, steps = best
-    ck = os.path.join(run_dir, "checkpoints")
-    vn = os.path.join(ck, f"model_vecnormalize_{steps}_steps.pkl")
-    rb = os.path.join(ck, f"model_replay_buffer_{steps}_steps.pkl")
-    return path, (vn if os.path.exists(vn) else None), (rb if os.path.exists(rb) else None), steps
+def save_model(model, path: str) -> None:
+    """``model.save(path)``, atomically."""
+    with atomic_open(path, "wb") as f:
+        model.save(f)
+
+
+def save_vecnormalize(vn, path: str) -> None:
+    """``VecNormalize.save(path)``, atomically."""
+    with atomic_path(path) as tmp:
+        vn.save(tmp)
+
+
+class AtomicCheckpointCallback(CheckpointCallback):
+    """SB3's CheckpointCallback with every file written atomically, and the model zip
+    last: a checkpoint's model is there only once its replay buffer and VecNormalize
+    statistics are."""
+
+    def _on_step(self) -> bool:
+        if self.n_calls % self.save_freq != 0:
+            return True
+        if self.save_replay_buffer and getattr(self.model, "replay_buffer", None) is not None:
+            with atomic_path(self._checkpoint_path("replay_buffer_", extension="pkl")) as tmp:
+                self.model.save_replay_buffer(tmp)
+        vn = self.model.get_vec_normalize_env()
+        if self.save_vecnormalize and vn is not None:
+            save_vecnormalize(vn, self._checkpoint_path("vecnormalize_", extension="pkl"))
+        save_model(self.model, self._checkpoint_path(extension="zip"))
+        return True
+
+
+def resume_checkpoint(args: Args, run_dir: str):
+    """(model, venv, checkpoint): the run's latest complete checkpoint loaded onto a new
+    training env (seeded past the checkpoint's steps, so that the resumed run does not
+    replay the scenario sequence of the run's start) in its VecNormalize. Later
+    checkpoints that are incomplete (their model zip does not open, a file beside it is
+    missing or cut short) or fail to load are skipped, each with a line saying why."""
+    Algo = ALGOS[args.algo]
+    found = checkpoints(run_dir, normalize=args.normalize, replay_buffer=args.algo != "ppo")
+    for ck in found:
+        problem = checkpoint_problem(ck)
+        if problem is None:
+            venv = make_vec_env(args, args.seed + ck.steps)
+            try:
+                if ck.vecnormalize is not None:
+                    venv = VecNormalize.load(ck.vecnormalize, venv)
+                model = Algo.load(ck.model, env=venv, device="cpu")
+                if ck.replay_buffer is not None and hasattr(model, "load_replay_buffer"):
+                    model.load_replay_buffer(ck.replay_buffer)
+                return model, venv, ck
+            except Exception as e:  # files that looked whole but do not load
+                venv.close()
+                problem = f"does not load ({type(e).__name__}: {e})"
+        print(f"skipping checkpoint {os.path.basename(ck.model)}: {problem}", flush=True)
+    where = os.path.join(run_dir, "checkpoints")
+    raise SystemExit(
+        f"no complete checkpoint under {where} to resume from ({len(found)} found, none complete); "
+        "start the run again without --resume"
+    )
 
 
 def scores_path(run_dir: str) -> str:
@@ -310,32 +362,25 @@ def main(argv=None) -> str:
         name = args.run_name or f"{args.env_id}__{args.algo}__{args.seed}__{int(time.time())}"
         run_dir = os.path.join(args.runs_dir, name)
         os.makedirs(run_dir, exist_ok=False)
-    with open(os.path.join(run_dir, "config.json"), "w") as f:
-        json.dump(
-            {
-                "args": dataclasses.asdict(args),
-                "env_kwargs": env_kwargs(args),
-                "algo": args.algo,
-                "ddmr_env": ddmr_env.__version__,
-            },
-            f,
-            indent=2,
-        )
+    write_json(
+        os.path.join(run_dir, "config.json"),
+        {
+            "args": dataclasses.asdict(args),
+            "env_kwargs": env_kwargs(args),
+            "algo": args.algo,
+            "ddmr_env": ddmr_env.__version__,
+        },
+        indent=2,
+    )
 
-    resume_from = last_checkpoint(run_dir) if args.resume else None
-    # A resumed run seeds its envs past the steps already taken, so that it does not
-    # replay the scenario sequence of the run's start.
-    venv = make_vec_env(args, args.seed + (resume_from[3] if resume_from else 0))
-    Algo = ALGOS[args.algo]
+    resume_from: Optional[Checkpoint] = None
     if args.resume:
-        model_path, vn_path, rb_path, steps = resume_from
-        if args.normalize:
-            venv = VecNormalize.load(vn_path, venv)
-        model = Algo.load(model_path, env=venv, device="cpu")
-        if rb_path is not None and hasattr(model, "load_replay_buffer"):
-            model.load_replay_buffer(rb_path)
-        print(f"resuming {run_dir} from {model_path} ({steps} steps)")
+        model, venv, resume_from = resume_checkpoint(args, run_dir)
+        print(f"resuming {run_dir} from {resume_from.model} ({resume_from.steps} steps)", flush=True)
     else:
+        venv = make_vec_env(args, args.seed)
+    Algo = ALGOS[args.algo]
+    if not args.resume:
         if args.normalize:
             venv = VecNormalize(venv, norm_obs=True, norm_reward=True, gamma=args.gamma)
         policy_kwargs = dict(net_arch=list(args.net_arch))
@@ -371,7 +416,7 @@ def main(argv=None) -> str:
 
     per_call = args.num_envs
     callbacks: List[BaseCallback] = [
-        CheckpointCallback(
+        AtomicCheckpointCallback(
             save_freq=max(args.checkpoint_freq // per_call, 1),
             save_path=os.path.join(run_dir, "checkpoints"),
             name_prefix="model",
@@ -391,7 +436,7 @@ def main(argv=None) -> str:
             n_entries=args.eval_entries,
         )
         if resume_from is not None:
-            score_cb.restore(resume_from[3])
+            score_cb.restore(resume_from.steps)
         callbacks.append(score_cb)
     remaining = args.total_timesteps - model.num_timesteps
     if remaining > 0:
@@ -402,9 +447,10 @@ def main(argv=None) -> str:
             reset_num_timesteps=not args.resume,
             tb_log_name=args.algo,
         )
-    model.save(os.path.join(run_dir, "model.zip"))
+    # The statistics first: sweep.py takes model.zip as the sign of a finished run.
     if args.normalize:
-        model.get_vec_normalize_env().save(os.path.join(run_dir, "vecnormalize.pkl"))
+        save_vecnormalize(model.get_vec_normalize_env(), os.path.join(run_dir, "vecnormalize.pkl"))
+    save_model(model, os.path.join(run_dir, "model.zip"))
     print(f"trained {model.num_timesteps} steps; run directory: {run_dir}")
     if args.export:
         export(run_dir, args.export, argv)
@@ -422,18 +468,17 @@ def export(run_dir: str, dest: str, argv) -> None:
         if os.path.exists(best)
         else os.path.join(run_dir, "vecnormalize.pkl")
     )
-    shutil.copy(src_model, os.path.join(dest, "model.zip"))
     if os.path.exists(src_vn):
-        shutil.copy(src_vn, os.path.join(dest, "vecnormalize.pkl"))
-    shutil.copy(os.path.join(run_dir, "config.json"), os.path.join(dest, "config.json"))
+        copy_file(src_vn, os.path.join(dest, "vecnormalize.pkl"))
+    copy_file(os.path.join(run_dir, "config.json"), os.path.join(dest, "config.json"))
+    copy_file(src_model, os.path.join(dest, "model.zip"))
     lines = [
         f"command: python training/train.py {' '.join(argv if argv is not None else sys.argv[1:])}",
         f"run directory: {run_dir}",
         f"model: {os.path.relpath(src_model, run_dir)}",
     ]
     lines += score_lines(run_dir)
-    with open(os.path.join(dest, "provenance.txt"), "w") as f:
-        f.write("\n".join(lines) + "\n")
+    write_text(os.path.join(dest, "provenance.txt"), "\n".join(lines) + "\n")
     print(f"exported {src_model} to {dest}")
 
 
