@@ -286,7 +286,7 @@ fn with_hindsight_the_oracle_beats_every_constant_gain_of_its_grid() {
             let best = grid.iter().copied().fold(f64::INFINITY, f64::min);
             let mut e = Env::new(cfg, source).unwrap();
             e.reset(seed, None, None).unwrap();
-            let out = plan_episode(&mut e, PlannerKind::Oracle, &pc, seed).unwrap();
+            let out = plan_episode(&mut e, PlannerKind::Oracle, &pc, seed, &mut never).unwrap();
             let (hs, ha) = out.hindsight.expect("gains-mode oracle has hindsight");
             assert_eq!(
                 hs.to_bits(),
@@ -319,7 +319,7 @@ fn with_hindsight_the_oracle_beats_every_constant_gain_of_its_grid() {
     let source = ScenarioSource::parse("random").unwrap();
     let mut e = Env::new(cfg, source).unwrap();
     e.reset(1, None, None).unwrap();
-    assert!(plan_episode(&mut e, PlannerKind::Mppi, &pc, 1)
+    assert!(plan_episode(&mut e, PlannerKind::Mppi, &pc, 1, &mut never)
         .unwrap()
         .hindsight
         .is_none());
