@@ -250,7 +250,8 @@ pub struct PlannedEpisode {
 /// Runs the episode `env` has been reset to, from its current state to its end, under
 /// the planner `kind` with settings `pc`; `seed` is the episode's (the perturbations
 /// are drawn from it and `pc.seed`). Deterministic. `check` runs before every control
-/// step's planning (`crate::interrupt`; `&mut never` to run to the end).
+/// step's planning and every control step of the hindsight's whole-episode rollouts
+/// (`crate::interrupt`; `&mut never` to run to the end).
 pub fn plan_episode(
     env: &mut Env,
     kind: PlannerKind,
@@ -267,7 +268,7 @@ pub fn plan_episode(
         && env.sim().config().action_mode == ActionMode::Gains
         && pc.hindsight_grid > 0
     {
-        planner.hindsight(env)?;
+        planner.hindsight(env, check)?;
     }
     let d = env.sim().config().action_dim();
     let mut actions = Vec::new();
@@ -278,7 +279,7 @@ pub fn plan_episode(
             PlannerKind::Oracle => None,
             PlannerKind::Mppi => Some(env.nominal_model()?),
         };
-        let (a, from_baseline) = planner.decide(model.as_ref().unwrap_or(env))?;
+        let (a, from_baseline) = planner.decide(model.as_ref().unwrap_or(env), check)?;
         baseline_steps += from_baseline as u64;
         actions.extend_from_slice(&a[..d]);
         let out = env.step(&a[..d])?;
@@ -296,9 +297,10 @@ pub fn plan_episode(
 
 /// The final score of every copy of `fork` (already stepped through its first actions)
 /// continued under its own constant action from `tails` (`fork.len()` × d) to the
-/// episode's end.
-fn finish_episodes(fork: &mut Fork, tails: &[f64]) -> Result<Vec<f64>> {
+/// episode's end; `check` runs before every control step.
+fn finish_episodes(fork: &mut Fork, tails: &[f64], check: &mut Check<'_>) -> Result<Vec<f64>> {
     while !fork.all_done() {
+        check()?;
         fork.step(tails)?;
     }
     Ok((0..fork.len())
@@ -383,7 +385,7 @@ impl Planner {
     /// is a = a_b + o, o ∈ {−span, …, span}³ (`hindsight_grid` points per gain), a_b the
     /// baseline's action, clipped into [−1, 1]; its centre (o = 0) comes first, so a tie
     /// keeps the baseline's own gains.
-    fn hindsight(&mut self, root: &Env) -> Result<()> {
+    fn hindsight(&mut self, root: &Env, check: &mut Check<'_>) -> Result<()> {
         let (d, n) = (self.d, self.pc.hindsight_grid);
         let k0 = Gains::from_array(root.sim().config().k0);
         let centre = self.gains.to_action(&k0).map(|x| x.clamp(-1.0, 1.0));
@@ -403,7 +405,7 @@ impl Planner {
         }
         let tails: Vec<f64> = grid.iter().flat_map(|a| a[..d].to_vec()).collect();
         let mut fork = Fork::new(root, grid.len())?;
-        let scores = finish_episodes(&mut fork, &tails)?;
+        let scores = finish_episodes(&mut fork, &tails, check)?;
         let mut best = 0;
         for (k, s) in scores.iter().enumerate() {
             if *s < scores[best] {
@@ -422,7 +424,7 @@ impl Planner {
 
     /// The action to apply at `root`'s state (and whether it came from the baseline's
     /// sequence).
-    fn decide(&mut self, root: &Env) -> Result<([f64; 3], bool)> {
+    fn decide(&mut self, root: &Env, check: &mut Check<'_>) -> Result<([f64; 3], bool)> {
         let (d, h) = (self.d, self.h);
         let step = self.steps;
         self.steps += 1;
@@ -513,7 +515,7 @@ impl Planner {
         self.fork = Some(fork);
         let mut a = [0.0; 3];
         if self.incumbent.is_some() {
-            self.challenge(root, &best, h_eff)?;
+            self.challenge(root, &best, h_eff, check)?;
             let _ = self.rng.random::<u8>();
             return Ok(self.incumbent.as_mut().expect("set above").apply(d, h));
         }
@@ -529,7 +531,13 @@ impl Planner {
     /// [`FULL_CHECKS`] distinct ones) over their first `h_eff` steps and then the
     /// baseline's gains to the episode's end; the cheapest replaces the incumbent if its
     /// whole-episode score is lower.
-    fn challenge(&mut self, root: &Env, best: &[f64], h_eff: usize) -> Result<()> {
+    fn challenge(
+        &mut self,
+        root: &Env,
+        best: &[f64],
+        h_eff: usize,
+        check: &mut Check<'_>,
+    ) -> Result<()> {
         let (d, h) = (self.d, self.h);
         let m = self.pc.samples + 2;
         let inc = self.incumbent.as_ref().expect("hindsight");
@@ -560,7 +568,7 @@ impl Planner {
             fork.step(&step)?;
         }
         let tails: Vec<f64> = seqs.iter().flat_map(|_| inc.tail[..d].to_vec()).collect();
-        let scores = finish_episodes(&mut fork, &tails)?;
+        let scores = finish_episodes(&mut fork, &tails, check)?;
         let mut winner = None;
         let mut low = inc.score;
         for (k, s) in scores.iter().enumerate() {
