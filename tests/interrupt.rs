@@ -212,15 +212,28 @@ fn a_planned_episode_stops_before_a_control_step() {
         episode_seconds: 2.0,
         ..SimConfig::default()
     };
+    // The window search alone (no hindsight): checked before each control step.
     let pc = PlannerConfig {
         samples: 4,
         horizon: 4,
+        hindsight_grid: 0,
         ..PlannerConfig::default()
     };
     let mut env = Env::new(cfg, ScenarioSource::Fixed(Scenario::paper())).unwrap();
     env.reset(0, None, None).unwrap();
     let r = plan_episode(&mut env, PlannerKind::Oracle, &pc, 0, &mut stop_after(3));
     assert_eq!(r.unwrap_err(), DdmrError::Interrupted);
-    // checked before each control step: three planned and applied, the fourth stopped
+    // three planned and applied, the fourth stopped
     assert_eq!(env.sim().control_steps_taken(), 3);
+    // With hindsight the grid's whole-episode rollouts are checked every control step too:
+    // stopped before the episode's first step.
+    let pc = PlannerConfig {
+        hindsight_grid: 3,
+        ..pc
+    };
+    let mut env = Env::new(cfg, ScenarioSource::Fixed(Scenario::paper())).unwrap();
+    env.reset(0, None, None).unwrap();
+    let r = plan_episode(&mut env, PlannerKind::Oracle, &pc, 0, &mut stop_after(3));
+    assert_eq!(r.unwrap_err(), DdmrError::Interrupted);
+    assert_eq!(env.sim().control_steps_taken(), 0);
 }
