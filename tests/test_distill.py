@@ -1,25 +1,14 @@
 """training/distill.py: the oracle's episodes replay exactly through the student's env,
 and the saved student is the epoch the validation score selected."""
 
-import importlib.util
 import json
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 pytest.importorskip("stable_baselines3")
 
-ROOT = Path(__file__).resolve().parents[1]
-
-
-def _script(name: str):
-    spec = importlib.util.spec_from_file_location(f"_ddmr_{name}", ROOT / "training" / f"{name}.py")
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[f"_ddmr_{name}"] = mod  # tyro reads the Args annotations there
-    spec.loader.exec_module(mod)
-    return mod
+from test_training import load_script  # noqa: E402
 
 
 def test_distill_smoke_saves_the_selected_student(tmp_path):
@@ -30,7 +19,7 @@ def test_distill_smoke_saves_the_selected_student(tmp_path):
     from ddmr_env.sb3 import DDMRVecEnv
     from ddmr_env.suites import load_suite
 
-    mod = _script("distill")
+    mod = load_script("distill")
     out = tmp_path / "d"
     argv = [
         "--out", str(out), "--episodes", "3", "--epochs", "3", "--episode-seconds", "2",
@@ -63,7 +52,7 @@ def test_distill_smoke_saves_the_selected_student(tmp_path):
 
 
 def test_a_replay_that_is_not_the_teachers_episode_is_refused(tmp_path):
-    mod = _script("distill")
+    mod = load_script("distill")
     args = mod.parse_args(["--out", str(tmp_path), "--episode-seconds", "2"])
     from ddmr_env import _core
 

@@ -8,8 +8,6 @@ from __future__ import annotations
 
 import json
 import math
-import importlib.util
-import sys
 
 import numpy as np
 import pytest
@@ -20,7 +18,7 @@ from ddmr_env.baselines import tuned_gains
 from ddmr_env.env import build_config
 from ddmr_env.scenario import to_json
 from ddmr_env.suites import load_suite
-from conftest import ROOT
+from test_training import load_script
 
 #: 1 s episodes (20 control steps) with a horizon covering them.
 SHORT = dict(episode_seconds=1.0, planner_samples=4, planner_horizon=20, planner_iterations=1, progress=False)
@@ -103,16 +101,8 @@ def test_an_empty_suite_and_unknown_planners_are_refused():
         ddmr_env.evaluate("mppi", suite="test", progress=False, fixed_gains=(1.0, 1.0, 1.0))
 
 
-def _script(name: str):
-    spec = importlib.util.spec_from_file_location(f"_ddmr_{name}", ROOT / "training" / f"{name}.py")
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[f"_ddmr_{name}"] = mod  # tyro reads the Args annotations there
-    spec.loader.exec_module(mod)
-    return mod
-
-
 def test_headroom_smoke_writes_its_table_and_the_leaderboard_reads_its_rows(tmp_path):
-    mod = _script("headroom")
+    mod = load_script("headroom")
     readme = tmp_path / "R.md"
     readme.write_text("a\n<!-- headroom -->\nold\n<!-- /headroom -->\nb\n")
     rep = mod.main(
@@ -133,7 +123,7 @@ def test_headroom_smoke_writes_its_table_and_the_leaderboard_reads_its_rows(tmp_
     assert "old" not in text and "`test`" in text and text.startswith("a\n") and text.endswith("b\n")
     assert (tmp_path / "h" / "headroom.md").exists()
     # The leaderboard's planner rows: the fair MPPI ranked, the oracles privileged.
-    rows = _script("leaderboard").planner_rows(str(tmp_path / "h"), ["test"])
+    rows = load_script("leaderboard").planner_rows(str(tmp_path / "h"), ["test"])
     kinds = {m.label: m.kind for m in rows}
     ctrl = rep["suites"]["test"]["best"].split(" / ")[1]  # the best classical row's loop
     assert kinds == {

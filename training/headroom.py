@@ -129,12 +129,6 @@ def resolved(planner: str, pk: Dict[str, Any]) -> Dict[str, Any]:
     return dict(PLANNER_DEFAULTS, **PLANNER_OVERRIDES[planner], **planner_settings(**pk))
 
 
-def _bins(e: dict) -> Dict[str, str]:
-    from ddmr_env.suites import fault_bins
-
-    return fault_bins(e.get("_fault"))
-
-
 def run_suite(args: Args, suite: str) -> Dict[str, Any]:
     import ddmr_env
     from ddmr_env.baselines import tuned_gains
@@ -258,7 +252,9 @@ def analyse(res: Dict[str, Any], args: Args) -> Dict[str, Any]:
         "grid_headroom": stats.paired_difference(b, g, n_resamples=args.resamples, seed=args.seed),
     }
     splits: Dict[str, List[Dict[str, Any]]] = {}
-    bins = [_bins(by[best][k]) for k in keys]
+    from ddmr_env.suites import fault_bins
+
+    bins = [fault_bins(by[best][k].get("_fault")) for k in keys]
     for split in ("fault kind", "fault size min(k)", "onset"):
         groups = sorted({bn[split] for bn in bins})
         lst = []

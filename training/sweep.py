@@ -177,20 +177,7 @@ def trial(config: dict) -> None:
         )
     out = os.path.join(run_dir, "suites")
     subprocess.run(
-        [
-            sys.executable,
-            EVALUATE,
-            "--models",
-            best_model(run_dir),
-            "--suites",
-            *config["eval_suites"],
-            "--controllers",
-            "--baselines",
-            "--plot-episodes",
-            "0",
-            "--out",
-            out,
-        ],
+        evaluate_command(run_dir, config["eval_suites"], out),
         check=True,
         stdout=log,
         stderr=subprocess.STDOUT,
@@ -247,6 +234,15 @@ def scores_path(run_dir: str) -> str:
     return os.path.join(run_dir, "eval", "scores.json")
 
 
+def evaluate_command(run: str, suites: List[str], out: str) -> List[str]:
+    """training/evaluate.py of the run's best model on ``suites`` alone (no baselines,
+    no episode plots) into ``out``."""
+    return [
+        sys.executable, EVALUATE, "--models", best_model(run), "--suites", *suites,
+        "--controllers", "--baselines", "--plot-episodes", "0", "--out", out,
+    ]  # fmt: skip
+
+
 def validation_score(run: str) -> tuple:
     """(mean validation score of the run's best model, the entries it is over, where it
     came from). From the run's own record when it has one: the score by which train.py
@@ -263,20 +259,7 @@ def validation_score(run: str) -> tuple:
     res_path = os.path.join(out, "validation", "results.json")
     if not os.path.exists(res_path):
         subprocess.run(
-            [
-                sys.executable,
-                EVALUATE,
-                "--models",
-                best_model(run),
-                "--suites",
-                "validation",
-                "--controllers",
-                "--baselines",
-                "--plot-episodes",
-                "0",
-                "--out",
-                out,
-            ],
+            evaluate_command(run, ["validation"], out),
             check=True,
             stdout=subprocess.DEVNULL,
         )
