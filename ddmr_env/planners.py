@@ -23,9 +23,10 @@ The oracle in gains mode also has **hindsight** (``hindsight_grid``, ``hindsight
 ``replan_every``), which makes it a bound on whole episodes: it starts from the best of
 the 27 constant gains K_b ⊙ 10^a, a ∈ {−0.3, 0, 0.3}³ around the baseline's, each rolled
 over the whole episode, as its *incumbent* plan, and every ``replan_every`` steps rolls
-the cheapest plans of its window search to the episode's end (then the incumbent's
-constant gains), replacing the incumbent only with a plan whose whole episode scores
-lower. Its score is therefore never above any of those constant gains (the tuned ones
+up to four challengers to the episode's end (then the incumbent's constant gains): its
+window search's best plan, that plan's first steps spliced into the incumbent's, and the
+search's next cheapest plans, replacing the incumbent only with a plan whose whole
+episode scores lower. Its score is therefore never above any of those constant gains (the tuned ones
 included: they are the grid's centre); each episode's ``hindsight_score`` is the grid's
 best.
 """

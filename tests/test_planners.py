@@ -116,7 +116,13 @@ def test_headroom_smoke_writes_its_table_and_the_leaderboard_reads_its_rows(tmp_
     labels = [r["label"] for r in a["table"]]
     assert "grid best (hindsight)" in labels and any(lb.startswith("oracle torques") for lb in labels)
     assert a["n"] == 3 and math.isfinite(a["headroom"]["gains"]["mean"])
-    assert set(rep["convergence"]["rows"]) == {"default", "2x samples", "2x horizon", "replanning every step"}
+    assert set(rep["convergence"]["rows"]) == {
+        "default",
+        "2x samples",
+        "2x horizon",
+        "replanning every step",
+        "another seed",
+    }
     # The oracle's hindsight grid is the probe's grid: never above it on any entry.
     assert a["checks"]["oracle_gains_mean_minus_grid"] <= 0.0
     text = readme.read_text()

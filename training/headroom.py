@@ -98,17 +98,23 @@ def _cached(path: str, settings: Dict[str, Any], run: Callable[[], List[dict]]) 
             d = json.load(f)
         if d.get("settings") == settings:
             return list(d["episodes"])
-    t0 = time.time()
+    t0, c0, load = time.time(), time.process_time(), os.getloadavg()[0]
     eps = run()
+    wall, cpu = time.time() - t0, time.process_time() - c0
     os.makedirs(os.path.dirname(path), exist_ok=True)
-    write_json(path, {"settings": settings, "wall_seconds": time.time() - t0, "episodes": eps}, default=float)
-    print(f"  {os.path.basename(path)}: {len(eps)} episodes in {time.time() - t0:.0f} s", file=sys.stderr)
+    # CPU seconds of every thread of this process: on a machine shared with other jobs the
+    # wall time overstates the row's cost, CPU / threads is what free cores would take.
+    record = {"settings": settings, "wall_seconds": wall, "cpu_seconds": cpu, "load_before": load, "episodes": eps}
+    write_json(path, record, default=float)
+    print(f"  {os.path.basename(path)}: {len(eps)} episodes in {wall:.0f} s ({cpu:.0f} CPU s)", file=sys.stderr)
     return eps
 
 
-def _wall(path: str) -> float:
+def _wall(path: str) -> Tuple[float, float]:
+    """A row's wall and CPU seconds (NaN where not recorded)."""
     with open(path) as f:
-        return float(json.load(f).get("wall_seconds", float("nan")))
+        d = json.load(f)
+    return float(d.get("wall_seconds", float("nan"))), float(d.get("cpu_seconds", float("nan")))
 
 
 def planner_kwargs(args: Args, scale_samples: int = 1, scale_horizon: int = 1) -> Dict[str, Any]:
@@ -225,7 +231,8 @@ def analyse(res: Dict[str, Any], args: Args) -> Dict[str, Any]:
                 "chattering": float(np.mean(col(lb, "chattering"))),
                 "saturation": float(np.mean(col(lb, "saturation"))),
                 "diverged": int(np.sum(col(lb, "diverged"))),
-                "wall_seconds": res["walls"].get(lb),
+                "wall_seconds": res["walls"].get(lb, (None, None))[0],
+                "cpu_seconds": res["walls"].get(lb, (None, None))[1],
             }
         )
     og = next(lb for lb in rows if lb.startswith("oracle gains"))
@@ -289,6 +296,8 @@ def convergence(args: Args, suite: str, ctrl: str) -> Dict[str, Any]:
     out: Dict[str, Any] = {"suite": suite, "entries": n, "rows": {}}
     variants = (("default", 1, 1, {}), ("2x samples", 2, 1, {}), ("2x horizon", 1, 2, {}))
     variants += (("replanning every step", 1, 1, {"planner_replan_every": 1}),)
+    # The optimiser's own spread: the same settings with other perturbations.
+    variants += (("another seed", 1, 1, {"planner_seed": 1}),)
     for name, ks, kh, extra in variants:
         pk = dict(planner_kwargs(args, ks, kh), **extra)
         settings = dict(suite=suite, n=n, ctrl=ctrl, ddmr_env=ddmr_env.__version__, resolved=resolved("oracle", pk))
@@ -326,18 +335,22 @@ def sentence(suite: str, a: Dict[str, Any]) -> str:
     )
 
 
+def _secs(x: Optional[float]) -> str:
+    return "" if x is None or not np.isfinite(x) else f"{x:.0f}"
+
+
 def markdown(suite: str, a: Dict[str, Any]) -> str:
     lines = [
         f"### `{suite}` ({a['n']} entries; best classical row: {a['best']})",
         "",
-        "| row | mean score [95 % CI] | position RMSE [m] | chattering [N m/s] | saturation | diverged | wall [s] |",
-        "|---|---|---:|---:|---:|---:|---:|",
+        "| row | mean score [95 % CI] | position RMSE [m] | chattering [N m/s] | saturation | diverged | wall [s] | CPU [s] |",
+        "|---|---|---:|---:|---:|---:|---:|---:|",
     ]
     for r in a["table"]:
-        w = r["wall_seconds"]
+        w, cpu = r["wall_seconds"], r["cpu_seconds"]
         lines.append(
             f"| {r['label']} | {_ci(r['score'])} | {r['rmse_position']:.4f} | {r['chattering']:.0f} "
-            f"| {r['saturation']:.3f} | {r['diverged']} | {'' if w is None else f'{w:.0f}'} |"
+            f"| {r['saturation']:.3f} | {r['diverged']} | {_secs(w)} | {_secs(cpu)} |"
         )
     h = a["headroom"]
     c = a["checks"]
@@ -400,14 +413,14 @@ def main(argv: Optional[List[str]] = None) -> Dict[str, Any]:
             f"Convergence of the oracle (gains / {ctrl.upper()}) on the first {conv['entries']} entries of "
             f"`{conv['suite']}`:",
             "",
-            "| settings | samples | horizon | iterations | replan every | mean score | change |",
-            "|---|---:|---:|---:|---:|---:|---:|",
+            "| settings | samples | horizon | iterations | replan every | seed | mean score | change |",
+            "|---|---:|---:|---:|---:|---:|---:|---:|",
         ]
         for name, r in conv["rows"].items():
             s = r["settings"]
             lines.append(
                 f"| {name} | {s['samples']} | {s['horizon']} | {s['iterations']} | {s['replan_every']} "
-                f"| {r['score']:.4f} | {100 * r['change']:+.1f} % |"
+                f"| {s['seed']} | {r['score']:.4f} | {100 * r['change']:+.1f} % |"
             )
         parts.append("\n".join(lines))
     full = "\n\n".join(parts)

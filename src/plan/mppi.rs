@@ -527,10 +527,12 @@ impl Planner {
         Ok((a, best_is_baseline))
     }
 
-    /// Rolls `best` and the cheapest sequences of the last iteration (up to
-    /// [`FULL_CHECKS`] distinct ones) over their first `h_eff` steps and then the
-    /// baseline's gains to the episode's end; the cheapest replaces the incumbent if its
-    /// whole-episode score is lower.
+    /// Rolls up to [`FULL_CHECKS`] distinct challengers over their first `h_eff` steps
+    /// and then the incumbent's constant gain to the episode's end: `best`, `best`'s
+    /// first `replan_every` and first h_eff/2 steps spliced into the incumbent's plan
+    /// (a local change, the rest of the plan kept, so that a long horizon's search still
+    /// proposes short moves), then the last iteration's cheapest sequences. The cheapest
+    /// challenger replaces the incumbent if its whole-episode score is lower.
     fn challenge(
         &mut self,
         root: &Env,
@@ -543,18 +545,27 @@ impl Planner {
         let inc = self.incumbent.as_ref().expect("hindsight");
         let mut order: Vec<usize> = (0..m).collect();
         order.sort_by(|i, j| self.costs[*i].total_cmp(&self.costs[*j]));
-        let mut seqs: Vec<&[f64]> = vec![best];
-        for k in order {
+        let splice = |k: usize| -> Vec<f64> {
+            let mut s = inc.seq.clone();
+            s[..k * d].copy_from_slice(&best[..k * d]);
+            s
+        };
+        let r = self.pc.replan_every.min(h_eff);
+        let mut pool: Vec<Vec<f64>> = vec![best.to_vec(), splice(r), splice((h_eff / 2).max(r))];
+        pool.extend(
+            order
+                .into_iter()
+                .filter(|k| self.costs[*k] < f64::MAX)
+                .map(|k| self.cands[k * h * d..(k + 1) * h * d].to_vec()),
+        );
+        let mut seqs: Vec<Vec<f64>> = Vec::with_capacity(FULL_CHECKS);
+        for row in pool {
             if seqs.len() == FULL_CHECKS {
                 break;
             }
-            let row = &self.cands[k * h * d..(k + 1) * h * d];
-            if self.costs[k] < f64::MAX && !seqs.contains(&row) && row != inc.seq.as_slice() {
+            if !seqs.contains(&row) && row != inc.seq {
                 seqs.push(row);
             }
-        }
-        if best == inc.seq.as_slice() {
-            seqs.remove(0);
         }
         if seqs.is_empty() {
             return Ok(());
@@ -578,7 +589,7 @@ impl Planner {
             }
         }
         if let Some(k) = winner {
-            let seq = seqs[k].to_vec();
+            let seq = std::mem::take(&mut seqs[k]);
             let inc = self.incumbent.as_mut().expect("hindsight");
             inc.seq = seq;
             inc.score = low;
