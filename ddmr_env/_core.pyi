@@ -16,6 +16,7 @@ __all__ = [
     "scenario_with_overrides",
     "default_config_json",
     "normalize_config_json",
+    "did_you_mean",
     "plan_episode",
     "PLANNERS",
     "PLANNER_DEFAULTS",
@@ -90,6 +91,11 @@ def default_config_json() -> str:
 
 def normalize_config_json(json: str) -> str:
     """Validates a configuration JSON and returns it in canonical form."""
+
+def did_you_mean(word: str, candidates: list[str]) -> Optional[str]:
+    """The candidate `word` was probably meant to be (a near miss: the same up to case, a
+    small edit distance, or one containing the other), or None. The one matcher behind
+    every "did you mean" of the package's errors."""
 
 def plan_episode(
     config_json: str,

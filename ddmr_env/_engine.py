@@ -13,6 +13,7 @@ import numpy.typing as npt
 from gymnasium.utils import seeding
 
 from . import _core
+from ._suggest import choice_error
 from .env import build_config, core_seed, horizon, warn_short_limit
 from .render import BatchRenderer
 
@@ -91,7 +92,7 @@ class BatchEngine:
             raise ValueError(f"num_threads={num_threads!r} must be an integer >= 0 (0: all cores)")
         render_mode = env_kwargs.pop("render_mode", None)
         if render_mode not in RENDER_MODES:
-            raise ValueError(f"render_mode={render_mode!r} is not allowed; choose one of {list(RENDER_MODES)}")
+            raise choice_error("render_mode", render_mode, list(RENDER_MODES))
         self.render_mode: Optional[str] = render_mode
         self.config_json = build_config(**env_kwargs)
         cfg = json.loads(self.config_json)

@@ -13,6 +13,7 @@ import numpy.typing as npt
 from gymnasium import spaces
 
 from . import _core
+from ._suggest import choice_error, keyword_names, kwargs_checked, suggestion
 from .baselines import resolve_gain_source
 from .scenario import ScenarioLike, resolve_scenario, to_json
 
@@ -106,6 +107,7 @@ def warn_short_limit(limit: int, steps: int, where: str) -> None:
     )
 
 
+@kwargs_checked
 def build_config(
     action_mode: str = CORE_DEFAULTS["action_mode"],
     inner_controller: str = CORE_DEFAULTS["inner_controller"],
@@ -147,7 +149,7 @@ def build_config(
     if gains is not None:
         cfg["fixed_gains"] = list(gains)
     if reward_weights is not None:
-        cfg["reward"] = (
+        cfg["reward_weights"] = (
             {k: _number(v) for k, v in reward_weights.items()}
             if isinstance(reward_weights, Mapping)
             else reward_weights
@@ -156,6 +158,14 @@ def build_config(
         clash = set(core_config) & set(cfg)
         if clash:
             raise ValueError(f"core_config repeats kwargs {sorted(clash)}; pass them as kwargs")
+        kwargs = keyword_names(build_config)
+        fields = [k for k in CORE_DEFAULTS if k not in kwargs]
+        for k in core_config:
+            if k not in CORE_DEFAULTS and k != "reward":  # ("reward": the old name, read too)
+                raise ValueError(
+                    f"core_config has an unknown key {k!r}{suggestion(k, list(CORE_DEFAULTS))}; "
+                    f"its keys are the core's SimConfig fields that are not kwargs: {fields}"
+                )
     # Only what differs from the core's defaults crosses (the core fills the rest in), so
     # an error quotes the fields the user set, not the whole config.
     cfg = {k: v for k, v in cfg.items() if not _is_default(k, v)}
@@ -301,6 +311,7 @@ class DDMRFaultEnv(gym.Env[ObsType, ActType]):
     #: recorded video plays in real time.
     metadata: Dict[str, Any] = {"render_modes": ["rgb_array", "human"], "render_fps": 20}
 
+    @kwargs_checked
     def __init__(
         self,
         action_mode: str = CORE_DEFAULTS["action_mode"],
@@ -321,9 +332,7 @@ class DDMRFaultEnv(gym.Env[ObsType, ActType]):
         reward_mode: str = CORE_DEFAULTS["reward_mode"],
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(
-                f"render_mode={render_mode!r} is not allowed; choose one of {[None] + self.metadata['render_modes']}"
-            )
+            raise choice_error("render_mode", render_mode, [None] + self.metadata["render_modes"])
         self.render_mode = render_mode
         self._config_json = build_config(
             action_mode,
@@ -380,9 +389,12 @@ class DDMRFaultEnv(gym.Env[ObsType, ActType]):
         init_json = None
         source = None
         if options:
-            unknown = set(options) - {"scenario", "initial_state"}
+            unknown = sorted(set(options) - {"scenario", "initial_state"})
             if unknown:
-                raise ValueError(f"unknown reset option(s) {sorted(unknown)}; allowed: ['initial_state', 'scenario']")
+                raise ValueError(
+                    f"unknown reset option(s) {unknown}; allowed: ['initial_state', 'scenario']"
+                    f"{suggestion(unknown[0], ['initial_state', 'scenario'])}"
+                )
             if options.get("scenario") is not None:
                 source = resolve_scenario(options["scenario"])
             if options.get("initial_state") is not None:

@@ -42,6 +42,7 @@ from typing import Any, Dict, Iterable, List, Mapping, Optional
 from gymnasium.utils import seeding
 
 from . import _core
+from ._suggest import suggestion
 from .baselines import tuned_gains
 from .env import build_config, core_seed
 from .scenario import to_json
@@ -72,7 +73,7 @@ def planner_settings(**planner_kwargs: Any) -> Dict[str, Any]:
         name = k[len("planner_") :] if k.startswith("planner_") else k
         if name not in PLANNER_DEFAULTS:
             allowed = sorted(f"planner_{n}" for n in PLANNER_DEFAULTS)
-            raise ValueError(f"unknown planner setting {k!r}; allowed: {allowed}")
+            raise ValueError(f"unknown planner setting {k!r}; allowed: {allowed}{suggestion(k, allowed)}")
         out[name] = list(v) if isinstance(v, (tuple, list)) else v
     return out
 
@@ -124,7 +125,7 @@ def evaluate_planner(
     from .evaluation import aggregate
 
     if planner not in PLANNERS:
-        raise ValueError(f"unknown planner {planner!r}; allowed: {list(PLANNERS)}")
+        raise ValueError(f"unknown planner {planner!r}; allowed: {list(PLANNERS)}{suggestion(planner, PLANNERS)}")
     pk = {k: v for k, v in kwargs.items() if k.startswith("planner_")}
     env_kwargs = {k: v for k, v in kwargs.items() if not k.startswith("planner_")}
     for k in ("scenario", "gain_source", "render_mode", "fixed_gains"):

@@ -15,7 +15,9 @@ from gymnasium import spaces
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn
 
 from ._engine import BatchEngine
+from ._suggest import check_kwargs, keyword_names
 from .env import OBS_CLIP
+from .vector import ENV_KWARGS
 
 
 class DDMRVecEnv(VecEnv):
@@ -45,6 +47,7 @@ class DDMRVecEnv(VecEnv):
         full_info: bool = False,
         **env_kwargs: Any,
     ) -> None:
+        check_kwargs(type(self).__name__, env_kwargs, keyword_names(DDMRVecEnv.__init__) + ENV_KWARGS)
         self._engine = BatchEngine(num_envs, "same_step", max_episode_steps, num_threads, full_info, **env_kwargs)
         e = self._engine
         obs_space = spaces.Box(-OBS_CLIP, OBS_CLIP, (e.obs_dim,), np.float32)

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 from typing import Any, Dict, Mapping, Optional, Union
 
 from . import _core
+from ._suggest import suggestion
 
 #: Names accepted wherever a scenario is expected. ``random``, ``ood``, ``broad`` and
 #: ``torque`` are samplers (a fresh draw every reset, from the reset's seed); the others
@@ -128,7 +129,7 @@ class Scenario:
         """``"paper"`` (docs/model.md exactly), ``"nominal"`` (paper without the fault) or
         ``"paper_torque_loe"`` (the paper's 50 % LOE in the torques instead of the kinematics)."""
         if name not in PRESETS:
-            raise ValueError(f"unknown scenario preset {name!r}; allowed: {list(PRESETS)}")
+            raise ValueError(f"unknown scenario preset {name!r}; allowed: {list(PRESETS)}{suggestion(name, PRESETS)}")
         return cls.from_json(_core.preset_json(name))
 
     @classmethod
@@ -136,7 +137,7 @@ class Scenario:
         """The scenario that ``reset(seed=...)`` draws from the ``random``/``ood`` sampler
         for the Rust-side seed ``seed``."""
         if kind not in SAMPLERS:
-            raise ValueError(f"unknown sampler {kind!r}; allowed: {list(SAMPLERS)}")
+            raise ValueError(f"unknown sampler {kind!r}; allowed: {list(SAMPLERS)}{suggestion(kind, SAMPLERS)}")
         return cls.from_json(_core.sample_scenario_json(kind, int(seed)))
 
     def replace(self, **overrides: Any) -> "Scenario":
@@ -161,7 +162,7 @@ def resolve_scenario(spec: ScenarioLike) -> str:
             return _core.preset_json(spec)
         raise ValueError(
             f"scenario={spec!r} is not a known name; allowed: {list(PRESETS + SAMPLERS)}, "
-            "a ddmr_env.Scenario, or a dict of Scenario fields"
+            f"a ddmr_env.Scenario, or a dict of Scenario fields{suggestion(spec, PRESETS + SAMPLERS)}"
         )
     if isinstance(spec, Mapping):
         return _core.scenario_with_overrides(_core.preset_json("paper"), to_json(dict(spec), ""))

@@ -26,6 +26,7 @@ from typing import Any, Dict, Iterable, List, Mapping, Optional, Tuple, Union
 
 import gymnasium as gym
 
+from ._suggest import suggestion
 from .env import ActType, ObsType
 from .scenario import Scenario
 
@@ -48,7 +49,10 @@ def load_suite(suite: SuiteLike) -> List[Dict[str, Any]]:
         if suite in SUITES:
             path = os.path.join(SUITE_DIR, f"{suite}.json")
         elif not os.path.exists(suite):
-            raise ValueError(f"unknown suite {suite!r}; allowed: {list(SUITES)} or a path to a suite JSON file")
+            raise ValueError(
+                f"unknown suite {suite!r}; allowed: {list(SUITES)} or a path to a suite JSON file"
+                f"{suggestion(suite, SUITES)}"
+            )
         where = f"suite file {path}"
         try:
             with open(path) as f:

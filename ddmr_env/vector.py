@@ -12,7 +12,12 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from ._engine import BatchEngine
-from .env import OBS_CLIP, ActType, ObsType
+from ._suggest import check_kwargs, choice_error, keyword_names
+from .env import OBS_CLIP, ActType, DDMRFaultEnv, ObsType
+
+
+#: What ``**env_kwargs`` may hold: the single env's kwargs.
+ENV_KWARGS = keyword_names(DDMRFaultEnv.__init__)
 
 
 class DDMRFaultVectorEnv(VectorEnv[ObsType, ActType, npt.NDArray[Any]]):
@@ -60,8 +65,9 @@ class DDMRFaultVectorEnv(VectorEnv[ObsType, ActType, npt.NDArray[Any]]):
         }
         if isinstance(autoreset_mode, (AutoresetMode, str)) and autoreset_mode in aliases:
             autoreset_mode = aliases[autoreset_mode]
+        check_kwargs(type(self).__name__, env_kwargs, keyword_names(DDMRFaultVectorEnv.__init__) + ENV_KWARGS)
         if autoreset_mode not in modes:
-            raise ValueError(f"autoreset_mode={autoreset_mode!r} is not allowed; choose one of {list(modes)}")
+            raise choice_error("autoreset_mode", autoreset_mode, list(modes))
         self._engine = BatchEngine(num_envs, autoreset_mode, max_episode_steps, num_threads, full_info, **env_kwargs)
         e = self._engine
         self.num_envs = e.n

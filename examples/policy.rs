@@ -189,11 +189,7 @@ impl Policy {
         if let Some(Value::Object(core)) = m.remove("core_config") {
             m.extend(core);
         }
-        if let Some(w) = m.remove("reward_weights") {
-            if !w.is_null() {
-                m.insert("reward".into(), w);
-            }
-        }
+        // (`reward_weights` is a SimConfig field under the kwarg's name.)
         m.remove("scenario");
         m.retain(|_, v| !v.is_null());
         if let Some(g) = m.get("gain_source").and_then(Value::as_str) {

@@ -10,7 +10,10 @@ use serde_json::Value;
 
 use crate::control::asmc::AsmcConfig;
 use crate::disturbance::{Disturbance, SensorNoise};
-use crate::error::{require_finite, require_magnitudes, require_positive, DdmrError, Result};
+use crate::error::{
+    from_json_explained, from_value_explained, quoted_list, require_finite, require_magnitudes,
+    require_positive, suggestion, DdmrError, Result, SerdeProblem,
+};
 use crate::fault::{Fault, FaultKind, Wheel};
 use crate::params::RobotParams;
 use crate::reference::Reference;
@@ -151,8 +154,7 @@ impl Scenario {
 
     /// Parses and validates a scenario from JSON.
     pub fn from_json(s: &str) -> Result<Scenario> {
-        let de = &mut serde_json::Deserializer::from_str(s);
-        let sc: Scenario = serde_path_to_error::deserialize(de).map_err(scenario_error)?;
+        let sc: Scenario = from_json_explained(Some("scenario"), s).map_err(scenario_error)?;
         sc.validate()?;
         Ok(sc)
     }
@@ -173,7 +175,7 @@ impl Scenario {
         }
         let mut base = serde_json::to_value(self).expect("a scenario always serialises");
         merge(&mut base, &ov);
-        let sc: Scenario = serde_path_to_error::deserialize(base).map_err(scenario_error)?;
+        let sc: Scenario = from_value_explained(Some("scenario"), base).map_err(scenario_error)?;
         sc.validate()?;
         Ok(sc)
     }
@@ -184,24 +186,26 @@ impl Scenario {
             "paper" => Ok(Scenario::paper()),
             "nominal" => Ok(Scenario::nominal()),
             "paper_torque_loe" => Ok(Scenario::paper_torque_loe()),
-            _ => Err(DdmrError::config(
-                "scenario",
-                format!("{name:?}"),
-                format!("allowed presets: {PRESETS:?}; samplers: {SAMPLERS:?}"),
-            )),
+            _ => {
+                let names: Vec<&str> = PRESETS.iter().chain(SAMPLERS.iter()).copied().collect();
+                Err(DdmrError::config(
+                    "scenario",
+                    format!("{name:?}"),
+                    format!(
+                        "not a preset ({}) or a sampler ({}){}",
+                        quoted_list(&PRESETS),
+                        quoted_list(&SAMPLERS),
+                        suggestion(name, &names)
+                    ),
+                ))
+            }
         }
     }
 }
 
 /// A scenario's deserialisation error, naming the field it is in.
-fn scenario_error<E: std::fmt::Display>(e: serde_path_to_error::Error<E>) -> DdmrError {
-    let path = e.path().to_string();
-    let inner = e.into_inner();
-    if path == "." {
-        DdmrError::InvalidScenario(inner.to_string())
-    } else {
-        DdmrError::InvalidScenario(format!("{path}: {inner}"))
-    }
+fn scenario_error(p: SerdeProblem) -> DdmrError {
+    DdmrError::InvalidScenario(format!("`{}` = {}: {}", p.field, p.value, p.reason))
 }
 
 fn merge(base: &mut Value, ov: &Value) {

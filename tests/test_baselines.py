@@ -84,7 +84,7 @@ def test_nn_tuner_starts_from_fixed_gains_and_moves_them():
         (dict(gain_source="fixed", fixed_gains=(1.0, -2.0, 3.0)), ["fixed_gains[1]", "-2"]),
         (dict(gain_source="fixed", fixed_gains=(1.0, float("nan"), 3.0)), ["fixed_gains"]),
         (dict(gain_source="tunned"), ["gain_source", "tunned", "nn_tuner_tuned"]),
-        (dict(reward_weights={"w_rate": -1.0}), ["reward.w_rate"]),
+        (dict(reward_weights={"w_rate": -1.0}), ["reward_weights.w_rate"]),
         (
             dict(scenario={"sensor_noise": {"filter": {"pose_hz": -5.0, "velocity_hz": 20.0}}}),
             ["sensor_noise.filter.pose_hz"],

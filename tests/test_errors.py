@@ -2,13 +2,16 @@
 
 from __future__ import annotations
 
+import re
 import warnings
 
+import gymnasium as gym
 import numpy as np
 import pytest
 
 import ddmr_env
 from conftest import make
+from ddmr_env import DDMRFaultVectorEnv
 
 
 def _make_quiet(**kwargs):
@@ -314,3 +317,167 @@ def test_shipped_suites_load_unchanged():
         loaded = ddmr_env.load_suite(name)
         assert [e["scenario"] for e in loaded] == [e["scenario"] for e in raw]
         assert [(e["name"], e["seed"]) for e in loaded] == [(e["name"], e["seed"]) for e in raw]
+
+
+# --- errors in the user's words (issue 23) ----------------------------------------------
+# The kwarg as passed, its value, the allowed values, a "did you mean" for a near miss, no
+# serde line/column; the same through every entry point.
+
+
+def _did_you_mean(meant):
+    return re.compile(r"did you mean [\"']" + re.escape(meant) + r"[\"']\?")
+
+
+def _no_position(msg):
+    assert not re.search(r"\b(line|column)\b", msg), f"serde position in {msg!r}"
+
+
+def _vector(**kwargs):
+    return DDMRFaultVectorEnv(2, **kwargs)
+
+
+ENTRY_POINTS = {"DDMRFaultEnv": ddmr_env.DDMRFaultEnv, "gymnasium.make": _make_quiet, "DDMRFaultVectorEnv": _vector}
+
+
+@pytest.mark.parametrize("entry", list(ENTRY_POINTS))
+@pytest.mark.parametrize(
+    "kwargs,must_mention,meant",
+    [
+        (dict(inner_controller="lqr"), ["inner_controller", '"lqr"', '"asmc", "smc", "pid"'], None),
+        (dict(inner_controller="smcc"), ["inner_controller", '"smcc"', '"asmc", "smc", "pid"'], "smc"),
+        (dict(action_mode="gain"), ["action_mode", '"gain"', '"gains", "torques"'], "gains"),
+        (dict(reward_mode="scor"), ["reward_mode", '"scor"', '"shaped", "score"'], "score"),
+        (dict(gain_source="tunned"), ["gain_source", "'tunned'", "'nn_tuner_tuned'"], "tuned"),
+        (dict(scenario="papr"), ["scenario", "'papr'", "'paper'", "'random'"], "paper"),
+        (dict(reward_weights={"w_thta": 1.0}), ["reward_weights", '"w_thta"', '"w_tau"', '"tau_ref"'], "w_theta"),
+        (dict(reward_weights={"w_rate": -1.0}), ["reward_weights.w_rate", "-1", ">= 0"], None),
+        (dict(core_config={"asmcc": {}}), ["core_config", "'asmcc'", "'pid'"], "asmc"),
+        (dict(core_config={"asmc": {"bta": 1.0}}), ["asmc", '"bta"', '"beta"'], "beta"),
+        (dict(obs_history=True), ["obs_history", "true", "invalid type"], None),
+    ],
+    ids=lambda x: repr(x) if isinstance(x, dict) else None,
+)
+def test_config_errors_in_the_users_words(entry, kwargs, must_mention, meant):
+    with pytest.raises(ValueError) as exc:
+        ENTRY_POINTS[entry](**kwargs)
+    msg = str(exc.value)
+    for word in must_mention:
+        assert word in msg, f"{entry}({kwargs}): {msg!r} does not mention {word!r}"
+    if meant is None:
+        assert "did you mean" not in msg, msg
+    else:
+        assert _did_you_mean(meant).search(msg), f"{entry}({kwargs}): no suggestion of {meant!r} in {msg!r}"
+    _no_position(msg)
+    # the value quoted is the kwarg's, not the whole config
+    assert '"divergence_bound"' not in msg, msg
+
+
+@pytest.mark.parametrize(
+    "build,where,typo,meant",
+    [
+        (ddmr_env.DDMRFaultEnv, "DDMRFaultEnv", "inner_contoller", "inner_controller"),
+        (_make_quiet, "DDMRFaultEnv", "rewrad_weights", "reward_weights"),
+        (ddmr_env.episode_steps, "build_config", "episode_second", "episode_seconds"),
+        (lambda **k: DDMRFaultVectorEnv(**k), "DDMRFaultVectorEnv", "num_env", "num_envs"),
+        (_vector, "DDMRFaultVectorEnv", "gain_sorce", "gain_source"),
+        (
+            lambda **k: gym.make_vec("DDMRFault-v0", 2, vectorization_mode="vector_entry_point", **k),
+            "DDMRFaultVectorEnv",
+            "autoreset",
+            "autoreset_mode",
+        ),
+    ],
+    ids=lambda x: x if isinstance(x, str) else None,
+)
+def test_misspelt_kwarg_names_it_and_the_one_meant(build, where, typo, meant):
+    with pytest.raises(TypeError) as exc:
+        build(**{typo: 1})
+    msg = str(exc.value)
+    assert f"{where}() got an unexpected keyword argument {typo!r}" in msg, msg
+    assert _did_you_mean(meant).search(msg), msg
+    assert "divergence_bound" in msg, f"the allowed kwargs are listed: {msg!r}"
+
+
+def test_misspelt_kwarg_of_the_sb3_vec_env():
+    pytest.importorskip("stable_baselines3")
+    from ddmr_env.sb3 import DDMRVecEnv
+
+    with pytest.raises(TypeError) as exc:
+        DDMRVecEnv(2, max_episode_step=10)
+    msg = str(exc.value)
+    assert "DDMRVecEnv()" in msg and _did_you_mean("max_episode_steps").search(msg), msg
+
+
+def test_a_kwarg_far_from_every_name_gets_no_guess():
+    with pytest.raises(TypeError) as exc:
+        ddmr_env.DDMRFaultEnv(xyz=1)
+    assert "'xyz'" in str(exc.value) and "did you mean" not in str(exc.value)
+
+
+@pytest.mark.parametrize(
+    "call,must_mention,meant",
+    [
+        (lambda: DDMRFaultVectorEnv(2, autoreset_mode="same-step"), ["autoreset_mode", "'same-step'"], "same_step"),
+        (
+            lambda: ddmr_env._core.Batch(ddmr_env.env.build_config(), "random", 2, "nextstep"),
+            ["autoreset_mode", '"nextstep"', '"next_step", "same_step"'],
+            "next_step",
+        ),
+        (lambda: _make_quiet(render_mode="rgb"), ["render_mode", "'rgb'", "'rgb_array'"], "rgb_array"),
+        (lambda: ddmr_env.Scenario.preset("nomimal"), ["'nomimal'", "'paper'"], "nominal"),
+        (lambda: ddmr_env.Scenario.sample("brod", 0), ["'brod'", "'ood'"], "broad"),
+        (lambda: ddmr_env._core.preset_json("papr"), ['"papr"', '"nominal"'], "paper"),
+        (lambda: ddmr_env.load_suite("tset"), ["'tset'", "'ood'"], "test"),
+        (lambda: make(scenario={"fault": {"onsett": 3.0}}), ["scenario.fault", '"onsett"', '"k_R"'], "onset"),
+        (lambda: make(scenario={"reference": {"kind": "circel"}}), ["scenario.reference", '"circel"'], "circle"),
+        (
+            lambda: ddmr_env.planners.planner_settings(planner_horizn=5),
+            ["'planner_horizn'", "'planner_samples'"],
+            "planner_horizon",
+        ),
+        (lambda: ddmr_env.planners.evaluate_planner("mpi", "paper"), ["'mpi'", "'oracle'"], "mppi"),
+    ],
+    ids=[
+        "autoreset",
+        "core-autoreset",
+        "render_mode",
+        "preset",
+        "sampler",
+        "core-preset",
+        "suite",
+        "scenario-key",
+        "reference-kind",
+        "planner-setting",
+        "planner",
+    ],
+)
+def test_choices_list_the_allowed_values_and_suggest(call, must_mention, meant):
+    with pytest.raises(ValueError) as exc:
+        call()
+    msg = str(exc.value)
+    for word in must_mention:
+        assert word in msg, f"{msg!r} does not mention {word!r}"
+    assert _did_you_mean(meant).search(msg), msg
+    _no_position(msg)
+
+
+def test_reset_option_typos_suggest():
+    env = make(scenario="paper")
+    env.reset(seed=0)
+    with pytest.raises(ValueError) as exc:
+        env.reset(seed=0, options={"initial_stat": {}})
+    assert _did_you_mean("initial_state").search(str(exc.value)), str(exc.value)
+    with pytest.raises(ValueError) as exc:
+        env.reset(seed=0, options={"initial_state": {"thetaa": 1.0}})
+    msg = str(exc.value)
+    assert 'options["initial_state"]' in msg and '"thetaa"' in msg and '"w"' in msg, msg
+    assert _did_you_mean("theta").search(msg), msg
+    _no_position(msg)
+
+
+def test_the_core_matcher():
+    m = ddmr_env._core.did_you_mean
+    assert m("smcc", ["asmc", "smc", "pid"]) == "smc"
+    assert m("lqr", ["asmc", "smc", "pid"]) is None
+    assert m("PID", ["asmc", "smc", "pid"]) == "pid"
+    assert m("anything", []) is None

@@ -20,6 +20,7 @@ from functools import lru_cache
 from typing import Any, Dict, Optional, Sequence, Tuple
 
 from .. import _core
+from .._suggest import choice_error
 
 #: The baselines Python adds, by the core gain source each resolves to (with the shipped
 #: tuned gains as ``fixed_gains``).
@@ -61,7 +62,7 @@ def resolve_gain_source(
     validator's to check."""
     allowed = tuple(_core.GAIN_SOURCES) + tuple(TUNED_SOURCES)
     if gain_source not in allowed:
-        raise ValueError(f"gain_source={gain_source!r} is not allowed; choose one of {list(allowed)}")
+        raise choice_error("gain_source", gain_source, list(allowed))
     if fixed_gains is not None:
         if gain_source in TUNED_SOURCES:
             raise ValueError(

@@ -96,10 +96,10 @@ impl PyBatch {
                 "next_step" => AutoresetMode::NextStep,
                 "same_step" => AutoresetMode::SameStep,
                 other => {
-                    return Err(DdmrError::config(
+                    return Err(DdmrError::choice(
                         "autoreset_mode",
-                        format!("{other:?}"),
-                        "allowed: \"next_step\", \"same_step\"",
+                        other,
+                        &["next_step", "same_step"],
                     ))
                 }
             };

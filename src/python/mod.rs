@@ -68,6 +68,15 @@ fn normalize_config_json(json: &str) -> PyResult<String> {
     })
 }
 
+/// The candidate `word` was probably meant to be (a near miss: the same up to case, a
+/// small edit distance, or one containing the other), or None. The one matcher behind
+/// every "did you mean" of the package's errors.
+#[pyfunction]
+fn did_you_mean(word: &str, candidates: Vec<String>) -> Option<String> {
+    let c: Vec<&str> = candidates.iter().map(String::as_str).collect();
+    crate::error::did_you_mean(word, &c).map(str::to_string)
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<sim::PySim>()?;
@@ -78,6 +87,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(scenario_with_overrides, m)?)?;
     m.add_function(wrap_pyfunction!(default_config_json, m)?)?;
     m.add_function(wrap_pyfunction!(normalize_config_json, m)?)?;
+    m.add_function(wrap_pyfunction!(did_you_mean, m)?)?;
     m.add_function(wrap_pyfunction!(plan::plan_episode, m)?)?;
     m.add(
         "PLANNERS",

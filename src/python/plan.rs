@@ -9,25 +9,13 @@ use pyo3::types::PyDict;
 use super::errors::{guard, guard_polling};
 use super::sim::{metrics_dict, parse_config};
 use crate::env::Env;
-use crate::error::{DdmrError, Result};
+use crate::error::{from_json_explained, Result, SerdeProblem};
 use crate::plan::{plan_episode as run_planner, PlannerConfig, PlannerKind};
 use crate::scenario::ScenarioSource;
 
 /// PlannerConfig from JSON (unknown fields rejected; validated against the episode).
 pub fn parse_planner(json: &str) -> Result<PlannerConfig> {
-    let de = &mut serde_json::Deserializer::from_str(json);
-    serde_path_to_error::deserialize(de).map_err(|e| {
-        let path = e.path().to_string();
-        DdmrError::InvalidConfig {
-            field: if path == "." {
-                "planner".into()
-            } else {
-                format!("planner.{path}")
-            },
-            value: json.chars().take(200).collect(),
-            reason: e.into_inner().to_string(),
-        }
-    })
+    from_json_explained(Some("planner"), json).map_err(SerdeProblem::into_config)
 }
 
 /// Runs one episode (`config_json`, `scenario` a name or scenario JSON object, `seed`)

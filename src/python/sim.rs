@@ -7,25 +7,14 @@ use pyo3::types::PyDict;
 use super::errors::{guard, guard_interruptible};
 use super::info::info_dict;
 use crate::env::Env;
-use crate::error::{DdmrError, Result};
+use crate::error::{from_json_explained, DdmrError, Result, SerdeProblem};
 use crate::metrics::EpisodeMetrics;
 use crate::scenario::{InitialStateOverride, ScenarioSource};
 use crate::sim::SimConfig;
 
 /// SimConfig from JSON (unknown fields rejected, then validated).
 pub fn parse_config(json: &str) -> Result<SimConfig> {
-    let de = &mut serde_json::Deserializer::from_str(json);
-    let cfg: SimConfig = serde_path_to_error::deserialize(de).map_err(|e| {
-        let path = e.path().to_string();
-        DdmrError::InvalidConfig {
-            // The field the error is in ("." when it is the object itself).
-            field: if path == "." { "config".into() } else { path },
-            value: json.chars().take(200).collect(),
-            reason: e.into_inner().to_string(),
-        }
-    })?;
-    cfg.validate()?;
-    Ok(cfg)
+    SimConfig::from_json(json)
 }
 
 /// What `Sim.step` returns: (observation, reward, terminated, truncated, info).
@@ -144,11 +133,8 @@ impl PySim {
         guard(|| {
             let init: Option<InitialStateOverride> = match initial_state_json {
                 Some(j) => Some(
-                    serde_json::from_str(j).map_err(|e| DdmrError::InvalidConfig {
-                        field: "options[\"initial_state\"]".into(),
-                        value: j.to_string(),
-                        reason: format!("{e}; allowed keys: x, y, theta, v, w"),
-                    })?,
+                    from_json_explained(Some("options[\"initial_state\"]"), j)
+                        .map_err(SerdeProblem::into_config)?,
                 ),
                 None => None,
             };

@@ -9,7 +9,8 @@ use crate::control::nn_tuner::NnTunerConfig;
 use crate::control::pid::PidConfig;
 use crate::control::{InnerController, VelocityFeedback};
 use crate::error::{
-    require_magnitudes, require_non_negative, require_positive, steps_per, DdmrError, Result,
+    from_json_explained, quoted_list, require_magnitudes, require_non_negative, require_positive,
+    steps_per, variant_names, DdmrError, Result,
 };
 use crate::plant::U2Gain;
 
@@ -122,6 +123,9 @@ pub struct SimConfig {
     pub velocity_feedback: VelocityFeedback,
     /// Torques-mode action scale τ_max [N m] (10).
     pub max_torque: f64,
+    /// The shaped reward's weights; the JSON key is the env's kwarg, `reward_weights`
+    /// (`reward` is read too: configs and saved states written before 0.2.1).
+    #[serde(rename = "reward_weights", alias = "reward")]
     pub reward: RewardConfig,
     /// The shaped reward, or minus the score's increments (`RewardMode`).
     pub reward_mode: RewardMode,
@@ -182,6 +186,31 @@ pub(super) struct Periods {
 }
 
 impl SimConfig {
+    /// Parses a config from JSON (keys: the env's kwargs; unknown keys rejected with the
+    /// allowed ones and a "did you mean") and validates it.
+    pub fn from_json(json: &str) -> Result<SimConfig> {
+        let cfg: SimConfig = from_json_explained(None, json).map_err(|mut p| {
+            // A choice given something that is not a name at all (null, a number): say
+            // which names it takes, as for a misspelt one.
+            let names = match p.field.as_str() {
+                "action_mode" => variant_names::<ActionMode>(),
+                "inner_controller" => variant_names::<InnerController>(),
+                "gain_source" => variant_names::<GainSource>(),
+                "reward_mode" => variant_names::<RewardMode>(),
+                "u2_gain" => variant_names::<U2Gain>(),
+                "velocity_feedback" => variant_names::<VelocityFeedback>(),
+                _ => Vec::new(),
+            };
+            if !names.is_empty() && !p.reason.starts_with("not one of") {
+                let names: Vec<&str> = names.iter().map(String::as_str).collect();
+                p.reason = format!("not one of {}", quoted_list(&names));
+            }
+            p.into_config()
+        })?;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
     /// Checks every field; the error names the first bad one.
     pub fn validate(&self) -> Result<()> {
         self.periods().map(|_| ())
@@ -236,11 +265,11 @@ impl SimConfig {
         self.pid.validate()?;
         self.nn_tuner.validate()?;
         require_positive("max_torque", self.max_torque)?;
-        require_non_negative("reward.w_theta", self.reward.w_theta)?;
-        require_non_negative("reward.w_tau", self.reward.w_tau)?;
-        require_positive("reward.tau_ref", self.reward.tau_ref)?;
-        require_non_negative("reward.w_delta", self.reward.w_delta)?;
-        require_non_negative("reward.w_rate", self.reward.w_rate)?;
+        require_non_negative("reward_weights.w_theta", self.reward.w_theta)?;
+        require_non_negative("reward_weights.w_tau", self.reward.w_tau)?;
+        require_positive("reward_weights.tau_ref", self.reward.tau_ref)?;
+        require_non_negative("reward_weights.w_delta", self.reward.w_delta)?;
+        require_non_negative("reward_weights.w_rate", self.reward.w_rate)?;
         if let Some(g) = self.fixed_gains {
             for (i, k) in g.iter().enumerate() {
                 require_positive(&format!("fixed_gains[{i}]"), *k)?;
