@@ -29,8 +29,8 @@ from ddmr_env.evaluation import METRICS
 TRAINING = ROOT / "training"
 SHIPPED_MODEL = TRAINING / "models" / "ppo_gains"
 EXPORTED_FILES = ("model.zip", "vecnormalize.pkl", "config.json", "provenance.txt")
-#: evaluate.py's time-series figures plus the metrics bar chart.
-EVAL_FIGURES = ("metrics", "trajectories", "errors", "torques", "gains", "velocities")
+#: evaluate.py's time-series figures (the key policies; "others": the rest) plus the metrics bar chart.
+EVAL_FIGURES = ("metrics", "trajectories", "errors", "torques", "gains", "velocities", "others")
 PAPER_FIGURES = {
     "fig5": "fig5_trajectory.png",
     "fig6": "fig6_linear_velocity.png",
