@@ -26,15 +26,28 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 # Builds the extension into the venv (cargo is incremental: fast when nothing changed).
+# Cargo's progress shows; pip's is quiet (PIP_QUIET: without it pip prints an "Ignoring X:
+# markers 'extra == ...' don't match" line per dependency of every extra not asked for);
+# pip's warnings and errors still show.
 build: $(STAMP)
-	$(VENV)/bin/maturin develop --release --extras $(EXTRAS) --quiet
+	@echo "== build: the Python dependencies ($(EXTRAS) extra) into $(VENV), then the Rust core in release =="
+	@echo "   (the first time 5-10 min on 2 busy cores, most of it compiling the Rust core; seconds when nothing changed)"
+	PIP_QUIET=1 $(VENV)/bin/maturin develop --release --extras $(EXTRAS)
 
 # The main job: the shipped PPO gain scheduler against fixed gains and the NN tuner
 # (under ASMC, SMC, PID) on the paper, test and ood suites, plus a rendered episode.
+# Measured on this 2-core machine shared with other jobs (load average 8): the rendered
+# episode 31 s and the evaluation 6 min (13 policies, 201 suite entries); the first build
+# compiles for 5-10 min. The report says which backend ran the policy (NumPy here).
 demo: EXTRAS := demo
-demo: build
+demo:
+	@echo "== make demo: about 15 min from a fresh clone on 2 busy cores (the first build 5-10 min, then about 7 min) =="
+	@echo "   It runs one rendered paper episode, then the shipped PPO gain scheduler against the"
+	@echo "   classical baselines on the paper, test and ood suites; everything goes to runs/demo/."
+	@$(MAKE) --no-print-directory build EXTRAS=demo
 	$(PY) -m ddmr_env.demo --out runs/demo/render
 	$(PY) training/evaluate.py --models training/models/ppo_gains/model.zip --suites paper test ood --out runs/demo
+	@echo "== make demo done: runs/demo/report.md (tables, comparisons, figures), runs/demo/render/ =="
 
 test: build rust-test lint py-test typecheck wheel-test
 
@@ -62,10 +75,20 @@ typecheck: build
 # (tests/wheel_smoke.py: gym.make, one episode, evaluate on one suite entry); then, with
 # moviepy added, Gymnasium's vector RecordVideo over the native vector env
 # (tests/wheel_video_smoke.py: the fresh venv has the newest gymnasium, which has it).
+# The wheel is the portable one: manylinux2014 (glibc 2.17), linked by zig (ziglang from
+# PyPI) against glibc 2.17's symbols instead of the build machine's; maturin's audit fails
+# the build if the library needs anything newer, and the tag is checked below.
+# (maturin finds zig as `python3 -m ziglang`, hence the venv first on PATH. Other recipes
+# reuse $(WHEEL_DIR)/dist: keep the path.)
 WHEEL_DIR := target/wheel-test
+WHEEL_TAG := manylinux_2_17
 wheel-test: build
 	rm -rf $(WHEEL_DIR)
-	$(VENV)/bin/maturin build --release --quiet --out $(WHEEL_DIR)/dist
+	$(PY) -m pip install --quiet "ziglang>=0.10"
+	PATH="$(abspath $(VENV))/bin:$$PATH" $(VENV)/bin/maturin build --release --zig --compatibility manylinux2014 --out $(WHEEL_DIR)/dist
+	@ls $(WHEEL_DIR)/dist/ddmr_env-*-abi3-*$(WHEEL_TAG)_*.whl >/dev/null 2>&1 || \
+		{ echo "wheel-test: no $(WHEEL_TAG) (manylinux2014) wheel in $(WHEEL_DIR)/dist:"; ls $(WHEEL_DIR)/dist; exit 1; }
+	@echo "wheel-test: built $$(cd $(WHEEL_DIR)/dist && ls ddmr_env-*.whl)"
 	python3 -m venv $(WHEEL_DIR)/venv
 	$(WHEEL_DIR)/venv/bin/python -m pip install --quiet $(WHEEL_DIR)/dist/ddmr_env-*-abi3-*.whl
 	cd $(WHEEL_DIR) && venv/bin/python $(abspath tests/wheel_smoke.py)

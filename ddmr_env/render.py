@@ -1,6 +1,7 @@
 """Top-down rendering: reference path, trail, robot body and heading, wheels (the
-faulty one marked), and a text overlay of time and gains. Drawn with Pillow (a
-matplotlib dependency) at about a millisecond per frame."""
+faulty one marked), a text overlay of time and gains, a legend of the colours, and a
+cross where the run diverged. Drawn with Pillow (a matplotlib dependency) at about a
+millisecond per frame."""
 
 from __future__ import annotations
 
@@ -21,6 +22,15 @@ BODY = (60, 60, 70)
 WHEEL = (20, 20, 20)
 FAULT = (220, 40, 40)
 TARGET = (40, 170, 80)
+DIVERGED = (0, 0, 0)
+
+#: The legend drawn in every frame's lower-left corner: (colour, what it shows).
+LEGEND = (
+    (REF, "reference path"),
+    (TARGET, "reference point now / heading"),
+    (TRAIL, "robot's path"),
+    (FAULT, "faulty wheel (fault active)"),
+)
 
 
 class Renderer:
@@ -98,8 +108,32 @@ class Renderer:
         text = f"t = {info['t']:5.2f} s   K = ({kx:.2f}, {ky:.1f}, {kt:.2f})"
         if kind is not None:
             text += f"\nfault: {kind} {'ACTIVE' if active else 'pending'}"
+        if info.get("diverged"):
+            # Where the run ended: a cross on the robot, and the reason in words.
+            gx, gy = px(x, y)
+            for sx in (-1, 1):
+                d.line([(gx - 9, gy - 9 * sx), (gx + 9, gy + 9 * sx)], fill=DIVERGED, width=3)
+            text += "\nDIVERGED here (position error > divergence_bound)"
         d.multiline_text((8, 6), text, fill=(0, 0, 0), font=self._font)
+        self._legend(d)
         return np.asarray(img, dtype=np.uint8)
+
+    def _legend(self, d: "ImageDraw.ImageDraw") -> None:
+        """A swatch and a name per colour of :data:`LEGEND`, lower left, on a light box."""
+        row = 12
+        rows = LEGEND + ((DIVERGED, "where the run diverged"),)
+        h = row * len(rows) + 6
+        top = self.size - h - 4
+        width = 8 + 18 + max(int(d.textlength(t, font=self._font)) for _, t in rows) + 8
+        d.rectangle([4, top, 4 + width, top + h], fill=(255, 255, 255), outline=(200, 200, 200))
+        for k, (colour, name) in enumerate(rows):
+            y = top + 4 + k * row
+            if k == len(LEGEND):  # the divergence cross, as drawn on the robot
+                for sx in (-1, 1):
+                    d.line([(13, y + 5 - 4 * sx), (21, y + 5 + 4 * sx)], fill=colour, width=2)
+            else:
+                d.line([(10, y + 5), (24, y + 5)], fill=colour, width=3)
+            d.text((30, y), name, fill=(0, 0, 0), font=self._font)
 
     def show(self, frame: np.ndarray, pause: float) -> None:
         import matplotlib.pyplot as plt

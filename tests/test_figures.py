@@ -136,3 +136,36 @@ def test_write_figures_saves_every_figure_whole(evaluated, tmp_path, monkeypatch
     fg.write_figures(str(tmp_path), specs, results, "ood", len(entries))
     # saved whole: the box drawn tight around everything, titles and legends included
     assert len(saved) == len(figs) and all(k.get("bbox_inches") == "tight" for k in saved), saved
+
+
+# --- the render ---------------------------------------------------------------------------
+
+
+def test_render_has_a_colour_legend_and_marks_where_the_run_diverged():
+    from ddmr_env import render
+
+    e = ddmr_env.load_suite("ood")[3]  # K0 under the PID loop diverges at 3.7 s
+    env = ddmr_env.DDMRFaultEnv(
+        scenario=ddmr_env.Scenario.from_dict(e["scenario"]),
+        gain_source="fixed",
+        inner_controller="pid",
+        render_mode="rgb_array",
+    )
+    env.reset(seed=e["seed"])
+    while True:
+        _, _, term, trunc, info = env.step(np.zeros(3, np.float32))
+        if term or trunc:
+            break
+    assert info["diverged"]
+    frame = env.render()
+    env._last_info = dict(info, diverged=False)
+    calm = env.render()
+    # the cross (pure black) is where the two frames differ, besides the text overlay
+    diff = np.any(frame != calm, axis=2)
+    diff[:60, :] = False
+    ys, xs = np.nonzero(diff)
+    assert len(ys) > 20 and np.all(frame[ys, xs] == render.DIVERGED)
+    # the legend, lower left: a swatch of every colour it names
+    corner = frame[-100:, :40].reshape(-1, 3)
+    for colour, name in render.LEGEND:
+        assert np.any(np.all(corner == colour, axis=1)), f"no {name!r} swatch in the legend"

@@ -118,6 +118,7 @@ class PolicySpec:
     gain_source: str
     obs_transform: Optional[Callable] = None
     source: Optional[str] = None  # model path
+    backend: str = "the Rust core's classical loop"  # what computes the actions (the report says)
 
 
 def _read_config(model_path: str) -> dict:
@@ -210,6 +211,7 @@ def load_exported(path: str, args: Args) -> PolicySpec:
         controller=env_kwargs.get("inner_controller", "asmc"),
         gain_source="agent",
         source=os.path.abspath(path),
+        backend=f"NumPy (ddmr_env.policy from {os.path.relpath(path)})",
     )
 
 
@@ -267,6 +269,7 @@ def load_model(path: str, args: Args) -> PolicySpec:
         gain_source="agent",
         obs_transform=obs_transform,
         source=os.path.abspath(path),
+        backend=f"torch (stable-baselines3 {algo.upper()} from {os.path.relpath(path)})",
     )  # vn_path, if any, is where obs_transform's statistics came from
 
 
@@ -290,6 +293,33 @@ def build_policies(args: Args) -> List[PolicySpec]:
                 )
             )
     return specs
+
+
+def versions() -> str:
+    """The versions of the packages that computed the numbers (torch and SB3 if installed)."""
+    from importlib import metadata
+
+    import ddmr_env
+
+    out = [f"ddmr_env {ddmr_env.__version__}"]
+    for dist in ("numpy", "gymnasium", "torch", "stable-baselines3"):
+        try:
+            out.append(f"{dist} {metadata.version(dist)}")
+        except metadata.PackageNotFoundError:
+            if dist == "torch":
+                out.append("torch not installed")
+    return ", ".join(out) + f", Python {sys.version.split()[0]}"
+
+
+def backends(specs: List[PolicySpec]) -> List[str]:
+    """One line per model (what ran it: NumPy's policy.json or torch) and one for the baselines."""
+    lines = [f"{s.label}: {s.backend}" for s in specs if s.kind != "baseline"]
+    base = [s for s in specs if s.kind == "baseline"]
+    if base:
+        names = sorted({s.gain_source for s in base}, key=[s.gain_source for s in base].index)
+        ctrls = sorted({s.controller.upper() for s in base}, key=[s.controller.upper() for s in base].index)
+        lines.append(f"baselines {', '.join(names)} × {', '.join(ctrls)}: {base[0].backend}")
+    return lines
 
 
 # --- evaluation -------------------------------------------------------------------------
@@ -414,6 +444,7 @@ def write_json(path: str, specs: List[PolicySpec], results: Dict[str, dict], sui
                 "controller": s.controller,
                 "gain_source": s.gain_source,
                 "source": s.source,
+                "backend": s.backend,
                 "env_kwargs": results[s.label]["env_kwargs"],
                 "seconds": results[s.label]["seconds"],
                 "aggregate": results[s.label]["aggregate"],
@@ -443,6 +474,10 @@ def main(argv: Optional[List[str]] = None) -> dict:
     if not specs:
         raise SystemExit("nothing to evaluate: give --models and/or --baselines with --controllers")
     os.makedirs(args.out, exist_ok=True)
+    print(f"== Evaluating {len(specs)} policies on the suites {', '.join(args.suites)} ==")
+    for line in backends(specs):
+        print(f"  {line}")
+    print(f"  ({versions()})\n")
     outputs: dict = {}
     summary = []
     all_results: Dict[str, Dict[str, dict]] = {}
@@ -450,6 +485,7 @@ def main(argv: Optional[List[str]] = None) -> dict:
         name = os.path.splitext(os.path.basename(suite))[0]
         d = os.path.join(args.out, name)
         os.makedirs(d, exist_ok=True)
+        print(f"== Suite '{name}': every policy on the same entries ==")
         results = run_suite(specs, suite, args)
         table = markdown_table(specs, results, name)
         paths = {
@@ -461,8 +497,9 @@ def main(argv: Optional[List[str]] = None) -> dict:
         write_csv(paths["csv"], specs, results, name)
         write_json(paths["json"], specs, results, name)
         t0 = time.perf_counter()
-        paths["figures"] = write_figures(d, specs, results, name, args.plot_episodes)
+        paths["figures"] = write_figures(d, specs, results, suite, args.plot_episodes)
         print(f"  {name:>8s} figures in {time.perf_counter() - t0:.1f} s\n")
+        print(f"-- Results on suite '{name}' (also in {paths['table']}) --")
         print(table)
         summary.append(f"## {name}\n\n{table}")
         outputs[name] = paths
@@ -513,13 +550,18 @@ REPORT_REFERENCES = ("tuned / ASMC", "nn_tuner_tuned / ASMC", "fixed / ASMC")
 def report(specs, all_results, outputs, args, argv, seconds) -> str:
     """report.md: every suite's table, each model compared with the tuned ASMC (and the
     NN tuner from tuned gains, and K0) on identical entries, and the figures."""
-    import ddmr_env
-
     lines = [
         "# ddmr-env evaluation report",
         "",
         f"Command: `python training/evaluate.py {' '.join(argv if argv is not None else sys.argv[1:])}` "
-        f"(ddmr_env {ddmr_env.__version__}, {seconds:.0f} s).",
+        f"({seconds:.0f} s).",
+        "",
+        f"Versions: {versions()}.",
+        "",
+        "What computed each policy's actions (an exported policy.json runs in NumPy; its actions can "
+        "differ from torch's in the last digits):",
+        "",
+        *[f"- {line}" for line in backends(specs)],
         "",
         "Every policy ran on exactly the same suite entries (scenario and reset seed). "
         "The baselines close the paper's loop with the paper's K0 (`fixed`), the tuned constant gains "
