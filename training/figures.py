@@ -59,6 +59,10 @@ def _episode_title(e: dict, entry: dict) -> str:
     return f"{e['name']}: {e['reference']}\n{fault}"
 
 
+def _first(n: int) -> str:
+    return "the first episode" if n == 1 else f"first {n} episodes"
+
+
 def _onset(entry: dict) -> Optional[float]:
     f = entry["scenario"].get("fault")
     return None if f is None else float(f["onset"])
@@ -215,7 +219,7 @@ def plot_trajectories(path, specs, results, entries, roles, suite):
                 ax.set_xlabel("x [m]")
     handles = [Line2D([], [], **styles[s.label]) for s in specs]
     labels = [f"robot path, {roles[s.label]}" for s in specs]
-    _finish(fig, axes, handles, labels, f"Trajectories on suite '{suite}' (first {n_eps} episodes)", path)
+    _finish(fig, axes, handles, labels, f"Trajectories on suite '{suite}' ({_first(n_eps)})", path)
 
 
 def plot_series(path, specs, results, entries, roles, suite, rows, title):
@@ -248,7 +252,7 @@ def plot_series(path, specs, results, entries, roles, suite, rows, title):
             ax.grid(alpha=0.3)
     handles = [Line2D([], [], **styles[s.label]) for s in specs]
     labels = [roles[s.label] for s in specs]
-    _finish(fig, axes, handles, labels, f"{title} on suite '{suite}' (first {n_eps} episodes)", path)
+    _finish(fig, axes, handles, labels, f"{title} on suite '{suite}' ({_first(n_eps)})", path)
 
 
 #: The two wheels' colours in the torque small multiples.
@@ -282,7 +286,7 @@ def plot_torques(path, specs, results, entries, roles, suite):
                 ax.set_xlabel("t [s]")
     handles = [Line2D([], [], color=_WHEEL_COLORS[w], lw=1.5) for w in ("R", "L")]
     labels = ["τ_R, right wheel", "τ_L, left wheel"]
-    _finish(fig, axes, handles, labels, f"Applied wheel torques on suite '{suite}' (first {n_eps} episodes)", path)
+    _finish(fig, axes, handles, labels, f"Applied wheel torques on suite '{suite}' ({_first(n_eps)})", path)
 
 
 def plot_others(path, specs, results, entries, styles, suite):
@@ -317,7 +321,7 @@ def plot_others(path, specs, results, entries, styles, suite):
             ax_e.set_ylabel("position error [m]")
     handles = [Line2D([], [], **styles[s.label]) for s in specs]
     labels = [s.label for s in specs]
-    title = f"The other policies on suite '{suite}' (first {n_eps} episodes; colour: velocity loop, line: gain source)"
+    title = f"The other policies on suite '{suite}' ({_first(n_eps)}; colour: velocity loop, line: gain source)"
     _finish(fig, axes, handles, labels, title, path)
 
 
