@@ -40,9 +40,15 @@ from dataclasses import dataclass, field
 from typing import List, Optional, Sequence
 
 import numpy as np
-import tyro
 
-import jax
+from ddmr_env._optional import missing
+
+try:
+    import jax
+    import tyro
+except ImportError as e:
+    raise missing("jax and tyro", "bench", "benchmarks/jax_loop.py") from e
+
 
 # float64 everywhere, as the Rust core (a process-wide switch: this is a stand-alone script).
 jax.config.update("jax_enable_x64", True)

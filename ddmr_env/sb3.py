@@ -1,6 +1,7 @@
 """``DDMRVecEnv``: the native batch as a stable-baselines3 ``VecEnv``.
 
-Importing this module needs stable-baselines3 (``pip install ddmr-env[sb3]``).
+Importing this module needs stable-baselines3 (``pip install "ddmr-env[sb3]"``); without
+it the import fails with that line.
 """
 
 from __future__ import annotations
@@ -12,7 +13,12 @@ import gymnasium as gym
 import numpy as np
 import numpy.typing as npt
 from gymnasium import spaces
-from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn
+from ._optional import missing
+
+try:
+    from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn
+except ImportError as e:
+    raise missing("stable-baselines3", "sb3", "ddmr_env.sb3") from e
 
 from ._engine import BatchEngine
 from .env import OBS_CLIP

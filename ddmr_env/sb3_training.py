@@ -3,7 +3,8 @@ checkpoint selection by the validation **score**, the residual warm start around
 tuned gains (a zero mean head, a frozen actor while the critic warms up, a bound on the
 residual) and a gain-rate penalty. ``training/train.py`` wires them to its flags.
 
-Importing this module needs stable-baselines3 (``pip install ddmr-env[sb3]``).
+Importing this module needs stable-baselines3 and torch (``pip install "ddmr-env[sb3]"``);
+without them the import fails with that line.
 """
 
 from __future__ import annotations
@@ -16,15 +17,21 @@ from dataclasses import dataclass, field
 from typing import Any, Callable, Dict, List, Mapping, Optional
 
 import numpy as np
-import torch
 from gymnasium import spaces
-from stable_baselines3.common.base_class import BaseAlgorithm
-from stable_baselines3.common.callbacks import BaseCallback
-from stable_baselines3.common.policies import ActorCriticPolicy
-from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper, VecNormalize
-from stable_baselines3.common.vec_env.base_vec_env import VecEnvObs, VecEnvStepReturn
-from stable_baselines3.sac.policies import SACPolicy
-from stable_baselines3.td3.policies import TD3Policy
+
+from ._optional import missing
+
+try:
+    import torch
+    from stable_baselines3.common.base_class import BaseAlgorithm
+    from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.policies import ActorCriticPolicy
+    from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper, VecNormalize
+    from stable_baselines3.common.vec_env.base_vec_env import VecEnvObs, VecEnvStepReturn
+    from stable_baselines3.sac.policies import SACPolicy
+    from stable_baselines3.td3.policies import TD3Policy
+except ImportError as e:
+    raise missing("stable-baselines3 (and torch)", "sb3", "ddmr_env.sb3_training") from e
 
 from .evaluation import evaluate
 from .suites import SuiteLike, load_suite
@@ -153,13 +160,13 @@ def deterministic_actor(model: BaseAlgorithm) -> Callable[[np.ndarray], np.ndarr
 class ValidationScoreCallback(BaseCallback):
     """Every ``eval_freq`` calls (SB3's convention: one call per vector step, so every
     ``eval_freq × num_envs`` env steps) evaluates the current policy deterministically on
-    ``suite`` (or its first ``n_entries`` entries) with :func:`ddmr_env.evaluate`, the
+    ``suite`` (or its first ``n_entries`` entries) with [`ddmr_env.evaluate`][ddmr_env.evaluation.evaluate], the
     leaderboard's evaluation, under ``env_kwargs`` and the training ``VecNormalize``'s
-    current statistics frozen (:func:`frozen_obs_normalizer`), the actions those of
-    ``model.predict(obs, deterministic=True)`` (:func:`deterministic_actor`). When the mean score is
+    current statistics frozen ([`frozen_obs_normalizer`][ddmr_env.sb3_training.frozen_obs_normalizer]), the actions those of
+    ``model.predict(obs, deterministic=True)`` ([`deterministic_actor`][ddmr_env.sb3_training.deterministic_actor]). When the mean score is
     the lowest so far it saves ``best_dir/best_model.zip`` and
     ``best_dir/vecnormalize.pkl``; every evaluation is appended to the
-    :class:`ScoreHistory` at ``history_path`` (JSON) and logged as ``eval/mean_score``,
+    [`ScoreHistory`][ddmr_env.sb3_training.ScoreHistory] at ``history_path`` (JSON) and logged as ``eval/mean_score``,
     ``eval/best_score``, ``eval/mean_return``, ``eval/diverged``.
 
     The evaluation runs on its own envs: the training envs, their ``VecNormalize``
@@ -204,7 +211,7 @@ class ValidationScoreCallback(BaseCallback):
             self.history = saved
 
     def evaluate_policy(self) -> Dict[str, Any]:
-        """:func:`ddmr_env.evaluate` of the current policy on the entries."""
+        """[`ddmr_env.evaluate`][ddmr_env.evaluation.evaluate] of the current policy on the entries."""
         vn = self.model.get_vec_normalize_env()
         transform = frozen_obs_normalizer(vn) if vn is not None else None
         act = deterministic_actor(self.model)
@@ -328,7 +335,7 @@ def actor_parameters(model: BaseAlgorithm) -> List[torch.nn.Parameter]:
 
 class ValueWarmup(BaseCallback):
     """A value-only warm-up: every update made while ``num_timesteps <= steps`` trains the
-    critic alone. The actor's parameters (:func:`actor_parameters`) stop taking gradients
+    critic alone. The actor's parameters ([`actor_parameters`][ddmr_env.sb3_training.actor_parameters]) stop taking gradients
     (``requires_grad=False``: no gradient, so Adam leaves them exactly as they are) and
     take them again from the first update past ``steps``. Updates follow rollout ends
     (PPO: every ``n_steps × num_envs`` steps; SAC/TD3: every ``train_freq``), where the

@@ -9,8 +9,9 @@ Imports ``ddmr_env`` (which registers the env), then runs ``rl_zoo3.<command>`` 
 the packaged hyperparameters of ``--algo`` (``ddmr_env/hyperparams/{ppo,sac,td3}.yml``)
 unless one is given. ``rl_zoo3.train`` and ``rl_zoo3.enjoy`` can register the env
 themselves (``--gym-packages ddmr_env``); ``rl_zoo3.record_video`` cannot, which is
-what this entry point is for. Needs ``pip install rl_zoo3`` (and ``moviepy`` to write
-videos). docs/env.md "rl-zoo3" has the plain commands.
+what this entry point is for. Needs the ``zoo`` extra (``pip install "ddmr-env[zoo]"``:
+rl-zoo3, and moviepy to write videos); without it the command fails with that line.
+docs/env.md "rl-zoo3" has the plain commands.
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ import sys
 from typing import List, Optional
 
 from . import hyperparams
+from ._optional import missing
 
 COMMANDS = ("train", "enjoy", "record_video")
 
@@ -55,6 +57,15 @@ def main(argv: Optional[List[str]] = None) -> None:
         args = zoo_argv(command, rest)
     except ValueError as e:
         raise SystemExit(str(e)) from None
+    try:
+        import rl_zoo3  # noqa: F401
+    except ImportError as e:
+        raise missing("rl_zoo3", "zoo", "python -m ddmr_env.zoo") from e
+    if command == "record_video":
+        try:
+            import moviepy  # noqa: F401
+        except ImportError as e:
+            raise missing("moviepy", "zoo", "python -m ddmr_env.zoo record_video") from e
     import ddmr_env  # noqa: F401  (registers DDMRFault-v0 in this process)
 
     sys.argv = [f"rl_zoo3.{command}"] + args

@@ -23,12 +23,17 @@ from typing import Optional
 
 import gymnasium as gym
 import numpy as np
-import torch
-import torch.nn as nn
-import torch.optim as optim
-import tyro
-from torch.distributions.normal import Normal
-from torch.utils.tensorboard import SummaryWriter
+from ddmr_env._optional import missing
+
+try:
+    import torch
+    import torch.nn as nn
+    import torch.optim as optim
+    import tyro
+    from torch.distributions.normal import Normal
+    from torch.utils.tensorboard import SummaryWriter
+except ImportError as e:
+    raise missing("torch, tensorboard and tyro", "cleanrl", "training/cleanrl_ppo.py") from e
 
 import ddmr_env
 from ddmr_env._atomic import atomic_path, write_json

@@ -44,6 +44,7 @@ import numpy as np
 import tyro
 
 from ddmr_env._atomic import atomic_open, atomic_path, write_json
+from ddmr_env._optional import missing
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 
@@ -178,9 +179,12 @@ def replay(args: Args, ep: Dict[str, Any]) -> np.ndarray:
 
 def main(argv: Optional[Sequence[str]] = None) -> Dict[str, Any]:
     args = parse_args(argv)
-    import torch
-    from stable_baselines3 import PPO
-    from stable_baselines3.common.vec_env import VecNormalize
+    try:
+        import torch
+        from stable_baselines3 import PPO
+        from stable_baselines3.common.vec_env import VecNormalize
+    except ImportError as e:
+        raise missing("stable-baselines3 and torch", "sb3", "training/distill.py") from e
 
     import ddmr_env
     from ddmr_env.sb3 import DDMRVecEnv

@@ -38,7 +38,13 @@ from dataclasses import dataclass, field
 from typing import Any, Callable, Dict, List, Optional
 
 import numpy as np
-import tyro
+
+from ddmr_env._optional import missing
+
+try:
+    import tyro
+except ImportError as e:
+    raise missing("tyro", "demo", "training/evaluate.py") from e
 
 # figures.py is a library module beside this script (plots only, no command line).
 _HERE = os.path.dirname(os.path.abspath(__file__))
@@ -229,7 +235,7 @@ def load_model(path: str, args: Args) -> PolicySpec:
             )
             return load_exported(exported, args)
         raise SystemExit(
-            f"{path} needs stable-baselines3 (pip install 'ddmr-env[sb3]'), and no exported "
+            f'{path} needs stable-baselines3 (pip install "ddmr-env[sb3]"), and no exported '
             f"policy.json is beside it (training/export_policy.py writes one)"
         )
     import stable_baselines3 as sb3

@@ -51,6 +51,8 @@ from typing import Annotated, Any, Dict, List, Literal, Optional
 import numpy as np
 import tyro
 
+from ddmr_env._optional import missing
+
 #: The name under which the env is registered with Ray Tune's registry.
 ENV_NAME = "ddmr_fault_rllib"
 #: Sub-folder of the run folder with the algorithm checkpoint.
@@ -447,9 +449,12 @@ def main(argv: Optional[List[str]] = None) -> dict:
     os.makedirs(run_dir, exist_ok=True)
     write_json(os.path.join(run_dir, "config.json"), dataclasses.asdict(args))
 
-    import ray
-    import torch
-    from ray.tune.registry import register_env
+    try:
+        import ray
+        import torch
+        from ray.tune.registry import register_env
+    except ImportError as e:
+        raise missing("Ray RLlib and torch", "rllib", "training/rllib_ppo.py") from e
 
     t0 = time.time()
     started = init_ray(args)

@@ -37,6 +37,8 @@ import time
 from dataclasses import dataclass, field
 from typing import List, Optional
 
+from ddmr_env._optional import missing
+
 HERE = os.path.dirname(os.path.abspath(__file__))
 TRAIN = os.path.join(HERE, "train.py")
 # checkpoints.py is a library module beside this script (which checkpoints are whole).
@@ -316,7 +318,10 @@ def export_best(exp: str, dest: str, command: str) -> str:
 
 
 def main(argv=None) -> str:
-    import tyro
+    try:
+        import tyro
+    except ImportError as e:
+        raise missing("tyro", "sweep", "training/sweep.py") from e
 
     args = tyro.cli(Args, args=argv)
     if args.smoke:
@@ -325,8 +330,12 @@ def main(argv=None) -> str:
         args.eval_suites = ["paper"]
         if args.name == "default":
             args.name = "smoke"
-    import ray
-    from ray import tune
+    try:
+        import ray
+        import stable_baselines3  # noqa: F401  (each trial trains an SB3 agent: training/train.py)
+        from ray import tune
+    except ImportError as e:
+        raise missing("Ray Tune and stable-baselines3", "sweep", "training/sweep.py") from e
 
     # "local": a new Ray on this machine, never a stale cluster left in /tmp/ray.
     ray.init(

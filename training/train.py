@@ -35,12 +35,17 @@ import time
 from dataclasses import dataclass, field
 from typing import Annotated, List, Optional
 
-import torch
-import tyro
-from stable_baselines3 import PPO, SAC, TD3
-from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback
-from stable_baselines3.common.utils import set_random_seed
-from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize
+from ddmr_env._optional import missing
+
+try:
+    import torch
+    import tyro
+    from stable_baselines3 import PPO, SAC, TD3
+    from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback
+    from stable_baselines3.common.utils import set_random_seed
+    from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize
+except ImportError as e:
+    raise missing("stable-baselines3, torch and tyro", "sb3", "training/train.py") from e
 
 import ddmr_env
 from ddmr_env._atomic import atomic_open, atomic_path, copy_file, write_json, write_text

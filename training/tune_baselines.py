@@ -29,6 +29,8 @@ from typing import List, Optional
 
 import numpy as np
 
+from ddmr_env._optional import missing
+
 
 @dataclass
 class Args:
@@ -141,8 +143,11 @@ def main(argv=None) -> dict:
     for c in args.controllers:
         if c not in ("asmc", "smc", "pid"):
             raise SystemExit(f"--controllers: unknown controller {c!r}; choose among asmc, smc, pid")
-    import optuna
-    import ray
+    try:
+        import optuna
+        import ray
+    except ImportError as e:
+        raise missing("Optuna and Ray Tune", "sweep", "training/tune_baselines.py") from e
 
     import ddmr_env
     from ddmr_env import _core
