@@ -7,7 +7,7 @@ STAMP  := $(VENV)/.ddmr-deps
 export VIRTUAL_ENV := $(abspath $(VENV))
 
 # (headroom: the clairvoyant planner's bound and the fair MPPI on test, ood, torque)
-.PHONY: sweep-residual-score headroom demo test rust-test py-test typecheck lint wheel-test docs build bench train export-policy paper tune-baselines sweep sweep-smoke leaderboard clean
+.PHONY: recipes sweep-residual-score headroom demo test rust-test py-test typecheck lint wheel-test docs build bench train export-policy paper tune-baselines sweep sweep-smoke leaderboard clean
 
 # Python extras the build installs: `test` (SB3 + torch, Ray Tune, Optuna, RLlib, pytest)
 # unless a target needs less; `make demo` only runs the shipped policy, from its exported
@@ -36,7 +36,7 @@ demo: build
 	$(PY) -m ddmr_env.demo --out runs/demo/render
 	$(PY) training/evaluate.py --models training/models/ppo_gains/model.zip --suites paper test ood --out runs/demo
 
-test: build rust-test lint py-test typecheck wheel-test
+test: build rust-test lint py-test typecheck wheel-test recipes
 
 rust-test:
 	cargo fmt --check
@@ -71,6 +71,12 @@ wheel-test: build
 	cd $(WHEEL_DIR) && venv/bin/python $(abspath tests/wheel_smoke.py)
 	$(WHEEL_DIR)/venv/bin/python -m pip install --quiet "moviepy>=1.0"
 	cd $(WHEEL_DIR) && venv/bin/python $(abspath tests/wheel_video_smoke.py)
+
+# Every documented recipe from its own install line (README "Recipes", docs/env.md): for each,
+# a bare venv, the wheel that wheel-test built installed with exactly that recipe's extra, and its
+# documented commands at a tiny budget (tests/recipes.py; logs in target/recipes/).
+recipes: wheel-test
+	python3 tests/recipes.py --wheel-dir $(WHEEL_DIR)/dist
 
 # The docs site (mkdocs.yml): docs/*.md and the API reference from the docstrings, into
 # site/; --strict makes a broken link or anchor fail the build (tests/test_docs.py runs
@@ -139,9 +145,9 @@ headroom: build
 sweep-smoke: build
 	$(PY) training/sweep.py --smoke
 
-# The README's leaderboard from the sweeps above -> runs/leaderboard/leaderboard.md
+# The leaderboard from the sweeps above -> runs/leaderboard/leaderboard.md and the tables of docs/leaderboard.md
 leaderboard: build
-	$(PY) training/leaderboard.py --sweeps $(addprefix runs/sweeps/,$(SWEEPS)) $(if $(wildcard runs/headroom),--headroom runs/headroom) --update-readme README.md
+	$(PY) training/leaderboard.py --sweeps $(addprefix runs/sweeps/,$(SWEEPS)) $(if $(wildcard runs/headroom),--headroom runs/headroom) --update-docs docs/leaderboard.md
 
 clean:
 	rm -rf $(VENV) target runs out

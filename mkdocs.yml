@@ -6,11 +6,23 @@ docs_dir: docs
 site_dir: site
 theme:
   name: readthedocs
+# docs_hooks.py: the home page is README.md (so the site's quickstart is the tested one),
+# and the equations ($...$, $$...$$) become MathML at build time (no JavaScript, no CDN).
+hooks:
+  - docs_hooks.py
+extra_css:
+  - css/extra.css
 nav:
-  - Home: README.md
-  - The model: model.md
+  - Home: index.md
   - The environment: env.md
+  - The model: model.md
+  - Results: results.md
+  - Leaderboard: leaderboard.md
   - Headroom: headroom.md
+  - Reproducing the paper: paper.md
+  - Reliability: reliability.md
+  - Speed: speed.md
+  - Code layout: layout.md
   - API reference: api.md
 markdown_extensions:
   - tables
@@ -18,6 +30,8 @@ markdown_extensions:
   - toc:
       permalink: true
   - pymdownx.superfences
+  - pymdownx.arithmatex:
+      generic: true
 plugins:
   - search
   - mkdocstrings:

@@ -66,7 +66,7 @@ def atomic_path(path: PathLike) -> Iterator[str]:
 @contextlib.contextmanager
 def atomic_open(path: PathLike, mode: str = "w", **kwargs: Any) -> Iterator[IO[Any]]:
     """``open(path, mode)`` for writing (``"w"`` or ``"wb"``), through
-    :func:`atomic_path`: the file appears at ``path`` only once the block has written it
+    [`atomic_path`][ddmr_env._atomic.atomic_path]: the file appears at ``path`` only once the block has written it
     all."""
     if mode not in ("w", "wb"):
         raise ValueError(f"atomic_open writes a whole new file: mode 'w' or 'wb', not {mode!r}")

@@ -1,7 +1,7 @@
 """The Python side of the native batch: buffers allocated once, per-env seeding that
 replays what N single envs would draw, and the batched info arrays built from Rust's
 rows by the info schema (``_core.INFO_SCHEMA``, declared once in ``src/info.rs``).
-Shared by :class:`ddmr_env.DDMRFaultVectorEnv` and :class:`ddmr_env.sb3.DDMRVecEnv`."""
+Shared by [`ddmr_env.DDMRFaultVectorEnv`][ddmr_env.vector.DDMRFaultVectorEnv] and [`ddmr_env.sb3.DDMRVecEnv`][ddmr_env.sb3.DDMRVecEnv]."""
 
 from __future__ import annotations
 

@@ -310,7 +310,7 @@ def heading_cascade_matrix(
     Kd N (e_w − x_f), ẋ_f = N (e_w − x_f) (eq. 77); ẇ = k (L/R) u2 / I0 (eq. 44 with the
     torque LOE). To first order the linear-velocity channel does not enter. Kx does not
     enter either; ``gains`` is (Kx, Ky, Kθ); ``pid`` and ``r_l_i0`` as
-    :func:`table_constants` returns them."""
+    [`table_constants`][ddmr_env.claims.table_constants] returns them."""
     _, ky, kth = gains
     kp, ki, kd, n = pid
     r, l, i0 = r_l_i0
@@ -330,9 +330,9 @@ def heading_cascade_matrix(
 def heading_cascade_growth(
     k: float, gains: Tuple[float, float, float], v_r: float, constants: Optional[Constants] = None
 ) -> complex:
-    """The eigenvalue of :func:`heading_cascade_matrix` with the largest real part:
+    """The eigenvalue of [`heading_cascade_matrix`][ddmr_env.claims.heading_cascade_matrix] with the largest real part:
     positive real part = the linearised heading loop grows, at |imag| rad/s.
-    ``constants``: :func:`table_constants`'s result (read from the core if None)."""
+    ``constants``: [`table_constants`][ddmr_env.claims.table_constants]'s result (read from the core if None)."""
     pid, rli = constants or table_constants()
     e = np.linalg.eigvals(heading_cascade_matrix(k, gains, v_r, pid, rli))
     return complex(e[np.argmax(e.real)])

@@ -128,7 +128,7 @@ def build_config(
 
     Python only resolves what the core does not know: ``gain_source`` ``"tuned"`` /
     ``"nn_tuner_tuned"`` become ``"fixed"`` / ``"nn_tuner"`` with the shipped tuned gains
-    of ``inner_controller`` as ``fixed_gains`` (:mod:`ddmr_env.baselines`), and
+    of ``inner_controller`` as ``fixed_gains`` ([`ddmr_env.baselines`][ddmr_env.baselines]), and
     ``reward_weights`` / ``core_config`` are merged in."""
     core_source, gains = resolve_gain_source(gain_source, inner_controller, fixed_gains)
     cfg: Dict[str, Any] = {
@@ -172,7 +172,7 @@ _NO_DEFAULT = object()
 
 
 class DDMRFaultEnv(gym.Env[ObsType, ActType]):
-    """Fault-tolerant trajectory tracking of a differential-drive mobile robot.
+    r"""Fault-tolerant trajectory tracking of a differential-drive mobile robot.
 
     ## Description
 
@@ -235,11 +235,14 @@ class DDMRFaultEnv(gym.Env[ObsType, ActType]):
 
     ## Rewards
 
-    Per control step, the first bracket averaged over its physics steps::
+    Per control step, the first bracket averaged over its physics steps:
 
-        r = -[(x_r - x)^2 + (y_r - y)^2 + w_theta (1 - cos θ_e)
-              + w_tau (τ_R^2 + τ_L^2) / (2 tau_ref^2)] - w_delta ||a_t - a_{t-1}||^2
-            - w_rate Σ(|Δτ_R| + |Δτ_L|) / (tau_ref · control_period)
+    $$
+    r = -\left[(x_r - x)^2 + (y_r - y)^2 + w_\theta (1 - \cos\theta_e)
+        + w_\tau \frac{\tau_R^2 + \tau_L^2}{2\, \tau_{ref}^2}\right]
+        - w_\delta \lVert a_t - a_{t-1} \rVert^2
+        - w_{rate} \frac{\sum (|\Delta\tau_R| + |\Delta\tau_L|)}{\tau_{ref} \cdot \text{control\_period}}
+    $$
 
     with w_theta = 0.1, w_tau = 0.01, tau_ref = 10 N m, w_delta = 0.01, w_rate = 1e-4
     (``reward_weights``); the last sum runs over the period's physics steps (the torque
@@ -278,7 +281,7 @@ class DDMRFaultEnv(gym.Env[ObsType, ActType]):
     ``gain_source`` ("agent" | "fixed" | "tuned" | "nn_tuner" | "nn_tuner_tuned"),
     ``fixed_gains`` ((Kx, Ky, Kθ): the gains of "fixed" and the start of "nn_tuner"; default
     K0), ``scenario`` ("random" | "ood" |
-    "paper" | "nominal" | :class:`ddmr_env.Scenario` | dict of fields over "paper"),
+    "paper" | "nominal" | [`ddmr_env.Scenario`][ddmr_env.scenario.Scenario] | dict of fields over "paper"),
     ``episode_seconds`` [s] = 20, ``control_period`` [s] = 0.05, ``physics_dt`` [s] = 0.001
     (must divide control_period), ``render_mode`` (None | "rgb_array" | "human"),
     ``reward_weights`` (dict of w_theta, w_tau, tau_ref [N m], w_delta, w_rate),

@@ -127,7 +127,7 @@ def evaluate(
             ignores the action; ``fixed_gains=(Kx, Ky, Kθ)`` in ``env_kwargs`` sets the
             gains of ``"fixed"`` and the start of ``"nn_tuner"``), or a planner name
             ``"oracle"`` (privileged bound) or ``"mppi"`` (fair model-predictive
-            baseline): then :func:`ddmr_env.planners.evaluate_planner` runs it, with
+            baseline): then [`ddmr_env.planners.evaluate_planner`][ddmr_env.planners.evaluate_planner] runs it, with
             ``action_mode``, ``inner_controller``, ``planner_<setting>`` and
             ``num_threads`` from ``env_kwargs``.
         suite: ``"paper"``, ``"test"``, ``"validation"``, ``"ood"``, ``"torque"``, a suite JSON path or

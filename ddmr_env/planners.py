@@ -1,5 +1,5 @@
 """Planners (docs/env.md "Planners"): ``"oracle"``, the clairvoyant bound, and ``"mppi"``,
-the fair model-predictive baseline, run on a suite by :func:`evaluate_planner` (which
+the fair model-predictive baseline, run on a suite by [`evaluate_planner`][ddmr_env.planners.evaluate_planner] (which
 ``ddmr_env.evaluate("oracle" | "mppi", ...)`` calls).
 
 Both are the same sampling-based receding-horizon optimiser in the Rust core
@@ -51,13 +51,13 @@ from .suites import SuiteLike, load_suite
 PLANNERS = tuple(_core.PLANNERS)
 
 #: The optimiser's settings and their defaults (the core's ``PlannerConfig``); pass them
-#: to :func:`evaluate_planner` / ``evaluate`` as ``planner_<name>=...``.
+#: to [`evaluate_planner`][ddmr_env.planners.evaluate_planner] / ``evaluate`` as ``planner_<name>=...``.
 PLANNER_DEFAULTS: Dict[str, Any] = json.loads(_core.PLANNER_DEFAULTS)
 
 #: Planners that see what no deployed controller can: their rows are ``[privileged]``.
 PRIVILEGED = ("oracle",)
 
-#: Per-planner defaults over :data:`PLANNER_DEFAULTS`. The fair MPPI's model is wrong
+#: Per-planner defaults over ``PLANNER_DEFAULTS``. The fair MPPI's model is wrong
 #: (nominal payload, no fault, no disturbance), so it plans in a trust region around the
 #: tuned gains: ``deviation_cost`` 30, chosen on the first 8 `validation` entries among
 #: 0, 3 and 30 (``benchmarks/tune_mppi.py``; 0 lets the model's optimism diverge).
@@ -91,7 +91,7 @@ def evaluate_planner(
 ) -> Dict[str, Any]:
     """Runs ``planner`` (``"oracle"`` or ``"mppi"``) over every episode of ``suite`` and
     returns the same ``{"episodes", "aggregate", "suite", "policy", "env_kwargs"}`` as
-    :func:`ddmr_env.evaluate`, plus ``"privileged"`` and ``"planner"`` (the settings used).
+    [`ddmr_env.evaluate`][ddmr_env.evaluation.evaluate], plus ``"privileged"`` and ``"planner"`` (the settings used).
 
     Args:
         planner: ``"oracle"`` (privileged bound) or ``"mppi"`` (fair baseline).
@@ -114,7 +114,7 @@ def evaluate_planner(
             ``terminal_horizons``, ``deviation_cost``, ``seed``, ``baseline_gains``,
             and the oracle's hindsight in gains mode: ``hindsight_grid``,
             ``hindsight_span``, ``replan_every``;
-            defaults in :data:`PLANNER_DEFAULTS`, with :data:`PLANNER_OVERRIDES` over them:
+            defaults in ``PLANNER_DEFAULTS``, with ``PLANNER_OVERRIDES`` over them:
             the fair MPPI's ``deviation_cost`` is 30), and the env kwargs ``build_config`` takes
             (``episode_seconds``, ``control_period``, ...).
 

@@ -43,7 +43,7 @@ class Renderer:
 
     def draw(self, env: Any) -> np.ndarray:
         """One frame of ``env``'s episode so far. ``env`` is a ``DDMRFaultEnv`` or an
-        :class:`EpisodeView`: anything with ``_last_info``, ``_ref_path``, ``_trail``
+        ``EpisodeView``: anything with ``_last_info``, ``_ref_path``, ``_trail``
         and ``scenario``."""
         info = env._last_info
         ref = env._ref_path if env._ref_path is not None else np.zeros((1, 2))
@@ -134,7 +134,7 @@ def reference_path(reference_at: Callable[[float], Tuple[float, float, float]], 
 
 
 class EpisodeView:
-    """What :meth:`Renderer.draw` reads, for one env of a batch: its episode's
+    """What [`draw`][ddmr_env.render.Renderer.draw] reads, for one env of a batch: its episode's
     reference path, the trail of poses so far, the last info and the scenario."""
 
     def __init__(self, info: Dict[str, Any], ref_path: np.ndarray, scenario: Any) -> None:
@@ -145,8 +145,8 @@ class EpisodeView:
 
 
 class BatchRenderer:
-    """Frames of every env of a :class:`ddmr_env._engine.BatchEngine`, as the single
-    env draws them: one :class:`Renderer` and one :class:`EpisodeView` per env, a new
+    """Frames of every env of a ``ddmr_env._engine.BatchEngine``, as the single
+    env draws them: one [`Renderer`][ddmr_env.render.Renderer] and one ``EpisodeView`` per env, a new
     view (reference path, empty trail) whenever that env resets."""
 
     def __init__(self, engine: "BatchEngine", size: int = 512) -> None:

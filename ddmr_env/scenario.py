@@ -1,6 +1,6 @@
 """Scenarios: everything about one episode's world (docs/env.md "Scenarios").
 
-:class:`Scenario` mirrors the Rust ``ddmr::Scenario`` struct field for field; the Rust
+[`Scenario`][ddmr_env.scenario.Scenario] mirrors the Rust ``ddmr::Scenario`` struct field for field; the Rust
 side validates it, so an unknown or out-of-range field raises ``ValueError`` naming it.
 """
 

@@ -1,16 +1,16 @@
 """``ddmr_env.stats``: uncertainty-aware comparison of controllers / policies over a suite.
 
 Pure Python on numpy and scipy. Every resampling function is deterministic given
-``seed`` (an int, ``None`` or a :class:`numpy.random.Generator`, passed to
-:func:`numpy.random.default_rng`).
+``seed`` (an int, ``None`` or a `numpy.random.Generator`, passed to
+`numpy.random.default_rng`).
 
 Two kinds of data appear here:
 
 * **per-entry values** (1-D): one number per suite entry, e.g. the RMSE of one method on
-  each scenario of a frozen suite -> :func:`mean_ci`, :func:`paired_difference`;
+  each scenario of a frozen suite -> [`mean_ci`][ddmr_env.stats.mean_ci], [`paired_difference`][ddmr_env.stats.paired_difference];
 * **score matrices** (2-D, ``n_runs x n_tasks``): runs are independent training seeds,
-  tasks are suite entries -> :func:`iqm`, :func:`stratified_bootstrap_ci`,
-  :func:`probability_of_improvement`, :func:`performance_profile`.
+  tasks are suite entries -> [`iqm`][ddmr_env.stats.iqm], [`stratified_bootstrap_ci`][ddmr_env.stats.stratified_bootstrap_ci],
+  [`probability_of_improvement`][ddmr_env.stats.probability_of_improvement], [`performance_profile`][ddmr_env.stats.performance_profile].
 
 The interquartile mean, the stratified bootstrap, the probability of improvement and
 performance profiles follow
@@ -105,7 +105,7 @@ def mean_ci(
 ) -> Dict[str, float]:
     """Mean of ``values`` with a bootstrap confidence interval.
 
-    NaN values are dropped first. The interval is :func:`scipy.stats.bootstrap`'s
+    NaN values are dropped first. The interval is `scipy.stats.bootstrap`'s
     bias-corrected and accelerated (``"BCa"``) interval of the mean; when BCa is
     undefined (NaN, e.g. for degenerate data) the ``"percentile"`` interval is used.
 
@@ -162,16 +162,16 @@ def paired_difference(
     """Paired comparison of two methods evaluated on the SAME suite entries.
 
     ``a[i]`` and ``b[i]`` are the values of methods A and B on entry ``i`` (equal
-    lengths, else :class:`ValueError`). Pairs where either value is NaN are dropped.
+    lengths, else `ValueError`). Pairs where either value is NaN are dropped.
     Lower is taken to be better: a *win* of A is ``a < b``.
 
     Returns a dict with
 
-    * ``mean``, ``lo``, ``hi``: mean of ``a - b`` and its bootstrap CI (as :func:`mean_ci`);
+    * ``mean``, ``lo``, ``hi``: mean of ``a - b`` and its bootstrap CI (as [`mean_ci`][ddmr_env.stats.mean_ci]);
     * ``n``: number of complete pairs;
     * ``wins`` (``a < b``), ``losses`` (``a > b``), ``ties`` (``a == b``);
     * ``p_value``: two-sided Wilcoxon signed-rank test of ``a - b``
-      (:func:`scipy.stats.wilcoxon`); NaN when ``n < 1`` or every difference is zero.
+      (`scipy.stats.wilcoxon`); NaN when ``n < 1`` or every difference is zero.
     """
     a_arr = np.asarray(a, dtype=float).ravel()
     b_arr = np.asarray(b, dtype=float).ravel()
@@ -327,7 +327,7 @@ def probability_of_improvement(x: Any, y: Any, lower_is_better: bool = True) -> 
     ``n_x * n_y``: the fraction of (run of X, run of Y) pairs in which X is better, ties
     counting 1/2. "Better" is "smaller" when ``lower_is_better`` (e.g. RMSE), "larger"
     otherwise (e.g. return). The result is the average over tasks, in [0, 1]; 0.5 means
-    no preference. NaN scores raise :class:`ValueError`.
+    no preference. NaN scores raise `ValueError`.
     """
     xm, ym = _check_pair(x, y)
     return _poi(xm, ym, lower_is_better)
@@ -341,7 +341,7 @@ def probability_of_improvement_ci(
     n_resamples: int = 2000,
     seed: SeedLike = 0,
 ) -> Dict[str, float]:
-    """:func:`probability_of_improvement` with a stratified bootstrap percentile CI.
+    """[`probability_of_improvement`][ddmr_env.stats.probability_of_improvement] with a stratified bootstrap percentile CI.
 
     Each resample draws the runs of ``x`` and, independently, of ``y`` with replacement
     within each task (Agarwal et al., 2021). Returns ``{"point", "lo", "hi"}``.
@@ -391,7 +391,7 @@ def performance_profile_ci(
     n_resamples: int = 2000,
     seed: SeedLike = 0,
 ) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """:func:`performance_profile` of a ``(n_runs x n_tasks)`` matrix with a pointwise
+    """[`performance_profile`][ddmr_env.stats.performance_profile] of a ``(n_runs x n_tasks)`` matrix with a pointwise
     stratified bootstrap percentile band (Agarwal et al., 2021).
 
     Returns ``(point, lo, hi)``, each an array of ``len(taus)``.

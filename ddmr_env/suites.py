@@ -2,7 +2,7 @@
 ``ddmr_env/suites/*.json`` so that a change to the sampler never changes a published
 number. Each entry is ``{"name", "seed", "scenario"}``: ``seed`` is the env's
 ``reset(seed=...)`` (it fixes the NN tuner's weights and the sensor noise), ``scenario``
-a complete :class:`~ddmr_env.Scenario`.
+a complete [`Scenario`][ddmr_env.scenario.Scenario].
 
 * ``paper``: the paper scenario (1 entry).
 * ``test``: 100 draws of the ``random`` (training) sampler.

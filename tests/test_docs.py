@@ -2,6 +2,7 @@
 with --strict, and --strict does fail on a broken link or anchor."""
 
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -29,6 +30,7 @@ def _config(tmp_path, docs_dir):
         cfg = yaml.safe_load(f)
     cfg["docs_dir"] = str(docs_dir)
     cfg["plugins"][1]["mkdocstrings"]["handlers"]["python"]["paths"] = [ROOT]
+    cfg["hooks"] = [os.path.join(ROOT, h) for h in cfg.get("hooks", [])]
     path = tmp_path / "mkdocs.yml"
     path.write_text(yaml.safe_dump(cfg))
     return path
@@ -41,8 +43,21 @@ def test_docs_build_strict_with_the_api_reference(tmp_path):
     for name in ("DDMRFaultEnv", "DDMRFaultVectorEnv", "DDMRVecEnv", "load_policy", "evaluate"):
         assert name in api, name
     assert "Fault-tolerant trajectory tracking of a differential-drive mobile robot" in api  # a docstring
-    for page in ("model", "env"):
-        assert (tmp_path / "site" / page / "index.html").exists()
+    for page in ("model", "env", "results", "leaderboard", "headroom", "paper", "reliability", "speed", "layout"):
+        assert (tmp_path / "site" / page / "index.html").exists(), page
+    # defaults shown as values, cross-references resolved, no raw reST roles
+    assert "CORE_DEFAULTS" not in api
+    assert "action_mode=&#39;gains&#39;" in api or "action_mode='gains'" in api or "&#39;gains&#39;" in api
+    for role in (":func:", ":class:", ":meth:", ":data:", ":mod:"):
+        assert role not in api, role
+    assert 'href="#ddmr_env.stats.mean_ci"' in api  # a cross-reference in ddmr_env.stats's docstring
+    # the home page is the README: its install lines and its quickstart
+    home = (tmp_path / "site" / "index.html").read_text()
+    text = re.sub(r"<[^>]+>", "", home)
+    assert 'pip install "ddmr-env[sb3]"' in text and "DDMRVecEnv(8)" in text
+    # equations are MathML, typeset at build time
+    model = (tmp_path / "site" / "model" / "index.html").read_text()
+    assert "<math" in model and "arithmatex" not in model
 
 
 @pytest.mark.parametrize("broken", ["[gone](nowhere.md)", "[gone](#no-such-section)"])

@@ -1,7 +1,8 @@
 """An optional module or script run without its extra fails with the install line to run
 (Gymnasium's DependencyNotInstalled), not a bare ModuleNotFoundError. The missing
-package is simulated in a child process: ``sys.modules[name] = None`` makes its import
-fail as if it were not installed."""
+package is simulated in a child process: a finder first on ``sys.meta_path`` raises
+ModuleNotFoundError for it and its submodules, as an absent package does (``None`` in
+``sys.modules`` would also break libraries that probe for it, e.g. scipy for torch)."""
 
 from __future__ import annotations
 
@@ -15,9 +16,14 @@ from conftest import ROOT
 from ddmr_env._optional import EXTRAS, DependencyNotInstalled, install_line, missing
 
 CHILD = """
-import runpy, sys
-for name in sys.argv[1].split(","):
-    sys.modules[name] = None
+import importlib.abc, runpy, sys
+blocked = sys.argv[1].split(",")
+class NotInstalled(importlib.abc.MetaPathFinder):
+    def find_spec(self, name, path=None, target=None):
+        if any(name == b or name.startswith(b + ".") for b in blocked):
+            raise ModuleNotFoundError(f"No module named {name!r}", name=name)
+        return None
+sys.meta_path.insert(0, NotInstalled())
 kind, target = sys.argv[2], sys.argv[3]
 sys.argv = [target] + sys.argv[4:]
 if kind == "import":

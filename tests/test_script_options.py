@@ -117,11 +117,11 @@ def test_leaderboard_updates_the_readme_between_markers(tmp_path):
     lb = load_script("leaderboard")
     readme = tmp_path / "README.md"
     readme.write_text("intro\n<!-- leaderboard:t -->\nold table\n<!-- /leaderboard:t -->\nrest\n")
-    lb.update_readme(str(readme), {"t": "| new |\n"}, "cmd")
+    lb.update_tables(str(readme), {"t": "| new |\n"}, "cmd")
     text = readme.read_text()
     assert "old table" not in text and "| new |" in text and text.startswith("intro") and text.endswith("rest\n")
     with pytest.raises(SystemExit, match="markers"):
-        lb.update_readme(str(readme), {"ood": "x"}, "cmd")
+        lb.update_tables(str(readme), {"ood": "x"}, "cmd")
     assert np.isfinite(_board(lb, [("ref", "baseline", [1, 2, 3, 4])])["rows"][0]["score_mean"]["point"])
 
 

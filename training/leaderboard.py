@@ -72,10 +72,10 @@ class Args:
     headroom: Optional[str] = None
     """the folder ``training/headroom.py`` wrote (``runs/headroom``): adds its planner rows,
     the fair ``mppi`` (ranked) and the ``oracle`` in both action modes ([privileged])"""
-    update_readme: Optional[str] = None
+    update_docs: Optional[str] = None
     """also replace each suite's table in this Markdown file between the markers
-    ``<!-- leaderboard:SUITE -->`` and ``<!-- /leaderboard:SUITE -->`` (how README.md's
-    tables are made)"""
+    ``<!-- leaderboard:SUITE -->`` and ``<!-- /leaderboard:SUITE -->`` (how
+    docs/leaderboard.md's tables are made: ``make leaderboard``)"""
     seed: int = 0
     """bootstrap seed"""
 
@@ -453,7 +453,7 @@ def figures(board: dict, out: str, args: Args) -> Dict[str, str]:
     return {"profile": prof, "iqm": iqm}
 
 
-def update_readme(path: str, tables: Dict[str, str], cmd: str) -> None:
+def update_tables(path: str, tables: Dict[str, str], cmd: str) -> None:
     """Replaces the text between ``<!-- leaderboard:SUITE -->`` and its closing marker."""
     with open(path) as f:
         text = f.read()
@@ -520,8 +520,8 @@ def main(argv=None) -> dict:
     )
     print("\n".join(md))
     print(f"wrote {path} in {time.time() - t0:.0f} s")
-    if args.update_readme:
-        update_readme(args.update_readme, {b["suite"]: markdown(b) for b in boards}, cmd.strip())
+    if args.update_docs:
+        update_tables(args.update_docs, {b["suite"]: markdown(b) for b in boards}, cmd.strip())
     return {"markdown": path, "boards": boards}
 
 

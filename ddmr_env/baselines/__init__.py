@@ -56,7 +56,7 @@ def resolve_gain_source(
     gain_source: str, inner_controller: str, fixed_gains: Optional[Sequence[float]]
 ) -> Tuple[str, Optional[Tuple[float, float, float]]]:
     """``(core gain_source, fixed_gains)`` for a public ``gain_source`` name. The names
-    come from the core (``_core.GAIN_SOURCES``) and :data:`TUNED_SOURCES`; the values of
+    come from the core (``_core.GAIN_SOURCES``) and ``TUNED_SOURCES``; the values of
     ``fixed_gains`` (positive, finite) and which core source takes them are the Rust
     validator's to check."""
     allowed = tuple(_core.GAIN_SOURCES) + tuple(TUNED_SOURCES)

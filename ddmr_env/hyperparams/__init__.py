@@ -12,7 +12,7 @@ ALGOS = ("ppo", "sac", "td3")
 
 
 def path(algo: str) -> str:
-    """The rl-zoo3 hyperparameter file of ``algo`` (one of :data:`ALGOS`)."""
+    """The rl-zoo3 hyperparameter file of ``algo`` (one of ``ALGOS``)."""
     if algo not in ALGOS:
         raise ValueError(f"no hyperparameter file for algo={algo!r}; available: {list(ALGOS)}")
     return os.path.join(os.path.dirname(os.path.abspath(__file__)), f"{algo}.yml")

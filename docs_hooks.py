@@ -1,0 +1,68 @@
+"""MkDocs hooks (mkdocs.yml `hooks:`): the site's home page is the README, and equations
+are typeset at build time.
+
+- **Home page.** `index.md` is generated from README.md (one text, so the quickstart on
+  the site is the one the tests run): links into `docs/` lose their `docs/` prefix, and
+  links to other files of the repository (outside the site) become plain text, and
+  `<img src="docs/...">` loses the prefix too.
+- **Math.** `pymdownx.arithmatex` (generic mode) marks `$...$` and `$$...$$`; this hook
+  converts each to MathML with latex2mathml, which browsers render natively: no
+  JavaScript, no CDN, nothing fetched when the site is built or read.
+"""
+
+from __future__ import annotations
+
+import html
+import os
+import re
+from typing import Any
+
+from latex2mathml.converter import convert
+from mkdocs.structure.files import File, Files
+
+ROOT = os.path.dirname(os.path.abspath(__file__))
+
+_LINK = re.compile(r"(!?)\[([^\]]*)\]\(([^)\s]+)\)")
+
+
+def home_markdown(readme: str) -> str:
+    """README.md as the site's index.md."""
+
+    def link(m: "re.Match[str]") -> str:
+        bang, text, target = m.groups()
+        if re.match(r"[a-z]+://|#|mailto:", target):
+            return m.group(0)
+        if target.startswith("docs/"):
+            return f"{bang}[{text}]({target[len('docs/') :]})"
+        return text  # a file of the repository, not a page of the site
+
+    return _LINK.sub(link, readme).replace('src="docs/', 'src="')
+
+
+def on_files(files: Files, config: Any) -> Files:
+    with open(os.path.join(ROOT, "README.md"), encoding="utf-8") as f:
+        readme = f.read()
+    old = files.get_file_from_path("index.md")
+    if old is not None:
+        files.remove(old)
+    files.append(File.generated(config, "index.md", content=home_markdown(readme)))
+    return files
+
+
+_MATH = re.compile(r'<(span|div) class="arithmatex">(.*?)</\1>', re.S)
+
+
+def _mathml(m: "re.Match[str]") -> str:
+    tag, body = m.groups()
+    tex = html.unescape(body).strip()
+    block = tag == "div"
+    for a, b in ((r"\[", r"\]"), (r"\(", r"\)"), ("$$", "$$"), ("$", "$")):
+        if tex.startswith(a) and tex.endswith(b):
+            tex = tex[len(a) : len(tex) - len(b)].strip()
+            break
+    out = convert(tex, display="block" if block else "inline")
+    return f'<div class="math">{out}</div>' if block else out
+
+
+def on_page_content(content: str, **kwargs: Any) -> str:
+    return _MATH.sub(_mathml, content)
