@@ -8,16 +8,24 @@ then the commands, and optionally ``python`` blocks (run as files with the venv'
 python). Blocks of one NAME run in the order they appear.
 
 For each recipe this script creates a fresh venv, installs the wheel built by
-``make wheel-test`` in place of the package name (``pip install "dist/ddmr_env-…whl[EXTRA]"``),
-and runs the blocks with ``bash -e`` in a scratch folder holding a copy of
+``make wheel-test`` in place of the package name (``pip install "dist/ddmr_env-…whl[EXTRA]"``:
+exactly the requirement the docs give, nothing else), and runs the blocks with ``bash -e`` in a scratch folder holding a copy of
 ``training/`` (the scripts a clone has; the package comes from the wheel, never from the
 source tree). The documented commands are run as written except for BUDGETS below:
 textual replacements that shrink the training budgets, each of which must match the
 docs (so a doc that changes fails here instead of drifting). EXPECT lists files each
-recipe must leave. The venv is deleted afterwards (a torch install is ~5 GB); pip's
-cache makes the repeated downloads cheap.
+recipe must leave. The venv is deleted afterwards.
 
-    python3 tests/recipes.py --wheel-dir target/wheel-test/dist [--only zoo sweep] [--list]
+The installer: ``--installer pip`` runs the install line with the venv's own pip, as
+written. The default, ``uv``, runs the same requirement through ``uv pip install``
+(uv from PyPI, installed once into the scratch folder's ``.tools`` venv): the same
+resolution (the highest versions that satisfy it), but torch and its CUDA libraries
+(about 5 GB unpacked, PyPI's only Linux build) are hard-linked from uv's cache instead
+of downloaded and unpacked again for every recipe. With pip one recipe's install took
+about 9 minutes on the 2-core CI machine (pip's cache is not kept there), too long for
+five recipes in ``make test``.
+
+    python3 tests/recipes.py --wheel-dir target/wheel-test/dist [--only zoo sweep] [--installer pip] [--list]
 
 Stdlib only: it runs before any venv exists.
 """
@@ -133,14 +141,15 @@ def check(recipes: Dict[str, Recipe]) -> None:
                 raise SystemExit(f"recipe {name}: the budget replacement {old!r} no longer matches its docs")
 
 
-def script(r: Recipe, wheel: str, work: str) -> List[Tuple[str, str]]:
-    """The files to run, in order: (kind, path) with kind "sh" or "python"."""
+def script(r: Recipe, wheel: str, work: str, pip: str = "pip") -> List[Tuple[str, str]]:
+    """The files to run, in order: (kind, path) with kind "sh" or "python"; ``pip`` is the
+    command that runs the install line (``pip`` or ``uv pip``)."""
     out = []
     for n, (lang, text, where) in enumerate(r.blocks):
         if n == 0:
             first, rest = text.split("\n", 1)
             _, extra = r.install()
-            text = f'pip install "{wheel}[{extra}]"\n' + rest
+            text = f'{pip} install "{wheel}[{extra}]"\n' + rest
         for old, new in BUDGETS[r.name]:
             text = text.replace(old, new)
         path = os.path.join(work, f"block{n}.{'sh' if lang == 'sh' else 'py'}")
@@ -150,7 +159,17 @@ def script(r: Recipe, wheel: str, work: str) -> List[Tuple[str, str]]:
     return out
 
 
-def run(r: Recipe, wheel: str, base: str) -> float:
+def uv_command(base: str) -> str:
+    """``uv pip`` from a tools venv in the scratch folder (created once)."""
+    tools = os.path.join(base, ".tools")
+    uv = os.path.join(tools, "bin", "uv")
+    if not os.path.exists(uv):
+        subprocess.run([sys.executable, "-m", "venv", tools], check=True)
+        subprocess.run([os.path.join(tools, "bin", "python"), "-m", "pip", "install", "--quiet", "uv"], check=True)
+    return f"{uv} pip"
+
+
+def run(r: Recipe, wheel: str, base: str, installer: str = "pip") -> float:
     work = os.path.join(base, r.name)
     shutil.rmtree(work, ignore_errors=True)
     os.makedirs(work)
@@ -164,9 +183,14 @@ def run(r: Recipe, wheel: str, base: str) -> float:
     env["PATH"] = os.path.join(venv, "bin") + os.pathsep + env.get("PATH", "")
     env["VIRTUAL_ENV"] = venv
     env["MPLBACKEND"] = "Agg"
+    pip = "pip"
+    if installer == "uv":
+        pip = uv_command(base)
+        env.setdefault("UV_NATIVE_TLS", "1")  # the system's CA store, as pip uses here (PIP_CERT)
+        env.setdefault("UV_LINK_MODE", "hardlink")
     with open(log_path, "w") as log:
         steps = [[sys.executable, "-m", "venv", venv]]
-        for lang, path in script(r, wheel, work):
+        for lang, path in script(r, wheel, work, pip):
             steps.append(["bash", path] if lang == "sh" else [os.path.join(venv, "bin", "python"), path])
         for cmd in steps:
             log.write(f"$ {' '.join(cmd)}\n")
@@ -190,6 +214,12 @@ def main(argv: Optional[List[str]] = None) -> None:
     ap.add_argument("--work", default=os.path.join(ROOT, "target", "recipes"), help="scratch folder (logs stay there)")
     ap.add_argument("--only", nargs="*", default=None, help="run only these recipes")
     ap.add_argument("--list", action="store_true", help="print each recipe's blocks and exit")
+    ap.add_argument(
+        "--installer",
+        choices=["uv", "pip"],
+        default=os.environ.get("RECIPES_INSTALLER", "uv"),
+        help="what runs each install line (default uv, or $RECIPES_INSTALLER): see the module docstring",
+    )
     args = ap.parse_args(argv)
     recipes = extract()
     check(recipes)
@@ -210,8 +240,8 @@ def main(argv: Optional[List[str]] = None) -> None:
     t_all = time.time()
     for name in names:
         r = recipes[name]
-        print(f"recipe {name}: pip install [{r.extra}] in a bare venv, then its commands ...", flush=True)
-        dt = run(r, os.path.abspath(wheels[0]), os.path.abspath(args.work))
+        print(f"recipe {name}: {args.installer} install [{r.extra}] in a bare venv, then its commands ...", flush=True)
+        dt = run(r, os.path.abspath(wheels[0]), os.path.abspath(args.work), args.installer)
         print(f"recipe {name}: passed in {dt:.0f} s", flush=True)
     print(f"{len(names)} recipes passed in {time.time() - t_all:.0f} s")
 
