@@ -16,6 +16,7 @@ docs/env.md "rl-zoo3" has the plain commands.
 
 from __future__ import annotations
 
+import importlib
 import runpy
 import sys
 from typing import List, Optional
@@ -57,15 +58,14 @@ def main(argv: Optional[List[str]] = None) -> None:
         args = zoo_argv(command, rest)
     except ValueError as e:
         raise SystemExit(str(e)) from None
-    try:
-        import rl_zoo3  # noqa: F401
-    except ImportError as e:
-        raise missing("rl_zoo3", "zoo", "python -m ddmr_env.zoo") from e
+    needs = [("rl_zoo3", "python -m ddmr_env.zoo")]
     if command == "record_video":
+        needs.append(("moviepy", "python -m ddmr_env.zoo record_video"))
+    for package, what in needs:
         try:
-            import moviepy  # noqa: F401
+            importlib.import_module(package)
         except ImportError as e:
-            raise missing("moviepy", "zoo", "python -m ddmr_env.zoo record_video") from e
+            raise missing(package, "zoo", what) from e
     import ddmr_env  # noqa: F401  (registers DDMRFault-v0 in this process)
 
     sys.argv = [f"rl_zoo3.{command}"] + args
