@@ -8,6 +8,9 @@ are typeset at build time.
 - **Math.** `pymdownx.arithmatex` (generic mode) marks `$...$` and `$$...$$`; this hook
   converts each to MathML with latex2mathml, which browsers render natively: no
   JavaScript, no CDN, nothing fetched when the site is built or read.
+- **Defaults as values.** `CoreDefaults` is a griffe extension (mkdocs.yml, mkdocstrings
+  `extensions:`): a signature default written `CORE_DEFAULTS["key"]` (the env's kwargs
+  default to the core's config) is shown as the core's value, e.g. `'gains'`.
 """
 
 from __future__ import annotations
@@ -17,6 +20,7 @@ import os
 import re
 from typing import Any
 
+import griffe
 from latex2mathml.converter import convert
 from mkdocs.structure.files import File, Files
 
@@ -66,3 +70,23 @@ def _mathml(m: "re.Match[str]") -> str:
 
 def on_page_content(content: str, **kwargs: Any) -> str:
     return _MATH.sub(_mathml, content)
+
+
+_CORE_DEFAULT = re.compile(r"""^CORE_DEFAULTS\[['"](\w+)['"]\]$""")
+
+
+class CoreDefaults(griffe.Extension):
+    """Shows ``CORE_DEFAULTS["key"]`` parameter defaults as the core's values."""
+
+    def __init__(self) -> None:
+        import json
+
+        from ddmr_env import _core
+
+        self.defaults = json.loads(_core.default_config_json())
+
+    def on_function_instance(self, *, func: griffe.Function, **kwargs: Any) -> None:
+        for p in func.parameters:
+            m = _CORE_DEFAULT.match(str(p.default)) if p.default is not None else None
+            if m:
+                p.default = repr(self.defaults[m.group(1)])

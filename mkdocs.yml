@@ -40,6 +40,9 @@ plugins:
         python:
           paths: [.]
           options:
+            # docs_hooks.py: signature defaults CORE_DEFAULTS["key"] shown as the core's values
+            extensions:
+              - docs_hooks.py:CoreDefaults
             docstring_style: google
             show_source: false
             show_root_heading: true

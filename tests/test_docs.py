@@ -31,6 +31,8 @@ def _config(tmp_path, docs_dir):
     cfg["docs_dir"] = str(docs_dir)
     cfg["plugins"][1]["mkdocstrings"]["handlers"]["python"]["paths"] = [ROOT]
     cfg["hooks"] = [os.path.join(ROOT, h) for h in cfg.get("hooks", [])]
+    options = cfg["plugins"][1]["mkdocstrings"]["handlers"]["python"]["options"]
+    options["extensions"] = [os.path.join(ROOT, e) for e in options.get("extensions", [])]
     path = tmp_path / "mkdocs.yml"
     path.write_text(yaml.safe_dump(cfg))
     return path
@@ -47,7 +49,10 @@ def test_docs_build_strict_with_the_api_reference(tmp_path):
         assert (tmp_path / "site" / page / "index.html").exists(), page
     # defaults shown as values, cross-references resolved, no raw reST roles
     assert "CORE_DEFAULTS" not in api
-    assert "action_mode=&#39;gains&#39;" in api or "action_mode='gains'" in api or "&#39;gains&#39;" in api
+    signature = re.sub(r"<[^>]+>", "", api)
+    assert "DDMRFaultEnv(action_mode='gains', inner_controller='asmc'" in signature
+    assert "episode_seconds=20.0" in signature
+    assert "/work/" not in signature and "/home/" not in signature  # no path of the build machine
     for role in (":func:", ":class:", ":meth:", ":data:", ":mod:"):
         assert role not in api, role
     assert 'href="#ddmr_env.stats.mean_ci"' in api  # a cross-reference in ddmr_env.stats's docstring
