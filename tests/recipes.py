@@ -21,9 +21,9 @@ written. The default, ``uv``, runs the same requirement through ``uv pip install
 (uv from PyPI, installed once into the scratch folder's ``.tools`` venv): the same
 resolution (the highest versions that satisfy it), but torch and its CUDA libraries
 (about 5 GB unpacked, PyPI's only Linux build) are hard-linked from uv's cache instead
-of downloaded and unpacked again for every recipe. With pip one recipe's install took
-about 9 minutes on the 2-core CI machine (pip's cache is not kept there), too long for
-five recipes in ``make test``.
+of downloaded and unpacked again for every recipe. pip keeps no cache on the 2-core CI
+machine: there the quickstart recipe took 635 s with pip and 256 s with uv, most of the
+difference the install, too long for five recipes in ``make test``.
 
     python3 tests/recipes.py --wheel-dir target/wheel-test/dist [--only zoo sweep] [--installer pip] [--list]
 
