@@ -238,10 +238,12 @@ class DDMRFaultEnv(gym.Env[ObsType, ActType]):
     Per control step, the first bracket averaged over its physics steps:
 
     $$
-    r = -\left[(x_r - x)^2 + (y_r - y)^2 + w_\theta (1 - \cos\theta_e)
-        + w_\tau \frac{\tau_R^2 + \tau_L^2}{2\, \tau_{ref}^2}\right]
-        - w_\delta \lVert a_t - a_{t-1} \rVert^2
-        - w_{rate} \frac{\sum (|\Delta\tau_R| + |\Delta\tau_L|)}{\tau_{ref} \cdot \text{control\_period}}
+    \begin{array}{rl}
+    r = & -\left[(x_r - x)^2 + (y_r - y)^2 + w_\theta (1 - \cos\theta_e)
+          + w_\tau \frac{\tau_R^2 + \tau_L^2}{2\, \tau_{ref}^2}\right] \\
+        & - w_\delta \lVert a_t - a_{t-1} \rVert^2
+          - w_{rate} \frac{\sum (|\Delta\tau_R| + |\Delta\tau_L|)}{\tau_{ref} \cdot \text{control_period}}
+    \end{array}
     $$
 
     with w_theta = 0.1, w_tau = 0.01, tau_ref = 10 N m, w_delta = 0.01, w_rate = 1e-4
