@@ -9,17 +9,20 @@ Imports ``ddmr_env`` (which registers the env), then runs ``rl_zoo3.<command>`` 
 the packaged hyperparameters of ``--algo`` (``ddmr_env/hyperparams/{ppo,sac,td3}.yml``)
 unless one is given. ``rl_zoo3.train`` and ``rl_zoo3.enjoy`` can register the env
 themselves (``--gym-packages ddmr_env``); ``rl_zoo3.record_video`` cannot, which is
-what this entry point is for. Needs ``pip install rl_zoo3`` (and ``moviepy`` to write
-videos). docs/env.md "rl-zoo3" has the plain commands.
+what this entry point is for. Needs the ``zoo`` extra (``pip install "ddmr-env[zoo]"``:
+rl-zoo3, and moviepy to write videos); without it the command fails with that line.
+docs/env.md "rl-zoo3" has the plain commands.
 """
 
 from __future__ import annotations
 
+import importlib
 import runpy
 import sys
 from typing import List, Optional
 
 from . import hyperparams
+from ._optional import missing
 
 COMMANDS = ("train", "enjoy", "record_video")
 
@@ -55,6 +58,14 @@ def main(argv: Optional[List[str]] = None) -> None:
         args = zoo_argv(command, rest)
     except ValueError as e:
         raise SystemExit(str(e)) from None
+    needs = [("rl_zoo3", "python -m ddmr_env.zoo")]
+    if command == "record_video":
+        needs.append(("moviepy", "python -m ddmr_env.zoo record_video"))
+    for package, what in needs:
+        try:
+            importlib.import_module(package)
+        except ImportError as e:
+            raise missing(package, "zoo", what) from e
     import ddmr_env  # noqa: F401  (registers DDMRFault-v0 in this process)
 
     sys.argv = [f"rl_zoo3.{command}"] + args
