@@ -1,12 +1,12 @@
 """Pure-Python/NumPy reference implementation of the ddmr closed loop (paper scenario).
 
 This is the baseline that a Python researcher would write straight from
-``MODEL.md`` (equation numbers in the comments are the paper's), used to compare
+``docs/model.md`` (equation numbers in the comments are the paper's), used to compare
 against the Rust core (crate ``ddmr``).  It is meant to be faithful and reasonably
 efficient, not artificially slow: it follows the same conventions as the Rust core so
 that the two can be compared number for number.
 
-Paper scenario (MODEL.md §3, §4, §7):
+Paper scenario (docs/model.md §3, §4, §7):
   * reference x_r = t, y_r = sin t, consistent reading (θ_r, v_r, w_r, v̇_r, ẇ_r from
     the path, §3);
   * 50 % kinematic loss of effectiveness on both wheels from t = 6 s (eq. 11-12, §4);
@@ -56,7 +56,7 @@ import numpy as np
 import tyro
 
 # ---------------------------------------------------------------------------------
-# MODEL.md §1: robot parameters (Table 1) and derived quantities (eq. 26, 27, 44)
+# docs/model.md §1: robot parameters (Table 1) and derived quantities (eq. 26, 27, 44)
 # ---------------------------------------------------------------------------------
 MC, MW, R, L, D = 17.0, 0.5, 0.095, 0.24, 0.05
 IC, IM, IW = 0.537, 0.0011, 0.0023
@@ -67,27 +67,27 @@ I0 = I + 2.0 * L * L * IW / (R * R)  # eq. 44
 MCD = MC * D  # coupling coefficient m_c d
 U2_GAIN = L / R  # §7: L/R on u2 (not printed 1/R)
 
-# MODEL.md §5: nominal kinematic gains K0 = (Kx, Ky, Kθ)
+# docs/model.md §5: nominal kinematic gains K0 = (Kx, Ky, Kθ)
 K0 = (2.0, 150.0, 5.0)
 
-# MODEL.md §4: kinematic loss of effectiveness
+# docs/model.md §4: kinematic loss of effectiveness
 T_FAULT, K_R_FAULT, K_L_FAULT = 6.0, 0.5, 0.5
 
-# MODEL.md §7: disturbances Δ1 = 0.25 sin 3t, Δ2 = 0.75 cos 2t
+# docs/model.md §7: disturbances Δ1 = 0.25 sin 3t, Δ2 = 0.75 cos 2t
 DIST_A1, DIST_W1, DIST_A2, DIST_W2 = 0.25, 3.0, 0.75, 2.0
 
-# MODEL.md §6: ASMC / SMC constants
+# docs/model.md §6: ASMC / SMC constants
 BETA, K1, K2, EPS, A_RATE, B_RATE, ETA1, ETA2 = 5.0, 0.171, 0.171, 0.05, 0.5, 0.5, 4.0, 4.0
 GAMMA_LO, GAMMA_HI = 17.51 * R, 37.51 * R  # γ ∈ [17.51, 37.51]·R
 ALPHA_LO, ALPHA_HI = 0.57 * R / L, 4.57 * R / L  # α ∈ [0.57, 4.57]·R/L
 GAMMA0 = M0 * R  # γ̂(0) = m0 R
 ALPHA0 = I0 * R / L  # α̂(0) = I0 R / L
 
-# MODEL.md §6: PID (eq. 77, Table 2): (Kp, Ki, Kd, N) per channel
+# docs/model.md §6: PID (eq. 77, Table 2): (Kp, Ki, Kd, N) per channel
 PID1 = (77.18, 35.64, -0.01, 54.8)  # e_v -> u1
 PID2 = (5.32, 21.86, -0.06, 77.51)  # e_w -> u2
 
-# MODEL.md §8: NN tuner constants
+# docs/model.md §8: NN tuner constants
 NN_TS = 0.01
 NN_HIDDEN = 10
 NN_IN_SCALE = (0.5, 0.2)
@@ -100,7 +100,7 @@ NN_JAC_CLIP, NN_MIN_DU = 10.0, 1e-4
 NN_G = (1.0, 1.0, 1.0)
 NN_GAIN_RATE, NN_GAIN_MIN, NN_GAIN_MAX = 3e-4, 0.1, 10.0
 
-# MODEL.md §9 / Table 3: metrics
+# docs/model.md §9 / Table 3: metrics
 METRIC_PERIOD = 0.01
 DIVERGENCE_BOUND = 5.0
 
@@ -112,7 +112,7 @@ PI = math.pi
 # Exogenous signals
 # ---------------------------------------------------------------------------------
 def reference(t):
-    """MODEL.md §3, consistent reading of x_r = t, y_r = sin t.
+    """docs/model.md §3, consistent reading of x_r = t, y_r = sin t.
 
     Returns (x_r, y_r, θ_r, v_r, w_r, v̇_r, ẇ_r, ẋ_r, ẏ_r).
     """
@@ -134,12 +134,12 @@ def reference(t):
 
 
 def disturbance(t):
-    """MODEL.md §7: (Δ1, Δ2) = (0.25 sin 3t, 0.75 cos 2t)."""
+    """docs/model.md §7: (Δ1, Δ2) = (0.25 sin 3t, 0.75 cos 2t)."""
     return (DIST_A1 * math.sin(DIST_W1 * t), DIST_A2 * math.cos(DIST_W2 * t))
 
 
 def wrap_angle(a):
-    """Wrap into (−π, π] (MODEL.md §5)."""
+    """Wrap into (−π, π] (docs/model.md §5)."""
     r = a % TWO_PI
     if r > PI:
         r -= TWO_PI
@@ -157,7 +157,7 @@ def tracking_error(x, y, th, ref):
 
 
 # ---------------------------------------------------------------------------------
-# The closed loop's right-hand side (MODEL.md §4-7)
+# The closed loop's right-hand side (docs/model.md §4-7)
 # ---------------------------------------------------------------------------------
 def closed_loop_rhs(y, ref, dist, gains, kin, controller):
     """dy/dt of the 11-state closed loop for one RK4 stage.
@@ -169,7 +169,7 @@ def closed_loop_rhs(y, ref, dist, gains, kin, controller):
     x, yy, th, v, w, iev, iew, gam, alp, xf1, xf2 = y
     kx, ky, kth = gains
 
-    # Eq. 11-12 (MODEL.md §4): faulty kinematics, wheel speeds scaled in the
+    # Eq. 11-12 (docs/model.md §4): faulty kinematics, wheel speeds scaled in the
     # kinematic model only.
     phi_r = (v + L * w) / R
     phi_l = (v - L * w) / R
@@ -215,7 +215,7 @@ def closed_loop_rhs(y, ref, dist, gains, kin, controller):
         d_xf2 = n * (e_w - xf2)
         u2 = kp * e_w + ki * iew + kd * d_xf2
     else:
-        # MODEL.md §5: exact analytic v̇_c, ẇ_c along the closed loop, K held.
+        # docs/model.md §5: exact analytic v̇_c, ẇ_c along the closed loop, K held.
         dxd = x_r_dot - x_dot
         dyd = y_r_dot - y_dot
         x_e_dot = th_dot * y_e + c * dxd + s * dyd
@@ -231,7 +231,7 @@ def closed_loop_rhs(y, ref, dist, gains, kin, controller):
         phi2 = w_c_dot + BETA * e_w
 
         if controller == "asmc":
-            # Eq. 73-74 with the Lyapunov sign (MODEL.md §6): γ̂̇ = Proj(+a s1 φ1).
+            # Eq. 73-74 with the Lyapunov sign (docs/model.md §6): γ̂̇ = Proj(+a s1 φ1).
             r1 = A_RATE * s1 * phi1
             r2 = B_RATE * s2 * phi2
             d_gam = 0.0 if (gam >= GAMMA_HI and r1 > 0.0) or (gam <= GAMMA_LO and r1 < 0.0) else r1
@@ -246,7 +246,7 @@ def closed_loop_rhs(y, ref, dist, gains, kin, controller):
         u1 = g * (phi1 + K1 * s1 + ETA1 * math.tanh(s1 / EPS))
         u2 = al * (phi2 + K2 * s2 + ETA2 * math.tanh(s2 / EPS))
 
-    # MODEL.md §7: additive disturbance on (u1, u2), then eq. 44 with L/R on u2.
+    # docs/model.md §7: additive disturbance on (u1, u2), then eq. 44 with L/R on u2.
     # (Wheel torques τ_R,L = (u1a ± u2a)/2, eq. 37; not needed without a torque
     # limit or torque fault.)
     u1a = u1 + dist[0]
@@ -258,7 +258,7 @@ def closed_loop_rhs(y, ref, dist, gains, kin, controller):
 
 
 def rk4_step(y, dt, ex0, exh, ex1, gains, kin, controller):
-    """Classical RK4 (MODEL.md §9); ex* = (reference, disturbance) at t, t+dt/2, t+dt."""
+    """Classical RK4 (docs/model.md §9); ex* = (reference, disturbance) at t, t+dt/2, t+dt."""
     h2 = 0.5 * dt
     k1 = closed_loop_rhs(y, ex0[0], ex0[1], gains, kin, controller)
     k2 = closed_loop_rhs([yi + h2 * ki for yi, ki in zip(y, k1)], exh[0], exh[1], gains, kin, controller)
@@ -279,7 +279,7 @@ def rk4_step_numpy(y, dt, ex0, exh, ex1, gains, kin, controller):
 
 
 # ---------------------------------------------------------------------------------
-# The NN gain tuner (MODEL.md §8, eq. 47-63)
+# The NN gain tuner (docs/model.md §8, eq. 47-63)
 # ---------------------------------------------------------------------------------
 _MASK32 = 0xFFFFFFFF
 _MASK64 = 0xFFFFFFFFFFFFFFFF
@@ -383,7 +383,7 @@ class NNTuner:
         self.jac = np.zeros((3, 2))  # eq. 62
 
     def update(self, gains, v_c, w_c, pose, err, v_r):
-        """One sample (MODEL.md §8 steps 1-6); returns the gains for the next interval."""
+        """One sample (docs/model.md §8 steps 1-6); returns the gains for the next interval."""
         x_e, y_e, th_e, sin_the, _cos_the, s, c = err
         # 1. Input and target pose mapped from [lo, hi] to (0, 1), clipped.
         inp = np.array([NN_IN_SCALE[0] * v_c, NN_IN_SCALE[1] * w_c])
@@ -443,7 +443,7 @@ def run_episode(controller="asmc", seconds=20.0, dt=1e-3, gain_source="fixed", s
     per_nn = int(round(NN_TS / dt))
     step = rk4_step_numpy if numpy_state else rk4_step
 
-    # MODEL.md §2: everything zero except γ̂(0) = m0 R, α̂(0) = I0 R / L.
+    # docs/model.md §2: everything zero except γ̂(0) = m0 R, α̂(0) = I0 R / L.
     y = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, GAMMA0, ALPHA0, 0.0, 0.0]
     if numpy_state:
         y = np.array(y)
@@ -481,7 +481,7 @@ def run_episode(controller="asmc", seconds=20.0, dt=1e-3, gain_source="fixed", s
         if not all(math.isfinite(v) for v in y1):
             diverged = True
             break
-        # MODEL.md §6: clamp the estimates into their bounds after every step.
+        # docs/model.md §6: clamp the estimates into their bounds after every step.
         y1[7] = min(max(y1[7], GAMMA_LO), GAMMA_HI)
         y1[8] = min(max(y1[8], ALPHA_LO), ALPHA_HI)
         y = y1

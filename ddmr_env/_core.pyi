@@ -142,11 +142,11 @@ class Sim:
         Ctrl-C stops it after a whole control step (KeyboardInterrupt); `reset` starts
         the next episode as usual."""
     def info(self) -> dict[str, Any]:
-        """The info dict of ENV.md for the current state (the schema `INFO_SCHEMA`)."""
+        """The info dict of docs/env.md for the current state (the schema `INFO_SCHEMA`)."""
     def info_row(self) -> npt.NDArray[np.float64]:
         """The info as one row of `INFO_WIDTH` floats (the layout of the vector envs' rows)."""
     def metrics(self) -> dict[str, Any]:
-        """Per-episode metrics so far (ENV.md)."""
+        """Per-episode metrics so far (docs/env.md)."""
     def scenario_json(self) -> str:
         """The episode's scenario as JSON (after any random draw)."""
     def state(self) -> list[float]:

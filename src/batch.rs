@@ -1,4 +1,4 @@
-//! N closed loops stepped together (ENV.md "Vector environments"): each with its own
+//! N closed loops stepped together (docs/env.md "Vector environments"): each with its own
 //! scenario draw and seed, autoreset in Rust, outputs written into caller-provided
 //! buffers (no allocation per step), in parallel with rayon for large N (on pools that
 //! survive a fork, `crate::pool`). A step over many envs runs in rounds, with the

@@ -1,4 +1,4 @@
-//! Additive disturbances on the control signals and sensor noise (MODEL.md §7).
+//! Additive disturbances on the control signals and sensor noise (docs/model.md §7).
 
 use serde::{Deserialize, Serialize};
 

@@ -1,4 +1,4 @@
-//! One environment as Gymnasium sees it (ENV.md): a closed loop, the source its
+//! One environment as Gymnasium sees it (docs/env.md): a closed loop, the source its
 //! episodes' scenarios are drawn from, and what its last step returned. The single env
 //! (`ddmr_env._core.Sim`) is one of these and every slot of a [`Batch`] is one, so both
 //! reset, step and report their info the same way.

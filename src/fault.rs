@@ -1,4 +1,4 @@
-//! Actuator faults (MODEL.md §4, paper eq. 11-12) and the kinds beyond the paper.
+//! Actuator faults (docs/model.md §4, paper eq. 11-12) and the kinds beyond the paper.
 
 use serde::{Deserialize, Serialize};
 
@@ -120,7 +120,7 @@ impl Fault {
 }
 
 /// What the plant's right-hand side needs to know of the fault during one physics
-/// step (the fault flag is held over the step, MODEL.md §9). Copy, no branches on
+/// step (the fault flag is held over the step, docs/model.md §9). Copy, no branches on
 /// strings: built once per step.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FaultEffect<T = f64> {

@@ -1,4 +1,4 @@
-//! The info of one env step (ENV.md "Info"), declared once: [`INFO_FIELDS`] names each
+//! The info of one env step (docs/env.md "Info"), declared once: [`INFO_FIELDS`] names each
 //! key, its width and how its numbers read, and [`write_info_row`] writes one row of
 //! `f64` in that layout. The single env's info dict, the vector envs' batched info
 //! arrays and SB3's per-env info dicts are all built from these rows and this schema

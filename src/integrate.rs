@@ -1,4 +1,4 @@
-//! Classical fixed-step fourth-order Runge-Kutta (MODEL.md §9), generic over the
+//! Classical fixed-step fourth-order Runge-Kutta (docs/model.md §9), generic over the
 //! scalar ([`Real`]: one robot, or one per SIMD lane).
 
 use crate::simd::Real;

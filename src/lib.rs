@@ -1,7 +1,7 @@
 //! # ddmr: fault-tolerant trajectory tracking of a differential-drive robot
 //!
 //! The closed loop of "Adaptive sliding mode based fault tolerant control of wheeled
-//! mobile robots" as specified in `MODEL.md`: the robot (Table 1, eq. 44), its
+//! mobile robots" as specified in `docs/model.md`: the robot (Table 1, eq. 44), its
 //! actuator faults (eq. 11-12 and more), disturbances, the kinematic backstepping
 //! controller (eq. 45-46), the ASMC (eq. 65-76), SMC and PID velocity loops and the
 //! NN gain tuner (eq. 47-63), integrated with RK4.

@@ -1,4 +1,4 @@
-//! Per-episode metrics (ENV.md "Baselines and evaluation"), accumulated online by the
+//! Per-episode metrics (docs/env.md "Baselines and evaluation"), accumulated online by the
 //! simulation at no allocation.
 
 use serde::{Deserialize, Serialize};
@@ -63,7 +63,7 @@ pub mod score {
     }
 }
 
-/// The per-episode numbers of ENV.md. Times in s, distances in m, angles in rad.
+/// The per-episode numbers of docs/env.md. Times in s, distances in m, angles in rad.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct EpisodeMetrics {
     /// RMSE of x_r − x over the 10 ms samples including t = 0 (Table 3, "X").

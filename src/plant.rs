@@ -9,7 +9,7 @@ use crate::fault::FaultEffect;
 use crate::params::RobotParams;
 use crate::simd::Real;
 
-/// How u2 enters the angular dynamics (MODEL.md §7 switch).
+/// How u2 enters the angular dynamics (docs/model.md §7 switch).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum U2Gain {
@@ -104,7 +104,7 @@ pub fn generalized_inputs<T: Real>(tau: [T; 2]) -> [T; 2] {
 /// The actuator chain from commanded wheel torques to the applied (u1a, u2a):
 /// saturation at ±limit (`f64::MAX`: none), then the torque fault (gain, bias), then
 /// the additive disturbance Δ on (u1, u2). Returns (u_applied, τ_applied), where
-/// τ_applied are the wheel torques of u_applied (disturbance included, as MODEL.md §7
+/// τ_applied are the wheel torques of u_applied (disturbance included, as docs/model.md §7
 /// defines them).
 ///
 /// Branch-free (the lanes take the same path): a healthy wheel is ×1 + 0, no limit a
@@ -126,7 +126,7 @@ pub fn actuate<T: Real>(
     (ua, wheel_torques(ua))
 }
 
-/// Dynamic model (eq. 44 with MODEL.md §7's L/R): (v̇, ẇ).
+/// Dynamic model (eq. 44 with docs/model.md §7's L/R): (v̇, ẇ).
 /// v̇ = (u1a/R + m_c d w²)/m0, ẇ = (g2 u2a − m_c d w v)/I0.
 #[inline(always)]
 pub fn dynamics<T: Real>(c: &PlantConsts<T>, v: T, w: T, ua: [T; 2]) -> [T; 2] {

@@ -1,4 +1,4 @@
-//! Reference trajectories with analytic feed-forward (MODEL.md §3).
+//! Reference trajectories with analytic feed-forward (docs/model.md §3).
 //!
 //! Every path is given as (x_r(t), y_r(t)) with its first three time derivatives;
 //! θ_r, v_r, w_r, v̇_r and ẇ_r follow from them in closed form ([`RefPoint::from_path`]).
@@ -187,7 +187,7 @@ impl RefPoint {
     /// Unicycle feed-forward of a planar path from its derivatives:
     /// v = |ṗ|, θ = atan2(ẏ, ẋ), w = (ẋÿ − ẏẍ)/v², v̇ = (ẋẍ + ẏÿ)/v,
     /// ẇ = [(ẋ y⃛ − ẏ x⃛) v² − 2 (ẋÿ − ẏẍ)(ẋẍ + ẏÿ)] / v⁴.
-    /// For x = t, y = sin t this is exactly MODEL.md §3's consistent reading.
+    /// For x = t, y = sin t this is exactly docs/model.md §3's consistent reading.
     #[inline]
     pub fn from_path(p: [f64; 2], d1: [f64; 2], d2: [f64; 2], d3: [f64; 2]) -> RefPoint {
         resolve(path_point(p, d1, d2, d3))
@@ -311,7 +311,7 @@ pub enum Reference {
         /// Phase [rad].
         phase: f64,
         /// `true` keeps Table 1's printed feed-forward θ_r = 0, v_r = 0.06 m/s, w_r = 0
-        /// (which contradicts the path); `false` derives it from the path (MODEL.md §3).
+        /// (which contradicts the path); `false` derives it from the path (docs/model.md §3).
         #[serde(default)]
         literal: bool,
     },
@@ -498,7 +498,7 @@ fn sinusoid<T: Real, M: Trig<T>>(
     )
 }
 
-/// Table 1 as printed: θ_r = 0, v_r = 0.06, w_r = 0 (MODEL.md §3 switch), on the path
+/// Table 1 as printed: θ_r = 0, v_r = 0.06, w_r = 0 (docs/model.md §3 switch), on the path
 /// of [`sinusoid`].
 #[inline(always)]
 fn sinusoid_literal<T: Real, M: Trig<T>>(

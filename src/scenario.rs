@@ -1,4 +1,4 @@
-//! Scenarios (ENV.md "Scenarios"): everything about one episode's world, as serde
+//! Scenarios (docs/env.md "Scenarios"): everything about one episode's world, as serde
 //! JSON, with the presets `paper` and `nominal` and the seeded `random` and `ood`
 //! samplers.
 
@@ -90,7 +90,7 @@ impl Default for Scenario {
 }
 
 impl Scenario {
-    /// MODEL.md exactly: sinusoid, 50 % kinematic LOE at 6 s, the paper's
+    /// docs/model.md exactly: sinusoid, 50 % kinematic LOE at 6 s, the paper's
     /// disturbance, nominal parameters, no limit, no noise, start at rest at the origin.
     pub fn paper() -> Self {
         Scenario {
@@ -250,9 +250,9 @@ pub const SAMPLERS: [&str; 4] = ["random", "ood", "broad", "torque"];
 pub enum ScenarioSource {
     /// The same scenario every episode.
     Fixed(Scenario),
-    /// A fresh draw of the training distribution every episode (ENV.md `random`).
+    /// A fresh draw of the training distribution every episode (docs/env.md `random`).
     Random,
-    /// A fresh draw of the harder, out-of-distribution sampler (ENV.md `ood`).
+    /// A fresh draw of the harder, out-of-distribution sampler (docs/env.md `ood`).
     Ood,
     /// A fresh draw of the broader training distribution (`broad`).
     Broad,
@@ -421,7 +421,7 @@ fn finish_draw<R: Rng + ?Sized>(
     }
 }
 
-/// One draw of the training distribution (ENV.md `random`). The order of the draws is
+/// One draw of the training distribution (docs/env.md `random`). The order of the draws is
 /// part of the contract (a seed must give the same scenario forever): payload, fault,
 /// disturbance, reference, initial offset.
 pub fn sample_random<R: Rng + ?Sized>(rng: &mut R) -> Scenario {
@@ -443,7 +443,7 @@ pub fn sample_random<R: Rng + ?Sized>(rng: &mut R) -> Scenario {
     finish_draw(rng, params, fault, 2.0, false)
 }
 
-/// One draw of the out-of-distribution sampler (ENV.md `ood`): severe LOE
+/// One draw of the out-of-distribution sampler (docs/env.md `ood`): severe LOE
 /// (k ∈ [0.1, 0.3]), stuck and bias faults, reference parameters outside the training
 /// ranges, disturbances up to 3× the paper's.
 pub fn sample_ood<R: Rng + ?Sized>(rng: &mut R) -> Scenario {

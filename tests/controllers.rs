@@ -1,5 +1,5 @@
 //! Behaviour of the paper's control stack in closed loop: the ASMC's projection
-//! (MODEL.md §6), the fault's effect on tracking (§4), the full-effectiveness limit
+//! (docs/model.md §6), the fault's effect on tracking (§4), the full-effectiveness limit
 //! and the literal-reference switch (§3).
 
 use ddmr::control::asmc::{AdaptationSign, AsmcConfig};
@@ -170,7 +170,7 @@ fn paper_fault_makes_position_error_jump_after_onset() {
 }
 
 /// The fault flag switches at the first physics step that starts at t ≥ t_fault
-/// (MODEL.md §9): still off after the step ending at 6 s, on after the next one.
+/// (docs/model.md §9): still off after the step ending at 6 s, on after the next one.
 #[test]
 fn fault_switches_on_at_the_first_step_starting_at_onset() {
     let mut sim = Sim::new(fixed_gains(InnerController::Asmc)).unwrap();

@@ -1,5 +1,5 @@
 //! The readings of the paper's model behind docs/model.md §12: the velocity-feedback
-//! switch (`velocity_feedback`, MODEL.md §6), the `paper_torque_loe` preset and the
+//! switch (`velocity_feedback`, docs/model.md §6), the `paper_torque_loe` preset and the
 //! `torque` sampler.
 
 use ddmr::params::RobotParams;

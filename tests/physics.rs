@@ -1,4 +1,4 @@
-//! Physical facts of the plant (MODEL.md §4, §7) and of its integrator (§9), checked
+//! Physical facts of the plant (docs/model.md §4, §7) and of its integrator (§9), checked
 //! both on the pure functions of `plant` / `integrate` and end to end through `Sim`.
 
 use ddmr::integrate::rk4_step;
@@ -57,7 +57,7 @@ fn run_with(sim: &mut Sim, action: &[f64], mut each: impl FnMut(&Sim)) {
 // ---------------------------------------------------------------------------------
 // energy
 
-/// With u = 0 the coupling terms m_c d w² and −m_c d w v do no work (MODEL.md §7):
+/// With u = 0 the coupling terms m_c d w² and −m_c d w v do no work (docs/model.md §7):
 /// d/dt(½ m0 v² + ½ I0 w²) = m_c d (v w² − w² v) = 0. RK4 at 1 ms keeps it to ~1e-12.
 #[test]
 fn zero_input_conserves_kinetic_energy() {
@@ -236,7 +236,7 @@ fn torque_loe_scales_the_acceleration() {
 // ---------------------------------------------------------------------------------
 // u2 gain switch
 
-/// Eq. 44 as printed puts 1/R on u2, MODEL.md's default L/R: the angular
+/// Eq. 44 as printed puts 1/R on u2, docs/model.md's default L/R: the angular
 /// acceleration from the same u2 differs by (1/R)/(L/R) = 1/L, and v̇ not at all.
 #[test]
 fn printed_u2_gain_scales_angular_response_by_one_over_l() {

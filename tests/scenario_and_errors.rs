@@ -1,5 +1,5 @@
 //! Seeding and reproducibility, the scenario sampler, configuration and action errors,
-//! divergence handling and the reward's bookkeeping (ENV.md, STYLE.md 7 and 10).
+//! divergence handling and the reward's bookkeeping (docs/env.md, STYLE.md 7 and 10).
 
 use ddmr::control::asmc::AsmcConfig;
 use ddmr::fault::Wheel;
@@ -77,7 +77,7 @@ fn same_seed_same_draw_different_seed_differs() {
     assert_ne!(a, b);
 }
 
-/// Everything the sampler draws is a valid scenario and respects ENV.md's ranges.
+/// Everything the sampler draws is a valid scenario and respects docs/env.md's ranges.
 #[test]
 fn random_draws_are_valid_and_in_range() {
     let mut r = rng::stream(1, rng::STREAM_SCENARIO);

@@ -1,4 +1,4 @@
-"""Bad input raises ValueError naming what was wrong (ENV.md "Errors", "Actions")."""
+"""Bad input raises ValueError naming what was wrong (docs/env.md "Errors", "Actions")."""
 
 from __future__ import annotations
 
@@ -204,7 +204,7 @@ NAN, INF = float("nan"), float("inf")
     ids=lambda x: repr(x),
 )
 def test_non_finite_config_values_are_named(where, value, key):
-    """ENV.md "Errors": a ValueError naming the field and what is wrong. NaN/inf in a
+    """docs/env.md "Errors": a ValueError naming the field and what is wrong. NaN/inf in a
     dict-valued argument must be reported as non-finite for that field, not as a JSON
     syntax error ("expected value at line 1 column 7")."""
     if where == "initial_state":

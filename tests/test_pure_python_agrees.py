@@ -1,4 +1,4 @@
-"""An independent pure-Python implementation of MODEL.md (benchmarks/pure_python_loop.py)
+"""An independent pure-Python implementation of docs/model.md (benchmarks/pure_python_loop.py)
 and the Rust core agree on the paper scenario: two readings of the spec, one answer."""
 
 import json

@@ -1,4 +1,4 @@
-"""Vector environments (ENV.md "Vector environments"): ``DDMRFaultVectorEnv`` (a
+"""Vector environments (docs/env.md "Vector environments"): ``DDMRFaultVectorEnv`` (a
 Gymnasium ``VectorEnv``) and ``ddmr_env.sb3.DDMRVecEnv`` (a stable-baselines3
 ``VecEnv``) against N single ``gymnasium.make("DDMRFault-v0")`` envs with the same
 seeds, Gymnasium's own ``SyncVectorEnv``, SB3's wrappers, pickling, bad input and
@@ -609,7 +609,7 @@ def test_sb3_vec_env_construction_emits_no_warning():
 
 @pytest.mark.parametrize("kind", ["gym", "sb3"])
 def test_vector_infos_carry_the_single_envs_fault_fields(kind):
-    """ENV.md "Info": fault (kind, k_R, k_L, active) -- the vector infos too (k_R, k_L,
+    """docs/env.md "Info": fault (kind, k_R, k_L, active) -- the vector infos too (k_R, k_L,
     onset as drawn for each env's episode)."""
     n = 3
     v = _vec(kind, n=n, full_info=True)
@@ -678,7 +678,7 @@ def test_vector_spaces_dtypes_and_shapes(mode, action_mode):
             assert info[k].dtype == np.float64 and info[k].shape[0] == n, k
         assert info["diverged"].dtype == np.bool_ and info["fault"]["active"].dtype == np.bool_
         assert info["fault"]["kind"].dtype == object and info["fault"]["kind"].shape == (n,)
-        # reward_terms sum to the reward exactly (ENV.md), env by env
+        # reward_terms sum to the reward exactly (docs/env.md), env by env
         total = sum(info["reward_terms"][k] for k in REWARD_TERMS)
         if mode == "same_step" and "final_info" in info:
             total = np.where(

@@ -119,7 +119,7 @@ def run_episode(
     obs, info = env.reset(seed=seed)
     keys = ("t", "pose", "ref_pose", "errors", "velocity", "gains", "torques")
     trace = {k: [info[k]] for k in keys} if record else None
-    ff = [(obs[iv], 2.0 * obs[iw])] if record else None  # w_r is observed ÷ 2 (ENV.md layout)
+    ff = [(obs[iv], 2.0 * obs[iw])] if record else None  # w_r is observed ÷ 2 (docs/env.md layout)
     while True:
         obs, _, term, trunc, info = env.step(zero)
         if record:

@@ -107,7 +107,7 @@ class Args:
     inner_controller: str = "asmc"
     """asmc | smc | pid: the velocity loop under the gains"""
     scenario: str = "random"
-    """training scenarios: random (ENV.md's training distribution), paper, nominal, ood"""
+    """training scenarios: random (docs/env.md's training distribution), paper, nominal, ood"""
     out: Optional[str] = None
     """run folder (None: runs/rllib_ppo__{seed}__{time})"""
     checkpoint_every: int = 10

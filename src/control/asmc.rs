@@ -1,4 +1,4 @@
-//! Adaptive sliding-mode velocity controller (paper eq. 65-76; MODEL.md §6).
+//! Adaptive sliding-mode velocity controller (paper eq. 65-76; docs/model.md §6).
 
 use serde::{Deserialize, Serialize};
 
@@ -7,7 +7,7 @@ use crate::math;
 use crate::params::RobotParams;
 use crate::simd::Real;
 
-/// Sign of the adaptive law (MODEL.md §6 switch).
+/// Sign of the adaptive law (docs/model.md §6 switch).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum AdaptationSign {
@@ -18,7 +18,7 @@ pub enum AdaptationSign {
     Printed,
 }
 
-/// ASMC constants (Table 1 and MODEL.md §6). Also used by SMC with adaptation off.
+/// ASMC constants (Table 1 and docs/model.md §6). Also used by SMC with adaptation off.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct AsmcConfig {
@@ -116,7 +116,7 @@ impl AsmcConfig {
         }
     }
 
-    /// Initial estimates γ̂(0) = m0 R, α̂(0) = I0 R / L of the nominal model (MODEL.md §2).
+    /// Initial estimates γ̂(0) = m0 R, α̂(0) = I0 R / L of the nominal model (docs/model.md §2).
     pub fn initial_estimates(&self) -> (f64, f64) {
         let p = &self.nominal;
         (p.m0() * p.r, p.i0() * p.r / p.l)
@@ -183,7 +183,7 @@ pub fn proj<T: Real>(est: T, lo: T, hi: T, r: T) -> T {
     T::select(stop, zero, r)
 }
 
-/// Eq. 73 with the sign of MODEL.md §6: (γ̂̇, α̂̇).
+/// Eq. 73 with the sign of docs/model.md §6: (γ̂̇, α̂̇).
 #[inline(always)]
 pub fn adaptation<T: Real>(
     cfg: &AsmcConfig,

@@ -1,4 +1,4 @@
-//! Kinematic backstepping controller (paper eq. 45-46; MODEL.md §5).
+//! Kinematic backstepping controller (paper eq. 45-46; docs/model.md §5).
 
 use serde::{Deserialize, Serialize};
 
@@ -46,7 +46,7 @@ impl Gains {
         }
     }
 
-    /// K = K0 ⊙ 10^a: the gains-mode action map of ENV.md (a = 0 is K0).
+    /// K = K0 ⊙ 10^a: the gains-mode action map of docs/env.md (a = 0 is K0).
     #[inline]
     pub fn from_action(k0: &Gains, a: [f64; 3]) -> Gains {
         Gains {
@@ -130,7 +130,7 @@ pub fn command<T: Real>(e: &TrackingError<T>, r: &RefPoint<T>, k: &Gains<T>) -> 
     )
 }
 
-/// Exact time derivative of eq. 46 along the closed loop with K held (MODEL.md §5).
+/// Exact time derivative of eq. 46 along the closed loop with K held (docs/model.md §5).
 /// `pose_dot` = (ẋ, ẏ, θ̇) of the (faulty) kinematics.
 #[inline(always)]
 pub fn command_rate<T: Real>(

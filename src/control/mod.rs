@@ -10,7 +10,7 @@ pub mod smc;
 
 use serde::{Deserialize, Serialize};
 
-/// Which velocity loop sits under the kinematic controller (MODEL.md §6).
+/// Which velocity loop sits under the kinematic controller (docs/model.md §6).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum InnerController {
@@ -33,7 +33,7 @@ impl InnerController {
     }
 }
 
-/// What the ASMC and SMC velocity loops feed back as (v_m, w_m) (MODEL.md §6 switch).
+/// What the ASMC and SMC velocity loops feed back as (v_m, w_m) (docs/model.md §6 switch).
 /// The PID always feeds back the dynamic model's velocities: "unlike ASMC, the PID
 /// controller generates the control signal without using wheel angular velocities".
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]

@@ -1,4 +1,4 @@
-//! The paper's neural-network gain tuner (eq. 47-63; MODEL.md §8), the baseline.
+//! The paper's neural-network gain tuner (eq. 47-63; docs/model.md §8), the baseline.
 //!
 //! A 2-input, `HIDDEN`-unit, 3-output sigmoid network learns online to predict the
 //! pose from the kinematic command (v_c, w_c); its finite-difference Jacobian
@@ -12,10 +12,10 @@ use serde::{Deserialize, Serialize};
 use super::kinematic::{wrap_angle, Gains, TrackingError};
 use crate::error::{require_non_negative, require_positive, DdmrError, Result};
 
-/// Hidden units (MODEL.md §8: 10).
+/// Hidden units (docs/model.md §8: 10).
 pub const HIDDEN: usize = 10;
 
-/// Every constant MODEL.md §8 fills in.
+/// Every constant docs/model.md §8 fills in.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct NnTunerConfig {
@@ -185,7 +185,7 @@ impl NnTuner {
         }
     }
 
-    /// One tuner sample (MODEL.md §8 steps 1-6) at what `s` measured, from the gains
+    /// One tuner sample (docs/model.md §8 steps 1-6) at what `s` measured, from the gains
     /// `k` (started from `k0`). Returns the gains for the next interval.
     pub fn update(&mut self, cfg: &NnTunerConfig, k: &Gains, k0: &Gains, s: &Sample) -> Gains {
         let [vc, wc] = s.command;

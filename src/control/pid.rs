@@ -1,4 +1,4 @@
-//! PID velocity controller (paper eq. 77, Table 2; MODEL.md §6): MATLAB's parallel
+//! PID velocity controller (paper eq. 77, Table 2; docs/model.md §6): MATLAB's parallel
 //! form with a filtered derivative, one loop per channel.
 
 use serde::{Deserialize, Serialize};

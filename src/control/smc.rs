@@ -1,4 +1,4 @@
-//! Sliding-mode velocity controller without adaptation (MODEL.md §6, "SMC"):
+//! Sliding-mode velocity controller without adaptation (docs/model.md §6, "SMC"):
 //! eq. 76 with γ̂ = γ̂(0), α̂ = α̂(0) frozen. It shares every constant with the ASMC.
 
 use super::asmc::{law, AdaptBounds, AsmcConfig, Surfaces};

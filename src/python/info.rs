@@ -1,4 +1,4 @@
-//! The info dict of ENV.md, built from one info row by the schema of `crate::info`:
+//! The info dict of docs/env.md, built from one info row by the schema of `crate::info`:
 //! the single env's `info`, and SB3's per-env infos from the vector env's rows.
 
 use numpy::{PyReadonlyArray1, PyReadonlyArray2};

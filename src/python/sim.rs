@@ -175,7 +175,7 @@ impl PySim {
         metrics_dict(py, &m)
     }
 
-    /// The info dict of ENV.md for the current state (the schema `INFO_SCHEMA`).
+    /// The info dict of docs/env.md for the current state (the schema `INFO_SCHEMA`).
     fn info<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         info_dict(py, &self.env.info_row())
     }
@@ -185,7 +185,7 @@ impl PySim {
         PyArray1::from_slice(py, &self.env.info_row())
     }
 
-    /// Per-episode metrics so far (ENV.md).
+    /// Per-episode metrics so far (docs/env.md).
     fn metrics<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         metrics_dict(py, &self.env.sim().metrics())
     }

@@ -1,4 +1,4 @@
-//! The closed loop's continuous state and right-hand side (MODEL.md §2-7): the
+//! The closed loop's continuous state and right-hand side (docs/model.md §2-7): the
 //! faulty kinematics, the kinematic controller, the velocity loop (ASMC, SMC or PID),
 //! the actuators and the dynamics, and the RK4 stages of one physics step.
 
@@ -18,7 +18,7 @@ use crate::reference::{Heading, Poly, RefKind, RefParams, RefPoint};
 use crate::scenario::Scenario;
 use crate::simd::{Mask, Real, MAX_LANES};
 
-// Indices of the continuous state (MODEL.md §2). ∫e_v, ∫e_w serve both the ASMC's
+// Indices of the continuous state (docs/model.md §2). ∫e_v, ∫e_w serve both the ASMC's
 // PI surface and the PID's integrators: the same integral.
 pub const X: usize = 0;
 pub const Y: usize = 1;
@@ -154,7 +154,7 @@ impl<T: Real> ExoParams<T> {
     }
 
     /// The exogenous signals at time t: Δ_i = amplitude_i sin(frequency_i t + phase_i)
-    /// (MODEL.md §7) and the reference (MODEL.md §3).
+    /// (docs/model.md §7) and the reference (docs/model.md §3).
     #[inline(always)]
     pub(super) fn at(&self, t: T) -> Exo<T> {
         let (r, heading) = match &self.reference {
@@ -273,7 +273,7 @@ pub(super) struct Loop {
     inner: InnerController,
     classical: bool,
     asmc: AsmcConfig,
-    /// The ASMC's projection bounds on γ̂, α̂ (MODEL.md §6).
+    /// The ASMC's projection bounds on γ̂, α̂ (docs/model.md §6).
     pub(super) bounds: AdaptBounds,
     gamma0: f64,
     alpha0: f64,
@@ -332,7 +332,7 @@ impl Loop {
         }
     }
 
-    /// The closed loop's right-hand side (MODEL.md §4-7) for the robots of `lp`;
+    /// The closed loop's right-hand side (docs/model.md §4-7) for the robots of `lp`;
     /// `(s, c)` = sin, cos of y[TH].
     #[inline(always)]
     pub(super) fn rhs<T: Real>(

@@ -1,4 +1,4 @@
-//! The loop's configuration: everything that is not the scenario (ENV.md kwargs),
+//! The loop's configuration: everything that is not the scenario (docs/env.md kwargs),
 //! checked once, and the step counts it implies.
 
 use serde::{Deserialize, Serialize};
@@ -14,7 +14,7 @@ use crate::error::{
 };
 use crate::plant::U2Gain;
 
-/// What the agent's action sets (ENV.md "Actions").
+/// What the agent's action sets (docs/env.md "Actions").
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum ActionMode {
@@ -25,7 +25,7 @@ pub enum ActionMode {
     Torques,
 }
 
-/// Where the kinematic gains come from (ENV.md `gain_source`).
+/// Where the kinematic gains come from (docs/env.md `gain_source`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum GainSource {
@@ -64,7 +64,7 @@ pub enum RewardMode {
     Score,
 }
 
-/// Reward weights (ENV.md "Reward").
+/// Reward weights (docs/env.md "Reward").
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RewardConfig {
@@ -116,10 +116,10 @@ pub struct SimConfig {
     pub asmc: AsmcConfig,
     pub pid: PidConfig,
     pub nn_tuner: NnTunerConfig,
-    /// How u2 enters ẇ (MODEL.md §7 switch).
+    /// How u2 enters ẇ (docs/model.md §7 switch).
     pub u2_gain: U2Gain,
     /// What the ASMC and SMC loops feed back: the dynamic model's velocities or those of
-    /// the faulty wheels (MODEL.md §6 switch); the PID always the dynamic model's.
+    /// the faulty wheels (docs/model.md §6 switch); the PID always the dynamic model's.
     pub velocity_feedback: VelocityFeedback,
     /// Torques-mode action scale τ_max [N m] (10).
     pub max_torque: f64,

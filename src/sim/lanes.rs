@@ -257,7 +257,7 @@ pub(super) fn control_period<T: Real>(
         let all = T::Mask::splat_bool(true);
         let torque_variation = hot.torque.add(out0.tau, dt, out0.saturated, all);
         hot.state = y1;
-        // Keep the estimates inside their projection bounds (MODEL.md §6).
+        // Keep the estimates inside their projection bounds (docs/model.md §6).
         hot.state[GAM] = hot.state[GAM].clamp(gam_lo, gam_hi);
         hot.state[ALP] = hot.state[ALP].clamp(alp_lo, alp_hi);
         for s in steps.iter_mut().take(T::LANES) {

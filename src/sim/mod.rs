@@ -1,4 +1,4 @@
-//! One closed loop (MODEL.md, ENV.md): plant + faults + disturbances + the paper's
+//! One closed loop (docs/model.md, docs/env.md): plant + faults + disturbances + the paper's
 //! control stack, stepped at the agent's control period with RK4 underneath.
 //!
 //! - `config`: the configuration ([`SimConfig`]) and the step counts it implies;

@@ -1,4 +1,4 @@
-//! The agent's observation (ENV.md "Observations"): its layout, scales and clipping,
+//! The agent's observation (docs/env.md "Observations"): its layout, scales and clipping,
 //! the diagnostic frames of `obs_history`, and the privileged fault channel.
 
 use super::config::ActionMode;
@@ -7,7 +7,7 @@ use crate::control::kinematic::{command, tracking_error, Gains, TrackingError};
 use crate::diagnostics::{history_names, Frame, FAULT_NAMES, FRAME_LEN};
 use crate::fault::Fault;
 
-/// Observation layout in gains mode (ENV.md "Observations").
+/// Observation layout in gains mode (docs/env.md "Observations").
 pub const OBS_NAMES_GAINS: [&str; 20] = [
     "x_e",
     "y_e",

@@ -1,4 +1,4 @@
-//! The reward (ENV.md "Reward"): its terms, the result of one control step, and the
+//! The reward (docs/env.md "Reward"): its terms, the result of one control step, and the
 //! running sums over a control period's physics steps (beside [`MetricsAcc`], which
 //! keeps the episode's).
 //!

@@ -1,4 +1,4 @@
-//! What the controllers and the agent measure (MODEL.md "Sensors"): the truth plus
+//! What the controllers and the agent measure (docs/model.md "Sensors"): the truth plus
 //! sensor noise, optionally through a first-order low-pass filter, held over each
 //! physics step as a measurement error (measured − true).
 
@@ -83,7 +83,7 @@ impl Sensors {
 }
 
 /// What the sensors of a robot (or of each lane) are: noisy or exact, filtered or not,
-/// and the filter's per-step coefficients (MODEL.md "Sensors").
+/// and the filter's per-step coefficients (docs/model.md "Sensors").
 #[derive(Debug, Clone, Copy)]
 pub(super) struct SensorModel<T: Real> {
     noisy: T::Mask,
@@ -123,7 +123,7 @@ impl<T: Real> SensorModel<T> {
     }
 
     /// The measurement error (measured − true) of `truth` with this step's `noise`
-    /// (MODEL.md "Sensors"): raw = true + noise; through the low-pass filter (state
+    /// (docs/model.md "Sensors"): raw = true + noise; through the low-pass filter (state
     /// `filtered`, started at the first raw sample when `first`) where the sensors
     /// filter; zero without noise.
     #[inline(always)]
