@@ -43,6 +43,18 @@ def _styles(specs: List[Any]) -> Dict[str, dict]:
     return st
 
 
+def _label_cell(
+    ax: Any, top: bool, left: bool, bottom: bool, first: Any, entries: Any, j: int, ylabel: str, xlabel: str
+) -> None:
+    """A small-multiples cell's labels: the episode on the top row, the policy on the left column, the axis below."""
+    if top:
+        ax.set_title(_episode_title(first["trace_episodes"][j], entries[j]), fontsize=9)
+    if left:
+        ax.set_ylabel(ylabel, fontsize=8)
+    if bottom:
+        ax.set_xlabel(xlabel)
+
+
 def _episode_title(e: dict, entry: dict) -> str:
     f = entry["scenario"].get("fault")
     if f is None:
@@ -211,12 +223,7 @@ def plot_trajectories(path, specs, results, entries, roles, suite):
             tr = results[s.label]["traces"][j]
             _draw_path(ax, tr, styles[s.label], _onset(entries[j]), _diverged(results, s.label, j))
             _path_axes(ax, ref)
-            if i == 0:
-                ax.set_title(_episode_title(first["trace_episodes"][j], entries[j]), fontsize=9)
-            if j == 0:
-                ax.set_ylabel(f"{roles[s.label]}\ny [m]", fontsize=8)
-            if i == len(specs) - 1:
-                ax.set_xlabel("x [m]")
+            _label_cell(ax, i == 0, j == 0, i == len(specs) - 1, first, entries, j, f"{roles[s.label]}\ny [m]", "x [m]")
     handles = [Line2D([], [], **styles[s.label]) for s in specs]
     labels = [f"robot path, {roles[s.label]}" for s in specs]
     _finish(fig, axes, handles, labels, f"Trajectories on suite '{suite}' ({_first(n_eps)})", path)
@@ -278,12 +285,9 @@ def plot_torques(path, specs, results, entries, roles, suite):
                     _mark_divergence(ax, tr["t"], y)
             _mark_onset(ax, _onset(entries[j]))
             ax.grid(alpha=0.3)
-            if i == 0:
-                ax.set_title(_episode_title(first["trace_episodes"][j], entries[j]), fontsize=9)
-            if j == 0:
-                ax.set_ylabel(f"{roles[s.label]}\nτ [N m]", fontsize=8)
-            if i == len(specs) - 1:
-                ax.set_xlabel("t [s]")
+            _label_cell(
+                ax, i == 0, j == 0, i == len(specs) - 1, first, entries, j, f"{roles[s.label]}\nτ [N m]", "t [s]"
+            )
     handles = [Line2D([], [], color=_WHEEL_COLORS[w], lw=1.5) for w in ("R", "L")]
     labels = ["τ_R, right wheel", "τ_L, left wheel"]
     _finish(fig, axes, handles, labels, f"Applied wheel torques on suite '{suite}' ({_first(n_eps)})", path)
