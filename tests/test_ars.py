@@ -1,0 +1,64 @@
+"""training/ars.py: the untrained linear policy is exactly the tuned baseline, the step
+follows paired episodes, the saved best is the validation score's choice, and an
+interrupted run resumes bit for bit."""
+
+import json
+
+import numpy as np
+import pytest
+
+import ddmr_env
+from ddmr_env.policy import load_policy
+from ddmr_env.suites import load_suite
+from test_training import load_script
+
+SMOKE = [
+    "--iterations", "4", "--directions", "2", "--top", "1", "--episodes", "2", "--eval-every", "2",
+    "--episode-seconds", "2", "--validation-entries", "2", "--normalizer-episodes", "4",
+    "--noise", "0.05", "--step-size", "0.05",
+]  # fmt: skip
+
+
+def test_the_untrained_policy_is_the_tuned_baseline(tmp_path):
+    mod = load_script("ars")
+    out = tmp_path / "r"
+    mod.main(["--out", str(out), *SMOKE])
+    hist = json.loads((out / "scores.json").read_text())["evaluations"]
+    assert hist[0]["iteration"] == 0
+    # Iteration 0's policy has W = c = 0: a = 0 everywhere, which is the tuned gains of
+    # the velocity loop: the same scores as the "tuned" baseline, bit for bit.
+    args = mod.parse_args(["--out", str(out), *SMOKE])
+    kw = mod.env_kwargs(args)
+    entries = load_suite("validation")[:2]
+    tuned = ddmr_env.evaluate(
+        "tuned", suite=entries, progress=False, inner_controller="smc", episode_seconds=2.0, obs_history=10
+    )
+    assert hist[0]["scores"] == [e["score"] for e in tuned["episodes"]]
+    # The saved best is the evaluation with the lowest mean validation score, and
+    # re-evaluating the saved file gives that score.
+    best = min(hist, key=lambda h: h["mean_score"])
+    pol = load_policy(out / "best")
+    again = ddmr_env.evaluate(pol, suite=entries, progress=False, **kw)
+    assert [e["score"] for e in again["episodes"]] == best["scores"]
+    assert [h["iteration"] for h in hist] == [0, 2, 4]
+    cfg = json.loads((out / "config.json").read_text())["args"]
+    assert (
+        cfg["algo"] == "ars" and cfg["reward_mode"] == "score" and cfg["total_timesteps"] == 4 * (2 * 2 + 2) * 2 * 40
+    )  # iterations x envs x steps
+
+
+def test_the_step_moves_the_policy_and_an_interrupted_run_resumes_bitwise(tmp_path):
+    mod = load_script("ars")
+    whole, cut = tmp_path / "whole", tmp_path / "cut"
+    mod.main(["--out", str(whole), *SMOKE])
+    # The same run stopped at its checkpoint at iteration 2 (state.json), then rerun with
+    # the whole budget: it resumes there and ends with the same parameters and history.
+    mod.main(["--out", str(cut), *SMOKE, "--iterations", "2"])
+    mod.main(["--out", str(cut), *SMOKE])
+    a = json.loads((whole / "state.json").read_text())
+    b = json.loads((cut / "state.json").read_text())
+    assert np.linalg.norm(np.array(a["theta"])) > 0  # the paired steps moved it
+    assert a["theta"] == b["theta"] and a["history"] == b["history"] and a["env_steps"] == b["env_steps"]
+    # Other settings in the same folder are refused, naming what to do.
+    with pytest.raises(SystemExit, match="other settings"):
+        mod.main(["--out", str(cut), *SMOKE, "--noise", "0.2"])

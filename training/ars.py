@@ -1,0 +1,381 @@
+"""Augmented Random Search on the episode score: a linear residual gain schedule around
+the tuned gains, trained on paired episodes (docs/results.md "Random search on the score").
+
+    python training/ars.py --out runs/ars/runs/s0 --seed 0                 # about 10 min here
+    python training/ars.py --out runs/ars/runs/s0 --seed 0 --eval-suites test ood torque
+
+ARS V2-t of Mania, Guy and Recht (2018), "Simple random search of static linear policies
+is competitive for reinforcement learning": the policy is
+
+    a = b · tanh(W x + c),   x = clip((obs − μ) / σ, −5, 5),
+
+with W, c zero at the start, so the untrained policy is a = 0: exactly the tuned
+constant gains (K0 = the tuned gains of ``--inner-controller``; tested). Each iteration
+draws ``--directions`` Gaussian directions δ_k of (W, c) and rolls θ ± ν δ_k on the same
+``--episodes`` fresh scenario draws (common random numbers: the ± pair and every
+direction see identical scenarios, noise and disturbances), so that the paired difference
+of their mean score is what the step follows; the ``--top`` directions with the best
+max(r₊, r₋) make the step θ += α / (b σ_R) Σ (r₊ − r₋) δ_k, σ_R the standard deviation of
+their 2b returns. The reward is ``reward_mode="score"``, whose return is −score + S0 with
+S0 the same for every candidate on a draw: the fitness is the ranked score itself.
+
+μ and σ are fitted once, on episodes of the untrained policy, then frozen (so the saved
+policy is exactly the one trained; σ has a floor of 0.05 per entry, which keeps the
+agent's own gain observations, constant before training, from being amplified). Every
+``--eval-every`` iterations the policy is evaluated on the frozen ``validation`` suite;
+``best/policy.json`` is the lowest mean validation score so far (an exported policy:
+``ddmr_env.policy``, ``training/evaluate.py --models best/policy.json``, ``make demo``).
+Each iteration's directions and scenario seeds are functions of (``--seed``, iteration),
+so an interrupted run continues bit for bit from ``state.json`` (rerun the same
+command). The run folder has ``config.json`` in ``training/train.py``'s layout, so
+``training/leaderboard.py --sweeps`` ranks it.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import subprocess
+import sys
+import time
+from dataclasses import asdict, dataclass, field
+from typing import Any, Dict, List, Optional, Sequence
+
+import numpy as np
+
+from ddmr_env._optional import missing
+
+try:
+    import tyro
+except ImportError as e:
+    raise missing("tyro", "demo", "training/ars.py") from e
+
+from ddmr_env import DDMRFaultVectorEnv, evaluate
+from ddmr_env._atomic import write_text
+from ddmr_env.baselines import tuned_gains
+from ddmr_env.policy import FORMAT, MlpPolicy
+from ddmr_env.suites import load_suite
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+#: Scenario seeds of training draws start here: far from every frozen suite's seeds
+#: (1e6 ... 4e6 + 99, training/make_suites.py), one block of 1e7 per run seed.
+SEED_BASE = 100_000_000
+OBS_CLIP = 5.0
+#: Flags a resumed run may change (--iterations extends or shortens the run).
+RESUMABLE = ("out", "eval_suites", "num_threads", "iterations")
+STD_FLOOR = 0.05
+FEATURES = ("history-mean", "all")
+#: The diagnostic frame's quantities (docs/env.md "Diagnostic frames").
+FRAME = 9
+
+
+def projection(names: List[str], features: str) -> np.ndarray:
+    """P (F, D): the features are P x of the normalised observation x (linear, so the
+    exported policy folds P into its first layer)."""
+    d = len(names)
+    if features == "all":
+        return np.eye(d)
+    frames = [i for i, n in enumerate(names) if n.endswith("_t-0")]
+    start, h = frames[0], (d - frames[0]) // FRAME
+    p = np.zeros((FRAME, d))
+    for q in range(FRAME):
+        p[q, [start + k * FRAME + q for k in range(h)]] = 1.0 / h
+    return p
+
+
+@dataclass
+class Args:
+    out: str = "runs/ars/runs/s0"
+    """run folder: config.json, state.json (resume), scores.json, best/ and final/ policy.json"""
+    seed: int = 0
+    """the run's seed: its directions and its training scenario draws"""
+    iterations: int = 150
+    """ARS iterations (each rolls 2 · directions · episodes whole episodes)"""
+    directions: int = 16
+    """random directions per iteration (N)"""
+    top: int = 8
+    """directions kept for the step (b ≤ N)"""
+    episodes: int = 16
+    """scenario draws per iteration, shared by every candidate of the iteration"""
+    noise: float = 0.01
+    """ν: the perturbation's scale in parameter space"""
+    step_size: float = 0.01
+    """α: the step's scale"""
+    scenario: str = "broad"
+    """training scenario sampler (``broad``: every fault kind; ``random``: the test suite's)"""
+    inner_controller: str = "smc"
+    """the velocity loop under the gains (smc: the best classical row of test and ood)"""
+    obs_history: int = 10
+    """diagnostic frames in the observation (10 = 0.5 s at the 0.05 s control period)"""
+    features: str = "history-mean"
+    """what the linear map reads: ``history-mean`` (each of the 9 diagnostic quantities
+    averaged over the H frames, normalised: 9 features, 30 parameters) or ``all`` (every
+    normalised observation entry: 111 × 3 parameters)"""
+    residual_bound: float = 1.0
+    """b: |a| ≤ b decades around the tuned gains (1: the env's whole box)"""
+    normalizer_episodes: int = 64
+    """episodes of the untrained policy that fit the observation normalisation"""
+    eval_every: int = 10
+    """iterations between validation evaluations (and checkpoints)"""
+    eval_suite: str = "validation"
+    """the suite checkpoints are selected on"""
+    validation_entries: int = 0
+    """evaluate on the suite's first n entries only (0: all; smaller for smoke runs)"""
+    episode_seconds: float = 20.0
+    """episode horizon [s] (the suites' 20 s; shorter for smoke runs)"""
+    eval_suites: List[str] = field(default_factory=list)
+    """after training, evaluate best/policy.json on these suites into OUT/suites/ (training/evaluate.py)"""
+    num_threads: int = 1
+    """threads of the training vector env (1: serial; 0: all cores)"""
+
+
+def parse_args(argv: Optional[Sequence[str]] = None) -> Args:
+    """``Args`` from the command line (tyro: every field is a ``--flag``, its docstring the help)."""
+    args = tyro.cli(Args, args=argv, description=__doc__.split("\n\n")[0])
+    for name in ("iterations", "directions", "top", "episodes", "eval_every", "normalizer_episodes"):
+        if getattr(args, name) < 1:
+            raise SystemExit(f"--{name.replace('_', '-')} must be at least 1, got {getattr(args, name)}")
+    if args.top > args.directions:
+        raise SystemExit(f"--top ({args.top}) must not exceed --directions ({args.directions})")
+    if not (0.0 < args.residual_bound <= 1.0):
+        raise SystemExit(f"--residual-bound must be in (0, 1], got {args.residual_bound}")
+    if args.features not in FEATURES:
+        raise SystemExit(f"--features {args.features!r}: allowed {' '.join(FEATURES)}")
+    if args.features == "history-mean" and args.obs_history < 1:
+        raise SystemExit("--features history-mean needs --obs-history >= 1")
+    if not (args.noise > 0 and args.step_size > 0):
+        raise SystemExit("--noise and --step-size must be positive")
+    return args
+
+
+def env_kwargs(args: Args) -> Dict[str, Any]:
+    """The env the policy runs in: gains mode around the tuned gains, the score as reward."""
+    return dict(
+        action_mode="gains",
+        inner_controller=args.inner_controller,
+        obs_history=args.obs_history,
+        reward_mode="score",
+        episode_seconds=args.episode_seconds,
+        core_config={"k0": list(tuned_gains(args.inner_controller))},
+    )
+
+
+class LinearPolicies:
+    """K linear policies a = b · tanh(W x + c) over the frozen normalisation, one per env."""
+
+    def __init__(self, mean: np.ndarray, std: np.ndarray, bound: float, proj: np.ndarray) -> None:
+        self.mean, self.std, self.bound, self.proj = mean, std, bound, proj
+
+    def features(self, obs: np.ndarray) -> np.ndarray:
+        """(n, F + 1): P times the normalised, clipped observation, and a 1 for the bias."""
+        x = np.clip((obs.astype(np.float64) - self.mean) / self.std, -OBS_CLIP, OBS_CLIP)
+        return np.concatenate([x @ self.proj.T, np.ones((x.shape[0], 1))], axis=1)
+
+    def actions(self, theta: np.ndarray, obs: np.ndarray) -> np.ndarray:
+        """theta (n, A, F + 1), obs (n, D) → actions (n, A)."""
+        return self.bound * np.tanh(np.einsum("naj,nj->na", theta, self.features(obs)))
+
+    def export(self, theta: np.ndarray, kwargs: Dict[str, Any], source: Dict[str, Any]) -> Dict[str, Any]:
+        """One policy (theta (A, F + 1)) as an exported policy (``ddmr_env.policy``'s format):
+        the frozen normalisation, a tanh layer (W P, c) and a linear layer b · I."""
+        a = theta.shape[0]
+        return {
+            "format": FORMAT,
+            "description": "ARS linear policy: clip(b * tanh(W clip((obs - mean) / sqrt(var), -clip, clip) + c), -b, b)",
+            "source": source,
+            "env_kwargs": kwargs,
+            "observation": {
+                "dim": int(self.mean.size),
+                "mean": self.mean.tolist(),
+                "var": (self.std**2).tolist(),
+                "epsilon": 0.0,
+                "clip": OBS_CLIP,
+            },
+            "layers": [
+                {"weight": (theta[:, :-1] @ self.proj).tolist(), "bias": theta[:, -1].tolist(), "activation": "tanh"},
+                {"weight": (self.bound * np.eye(a)).tolist(), "bias": [0.0] * a, "activation": "identity"},
+            ],
+            "action": {"dim": a, "low": [-self.bound] * a, "high": [self.bound] * a},
+        }
+
+
+def rollout(venv: DDMRFaultVectorEnv, pol: Optional[LinearPolicies], theta: np.ndarray, seeds: List[int]) -> tuple:
+    """Whole episodes of env k under theta[k] from scenario seed seeds[k]: the returns (n,),
+    the env steps run, and the observations seen (for the normaliser)."""
+    obs, _ = venv.reset(seed=seeds)
+    n = len(seeds)
+    ret = np.zeros(n)
+    alive = np.ones(n, bool)
+    steps = 0
+    seen = [obs.copy()]
+    while alive.any():
+        act = np.zeros((n, theta.shape[1])) if pol is None else pol.actions(theta, obs)
+        obs, reward, term, trunc, _ = venv.step(act)
+        ret += np.where(alive, reward, 0.0)
+        steps += int(alive.sum())
+        alive &= ~(term | trunc)
+        if pol is None:
+            seen.append(obs[alive].copy())
+    return ret, steps, np.concatenate(seen)
+
+
+def validation_score(policy: MlpPolicy, args: Args, kwargs: Dict[str, Any]) -> Dict[str, Any]:
+    entries = load_suite(args.eval_suite)
+    if args.validation_entries:
+        entries = entries[: args.validation_entries]
+    res = evaluate(policy, suite=entries, progress=False, **kwargs)
+    scores = [float(e["score"]) for e in res["episodes"]]
+    return {
+        "mean_score": float(np.mean(scores)),
+        "diverged": int(sum(bool(e["diverged"]) for e in res["episodes"])),
+        "scores": scores,
+    }
+
+
+def _write_policy(path: str, data: Dict[str, Any]) -> None:
+    os.makedirs(os.path.dirname(path), exist_ok=True)
+    write_text(path, json.dumps(data) + "\n")
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    args = parse_args(argv)
+    os.makedirs(args.out, exist_ok=True)
+    kwargs = env_kwargs(args)
+    n_dir, n_ep = args.directions, args.episodes
+    n_envs = (2 * n_dir + 2) * n_ep
+    t_start, cpu_start = time.perf_counter(), time.process_time()
+    venv = DDMRFaultVectorEnv(
+        num_envs=n_envs, scenario=args.scenario, num_threads=args.num_threads, full_info=False, **kwargs
+    )
+    n_act = venv.single_action_space.shape[0]
+    venv_steps = venv._engine.max_episode_steps  # control steps of a whole episode
+    proj = projection(list(venv.observation_names), args.features)
+    n_feat = proj.shape[0]
+    state_path = os.path.join(args.out, "state.json")
+    config = {
+        "args": {
+            "algo": "ars",
+            "action_mode": "gains",
+            "inner_controller": args.inner_controller,
+            "total_timesteps": 0,
+            "scenario": args.scenario,
+            "obs_history": args.obs_history,
+            "k0": "tuned",
+            "observe_fault": False,
+            "recipe": "ars",
+            "reward_mode": "score",
+            "seed": args.seed,
+            "ars": asdict(args),
+        },
+        "env_kwargs": kwargs,
+    }
+    if os.path.exists(state_path):
+        with open(state_path) as f:
+            st = json.load(f)
+        if st["args"] != {k: v for k, v in asdict(args).items() if k not in RESUMABLE}:
+            raise SystemExit(f"{state_path} was written with other settings; use another --out or the same flags")
+        theta = np.array(st["theta"])
+        pol = LinearPolicies(np.array(st["mean"]), np.array(st["std"]), args.residual_bound, proj)
+        history, start, env_steps = st["history"], st["iteration"], st["env_steps"]
+        print(f"resuming {args.out} at iteration {start}")
+    else:
+        seeds = [SEED_BASE + args.seed * 10_000_000 + 9_000_000 + j for j in range(args.normalizer_episodes)]
+        obs_seen = []
+        fit_env = DDMRFaultVectorEnv(
+            num_envs=len(seeds), scenario=args.scenario, num_threads=args.num_threads, full_info=False, **kwargs
+        )
+        _, env_steps, obs_seen = rollout(fit_env, None, np.zeros((len(seeds), n_act, 1)), seeds)
+        fit_env.close()
+        obs_seen = obs_seen.astype(np.float64)  # float64 statistics: what state.json restores
+        pol = LinearPolicies(obs_seen.mean(0), np.maximum(obs_seen.std(0), STD_FLOOR), args.residual_bound, proj)
+        theta = np.zeros((n_act, n_feat + 1))
+        history, start = [], 0
+    source = {"algorithm": "ARS V2-t (Mania et al. 2018), training/ars.py", "seed": args.seed}
+    best_score = min((h["mean_score"] for h in history), default=math.inf)
+    train_gain: List[float] = []  # per iteration since the last checkpoint
+
+    def checkpoint(it: int) -> None:
+        nonlocal best_score
+        data = pol.export(theta, kwargs, {**source, "iteration": it})
+        val = validation_score(MlpPolicy(data), args, kwargs)
+        new_best = val["mean_score"] < best_score
+        gain = float(np.mean(train_gain)) if train_gain else 0.0
+        train_gain.clear()
+        history.append({"iteration": it, "env_steps": env_steps, **val, "new_best": new_best, "train_score_gain": gain})
+        if new_best:
+            best_score = val["mean_score"]
+            _write_policy(os.path.join(args.out, "best", "policy.json"), data)
+        _write_policy(os.path.join(args.out, "final", "policy.json"), data)
+        st = {
+            "args": {k: v for k, v in asdict(args).items() if k not in RESUMABLE},
+            "iteration": it,
+            "env_steps": env_steps,
+            "theta": theta.tolist(),
+            "mean": pol.mean.tolist(),
+            "std": pol.std.tolist(),
+            "history": history,
+        }
+        write_text(
+            os.path.join(args.out, "scores.json"),
+            json.dumps({"suite": args.eval_suite, "evaluations": history}, indent=1) + "\n",
+        )
+        write_text(state_path, json.dumps(st) + "\n")
+        flag = " (new best)" if new_best else ""
+        print(
+            f"iter {it:4d}  env steps {env_steps / 1e6:7.2f} M  {args.eval_suite} score {val['mean_score']:.4f}"
+            f"  div {val['diverged']}  train gain {gain:+.4f}{flag}  |theta| {np.linalg.norm(theta):.3f}  {time.perf_counter() - t_start:.0f} s",
+            flush=True,
+        )
+
+    if start == 0 and not history:
+        checkpoint(0)
+    for it in range(start, args.iterations):
+        rng = np.random.default_rng([args.seed, it])
+        deltas = rng.standard_normal((n_dir, n_act, n_feat + 1))
+        # 2N perturbed candidates, then the current policy and the untrained one (a = 0),
+        # all on the same draws: the last two give the paired training-set improvement.
+        cand = np.concatenate([theta + args.noise * deltas, theta - args.noise * deltas, [theta, 0 * theta]])
+        ep_seeds = [SEED_BASE + args.seed * 10_000_000 + it * n_ep + j for j in range(n_ep)]
+        ret, steps, _ = rollout(venv, pol, np.repeat(cand, n_ep, axis=0), ep_seeds * (2 * n_dir + 2))
+        env_steps += steps
+        r = ret.reshape(2 * n_dir + 2, n_ep).mean(1)
+        r_plus, r_minus = r[:n_dir], r[n_dir : 2 * n_dir]
+        train_gain.append(float(r[-2] - r[-1]))  # score of a = 0 minus score of theta
+        keep = np.argsort(-np.maximum(r_plus, r_minus), kind="stable")[: args.top]
+        sigma = float(np.std(np.concatenate([r_plus[keep], r_minus[keep]])))
+        if sigma > 0:
+            step = np.tensordot(r_plus[keep] - r_minus[keep], deltas[keep], axes=1)
+            theta = theta + args.step_size / (args.top * sigma) * step
+        if (it + 1) % args.eval_every == 0 or it + 1 == args.iterations:
+            checkpoint(it + 1)
+    # The nominal budget (whole episodes: every seed of a method gets the same, so the
+    # leaderboard pools them); the steps actually run (fewer where episodes diverged) beside it.
+    config["args"]["total_timesteps"] = args.iterations * n_envs * venv_steps
+    config["env_steps"] = env_steps
+    config["wall_seconds"] = time.perf_counter() - t_start
+    config["cpu_seconds"] = time.process_time() - cpu_start
+    write_text(os.path.join(args.out, "config.json"), json.dumps(config, indent=1) + "\n")
+    best = min(history, key=lambda h: h["mean_score"])
+    print(
+        f"best {args.eval_suite} score {best['mean_score']:.4f} at iteration {best['iteration']} "
+        f"(untrained {history[0]['mean_score']:.4f}); {env_steps / 1e6:.1f} M env steps"
+    )
+    if args.eval_suites:
+        cmd = [
+            sys.executable,
+            os.path.join(HERE, "evaluate.py"),
+            "--models",
+            os.path.join(args.out, "best", "policy.json"),
+            "--suites",
+            *args.eval_suites,
+            "--baselines",
+            "--out",
+            os.path.join(args.out, "suites"),
+        ]
+        subprocess.run(cmd, check=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
