@@ -7,7 +7,7 @@ STAMP  := $(VENV)/.ddmr-deps
 export VIRTUAL_ENV := $(abspath $(VENV))
 
 # (headroom: the clairvoyant planner's bound and the fair MPPI on test, ood, torque)
-.PHONY: recipes sweep-residual-score headroom demo test rust-test py-test typecheck lint wheel-test docs build bench train export-policy paper tune-baselines sweep sweep-smoke leaderboard clean
+.PHONY: recipes sweep-residual-score ars headroom demo test rust-test py-test typecheck lint wheel-test docs build bench train export-policy paper tune-baselines sweep sweep-smoke leaderboard clean
 
 # Python extras the build installs: `test` (SB3 + torch, Ray Tune, Optuna, RLlib, pytest)
 # unless a target needs less; `make demo` only runs the shipped policy, from its exported
@@ -158,6 +158,16 @@ sweep: build
 # PPO, 5 seeds, the leaderboard's residual-PPO settings (`broad`, H = 4, 16 envs, batch 512).
 sweep-residual-score: build
 	$(PY) training/sweep.py --name i20_ppo_residual_score --algos ppo --action-modes gains --seeds 0 1 2 3 4 --budgets 1000000 $(I13) $(PPO_ARGS) --recipe residual-score"
+
+# Augmented Random Search on the score (training/ars.py, docs/results.md "Random search on
+# the score"): a 30-parameter linear residual gain schedule around the tuned SMC gains,
+# five seeds two at a time, each evaluated on test, ood and torque -> runs/ars/runs/s<seed>/
+# (rerun after an interruption: each run resumes from its last checkpoint); then the
+# leaderboard of those runs against the classical rows -> runs/ars/leaderboard/.
+ARS_SEEDS ?= 0 1 2 3 4
+ars: build
+	printf '%s\n' $(ARS_SEEDS) | xargs -P 2 -I{} $(PY) training/ars.py --seed {} --out runs/ars/runs/s{} --eval-suites test ood torque
+	$(PY) training/leaderboard.py --sweeps runs/ars --suites test ood torque $(if $(wildcard runs/headroom),--headroom runs/headroom) --out runs/ars/leaderboard
 
 # The headroom table (training/headroom.py): the oracle's bound and the fair MPPI on every
 # entry of test, ood and torque -> runs/headroom/, README.md and docs/headroom.md (about

@@ -90,7 +90,7 @@ class Args:
     """run folder: config.json, state.json (resume), scores.json, best/ and final/ policy.json"""
     seed: int = 0
     """the run's seed: its directions and its training scenario draws"""
-    iterations: int = 150
+    iterations: int = 100
     """ARS iterations (each rolls 2 · directions · episodes whole episodes)"""
     directions: int = 16
     """random directions per iteration (N)"""
@@ -98,12 +98,13 @@ class Args:
     """directions kept for the step (b ≤ N)"""
     episodes: int = 16
     """scenario draws per iteration, shared by every candidate of the iteration"""
-    noise: float = 0.01
+    noise: float = 0.05
     """ν: the perturbation's scale in parameter space"""
-    step_size: float = 0.01
+    step_size: float = 0.02
     """α: the step's scale"""
-    scenario: str = "broad"
-    """training scenario sampler (``broad``: every fault kind; ``random``: the test suite's)"""
+    scenario: str = "random"
+    """training scenario sampler (``random``: the distribution of test and validation;
+    ``broad``: every fault kind)"""
     inner_controller: str = "smc"
     """the velocity loop under the gains (smc: the best classical row of test and ood)"""
     obs_history: int = 10
