@@ -140,6 +140,23 @@ def test_headroom_smoke_writes_its_table_and_the_leaderboard_reads_its_rows(tmp_
     assert len(rows) == 3 and all(len(m.runs["test"][0]) == 3 for m in rows)
 
 
+def test_headroom_bound_only_caches_the_oracle_row_a_full_run_reuses(tmp_path):
+    mod = load_script("headroom")
+    common = ["--suites", "test", "--limit", "2", "--samples", "2", "--horizon", "2", "--iterations", "1"]
+    common += ["--out", str(tmp_path / "h"), "--resamples", "100", "--convergence-entries", "0"]
+    mod.main([*common, "--bound-only"])
+    files = sorted(p.name for p in (tmp_path / "h" / "test").glob("*.json"))
+    assert [f for f in files if f.startswith(("oracle", "mppi", "grid"))] == ["oracle_gains_smc.json"]
+    before = (tmp_path / "h" / "test" / "oracle_gains_smc.json").read_text()
+    # The leaderboard reads it as the bound's row.
+    rows = load_script("leaderboard").planner_rows(str(tmp_path / "h"), ["test"])
+    assert [m.label for m in rows] == ["oracle gains / SMC [privileged]"]
+    # A full run afterwards keeps the cached row (same settings) and adds the others.
+    rep = mod.main(common)
+    assert (tmp_path / "h" / "test" / "oracle_gains_smc.json").read_text() == before
+    assert any(r["label"].startswith("mppi") for r in rep["suites"]["test"]["table"])
+
+
 # --- reward_mode="score" (issue 20's first step: a reward equal to the ranked objective) ---
 
 

@@ -82,6 +82,10 @@ class Args:
     """replace the text between the same markers in this Markdown file with the full tables"""
     seed: int = 0
     """bootstrap seed"""
+    bound_only: bool = False
+    """run only what the leaderboard's "headroom closed" needs, the classical rows and the
+    gains-mode oracle, cached as a full run caches them (a later full run reuses them);
+    no grid probe, MPPI, torques oracle, tables or convergence check"""
 
 
 CLASSICAL: List[Tuple[str, str]] = [("tuned", "asmc"), ("tuned", "smc"), ("tuned", "pid"), ("nn_tuner_tuned", "asmc")]
@@ -167,15 +171,18 @@ def run_suite(args: Args, suite: str) -> Dict[str, Any]:
                     per[k] = dict(e, gains=list(g))
         return [per[_key(e)] for e in rows[best_label]]
 
-    rows["grid best (hindsight)"] = _cached(
-        os.path.join(out, f"grid_{best_ctrl}.json"), dict(base_settings, grid=args.grid, ctrl=best_ctrl), grid
-    )
+    if not args.bound_only:
+        rows["grid best (hindsight)"] = _cached(
+            os.path.join(out, f"grid_{best_ctrl}.json"), dict(base_settings, grid=args.grid, ctrl=best_ctrl), grid
+        )
 
     plans = [
         ("mppi", "gains", f"mppi gains / {best_ctrl.upper()}"),
         ("oracle", "gains", f"oracle gains / {best_ctrl.upper()} [privileged]"),
         ("oracle", "torques", "oracle torques [privileged]"),
     ]
+    if args.bound_only:
+        plans = [p for p in plans if p[:2] == ("oracle", "gains")]
     walls = {}
     for planner, mode, label in plans:
         path = os.path.join(out, f"{planner}_{mode}_{best_ctrl}.json")
@@ -398,6 +405,13 @@ def main(argv: Optional[List[str]] = None) -> Dict[str, Any]:
     os.makedirs(args.out, exist_ok=True)
     report: Dict[str, Any] = {"suites": {}}
     parts, sentences = [], []
+    if args.bound_only:
+        for suite in args.suites:
+            res = run_suite(args, suite)
+            og = next(lb for lb in res["rows"] if lb.startswith("oracle gains"))
+            o, b = (np.mean([e["score"] for e in res["rows"][lb]]) for lb in (og, res["best"]))
+            print(f"{suite}: {res['best']} {b:.3f}, {og} {o:.3f}")
+        return report
     for suite in args.suites:
         print(f"suite {suite}", file=sys.stderr)
         res = run_suite(args, suite)
