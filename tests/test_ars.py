@@ -62,3 +62,18 @@ def test_the_step_moves_the_policy_and_an_interrupted_run_resumes_bitwise(tmp_pa
     # Other settings in the same folder are refused, naming what to do.
     with pytest.raises(SystemExit, match="other settings"):
         mod.main(["--out", str(cut), *SMOKE, "--noise", "0.2"])
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--top", "9", "--directions", "8"], "must not exceed --directions"),
+        (["--residual-bound", "0"], "residual-bound"),
+        (["--features", "raw"], "allowed history-mean all"),
+        (["--obs-history", "0"], "needs --obs-history"),
+        (["--episodes", "0"], "--episodes must be at least 1"),
+    ],
+)
+def test_ars_rejects_flags_that_cannot_mean_what_they_say(argv, message):
+    with pytest.raises(SystemExit, match=message):
+        load_script("ars").parse_args(argv)
