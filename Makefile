@@ -163,10 +163,12 @@ sweep-residual-score: build
 # the score"): a 30-parameter linear residual gain schedule around the tuned SMC gains,
 # five seeds two at a time, each evaluated on test, ood and torque -> runs/ars/runs/s<seed>/
 # (rerun after an interruption: each run resumes from its last checkpoint); then the
-# leaderboard of those runs against the classical rows -> runs/ars/leaderboard/.
+# leaderboard of those runs against the classical rows -> runs/ars/leaderboard/, and the run
+# with the lowest validation score exported to training/models/ars_gains/ (the shipped one).
 ARS_SEEDS ?= 0 1 2 3 4
 ars: build
 	printf '%s\n' $(ARS_SEEDS) | xargs -P 2 -I{} $(PY) training/ars.py --seed {} --out runs/ars/runs/s{} --eval-suites test ood torque
+	$(PY) training/ars.py --export-best training/models/ars_gains --runs runs/ars/runs
 	$(PY) training/leaderboard.py --sweeps runs/ars --suites test ood torque $(if $(wildcard runs/headroom),--headroom runs/headroom) --out runs/ars/leaderboard
 
 # The headroom table (training/headroom.py): the oracle's bound and the fair MPPI on every

@@ -77,3 +77,21 @@ def test_the_step_moves_the_policy_and_an_interrupted_run_resumes_bitwise(tmp_pa
 def test_ars_rejects_flags_that_cannot_mean_what_they_say(argv, message):
     with pytest.raises(SystemExit, match=message):
         load_script("ars").parse_args(argv)
+
+
+def test_export_best_copies_the_run_with_the_lowest_validation_score(tmp_path):
+    mod = load_script("ars")
+    runs = tmp_path / "runs"
+    for seed in (0, 1):
+        mod.main(["--out", str(runs / f"s{seed}"), "--seed", str(seed), *SMOKE])
+    best = {
+        s: min(h["mean_score"] for h in json.loads((runs / s / "scores.json").read_text())["evaluations"])
+        for s in ("s0", "s1")
+    }
+    chosen = min(best, key=best.get)
+    mod.main(["--export-best", str(tmp_path / "m"), "--runs", str(runs)])
+    assert (tmp_path / "m" / "policy.json").read_text() == (runs / chosen / "best" / "policy.json").read_text()
+    prov = (tmp_path / "m" / "provenance.txt").read_text()
+    assert f"chosen: {chosen}" in prov and "reproduce this run alone: python training/ars.py" in prov
+    with pytest.raises(SystemExit, match="no finished run"):
+        mod.main(["--export-best", str(tmp_path / "m2"), "--runs", str(tmp_path / "none")])

@@ -52,7 +52,7 @@ except ImportError as e:
     raise missing("tyro", "demo", "training/ars.py") from e
 
 from ddmr_env import DDMRFaultVectorEnv, evaluate
-from ddmr_env._atomic import write_text
+from ddmr_env._atomic import copy_file, write_text
 from ddmr_env.baselines import tuned_gains
 from ddmr_env.policy import FORMAT, MlpPolicy
 from ddmr_env.suites import load_suite
@@ -129,6 +129,12 @@ class Args:
     """after training, evaluate best/policy.json on these suites into OUT/suites/ (training/evaluate.py)"""
     num_threads: int = 1
     """threads of the training vector env (1: serial; 0: all cores)"""
+    export_best: Optional[str] = None
+    """instead of training: copy the run of ``--runs`` whose best checkpoint has the lowest
+    mean validation score into this folder (policy.json, config.json, scores.json and a
+    provenance.txt), as ``sweep.py --export-best`` does for SB3 runs"""
+    runs: str = "runs/ars/runs"
+    """the run folders ``--export-best`` chooses from"""
 
 
 def parse_args(argv: Optional[Sequence[str]] = None) -> Args:
@@ -239,8 +245,51 @@ def _write_policy(path: str, data: Dict[str, Any]) -> None:
     write_text(path, json.dumps(data) + "\n")
 
 
+def export_best(runs: str, out: str) -> str:
+    """Copies the run with the lowest best validation score into ``out``; returns its folder."""
+    found = []
+    for d in sorted(os.listdir(runs)) if os.path.isdir(runs) else []:
+        p = os.path.join(runs, d, "scores.json")
+        if os.path.exists(os.path.join(runs, d, "config.json")) and os.path.exists(p):
+            with open(p) as f:
+                ev = json.load(f)["evaluations"]
+            found.append((min(e["mean_score"] for e in ev), d, ev))
+    if not found:
+        raise SystemExit(f"--export-best: no finished run (config.json and scores.json) under {runs}")
+    score, name, ev = min(found)
+    src = os.path.join(runs, name)
+    os.makedirs(out, exist_ok=True)
+    for rel, dst in (
+        ("best/policy.json", "policy.json"),
+        ("config.json", "config.json"),
+        ("scores.json", "scores.json"),
+    ):
+        copy_file(os.path.join(src, rel), os.path.join(out, dst))
+    with open(os.path.join(src, "config.json")) as f:
+        a = json.load(f)["args"]["ars"]
+    flags = " ".join(
+        f"--{k.replace('_', '-')} {v}" for k, v in a.items() if k not in RESUMABLE + ("export_best", "runs")
+    )
+    best = min(ev, key=lambda e: e["mean_score"])
+    lines = [
+        f"command: python training/ars.py --export-best {out} --runs {runs}",
+        f"chosen: {name} (best/policy.json), the lowest mean validation score of the runs",
+        "validation score by run: " + ", ".join(f"{d}: {s:.4f}" for s, d, _ in sorted(found)),
+        f"reproduce this run alone: python training/ars.py --out runs/ars/runs/{name} --iterations {a['iterations']} {flags}",
+        f"best checkpoint: iteration {best['iteration']} ({best['env_steps']} env steps), validation score "
+        f"{best['mean_score']:.4f}; untrained (the tuned gains) {ev[0]['mean_score']:.4f}",
+        "validation score by iteration: " + ", ".join(f"{e['iteration']}: {e['mean_score']:.4f}" for e in ev),
+    ]
+    write_text(os.path.join(out, "provenance.txt"), "\n".join(lines) + "\n")
+    print(f"exported {src} (validation score {score:.4f}) to {out}")
+    return src
+
+
 def main(argv: Optional[Sequence[str]] = None) -> int:
     args = parse_args(argv)
+    if args.export_best:
+        export_best(args.runs, args.export_best)
+        return 0
     os.makedirs(args.out, exist_ok=True)
     kwargs = env_kwargs(args)
     n_dir, n_ep = args.directions, args.episodes
