@@ -34,7 +34,8 @@ build: $(STAMP)
 	@echo "   (the first time 5-10 min on 2 busy cores, most of it compiling the Rust core; seconds when nothing changed)"
 	PIP_QUIET=1 $(VENV)/bin/maturin develop --release --extras $(EXTRAS)
 
-# The main job: the shipped PPO gain scheduler against fixed gains and the NN tuner
+# The main job: the two shipped agents, the PPO gain scheduler and the ARS linear gain
+# schedule (training/models/ars_gains, `make ars`), against fixed gains and the NN tuner
 # (under ASMC, SMC, PID) on the paper, test and ood suites, plus a rendered episode.
 # Measured on this 2-core machine shared with other jobs (load average 8): the rendered
 # episode 31 s and the evaluation 6 min (13 policies, 201 suite entries); the first build
@@ -42,11 +43,11 @@ build: $(STAMP)
 demo: EXTRAS := demo
 demo:
 	@echo "== make demo: about 15 min from a fresh clone on 2 busy cores (the first build 5-10 min, then about 7 min) =="
-	@echo "   It runs one rendered paper episode, then the shipped PPO gain scheduler against the"
+	@echo "   It runs one rendered paper episode, then the shipped PPO and ARS gain schedules against the"
 	@echo "   classical baselines on the paper, test and ood suites; everything goes to runs/demo/."
 	@$(MAKE) --no-print-directory build EXTRAS=demo
 	$(PY) -m ddmr_env.demo --out runs/demo/render
-	$(PY) training/evaluate.py --models training/models/ppo_gains/model.zip --suites paper test ood --out runs/demo
+	$(PY) training/evaluate.py --models training/models/ppo_gains/model.zip training/models/ars_gains/policy.json --suites paper test ood --out runs/demo
 	@echo "== make demo done: runs/demo/report.md (tables, comparisons, figures), runs/demo/render/ =="
 
 test: build rust-test lint py-test typecheck wheel-test recipes

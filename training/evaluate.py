@@ -550,12 +550,14 @@ def compare(model: dict, ref: dict, ref_label: str) -> List[str]:
 
 
 #: Rows every model is compared with in the report, the strongest first.
-REPORT_REFERENCES = ("tuned / ASMC", "nn_tuner_tuned / ASMC", "fixed / ASMC")
+#: Each model of the report is compared with these rows where they ran: the tuned SMC (the
+#: best classical row of test and ood), the tuned ASMC (of torque), the NN tuner, K0.
+REPORT_REFERENCES = ("tuned / SMC", "tuned / ASMC", "nn_tuner_tuned / ASMC", "fixed / ASMC")
 
 
 def report(specs, all_results, outputs, args, argv, seconds) -> str:
-    """report.md: every suite's table, each model compared with the tuned ASMC (and the
-    NN tuner from tuned gains, and K0) on identical entries, and the figures."""
+    """report.md: every suite's table, each model compared with the tuned SMC and ASMC (and
+    the NN tuner from tuned gains, and K0) on identical entries, and the figures."""
     lines = [
         "# ddmr-env evaluation report",
         "",
