@@ -7,7 +7,7 @@ STAMP  := $(VENV)/.ddmr-deps
 export VIRTUAL_ENV := $(abspath $(VENV))
 
 # (headroom: the clairvoyant planner's bound and the fair MPPI on test, ood, torque)
-.PHONY: recipes sweep-residual-score headroom demo test rust-test py-test typecheck lint wheel-test docs build bench train export-policy paper tune-baselines sweep sweep-smoke leaderboard clean
+.PHONY: recipes sweep-residual-score headroom demo test test-fast rust-test py-test typecheck lint wheel-test docs build bench train export-policy paper tune-baselines sweep sweep-smoke leaderboard clean
 
 # Python extras the build installs: `test` (SB3 + torch, Ray Tune, Optuna, RLlib, pytest)
 # unless a target needs less; `make demo` only runs the shipped policy, from its exported
@@ -50,6 +50,17 @@ demo:
 	@echo "== make demo done: runs/demo/report.md (tables, comparisons, figures), runs/demo/render/ =="
 
 test: build rust-test lint py-test typecheck wheel-test recipes
+
+# The check before a commit, in minutes instead of make test's hour: the Rust crate's unit
+# tests (`cargo test --release --lib`: the #[cfg(test)] modules of src/, not the integration
+# binaries of tests/*.rs) and the pytest files without the tests marked `slow` (the marker is
+# registered in pyproject.toml: over ~10 s here, or they build a Rust example with cargo, run
+# Ray, rl-zoo3, CleanRL or a training script end to end). make test still runs everything:
+# py-test passes no -m, so the marker deselects nothing there. Measured on this 2-core machine
+# right after make build: see README "More commands".
+test-fast: build
+	cargo test --release --lib
+	$(PY) -m pytest -m "not slow" tests
 
 rust-test:
 	cargo fmt --check

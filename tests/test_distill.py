@@ -11,6 +11,7 @@ pytest.importorskip("stable_baselines3")
 from test_training import load_script  # noqa: E402
 
 
+@pytest.mark.slow  # training/distill.py trains a student end to end
 def test_distill_smoke_saves_the_selected_student(tmp_path):
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecNormalize

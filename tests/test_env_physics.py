@@ -88,6 +88,7 @@ def _check_printed(rows, controller, gain_source, T, m):
     assert m["diverged"] is row["diverged"] is False
 
 
+@pytest.mark.slow  # paper_reference builds and runs examples/paper.rs (about 2 min)
 @pytest.mark.parametrize("gain_source", PAPER_GAIN_SOURCES)
 @pytest.mark.parametrize("controller", INNER_CONTROLLERS)
 @pytest.mark.parametrize("T", [15.0, 20.0])
@@ -112,6 +113,7 @@ CSV_COLS = {
 }
 
 
+@pytest.mark.slow  # paper_reference builds and runs examples/paper.rs (about 2 min)
 @pytest.mark.parametrize("gain_source", PAPER_GAIN_SOURCES)
 @pytest.mark.parametrize("controller", INNER_CONTROLLERS)
 def test_paper_time_series_matches_rust_csv(paper_reference, paper_seed, controller, gain_source):

@@ -101,6 +101,7 @@ def test_an_empty_suite_and_unknown_planners_are_refused():
         ddmr_env.evaluate("mppi", suite="test", progress=False, fixed_gains=(1.0, 1.0, 1.0))
 
 
+@pytest.mark.slow  # training/headroom.py end to end: about 26 s
 def test_headroom_smoke_writes_its_table_and_the_leaderboard_reads_its_rows(tmp_path):
     mod = load_script("headroom")
     readme = tmp_path / "R.md"

@@ -132,6 +132,7 @@ def _cargo_example(*args, check=True):
     )
 
 
+@pytest.mark.slow  # builds and runs examples/policy.rs with cargo
 def test_rust_example_actions_equal_numpy(tmp_path, pol, observations):
     obs = observations[::6]
     path = tmp_path / "obs.json"
@@ -141,6 +142,7 @@ def test_rust_example_actions_equal_numpy(tmp_path, pol, observations):
     np.testing.assert_allclose(rust, pol.action(obs), rtol=0, atol=1e-12)
 
 
+@pytest.mark.slow  # builds and runs examples/policy.rs with cargo
 def test_rust_example_flies_the_paper_episode_python_flies(pol):
     out = _cargo_example("--json")
     res = json.loads(out.stdout)
@@ -158,6 +160,7 @@ def test_rust_example_flies_the_paper_episode_python_flies(pol):
     assert res["policy"]["score"] < res["zero_action"]["score"]
 
 
+@pytest.mark.slow  # builds and runs examples/policy.rs with cargo
 def test_rust_example_rejects_a_bad_policy_file(tmp_path):
     bad = tmp_path / "bad.json"
     bad.write_text(json.dumps({"format": "nope"}))

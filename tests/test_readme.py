@@ -26,6 +26,7 @@ def read(path):
         return f.read()
 
 
+@pytest.mark.slow  # trains PPO for 4096 steps: about 22 s
 def test_the_quickstart_runs_as_written(tmp_path):
     blocks = [t for lang, t, _ in recipes.extract(["README.md"])["quickstart"].blocks if lang == "python"]
     assert len(blocks) == 1

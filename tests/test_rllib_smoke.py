@@ -22,6 +22,9 @@ pytest.importorskip("ray.rllib")
 SCRIPT = ROOT / "training" / "rllib_ppo.py"
 EVAL_EPISODES = 2
 
+# Ray RLlib (the smoke run about 17 s; make test-fast skips the module).
+pytestmark = pytest.mark.slow
+
 
 def load_script():
     """training/rllib_ppo.py as a module (registered in sys.modules for dataclasses)."""

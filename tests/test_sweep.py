@@ -20,6 +20,9 @@ pytest.importorskip("optuna")
 ROOT = Path(__file__).resolve().parents[1]
 SWEEP = ROOT / "training" / "sweep.py"
 
+# Ray Tune sweeps and the baseline search: about 75 s together (make test-fast skips them).
+pytestmark = pytest.mark.slow
+
 
 def _sweep_cmd(storage, *extra):
     return [

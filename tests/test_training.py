@@ -210,6 +210,7 @@ def resumed_run(first_run, tmp_path_factory):
     }
 
 
+@pytest.mark.slow  # train.py end to end (the first_run / resumed_run fixtures)
 def test_train_writes_config_checkpoints_and_final_model(first_run):
     import stable_baselines3 as sb3
 
@@ -259,6 +260,7 @@ def test_train_writes_config_checkpoints_and_final_model(first_run):
     assert cfg["ddmr_env"] == ddmr_env.__version__
 
 
+@pytest.mark.slow  # train.py end to end (the first_run / resumed_run fixtures)
 def test_export_copies_best_model_stats_config_and_provenance(first_run):
     exp, run = first_run["snapshot"] / "export", first_run["snapshot"] / "run"
     assert sorted(p.name for p in exp.iterdir()) == sorted(EXPORTED_FILES)
@@ -287,6 +289,7 @@ def test_export_copies_best_model_stats_config_and_provenance(first_run):
     assert spec.policy.num_timesteps in first_run["evals"]
 
 
+@pytest.mark.slow  # train.py end to end (the first_run / resumed_run fixtures)
 def test_resume_continues_from_last_checkpoint(first_run, resumed_run):
     import stable_baselines3 as sb3
 
@@ -318,6 +321,7 @@ def test_resume_continues_from_last_checkpoint(first_run, resumed_run):
     assert cfg["args"]["total_timesteps"] == RESUMED_STEPS and cfg["args"]["resume"] == str(run)
 
 
+@pytest.mark.slow  # train.py end to end (the first_run / resumed_run fixtures)
 def test_resume_keeps_the_validation_history(first_run, resumed_run):
     """eval/scores.json (and the provenance built from it) must still hold the
     evaluations from before the interruption."""
@@ -329,6 +333,7 @@ def test_resume_keeps_the_validation_history(first_run, resumed_run):
         assert after[t] == r
 
 
+@pytest.mark.slow  # train.py end to end (the first_run / resumed_run fixtures)
 def test_resume_does_not_replace_best_model_with_a_worse_one(first_run, resumed_run):
     """best/ is the lowest-scoring validation model of the run: after a resume a new
     "best" must beat the best evaluation from before the interruption."""
@@ -340,6 +345,7 @@ def test_resume_does_not_replace_best_model_with_a_worse_one(first_run, resumed_
     )
 
 
+@pytest.mark.slow  # train.py end to end (the first_run / resumed_run fixtures)
 def test_best_model_is_the_lowest_validation_score_as_evaluate_scores_it(resumed_run):
     """best/ holds the evaluation with the lowest mean score of eval/scores.json, and that
     score is exactly what training/evaluate.py (the leaderboard's evaluation) gives the
@@ -360,6 +366,7 @@ def test_best_model_is_the_lowest_validation_score_as_evaluate_scores_it(resumed
     assert got["aggregate"]["score"]["mean"] == best["mean_score"]
 
 
+@pytest.mark.slow  # train.py end to end (the first_run / resumed_run fixtures)
 def test_resume_exports_where_the_command_line_says(first_run, resumed_run):
     """`--resume RUN --export DIR` exports to DIR, and leaves the first run's export alone."""
     exp = Path(resumed_run["export"])
@@ -370,6 +377,7 @@ def test_resume_exports_where_the_command_line_says(first_run, resumed_run):
     assert not changed, f"--resume rewrote the first run's export {first_run['export']}: {changed}"
 
 
+@pytest.mark.slow  # train.py end to end (the first_run / resumed_run fixtures)
 def test_evaluate_loader_pairs_a_checkpoint_with_its_own_statistics(resumed_run):
     import pickle
 
@@ -397,6 +405,7 @@ def evaluated(resumed_run, tmp_path_factory):
     return {"out": out, "outputs": outputs, "model": model}
 
 
+@pytest.mark.slow  # train.py end to end (the first_run / resumed_run fixtures)
 def test_evaluate_script_writes_tables_csv_json_report_and_figures(evaluated):
     out, outputs = evaluated["out"], evaluated["outputs"]
     d = out / "paper"
@@ -509,6 +518,7 @@ def test_baseline_steps_count_the_control_steps_actually_run():
     assert not bad, f"(episode, duration [s], steps reported, steps run) of diverged baseline episodes: {bad}"
 
 
+@pytest.mark.slow  # paper_reference builds and runs examples/paper.rs (about 2 min)
 @pytest.mark.parametrize("gain_source", ["fixed", "nn_tuner"])
 @pytest.mark.parametrize("controller", INNER_CONTROLLERS)
 def test_evaluate_paper_suite_matches_rust_example(paper_reference, paper_seed, controller, gain_source):
@@ -607,6 +617,7 @@ def test_reproduce_paper_writes_table_and_figures(reproduced):
     assert n == 3 * 2001
 
 
+@pytest.mark.slow  # paper_reference builds and runs examples/paper.rs (about 2 min)
 def test_reproduce_paper_table_matches_rust_example(reproduced, paper_reference):
     out, _ = reproduced
     ours = parse_table((out / "table.md").read_text())

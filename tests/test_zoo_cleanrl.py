@@ -54,6 +54,7 @@ def test_zoo_argv_adds_the_packaged_conf_file():
         hyperparams.path("dqn")
 
 
+@pytest.mark.slow  # rl-zoo3 training runs: 11-25 s each
 def test_rl_zoo3_trains_enjoys_and_records_with_the_shipped_ppo_file(tmp_path):
     pytest.importorskip("rl_zoo3")
     pytest.importorskip("moviepy")
@@ -128,6 +129,7 @@ def test_rl_zoo3_trains_enjoys_and_records_with_the_shipped_ppo_file(tmp_path):
     assert videos and videos[0].stat().st_size > 1000
 
 
+@pytest.mark.slow  # rl-zoo3 training runs: 11-25 s each
 @pytest.mark.parametrize("algo", ["sac", "td3"])
 def test_rl_zoo3_trains_off_policy_with_the_shipped_file(tmp_path, algo):
     pytest.importorskip("rl_zoo3")
@@ -163,6 +165,7 @@ def test_rl_zoo3_trains_off_policy_with_the_shipped_file(tmp_path, algo):
     assert used["buffer_size"] == 300000 and used["gamma"] == 0.98
 
 
+@pytest.mark.slow  # the CleanRL script end to end
 def test_cleanrl_script_runs_unmodified_at_a_tiny_budget(tmp_path):
     pytest.importorskip("torch")
     pytest.importorskip("tyro")
