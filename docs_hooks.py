@@ -4,7 +4,8 @@ are typeset at build time.
 - **Home page.** `index.md` is generated from README.md (one text, so the quickstart on
   the site is the one the tests run): links into `docs/` lose their `docs/` prefix, and
   links to other files of the repository (outside the site) become plain text, and
-  `<img src="docs/...">` loses the prefix too.
+  `<img src="docs/...">` loses the prefix too. `changelog.md` is generated from
+  CHANGELOG.md the same way, and a link to CHANGELOG.md points to it.
 - **Math.** `pymdownx.arithmatex` (generic mode) marks `$...$` and `$$...$$`; this hook
   converts each to MathML with latex2mathml, which browsers render natively: no
   JavaScript, no CDN, nothing fetched when the site is built or read.
@@ -38,18 +39,21 @@ def home_markdown(readme: str) -> str:
             return m.group(0)
         if target.startswith("docs/"):
             return f"{bang}[{text}]({target[len('docs/') :]})"
+        if target == "CHANGELOG.md":
+            return f"{bang}[{text}](changelog.md)"
         return text  # a file of the repository, not a page of the site
 
     return _LINK.sub(link, readme).replace('src="docs/', 'src="')
 
 
 def on_files(files: Files, config: Any) -> Files:
-    with open(os.path.join(ROOT, "README.md"), encoding="utf-8") as f:
-        readme = f.read()
-    old = files.get_file_from_path("index.md")
-    if old is not None:
-        files.remove(old)
-    files.append(File.generated(config, "index.md", content=home_markdown(readme)))
+    for source, page in (("README.md", "index.md"), ("CHANGELOG.md", "changelog.md")):
+        with open(os.path.join(ROOT, source), encoding="utf-8") as f:
+            text = f.read()
+        old = files.get_file_from_path(page)
+        if old is not None:
+            files.remove(old)
+        files.append(File.generated(config, page, content=home_markdown(text)))
     return files
 
 

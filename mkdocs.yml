@@ -7,6 +7,7 @@ site_dir: site
 theme:
   name: readthedocs
 # docs_hooks.py: the home page is README.md (so the site's quickstart is the tested one),
+# the Changes page is CHANGELOG.md,
 # and the equations ($...$, $$...$$) become MathML at build time (no JavaScript, no CDN).
 hooks:
   - docs_hooks.py
@@ -23,6 +24,7 @@ nav:
   - Reliability: reliability.md
   - Speed: speed.md
   - Code layout: layout.md
+  - Changes: changelog.md
   - API reference: api.md
 markdown_extensions:
   - tables

@@ -45,7 +45,8 @@ def test_docs_build_strict_with_the_api_reference(tmp_path):
     for name in ("DDMRFaultEnv", "DDMRFaultVectorEnv", "DDMRVecEnv", "load_policy", "evaluate"):
         assert name in api, name
     assert "Fault-tolerant trajectory tracking of a differential-drive mobile robot" in api  # a docstring
-    for page in ("model", "env", "results", "leaderboard", "headroom", "paper", "reliability", "speed", "layout"):
+    pages = ("model", "env", "results", "leaderboard", "headroom", "paper", "reliability", "speed", "layout")
+    for page in pages + ("changelog",):
         assert (tmp_path / "site" / page / "index.html").exists(), page
     # defaults shown as values, cross-references resolved, no raw reST roles
     assert "CORE_DEFAULTS" not in api
@@ -60,6 +61,9 @@ def test_docs_build_strict_with_the_api_reference(tmp_path):
     home = (tmp_path / "site" / "index.html").read_text()
     text = re.sub(r"<[^>]+>", "", home)
     assert 'pip install "ddmr-env[sb3]"' in text and "DDMRVecEnv(8)" in text
+    assert 'href="changelog/"' in home  # README's link to CHANGELOG.md, to the site's page
+    changes = (tmp_path / "site" / "changelog" / "index.html").read_text()
+    assert "Unreleased" in changes and 'href="../env/#planners"' in changes  # docs/ links rewritten
     # equations are MathML, typeset at build time
     model = (tmp_path / "site" / "model" / "index.html").read_text()
     assert "<math" in model and "arithmatex" not in model

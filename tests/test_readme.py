@@ -18,7 +18,7 @@ import recipes
 from conftest import ROOT
 
 README = os.path.join(ROOT, "README.md")
-PAGES = [README] + sorted(glob.glob(os.path.join(ROOT, "docs", "*.md")))
+PAGES = [README, os.path.join(ROOT, "CHANGELOG.md")] + sorted(glob.glob(os.path.join(ROOT, "docs", "*.md")))
 
 
 def read(path):

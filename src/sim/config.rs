@@ -124,7 +124,7 @@ pub struct SimConfig {
     /// Torques-mode action scale τ_max [N m] (10).
     pub max_torque: f64,
     /// The shaped reward's weights; the JSON key is the env's kwarg, `reward_weights`
-    /// (`reward` is read too: configs and saved states written before 0.2.1).
+    /// (`reward`, its old name, is read too: older configs and saved states).
     #[serde(rename = "reward_weights", alias = "reward")]
     pub reward: RewardConfig,
     /// The shaped reward, or minus the score's increments (`RewardMode`).
