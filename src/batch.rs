@@ -14,6 +14,7 @@ use crate::interrupt::{never, Check};
 use crate::pool::Pool;
 use crate::scenario::ScenarioSource;
 use crate::sim::{Sim, SimConfig, StepOut, KERNEL_GROUPS};
+use crate::state;
 
 /// When a finished sub-environment starts its next episode (Gymnasium's modes).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -346,15 +347,18 @@ impl Batch {
         Ok(())
     }
 
-    /// Everything, as JSON (pickling).
+    /// Everything, as JSON (pickling), with the saved-state format ([`crate::state`]).
     pub fn to_json(&self) -> String {
-        serde_json::to_string(self).expect("a Batch always serialises")
+        state::stamp(serde_json::to_value(self).expect("a Batch always serialises")).to_string()
     }
 
-    /// Restores a batch saved by [`Batch::to_json`].
+    /// Restores a batch saved by [`Batch::to_json`]. A state without a format (format 1:
+    /// saved before the field) is read if its layout is this format's; any other format
+    /// is refused ([`crate::state::open`]).
     pub fn from_json(s: &str) -> Result<Batch> {
+        let (v, format) = state::open(s, "batch")?;
         let mut b: Batch =
-            serde_json::from_str(s).map_err(|e| DdmrError::InvalidState(format!("batch: {e}")))?;
+            serde_json::from_value(v).map_err(|e| state::unreadable("batch", format, e))?;
         if b.slots.is_empty() || b.slots.len() > MAX_ENVS {
             return Err(DdmrError::InvalidState(format!(
                 "batch: {} envs (1 to {MAX_ENVS})",

@@ -13,6 +13,7 @@ use crate::interrupt::{never, Check};
 use crate::metrics::EpisodeMetrics;
 use crate::scenario::{InitialStateOverride, ScenarioSource};
 use crate::sim::{Sim, SimConfig, StepOut};
+use crate::state;
 
 /// A closed loop with its scenario source and its last step.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -133,10 +134,55 @@ impl Env {
     /// Restores an env saved with serde (its JSON value), checking what a reset would
     /// have: the config, the scenarios and a finite state.
     pub fn from_value(v: serde_json::Value) -> Result<Env> {
+        Env::from_value_of_format(v, state::STATE_FORMAT)
+    }
+
+    /// [`Env::from_value`] for a value out of a saved state of `format` (its errors say
+    /// which format did not parse).
+    fn from_value_of_format(v: serde_json::Value, format: u64) -> Result<Env> {
         let mut env: Env =
-            serde_json::from_value(v).map_err(|e| DdmrError::InvalidState(format!("env: {e}")))?;
+            serde_json::from_value(v).map_err(|e| state::unreadable("env", format, e))?;
         env.after_restore()?;
         Ok(env)
+    }
+
+    /// The saved state of `_core.Sim` (`get_state`, pickling): `{"format": 2, "env": ...}`
+    /// ([`crate::state`]); [`Env::from_state`] continues it bitwise.
+    pub fn to_state(&self) -> String {
+        state::stamp(serde_json::json!({ "env": self })).to_string()
+    }
+
+    /// Restores an env saved by [`Env::to_state`]. A state without a format (format 1:
+    /// saved before the field) is read as before: `{"env": ...}`, or 0.2's
+    /// `{"sim", "source", "last"}` with the Sim as an object or as a JSON string and the
+    /// source as its spec string. Any other format is refused ([`crate::state::open`]).
+    pub fn from_state(saved: &str) -> Result<Env> {
+        use serde_json::Value;
+        let (mut v, format) = state::open(saved, "sim")?;
+        if let Some(env) = v.get_mut("env") {
+            return Env::from_value_of_format(env.take(), format);
+        }
+        let bad = |m: String| DdmrError::InvalidState(m);
+        if format != state::UNVERSIONED_FORMAT {
+            return Err(bad(format!(
+                "sim: a state of format {format} has no `env` field"
+            )));
+        }
+        let sim = match v["sim"].take() {
+            Value::String(s) => serde_json::from_str(&s).map_err(|e| bad(format!("sim: {e}")))?,
+            Value::Null => return Err(bad("no `env` field".into())),
+            other => other,
+        };
+        let source = match v["source"].take() {
+            Value::String(s) if s.trim_start().starts_with('{') => {
+                serde_json::from_str(&s).map_err(|e| bad(format!("source: {e}")))?
+            }
+            Value::String(s) => Value::String(s),
+            _ => return Err(bad("no `source` field".into())),
+        };
+        let last = v["last"].take();
+        let env = serde_json::json!({"sim": sim, "source": source, "last": last});
+        Env::from_value_of_format(env, format)
     }
 
     /// Checks a deserialised env and recomputes what its saved state leaves out.

@@ -43,6 +43,7 @@ pub mod rng;
 pub mod scenario;
 pub mod sim;
 pub mod simd;
+pub mod state;
 
 #[cfg(feature = "python")]
 mod python;

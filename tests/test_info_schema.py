@@ -129,7 +129,7 @@ def test_the_batch_evaluates_each_envs_reference():
 def test_a_state_is_one_json_document_and_0_2_states_restore():
     sim = stepped_sim(40)
     state = json.loads(sim.get_state())
-    assert set(state) == {"env"} and isinstance(state["env"]["sim"], dict)
+    assert set(state) == {"format", "env"} and isinstance(state["env"]["sim"], dict)
     assert isinstance(state["env"]["source"], dict), "a fixed scenario crosses as its object"
     # The 0.2 layout: the source as its spec string, the Sim as a JSON string.
     old = {

@@ -7,7 +7,7 @@ use pyo3::types::PyDict;
 use super::errors::{guard, guard_interruptible};
 use super::info::info_dict;
 use crate::env::Env;
-use crate::error::{from_json_explained, DdmrError, Result, SerdeProblem};
+use crate::error::{from_json_explained, Result, SerdeProblem};
 use crate::metrics::EpisodeMetrics;
 use crate::scenario::{InitialStateOverride, ScenarioSource};
 use crate::sim::SimConfig;
@@ -67,31 +67,9 @@ impl PySim {
         }
     }
 
-    /// The inverse of `get_state`: `{"env": ...}`. States saved by 0.2 hold
-    /// `{"sim", "source", "last"}` (the Sim as a JSON string before 0.2.1, the source as
-    /// its spec string); they are read too.
+    /// The inverse of `get_state` ([`Env::from_state`]: the format check, old layouts).
     fn restore(state: &str) -> Result<PySim> {
-        use serde_json::Value;
-        let bad = |m: String| DdmrError::InvalidState(m);
-        let mut v: Value = serde_json::from_str(state).map_err(|e| bad(e.to_string()))?;
-        if let Some(env) = v.get_mut("env") {
-            return Ok(PySim::wrap(Env::from_value(env.take())?));
-        }
-        let sim = match v["sim"].take() {
-            Value::String(s) => serde_json::from_str(&s).map_err(|e| bad(format!("sim: {e}")))?,
-            Value::Null => return Err(bad("no `env` field".into())),
-            other => other,
-        };
-        let source = match v["source"].take() {
-            Value::String(s) if s.trim_start().starts_with('{') => {
-                serde_json::from_str(&s).map_err(|e| bad(format!("source: {e}")))?
-            }
-            Value::String(s) => Value::String(s),
-            _ => return Err(bad("no `source` field".into())),
-        };
-        let last = v["last"].take();
-        let env = serde_json::json!({"sim": sim, "source": source, "last": last});
-        Ok(PySim::wrap(Env::from_value(env)?))
+        Ok(PySim::wrap(Env::from_state(state)?))
     }
 
     fn obs_array<'py>(&mut self, py: Python<'py>) -> Bound<'py, PyArray1<f32>> {
@@ -242,7 +220,7 @@ impl PySim {
 
     /// Everything, as JSON: restoring it continues the same trajectory bitwise.
     fn get_state(&self) -> String {
-        serde_json::json!({ "env": self.env }).to_string()
+        self.env.to_state()
     }
 
     /// Replaces this simulation by one saved with `get_state`.
