@@ -440,11 +440,11 @@ class DDMRFaultEnv(gym.Env[ObsType, ActType]):
         if self.render_mode is None:
             gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array' or 'human'")
             return None
-        from .render import Renderer
+        from .render import EpisodeView, Renderer
 
         if self._renderer is None:
             self._renderer = Renderer()
-        frame = self._renderer.draw(self)
+        frame = self._renderer.draw(EpisodeView(self._last_info, self._ref_path, self.scenario, self._trail))
         if self.render_mode == "human":
             self._renderer.show(frame, self.control_period)
             return None

@@ -7,64 +7,16 @@ from typing import Any, Callable, Dict, Iterable, List, Optional, Union
 
 import numpy as np
 
+from ._aggregate import METRICS as METRICS  # re-exported: ddmr_env.evaluation.METRICS
+from ._aggregate import aggregate as aggregate  # re-exported: ddmr_env.evaluation.aggregate
 from .baselines import BASELINES
 from .env import DDMRFaultEnv
 from .planners import PLANNERS, evaluate_planner
 from .scenario import Scenario
-from .stats import mean_ci, paired_difference
+from .stats import paired_difference
 from .suites import SuiteLike, load_suite
 
-#: Metrics aggregated over a suite, and whether larger is worse (for the worst case).
-METRICS: Dict[str, bool] = {
-    "rmse_x": True,
-    "rmse_y": True,
-    "rmse_position": True,
-    "rmse_heading": True,
-    "max_position_error": True,
-    "post_fault_rmse": True,
-    "recovery_time": True,
-    "effort": True,
-    "chattering": True,
-    "saturation": True,
-    "score": True,
-    "return": False,
-}
-
 PolicyLike = Union[str, Callable[[np.ndarray], Any], Any]
-
-
-def aggregate(episodes: List[Dict[str, Any]], confidence: float = 0.95, seed: int = 0) -> Dict[str, Any]:
-    """Per metric over the episodes where it is defined (post-fault metrics need a
-    fault): ``mean``, the bootstrap (BCa) ``confidence`` interval ``lo``, ``hi`` of the
-    mean (``ddmr_env.stats.mean_ci``), ``ci95`` = (hi − lo) / 2, ``worst`` and ``n``;
-    plus ``diverged`` = {count, n}."""
-    agg: Dict[str, Any] = {}
-    for key, larger_is_worse in METRICS.items():
-        vals = np.array([e[key] for e in episodes if e.get(key) is not None and not math.isnan(e[key])], float)
-        n = len(vals)
-        if n == 0:
-            agg[key] = {
-                "mean": float("nan"),
-                "lo": float("nan"),
-                "hi": float("nan"),
-                "ci95": float("nan"),
-                "worst": float("nan"),
-                "n": 0,
-            }
-            continue
-        ci = mean_ci(vals, confidence=confidence, seed=seed)
-        worst = float(vals.max() if larger_is_worse else vals.min())
-        half = (ci["hi"] - ci["lo"]) / 2 if n > 1 else float("nan")
-        agg[key] = {
-            "mean": float(ci["mean"]),
-            "lo": float(ci["lo"]),
-            "hi": float(ci["hi"]),
-            "ci95": float(half),
-            "worst": worst,
-            "n": n,
-        }
-    agg["diverged"] = {"count": int(sum(bool(e["diverged"]) for e in episodes)), "n": len(episodes)}
-    return agg
 
 
 def paired(

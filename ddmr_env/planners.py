@@ -43,6 +43,7 @@ from typing import Any, Dict, Iterable, List, Mapping, Optional
 from gymnasium.utils import seeding
 
 from . import _core
+from ._aggregate import aggregate
 from ._suggest import suggestion
 from .baselines import tuned_gains
 from .env import build_config, core_seed
@@ -123,8 +124,6 @@ def evaluate_planner(
     Bad settings (zero samples, a horizon longer than the episode, a NaN temperature)
     raise ``ValueError`` naming the setting.
     """
-    from .evaluation import aggregate
-
     if planner not in PLANNERS:
         raise ValueError(f"unknown planner {planner!r}; allowed: {list(PLANNERS)}{suggestion(planner, PLANNERS)}")
     pk = {k: v for k, v in kwargs.items() if k.startswith("planner_")}

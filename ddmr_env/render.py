@@ -7,13 +7,15 @@ from __future__ import annotations
 
 import json
 import math
-from typing import TYPE_CHECKING, Any, Callable, Dict, List, Optional, Tuple
+from typing import TYPE_CHECKING, Any, Callable, Dict, List, Optional, Protocol, Sequence, Tuple
 
 import numpy as np
+import numpy.typing as npt
 from PIL import Image, ImageDraw, ImageFont
 
 if TYPE_CHECKING:
-    from ._engine import BatchEngine
+    from . import _core
+    from .scenario import Scenario
 
 BG = (250, 250, 247)
 REF = (150, 150, 150)
@@ -31,6 +33,52 @@ LEGEND = (
     (TRAIL, "robot's path"),
     (FAULT, "faulty wheel (fault active)"),
 )
+
+
+class EpisodeSource(Protocol):
+    """What [`Renderer.draw`][ddmr_env.render.Renderer.draw] reads: one episode so far.
+    An [`EpisodeView`][ddmr_env.render.EpisodeView] is one; the single env draws
+    through one, and ``BatchRenderer`` keeps one per env of a batch."""
+
+    @property
+    def info(self) -> Dict[str, Any]:
+        """The last info dict (the env's, or ``_core.info_dict`` of a batch row)."""
+        ...
+
+    @property
+    def ref_path(self) -> Optional[npt.NDArray[np.float64]]:
+        """The episode's reference path, (x_r, y_r) rows (``reference_path``); None
+        before the first reset."""
+        ...
+
+    @property
+    def trail(self) -> Sequence[Sequence[float]]:
+        """The robot's (x, y) positions so far, the reset's first."""
+        ...
+
+    @property
+    def scenario(self) -> "Scenario":
+        """The episode's scenario (its robot parameters and fault)."""
+        ...
+
+
+class BatchSource(Protocol):
+    """What ``BatchRenderer`` reads of a batch (``ddmr_env._engine.BatchEngine`` is one):
+    its size, the last step's info rows, the config and the core batch."""
+
+    @property
+    def n(self) -> int: ...
+
+    @property
+    def info(self) -> Optional[npt.NDArray[np.float64]]: ...
+
+    @property
+    def config_json(self) -> str: ...
+
+    @property
+    def core(self) -> _core.Batch: ...
+
+    def row_info(self, rows: Optional[npt.NDArray[np.float64]], i: int) -> Dict[str, Any]: ...
 
 
 class Renderer:
@@ -51,16 +99,18 @@ class Renderer:
         scale = (self.size - 20) / span
         return center, scale
 
-    def draw(self, env: Any) -> np.ndarray:
-        """One frame of ``env``'s episode so far. ``env`` is a ``DDMRFaultEnv`` or an
-        ``EpisodeView``: anything with ``_last_info``, ``_ref_path``, ``_trail``
-        and ``scenario``."""
-        info = env._last_info
-        ref = env._ref_path if env._ref_path is not None else np.zeros((1, 2))
+    def draw(self, episode: EpisodeSource) -> np.ndarray:
+        """One frame of ``episode`` so far: anything with ``info``, ``ref_path``, ``trail``
+        and ``scenario`` ([`EpisodeSource`][ddmr_env.render.EpisodeSource]), such as an
+        [`EpisodeView`][ddmr_env.render.EpisodeView]. ``DDMRFaultEnv.render()`` draws
+        the env's episode through one."""
+        info = episode.info
+        trail = episode.trail
+        ref = episode.ref_path if episode.ref_path is not None else np.zeros((1, 2))
         # A new episode brings a new reference path: fit the view to it. (Holding the
         # array, not its id, so a freed path's id reused by the next cannot match.)
         if ref is not self._bounds_ref or self._view is None:
-            self._view = self._fit(np.vstack([ref, np.array(env._trail[:1] or [[0, 0]])]))
+            self._view = self._fit(np.vstack([ref, np.array(list(trail[:1]) or [[0, 0]])]))
             self._bounds_ref = ref
         center, scale = self._view
         s = self.size
@@ -71,13 +121,14 @@ class Renderer:
         img = Image.new("RGB", (s, s), BG)
         d = ImageDraw.Draw(img)
         d.line([px(*p) for p in ref], fill=REF, width=2)
-        if len(env._trail) > 1:
-            d.line([px(*p) for p in env._trail], fill=TRAIL, width=2)
+        if len(trail) > 1:
+            d.line([px(*p) for p in trail], fill=TRAIL, width=2)
         x, y, th = info["pose"]
         xr, yr, _ = info["ref_pose"]
         cx, cy = px(xr, yr)
         d.ellipse([cx - 4, cy - 4, cx + 4, cy + 4], outline=TARGET, width=2)
-        params = env.scenario.params
+        scenario = episode.scenario
+        params = scenario.params
         half_l = params["L"]
         r = params["R"]
         # Draw at least ~14 px wide so the robot stays visible on large paths.
@@ -100,7 +151,11 @@ class Renderer:
             bad = active and (
                 (kind in ("kinematic_loe", "torque_loe") and fault[f"k_{side}"] < 1.0)
                 or kind == "bias"
-                or (kind == "stuck" and env.scenario.fault.get("stuck_wheel", "right")[0].upper() == side)
+                or (
+                    kind == "stuck"
+                    and scenario.fault is not None
+                    and scenario.fault.get("stuck_wheel", "right")[0].upper() == side
+                )
             )
             w = [body(-r, ly - 0.03), body(r, ly - 0.03), body(r, ly + 0.03), body(-r, ly + 0.03)]
             d.polygon(w, fill=FAULT if bad else WHEEL)
@@ -168,22 +223,31 @@ def reference_path(reference_at: Callable[[float], Tuple[float, float, float]], 
 
 
 class EpisodeView:
-    """What [`draw`][ddmr_env.render.Renderer.draw] reads, for one env of a batch: its episode's
-    reference path, the trail of poses so far, the last info and the scenario."""
+    """What [`draw`][ddmr_env.render.Renderer.draw] reads (an
+    [`EpisodeSource`][ddmr_env.render.EpisodeSource]): an episode's last info, its
+    reference path, the trail of positions so far (by default the info's pose alone) and
+    its scenario."""
 
-    def __init__(self, info: Dict[str, Any], ref_path: np.ndarray, scenario: Any) -> None:
-        self._last_info = info
-        self._ref_path = ref_path
-        self._trail: List[Tuple[float, float]] = [tuple(info["pose"][:2])]
+    def __init__(
+        self,
+        info: Dict[str, Any],
+        ref_path: Optional[npt.NDArray[np.float64]],
+        scenario: "Scenario",
+        trail: Optional[List[Sequence[float]]] = None,
+    ) -> None:
+        self.info = info
+        self.ref_path = ref_path
+        self.trail: List[Sequence[float]] = [tuple(info["pose"][:2])] if trail is None else trail
         self.scenario = scenario
 
 
 class BatchRenderer:
-    """Frames of every env of a ``ddmr_env._engine.BatchEngine``, as the single
+    """Frames of every env of a batch (a [`BatchSource`][ddmr_env.render.BatchSource]:
+    ``ddmr_env._engine.BatchEngine``), as the single
     env draws them: one [`Renderer`][ddmr_env.render.Renderer] and one ``EpisodeView`` per env, a new
     view (reference path, empty trail) whenever that env resets."""
 
-    def __init__(self, engine: "BatchEngine", size: int = 512) -> None:
+    def __init__(self, engine: BatchSource, size: int = 512) -> None:
         self._engine = engine
         self._renderers = [Renderer(size) for _ in range(engine.n)]
         self._views: List[Optional[EpisodeView]] = [None] * engine.n
@@ -213,8 +277,8 @@ class BatchRenderer:
             if reset[i] or view is None:
                 self.start(i)
             else:
-                view._last_info = e.row_info(e.info, i)
-                view._trail.append(tuple(view._last_info["pose"][:2]))
+                view.info = e.row_info(e.info, i)
+                view.trail.append(tuple(view.info["pose"][:2]))
 
     def frames(self) -> List[np.ndarray]:
         """One (size, size, 3) uint8 frame per env; blank before the first reset."""
