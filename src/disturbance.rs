@@ -2,6 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::elementary::Elementary;
 use crate::error::{require_finite, require_non_negative, require_positive, Result};
 use crate::simd::Real;
 
@@ -45,7 +46,7 @@ impl Disturbance {
 }
 
 /// Δ_i(t) = amplitude_i · sin(frequency_i · t + phase_i) from `[amplitude, frequency,
-/// phase]`, for one robot or one per lane (the sine of [`Real::sin`]).
+/// phase]`, for one robot or one per lane (the sine of [`Elementary::sin`]).
 #[inline(always)]
 pub fn disturbance_at<T: Real>([a, f, ph]: &[[T; 2]; 3], t: T) -> [T; 2] {
     [

@@ -70,6 +70,35 @@ fn poly<T: Real>(x: T, c: &[f64]) -> T {
     v[0]
 }
 
+/// sin, cos and exp as methods of every [`Real`] (`x.sin_cos()`, `x.exp()` on a generic
+/// `T: Real` or on lanes), with the trait in scope: `use crate::elementary::Elementary`.
+/// Kept apart from [`Real`] so that `simd` does not depend on this module. On a concrete
+/// `f64`, `x.exp()` is still `f64::exp` (an inherent method comes first): the physics calls
+/// these through a generic `T` or the functions below.
+pub trait Elementary: Real {
+    /// sin x, cos x ([`sin_cos`]).
+    fn sin_cos(self) -> (Self, Self);
+    /// sin x (the sine of [`sin_cos`]).
+    fn sin(self) -> Self;
+    /// e^x ([`exp`]).
+    fn exp(self) -> Self;
+}
+
+impl<T: Real> Elementary for T {
+    #[inline(always)]
+    fn sin_cos(self) -> (T, T) {
+        sin_cos(self)
+    }
+    #[inline(always)]
+    fn sin(self) -> T {
+        sin_cos(self).0
+    }
+    #[inline(always)]
+    fn exp(self) -> T {
+        exp(self)
+    }
+}
+
 /// (sin x, cos x); NaN for infinite or NaN x.
 #[inline(always)]
 pub fn sin_cos<T: Real>(x: T) -> (T, T) {

@@ -10,6 +10,7 @@
 /// Beyond this |x|, tanh x rounds to ±1 in f64.
 const TANH_SAT: f64 = 19.1;
 
+use crate::elementary::Elementary;
 use crate::simd::Real;
 
 /// sin x and cos x (one libm `sincos`).
@@ -19,7 +20,7 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
 }
 
 /// tanh(x) = 1 − 2/(e^{2|x|} + 1), signed; exactly ±1 beyond |x| = 19.1. Generic over
-/// [`Real`] (e^x from [`Real::exp`]: the lanes' polynomial for `f64` too).
+/// [`Real`] (e^x from [`Elementary::exp`]: the lanes' polynomial for `f64` too).
 #[inline(always)]
 pub fn tanh<T: Real>(x: T) -> T {
     let k = T::splat;

@@ -8,6 +8,7 @@ use std::f64::consts::{FRAC_PI_2, PI};
 
 use serde::{Deserialize, Serialize};
 
+use crate::elementary::Elementary;
 use crate::error::{require_finite, require_positive, DdmrError, Result};
 use crate::simd::{Mask, Real, MAX_LANES};
 
@@ -148,7 +149,7 @@ impl Heading {
 
 /// Where the reference's sin and cos come from: libm for [`Reference::eval`] (the
 /// scenario draws start from `eval(0)`, and the frozen suites pin them), the lanes'
-/// polynomials ([`Real::sin_cos`], [`Poly`]) inside the closed loop, so that the single
+/// polynomials ([`Elementary::sin_cos`], [`Poly`]) inside the closed loop, so that the single
 /// env and the SIMD batch evaluate the reference to the same bits.
 pub(crate) trait Trig<T> {
     fn sin_cos(x: T) -> (T, T);

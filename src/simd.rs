@@ -10,9 +10,11 @@
 //!   √, comparisons, selects, sign and exponent bits), and none is contracted into a
 //!   fused multiply-add (Rust never does so on its own), so the numbers do not depend
 //!   on the instruction set the batch kernel is dispatched to at run time;
-//! - the elementary functions (sin, cos, exp: [`crate::elementary`]) are written once
-//!   over [`Real`] too, so the lanes and `f64` evaluate the same polynomials. Their
-//!   accuracy against libm is tested there.
+//! - the elementary functions (sin, cos, exp: `elementary.rs`, whose `Elementary` trait
+//!   gives every [`Real`] the methods `sin_cos`, `sin` and `exp`) are written once over
+//!   [`Real`] too, so the lanes and `f64` evaluate the same polynomials. Their accuracy
+//!   against libm is tested there. (This module does not use them: `elementary` builds
+//!   on `simd`, not the other way round.)
 //!
 //! [`Lanes`] (four or eight `f64`: [`F64x4`], [`F64x8`]) is a 32-byte-aligned array with
 //! lane-wise operations: in the batch kernel's AVX2 clone (`multiversion`) the compiler turns them into 256-bit
@@ -101,22 +103,6 @@ pub trait Real:
     fn low_bits(self) -> (Self::Mask, Self::Mask);
     /// 2^n for an integer-valued n in [−1022, 1023].
     fn pow2(n: Self) -> Self;
-
-    /// sin x, cos x ([`crate::elementary::sin_cos`]).
-    #[inline(always)]
-    fn sin_cos(self) -> (Self, Self) {
-        crate::elementary::sin_cos(self)
-    }
-    /// sin x (the sine of [`Real::sin_cos`]).
-    #[inline(always)]
-    fn sin(self) -> Self {
-        crate::elementary::sin_cos(self).0
-    }
-    /// e^x ([`crate::elementary::exp`]).
-    #[inline(always)]
-    fn exp(self) -> Self {
-        crate::elementary::exp(self)
-    }
 
     /// `f64::clamp`'s semantics lane-wise (NaN passes through): lo if x < lo, hi if x > hi.
     #[inline(always)]

@@ -1,4 +1,5 @@
-"""The import graph of the ``ddmr_env`` package has no cycles.
+"""The import graph of the ``ddmr_env`` package, and the module graph of the Rust crate
+``ddmr``, have no cycles.
 
 Every ``import`` and ``from ... import`` of a ``ddmr_env`` module by another is an edge,
 wherever it stands: at the top, inside a function (a lazy import still ties the two
@@ -7,17 +8,26 @@ imported, so the test sees every edge whether or not its branch runs. Importing 
 submodule also runs its package's ``__init__``; that implicit step is not an edge (every
 module would then be in a cycle with ``ddmr_env/__init__.py``), an explicit
 ``import ddmr_env`` is.
+
+For the crate (``src/``), a node is a top-level module (a file ``src/x.rs`` or a folder
+``src/x/``) and an edge is a ``crate::x...`` path in code, comments and doc links left
+out; references between a folder module and its own children (``super::``) stay inside
+one node, and ``src/python/`` (the bindings, which use everything and are used by
+nothing) is left out.
 """
 
 from __future__ import annotations
 
 import ast
+import re
 from pathlib import Path
 from typing import Dict, List, Optional, Set
 
 import pytest
 
-PKG = Path(__file__).resolve().parents[1] / "ddmr_env"
+ROOT = Path(__file__).resolve().parents[1]
+PKG = ROOT / "ddmr_env"
+SRC = ROOT / "src"
 
 
 def module_names(pkg: Path = PKG) -> Dict[str, Path]:
@@ -98,12 +108,6 @@ def find_cycle(graph: Dict[str, Set[str]]) -> Optional[List[str]]:
     return None
 
 
-def test_the_package_has_no_import_cycle():
-    graph = import_graph()
-    cycle = find_cycle(graph)
-    assert cycle is None, "import cycle in ddmr_env: " + " -> ".join(cycle or [])
-
-
 def test_the_graph_sees_every_kind_of_import():
     """The parser finds what the cycle check relies on: top-level, relative, inside a
     function, under TYPE_CHECKING, and the compiled module."""
@@ -136,3 +140,45 @@ def test_a_planted_cycle_is_found(tmp_path):
     (pkg / "render.py").write_text("from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n    from ._engine import E\n")
     (pkg / "_engine.py").write_text("def f():\n    from .render import R\n")
     assert find_cycle(import_graph(pkg)) == ["ddmr_env._engine", "ddmr_env.render", "ddmr_env._engine"]
+
+
+def rust_module_graph(src: Path = SRC) -> Dict[str, Set[str]]:
+    """Top-level module of the crate -> the top-level modules its code names as
+    ``crate::module``."""
+    graph: Dict[str, Set[str]] = {}
+    tops = {p.stem for p in src.glob("*.rs")} | {p.name for p in src.iterdir() if p.is_dir()}
+    tops -= {"lib", "python"}
+    for path in sorted(src.rglob("*.rs")):
+        top = path.relative_to(src).parts[0].removesuffix(".rs")
+        if top not in tops:
+            continue
+        code = re.sub(r"//[^\n]*", "", path.read_text(encoding="utf-8"))  # comments, doc links
+        names = set(re.findall(r"\bcrate::([a-z_][a-z0-9_]*)", code))
+        graph.setdefault(top, set()).update(n for n in names if n in tops and n != top)
+    return graph
+
+
+@pytest.mark.parametrize("where, graph_of", [("ddmr_env", import_graph), ("src/", rust_module_graph)])
+def test_no_import_cycle(where, graph_of):
+    cycle = find_cycle(graph_of())
+    assert cycle is None, f"import cycle in {where}: " + " -> ".join(cycle or [])
+
+
+def test_the_rust_graph_sees_the_crate_paths():
+    graph = rust_module_graph()
+    assert {"sim", "batch", "simd", "elementary", "plan"} <= set(graph)
+    assert "simd" in graph["elementary"]  # use crate::simd::Real
+    assert "env" in graph["batch"]  # use crate::env::Env
+    assert "sim" in graph["plan"]  # from the folder's files (src/plan/*.rs)
+
+
+def test_a_planted_rust_cycle_is_found(tmp_path):
+    (tmp_path / "lib.rs").write_text("pub mod a;\npub mod b;\n")
+    (tmp_path / "a.rs").write_text("use crate::b::B;\nuse crate::c::C;\n")
+    (tmp_path / "c.rs").write_text("/// Like [`crate::a::A`]: a doc link is no edge.\npub struct C; // crate::a\n")
+    (tmp_path / "b").mkdir()
+    (tmp_path / "b" / "mod.rs").write_text("mod inner;\n")
+    (tmp_path / "b" / "inner.rs").write_text("fn f() -> f64 { crate::a::g() }\n")
+    graph = rust_module_graph(tmp_path)
+    assert graph == {"a": {"b", "c"}, "b": {"a"}, "c": set()}
+    assert find_cycle(graph) == ["a", "b", "a"]

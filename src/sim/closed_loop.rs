@@ -11,6 +11,7 @@ use crate::control::pid::{self, PidConfig};
 use crate::control::smc::smc_law;
 use crate::control::{InnerController, VelocityFeedback};
 use crate::disturbance::disturbance_at;
+use crate::elementary::Elementary;
 use crate::fault::FaultEffect;
 use crate::integrate;
 use crate::plant::{actuate, dynamics, wheel_torques, wheel_velocities, PlantConsts};

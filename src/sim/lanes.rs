@@ -19,6 +19,7 @@ use super::sensors::SensorModel;
 use super::{Episode, GainSource, Run, SimConfig};
 use crate::control::kinematic::{command, tracking_error, wrap_angle, Gains};
 use crate::control::nn_tuner::Sample;
+use crate::elementary::Elementary;
 use crate::fault::FaultEffect;
 use crate::integrate::rk4;
 use crate::metrics::TorqueSums;

@@ -32,6 +32,7 @@ use crate::control::kinematic::{tracking_error, Gains};
 use crate::control::nn_tuner::NnTuner;
 use crate::diagnostics::{History, PeriodAcc};
 use crate::disturbance::SensorNoise;
+use crate::elementary::Elementary;
 use crate::error::{DdmrError, Result};
 use crate::fault::FaultEffect;
 use crate::metrics::{EpisodeMetrics, MetricsAcc};
@@ -39,7 +40,7 @@ use crate::plant::PlantConsts;
 use crate::reference::{RefPoint, Reference};
 use crate::rng::{stream, STREAM_NN, STREAM_SCENARIO};
 use crate::scenario::{InitialStateOverride, Scenario, ScenarioSource};
-use crate::simd::{Real, MAX_LANES};
+use crate::simd::MAX_LANES;
 use closed_loop::{Exo, ExoParams, Held, Loop};
 use config::Periods;
 use lanes::{Lane, LaneEnd};
@@ -208,7 +209,7 @@ impl Run {
             run.tau_agent,
             run.sensors.error,
         );
-        run.trig = Real::sin_cos(run.state[TH]);
+        run.trig = Elementary::sin_cos(run.state[TH]);
         run.outputs = ep
             .closed_loop
             .rhs(
@@ -595,7 +596,7 @@ impl Sim {
             ep.exo_params = ExoParams::new(&ep.scenario);
             self.run.exo_now = ep.exo_params.at(self.run.time(self.cfg.physics_dt));
         }
-        self.run.trig = Real::sin_cos(self.run.state[TH]);
+        self.run.trig = Elementary::sin_cos(self.run.state[TH]);
     }
 
     // --- what the planners (crate::plan) read and build ------------------------------
