@@ -192,9 +192,9 @@ headroom: build
 sweep-smoke: build
 	$(PY) training/sweep.py --smoke
 
-# The leaderboard from the sweeps above -> runs/leaderboard/leaderboard.md and the tables of docs/leaderboard.md
+# The leaderboard from the sweeps above (and make ars's runs, if there) -> runs/leaderboard/leaderboard.md and the tables of docs/leaderboard.md
 leaderboard: build
-	$(PY) training/leaderboard.py --sweeps $(addprefix runs/sweeps/,$(SWEEPS)) $(if $(wildcard runs/headroom),--headroom runs/headroom) --update-docs docs/leaderboard.md
+	$(PY) training/leaderboard.py --sweeps $(addprefix runs/sweeps/,$(SWEEPS)) $(wildcard runs/ars) $(if $(wildcard runs/headroom),--headroom runs/headroom) --update-docs docs/leaderboard.md
 
 clean:
 	rm -rf $(VENV) target runs out
