@@ -30,7 +30,7 @@ def _column(width: int, ty: str) -> _Column:
     if ty == "float":
         return (lambda c: c[:, 0].copy()) if width == 1 else (lambda c: c.copy())
     if ty == "bool":
-        return lambda c: c[:, 0] > 0.5
+        return (lambda c: c[:, 0] > 0.5) if width == 1 else (lambda c: c > 0.5)
     if ty == "optional_float":
         return _optional_floats
     if ty == "fault_kind":

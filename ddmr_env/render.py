@@ -147,16 +147,8 @@ class Renderer:
         fault = info["fault"]
         active = fault["active"]
         kind = fault["kind"]
-        for side, ly in (("R", -half_l), ("L", half_l)):
-            bad = active and (
-                (kind in ("kinematic_loe", "torque_loe") and fault[f"k_{side}"] < 1.0)
-                or kind == "bias"
-                or (
-                    kind == "stuck"
-                    and scenario.fault is not None
-                    and scenario.fault.get("stuck_wheel", "right")[0].upper() == side
-                )
-            )
+        for touched, ly in zip(fault["wheels"], (-half_l, half_l)):
+            bad = active and touched
             w = [body(-r, ly - 0.03), body(r, ly - 0.03), body(r, ly + 0.03), body(-r, ly + 0.03)]
             d.polygon(w, fill=FAULT if bad else WHEEL)
         kx, ky, kt = info["gains"]

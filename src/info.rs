@@ -12,7 +12,7 @@ use crate::sim::{Sim, StepOut};
 pub enum InfoType {
     /// A float; a field of width > 1 is a tuple of them.
     Float,
-    /// 0 or 1: a bool.
+    /// 0 or 1: a bool; a field of width > 1 is a tuple of them.
     Bool,
     /// A float, NaN meaning "none" (the onset of a scenario without a fault).
     OptionalFloat,
@@ -64,10 +64,19 @@ const fn field(name: &'static str, width: usize, ty: InfoType) -> InfoField {
 }
 
 const fn nested(group: &'static str, name: &'static str, ty: InfoType) -> InfoField {
+    nested_wide(group, name, 1, ty)
+}
+
+const fn nested_wide(
+    group: &'static str,
+    name: &'static str,
+    width: usize,
+    ty: InfoType,
+) -> InfoField {
     InfoField {
         group: Some(group),
         name,
-        width: 1,
+        width,
         ty,
     }
 }
@@ -75,7 +84,7 @@ const fn nested(group: &'static str, name: &'static str, ty: InfoType) -> InfoFi
 use InfoType::{Bool, Float, OptionalFloat};
 
 /// The info's keys, in the order of the dict and of the row's columns.
-pub const INFO_FIELDS: [InfoField; 21] = [
+pub const INFO_FIELDS: [InfoField; 22] = [
     // Time [s] since the reset.
     field("t", 1, Float),
     // True pose (x, y, θ) [m, m, rad].
@@ -96,6 +105,8 @@ pub const INFO_FIELDS: [InfoField; 21] = [
     nested("fault", "k_L", Float),
     nested("fault", "onset", OptionalFloat),
     nested("fault", "active", Bool),
+    // The wheels (right, left) the fault touches once active (`Fault::wheels`).
+    nested_wide("fault", "wheels", 2, Bool),
     // The robot's total mass m0 and inertia I0 under this scenario (eq. 44).
     nested("params", "m0", Float),
     nested("params", "I0", Float),
@@ -110,13 +121,9 @@ pub const INFO_FIELDS: [InfoField; 21] = [
     field("diverged", 1, Bool),
 ];
 
-/// The fault kinds in the order of a [`InfoType::FaultKind`] column's index.
-pub const FAULT_KINDS: [FaultKind; 4] = [
-    FaultKind::KinematicLoe,
-    FaultKind::TorqueLoe,
-    FaultKind::Bias,
-    FaultKind::Stuck,
-];
+/// The fault kinds in the order of a [`InfoType::FaultKind`] column's index: all of them,
+/// as `fault.rs` declares them.
+pub const FAULT_KINDS: &[FaultKind] = FaultKind::ALL;
 
 const fn total_width() -> usize {
     let mut w = 0;
@@ -156,17 +163,12 @@ pub fn write_info_row(sim: &Sim, last: &StepOut, row: &mut [f64]) {
     let k = sim.gains();
     let tau = sim.torques();
     let sc = sim.scenario();
-    let (kind, k_r, k_l, onset) = match &sc.fault {
-        Some(f) => (
-            FAULT_KINDS.iter().position(|x| *x == f.kind).unwrap_or(0) as f64,
-            f.k_r,
-            f.k_l,
-            f.onset,
-        ),
-        None => (f64::NAN, 1.0, 1.0, f64::NAN),
+    let flag = |b: bool| b as u8 as f64;
+    let (kind, k_r, k_l, onset, wheels) = match &sc.fault {
+        Some(f) => (f.kind.index() as f64, f.k_r, f.k_l, f.onset, f.wheels()),
+        None => (f64::NAN, 1.0, 1.0, f64::NAN, [false, false]),
     };
     let t = &last.terms;
-    let flag = |b: bool| b as u8 as f64;
     let vals: [f64; INFO_WIDTH] = [
         sim.time(),
         p[0],
@@ -190,6 +192,8 @@ pub fn write_info_row(sim: &Sim, last: &StepOut, row: &mut [f64]) {
         k_l,
         onset,
         flag(sim.fault_active()),
+        flag(wheels[0]),
+        flag(wheels[1]),
         sc.params.m0(),
         sc.params.i0(),
         t.position,
@@ -210,7 +214,7 @@ mod tests {
     #[test]
     fn the_schema_covers_the_row() {
         assert_eq!(column_names().len(), INFO_WIDTH);
-        assert_eq!(INFO_WIDTH, 31);
+        assert_eq!(INFO_WIDTH, 33);
         let names = column_names();
         assert_eq!(names[0], "t");
         assert_eq!(names[17], "fault.kind");
@@ -221,6 +225,7 @@ mod tests {
     fn fault_kinds_are_all_listed_once() {
         for (i, k) in FAULT_KINDS.iter().enumerate() {
             assert_eq!(FAULT_KINDS.iter().position(|x| x == k), Some(i));
+            assert_eq!(k.index(), i);
         }
     }
 }

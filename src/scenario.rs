@@ -14,7 +14,7 @@ use crate::error::{
     from_json_explained, from_value_explained, quoted_list, require_finite, require_magnitudes,
     require_positive, suggestion, DdmrError, Result, SerdeProblem,
 };
-use crate::fault::{Fault, FaultKind, Wheel};
+use crate::fault::{Fault, FaultKind};
 use crate::params::RobotParams;
 use crate::reference::Reference;
 use crate::rng::{index, uniform};
@@ -367,36 +367,6 @@ fn draw_payload<R: Rng + ?Sized>(rng: &mut R) -> RobotParams {
         .expect("the sampler's m0, I0 ranges fit the paper's wheels")
 }
 
-/// A fault of `kind` from `onset` on: LOE kinds draw k_R, k_L ~ U[k_lo, k_hi]; `stuck`
-/// draws the wheel; `bias` draws bias_R, bias_L ~ U[−2, 2] N m (in this order).
-fn draw_fault<R: Rng + ?Sized>(rng: &mut R, kind: FaultKind, onset: f64, k: [f64; 2]) -> Fault {
-    let mut f = Fault {
-        kind,
-        k_r: 1.0,
-        k_l: 1.0,
-        onset,
-        bias_r: 0.0,
-        bias_l: 0.0,
-        stuck_wheel: Wheel::Right,
-    };
-    match kind {
-        FaultKind::KinematicLoe | FaultKind::TorqueLoe => {
-            f.k_r = uniform(rng, k[0], k[1]);
-            f.k_l = uniform(rng, k[0], k[1]);
-        }
-        FaultKind::Stuck => {
-            if index(rng, 2) != 0 {
-                f.stuck_wheel = Wheel::Left;
-            }
-        }
-        FaultKind::Bias => {
-            f.bias_r = uniform(rng, -2.0, 2.0);
-            f.bias_l = uniform(rng, -2.0, 2.0);
-        }
-    }
-    f
-}
-
 /// What every sampler draws after the payload and the fault: disturbances up to
 /// `dist_scale` × the paper's, a reference (`ood` ranges or not), the initial offset; plus
 /// the `random` sensors and torque limit.
@@ -435,7 +405,7 @@ pub fn sample_random<R: Rng + ?Sized>(rng: &mut R) -> Scenario {
                 FaultKind::TorqueLoe
             };
             // This sampler draws the onset after k_R, k_L.
-            let mut f = draw_fault(rng, kind, 0.0, [0.3, 0.9]);
+            let mut f = Fault::draw(rng, kind, 0.0, [0.3, 0.9]);
             f.onset = uniform(rng, 2.0, 14.0);
             Some(f)
         }
@@ -455,7 +425,7 @@ pub fn sample_ood<R: Rng + ?Sized>(rng: &mut R) -> Scenario {
         FaultKind::Stuck,
         FaultKind::Bias,
     ][index(rng, 4)];
-    let fault = draw_fault(rng, kind, onset, [0.1, 0.3]);
+    let fault = Fault::draw(rng, kind, onset, [0.1, 0.3]);
     finish_draw(rng, params, Some(fault), 3.0, true)
 }
 
@@ -467,7 +437,7 @@ pub fn sample_ood<R: Rng + ?Sized>(rng: &mut R) -> Scenario {
 pub fn sample_torque<R: Rng + ?Sized>(rng: &mut R) -> Scenario {
     let params = draw_payload(rng);
     let onset = uniform(rng, 2.0, 14.0);
-    let fault = draw_fault(rng, FaultKind::TorqueLoe, onset, [0.2, 0.9]);
+    let fault = Fault::draw(rng, FaultKind::TorqueLoe, onset, [0.2, 0.9]);
     finish_draw(rng, params, Some(fault), 2.0, false)
 }
 
@@ -487,7 +457,7 @@ pub fn sample_broad<R: Rng + ?Sized>(rng: &mut R) -> Scenario {
         FaultKind::Bias,
     ]
     .get(kind.wrapping_sub(1))
-    .map(|&k| draw_fault(rng, k, onset, [0.2, 0.9]));
+    .map(|&k| Fault::draw(rng, k, onset, [0.2, 0.9]));
     finish_draw(rng, params, fault, 2.5, false)
 }
 

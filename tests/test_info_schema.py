@@ -61,7 +61,14 @@ def test_the_dict_is_the_row_read_by_the_schema():
 
 def test_no_fault_reads_none():
     info = stepped_sim(3, "nominal").info()
-    assert info["fault"] == {"kind": None, "k_R": 1.0, "k_L": 1.0, "onset": None, "active": False}
+    assert info["fault"] == {
+        "kind": None,
+        "k_R": 1.0,
+        "k_L": 1.0,
+        "onset": None,
+        "active": False,
+        "wheels": (False, False),
+    }
 
 
 def test_info_rows_of_the_wrong_width_raise():

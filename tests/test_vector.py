@@ -609,7 +609,7 @@ def test_sb3_vec_env_construction_emits_no_warning():
 
 @pytest.mark.parametrize("kind", ["gym", "sb3"])
 def test_vector_infos_carry_the_single_envs_fault_fields(kind):
-    """docs/env.md "Info": fault (kind, k_R, k_L, active) -- the vector infos too (k_R, k_L,
+    """docs/env.md "Info": fault (kind, k_R, k_L, active, wheels) -- the vector infos too (k_R, k_L,
     onset as drawn for each env's episode)."""
     n = 3
     v = _vec(kind, n=n, full_info=True)
@@ -629,7 +629,9 @@ def test_vector_infos_carry_the_single_envs_fault_fields(kind):
         vf = fault_of(i)
         assert set(vf) == set(sf), f"env {i}: fault keys {sorted(vf)} != single env's {sorted(sf)}"
         for k in sf:
-            assert vf[k] == sf[k], f"env {i}: fault[{k!r}] {vf[k]!r} != {sf[k]!r}"
+            # `wheels` is a pair: a tuple in the dicts, a row of an (N, 2) array in the batch
+            same = tuple(vf[k]) == sf[k] if isinstance(sf[k], tuple) else vf[k] == sf[k]
+            assert same, f"env {i}: fault[{k!r}] {vf[k]!r} != {sf[k]!r}"
 
 
 # --- checker-style checks (gymnasium has no VectorEnv checker) -----------------------

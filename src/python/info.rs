@@ -14,7 +14,8 @@ fn value<'py>(py: Python<'py>, f: &InfoField, cols: &[f64]) -> PyResult<Bound<'p
     Ok(match f.ty {
         InfoType::Float if f.width == 1 => x.into_pyobject(py)?.into_any(),
         InfoType::Float => PyTuple::new(py, cols)?.into_any(),
-        InfoType::Bool => (x > 0.5).into_pyobject(py)?.to_owned().into_any(),
+        InfoType::Bool if f.width == 1 => (x > 0.5).into_pyobject(py)?.to_owned().into_any(),
+        InfoType::Bool => PyTuple::new(py, cols.iter().map(|c| *c > 0.5))?.into_any(),
         InfoType::OptionalFloat if x.is_nan() => py.None().into_bound(py),
         InfoType::OptionalFloat => x.into_pyobject(py)?.into_any(),
         InfoType::FaultKind => match FAULT_KINDS.get(x as usize) {

@@ -114,7 +114,10 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("INFO_WIDTH", crate::info::INFO_WIDTH)?;
     m.add(
         "FAULT_KINDS",
-        crate::info::FAULT_KINDS.map(|k| k.name()).to_vec(),
+        crate::info::FAULT_KINDS
+            .iter()
+            .map(|k| k.name())
+            .collect::<Vec<_>>(),
     )?;
     m.add_function(wrap_pyfunction!(info::py_info_dict, m)?)?;
     m.add_function(wrap_pyfunction!(info::info_dicts, m)?)?;
