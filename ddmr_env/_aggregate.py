@@ -9,23 +9,14 @@ from typing import Any, Dict, List
 
 import numpy as np
 
+from . import _core
 from .stats import mean_ci
 
-#: Metrics aggregated over a suite, and whether larger is worse (for the worst case).
-METRICS: Dict[str, bool] = {
-    "rmse_x": True,
-    "rmse_y": True,
-    "rmse_position": True,
-    "rmse_heading": True,
-    "max_position_error": True,
-    "post_fault_rmse": True,
-    "recovery_time": True,
-    "effort": True,
-    "chattering": True,
-    "saturation": True,
-    "score": True,
-    "return": False,
-}
+#: Metrics aggregated over a suite, and whether larger is worse (for the worst case):
+#: every number the core's episode metrics declare (``_core.METRICS``, from
+#: ``EpisodeMetrics::entries`` in ``src/metrics.rs``) but the duration; larger is worse
+#: for all but the return. ``diverged`` is counted apart.
+METRICS: Dict[str, bool] = {k: k != "return" for k in _core.METRICS if k not in ("diverged", "duration")}
 
 
 def aggregate(episodes: List[Dict[str, Any]], confidence: float = 0.95, seed: int = 0) -> Dict[str, Any]:

@@ -1,7 +1,7 @@
 """Type stubs for the compiled module ``ddmr_env._core`` (src/python/). Keep in step
 with the ``#[pymethods]`` there."""
 
-from typing import Any, Callable, Optional, final
+from typing import Any, Callable, Mapping, Optional, Union, final
 
 import numpy as np
 import numpy.typing as npt
@@ -14,6 +14,10 @@ __all__ = [
     "sample_scenario_json",
     "normalize_scenario_json",
     "scenario_with_overrides",
+    "preset",
+    "sample_scenario",
+    "normalize_scenario",
+    "override_scenario",
     "default_config_json",
     "normalize_config_json",
     "did_you_mean",
@@ -31,6 +35,9 @@ __all__ = [
     "PRESETS",
     "GAIN_SOURCES",
     "SAMPLERS",
+    "METRICS",
+    "INNER_CONTROLLERS",
+    "AUTORESET_MODES",
     "MAX_ENVS",
     "MAGNITUDE_LIMIT",
     "OBS_CLIP",
@@ -56,6 +63,12 @@ GAIN_SOURCES: list[str]
 #: Fixed scenarios by name, and samplers (a fresh draw every reset).
 PRESETS: list[str]
 SAMPLERS: list[str]
+#: The keys of ``Sim.metrics()`` in order (src/metrics.rs, ``EpisodeMetrics::entries``).
+METRICS: list[str]
+#: The velocity loops a config's ``inner_controller`` names ("asmc", "smc", "pid").
+INNER_CONTROLLERS: list[str]
+#: The vector env's autoreset modes ("next_step", "same_step").
+AUTORESET_MODES: list[str]
 #: The planners of `plan_episode` ("oracle": privileged bound, "mppi": fair baseline).
 PLANNERS: list[str]
 #: The planner settings' defaults (PlannerConfig) as JSON.
@@ -66,6 +79,10 @@ MAX_ENVS: int
 MAGNITUDE_LIMIT: float
 #: Observations are clipped into [-OBS_CLIP, OBS_CLIP] (ddmr::sim::OBS_CLIP).
 OBS_CLIP: float
+
+#: What the core takes as a scenario: a preset or sampler name (or a scenario as JSON
+#: text, as before), or a complete scenario as a dict (src/python/convert.rs).
+_ScenarioArg = Union[str, Mapping[str, Any]]
 
 def info_dict(row: npt.NDArray[np.float64]) -> dict[str, Any]:
     """The info dict of one row (what `Sim.info` returns), for rows a vector env wrote."""
@@ -86,6 +103,19 @@ def normalize_scenario_json(json: str) -> str:
 def scenario_with_overrides(base: str, overrides: str) -> str:
     """`base` (scenario JSON) with the fields of `overrides` (a JSON object) replaced."""
 
+def preset(name: str) -> dict[str, Any]:
+    """A preset scenario (`paper`, `nominal`, `paper_torque_loe`) as a dict."""
+
+def sample_scenario(kind: str, seed: int) -> dict[str, Any]:
+    """One draw of a sampler for `seed`, as a dict (what `reset(seed)` uses)."""
+
+def normalize_scenario(scenario: Mapping[str, Any]) -> dict[str, Any]:
+    """A complete scenario dict validated and with every default filled in (canonical form)."""
+
+def override_scenario(base: _ScenarioArg, overrides: Mapping[str, Any]) -> dict[str, Any]:
+    """`base` (a preset name or a complete scenario dict) with the fields of the dict
+    `overrides` replaced, as a dict (nested dicts merge; a `kind` change replaces)."""
+
 def default_config_json() -> str:
     """JSON of the default simulation configuration (every kwarg the core understands)."""
 
@@ -99,13 +129,13 @@ def did_you_mean(word: str, candidates: list[str]) -> Optional[str]:
 
 def plan_episode(
     config_json: str,
-    scenario: str,
+    scenario: _ScenarioArg,
     seed: int,
     planner: str,
     planner_json: str = "{}",
     cancel: Optional[Callable[[], object]] = None,
 ) -> dict[str, Any]:
-    """Runs one episode (`config_json`, `scenario` a name or scenario JSON object, `seed`)
+    """Runs one episode (`config_json`, `scenario` a name or a scenario dict, `seed`)
     under the planner `planner` ("oracle" or "mppi") with settings `planner_json`.
     Returns the episode's metrics dict plus `actions` (the applied actions, flattened,
     steps × action_dim), `baseline_steps` (control steps whose applied action was the
@@ -122,17 +152,22 @@ class Sim:
 
     Sim(config_json="{}", scenario="paper"): `config_json` holds SimConfig fields
     (action_mode, inner_controller, gain_source, physics_dt, control_period, ...);
-    `scenario` is "random", "ood", "paper", "nominal" or a scenario JSON object.
+    `scenario` is a preset or sampler name ("paper", "random", ...; default "paper") or a
+    complete scenario dict.
     """
 
-    def __new__(cls, config_json: str = "{}", scenario: str = "paper") -> Self: ...
-    def set_scenario(self, scenario: str) -> None:
+    def __new__(cls, config_json: str = "{}", scenario: Optional[_ScenarioArg] = None) -> Self: ...
+    def set_scenario(self, scenario: _ScenarioArg) -> None:
         """Replaces the scenario source used by the next `reset`."""
     def reset(
-        self, seed: int, initial_state_json: Optional[str] = None, scenario: Optional[str] = None
+        self,
+        seed: int,
+        initial_state: Optional[Mapping[str, float]] = None,
+        scenario: Optional[_ScenarioArg] = None,
     ) -> tuple[npt.NDArray[np.float32], dict[str, Any]]:
-        """Starts an episode; returns (observation, info). `scenario` (a name or a scenario
-        JSON object) replaces the source for this episode only."""
+        """Starts an episode; returns (observation, info). `initial_state`: a dict of some of
+        x, y, theta, v, w; `scenario` (a name or a complete scenario dict) replaces the
+        source for this episode only. Neither goes through JSON text."""
     def step(
         self, action: npt.NDArray[np.float64]
     ) -> tuple[npt.NDArray[np.float32], float, bool, bool, dict[str, Any]]:
@@ -149,6 +184,8 @@ class Sim:
         """Per-episode metrics so far (docs/env.md)."""
     def scenario_json(self) -> str:
         """The episode's scenario as JSON (after any random draw)."""
+    def scenario(self) -> dict[str, Any]:
+        """The episode's scenario as a dict (after any random draw)."""
     def state(self) -> list[float]:
         """The continuous state (x, y, θ, v, w, ∫e_v, ∫e_w, γ̂, α̂, x_f1, x_f2)."""
     def reference_at(self, t: float) -> tuple[float, float, float]:
@@ -191,7 +228,7 @@ class Batch:
     def __new__(
         cls,
         config_json: str,
-        scenario: str,
+        scenario: _ScenarioArg,
         num_envs: int,
         autoreset_mode: str = "next_step",
         max_episode_steps: Optional[int] = None,
@@ -234,6 +271,8 @@ class Batch:
         """Metrics of env `i`'s current episode."""
     def scenario_json(self, i: int) -> str:
         """Env `i`'s current scenario as JSON."""
+    def scenario(self, i: int) -> dict[str, Any]:
+        """Env `i`'s current scenario as a dict."""
     def reference_at(self, i: int, t: float) -> tuple[float, float, float]:
         """The reference (x_r, y_r, θ_r) of env `i`'s episode at time t [s]."""
     @property

@@ -17,6 +17,7 @@ import os
 import gymnasium as gym
 import numpy as np
 
+from . import _core
 from ._atomic import atomic_path, write_json
 
 
@@ -24,7 +25,7 @@ def main(argv: Optional[List[str]] = None) -> Dict[str, Any]:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--out", default="runs/demo")
     p.add_argument("--gain-source", default="nn_tuner", choices=["fixed", "nn_tuner"])
-    p.add_argument("--controller", default="asmc", choices=["asmc", "smc", "pid"])
+    p.add_argument("--controller", default="asmc", choices=list(_core.INNER_CONTROLLERS))
     p.add_argument("--seed", type=int, default=0)
     args = p.parse_args(argv)
     import ddmr_env  # noqa: F401  (registers the env)

@@ -391,7 +391,7 @@ class DDMRFaultEnv(gym.Env[ObsType, ActType]):
             if limit is not None and limit < steps:
                 warn_short_limit(limit, steps, "TimeLimit (max_episode_steps)")
         seed_for_core = core_seed(self.np_random)
-        init_json = None
+        init: Optional[Dict[str, float]] = None
         source = None
         if options:
             unknown = sorted(set(options) - {"scenario", "initial_state"})
@@ -403,17 +403,17 @@ class DDMRFaultEnv(gym.Env[ObsType, ActType]):
             if options.get("scenario") is not None:
                 source = resolve_scenario(options["scenario"])
             if options.get("initial_state") is not None:
-                init = options["initial_state"]
-                if not isinstance(init, dict):
+                given = options["initial_state"]
+                if not isinstance(given, dict):
                     raise ValueError('options["initial_state"] must be a dict with keys among x, y, theta, v, w')
-                vals = {}
-                for k, v in init.items():
+                init = {}
+                for k, v in given.items():
                     try:
-                        vals[k] = float(v)
+                        init[k] = float(v)
                     except (TypeError, ValueError):
                         raise ValueError(f'options["initial_state"]["{k}"] = {v!r} must be a number') from None
-                init_json = to_json(vals, 'options["initial_state"]')
-        obs, info = self._sim.reset(seed_for_core, init_json, source)
+        # Both cross as dicts (src/python/convert.rs): no JSON on the per-episode path.
+        obs, info = self._sim.reset(seed_for_core, init, source)
         self._episode_scenario = None
         self._last_info = info
         if self.render_mode is not None:
@@ -468,7 +468,7 @@ class DDMRFaultEnv(gym.Env[ObsType, ActType]):
         if self._episode_scenario is None:
             from .scenario import Scenario
 
-            self._episode_scenario = Scenario.from_core_json(self._sim.scenario_json())
+            self._episode_scenario = Scenario.from_core_dict(self._sim.scenario())
         return self._episode_scenario
 
     @property

@@ -139,6 +139,7 @@ def evaluate_planner(
         cc.setdefault("k0", list(settings["baseline_gains"]))
     config_json = build_config(action_mode=action_mode, inner_controller=inner_controller, core_config=cc, **env_kwargs)
     planner_json = to_json(settings, "planner")
+    control_period = float(json.loads(config_json)["control_period"])
     name = suite if isinstance(suite, str) else "custom"
     entries = load_suite(suite)
     if limit is not None:
@@ -150,8 +151,7 @@ def evaluate_planner(
         # The core seed an env reset with seed=entry["seed"] hands to Rust (Gymnasium's
         # seeding, then one draw), so the planner runs exactly the episode `evaluate` runs.
         seed = core_seed(seeding.np_random(int(e["seed"]))[0])
-        sc_json = to_json(e["scenario"], "scenario")
-        m = dict(_core.plan_episode(config_json, sc_json, seed, planner, planner_json, cancel=stop.is_set))
+        m = dict(_core.plan_episode(config_json, e["scenario"], seed, planner, planner_json, cancel=stop.is_set))
         acts = m.pop("actions")
         ha = m.pop("hindsight_action")
         if return_actions:
@@ -160,7 +160,7 @@ def evaluate_planner(
         m.update(
             name=e["name"],
             seed=e["seed"],
-            steps=math.ceil(m["duration"] / json.loads(config_json)["control_period"] - 1e-9),
+            steps=math.ceil(m["duration"] / control_period - 1e-9),
             fault=None if sc.get("fault") is None else sc["fault"]["kind"],
             reference=sc["reference"]["kind"],
         )

@@ -253,7 +253,7 @@ class BatchRenderer:
         e = self._engine
         assert e.info is not None
         path = reference_path(lambda t: e.core.reference_at(i, t), self._episode_seconds)
-        scenario = Scenario.from_core_json(e.core.scenario_json(i))
+        scenario = Scenario.from_core_dict(e.core.scenario(i))
         self._views[i] = EpisodeView(e.row_info(e.info, i), path, scenario)
 
     def start_all(self) -> None:

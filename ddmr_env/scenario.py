@@ -2,6 +2,8 @@
 
 [`Scenario`][ddmr_env.scenario.Scenario] mirrors the Rust ``ddmr::Scenario`` struct field for field; the Rust
 side validates it, so an unknown or out-of-range field raises ``ValueError`` naming it.
+Scenarios cross to the core as dicts (converted in ``src/python/convert.rs``, which also
+refuses NaN and inf with the field's path), never as JSON text.
 """
 
 from __future__ import annotations
@@ -77,9 +79,13 @@ class Scenario:
 
     def __post_init__(self) -> None:
         # Validate and fill defaults through the Rust struct (single source of truth).
-        canon = json.loads(_core.normalize_scenario_json(to_json(self._raw(), "")))
+        canon = _core.normalize_scenario(self._fields())
         for k, v in canon.items():
             object.__setattr__(self, k, v)
+
+    def _fields(self) -> Dict[str, Any]:
+        """The fields as they are (no copy), for the core to read."""
+        return {k: getattr(self, k) for k in self.__dataclass_fields__}
 
     def _raw(self) -> Dict[str, Any]:
         return {
@@ -116,9 +122,13 @@ class Scenario:
 
     @classmethod
     def from_core_json(cls, s: str) -> "Scenario":
-        """A scenario from the JSON the core wrote (``Sim.scenario_json``): complete and
-        validated already, so it is not sent back to Rust to be checked again."""
-        d = json.loads(s)
+        """A scenario from the JSON the core wrote (``Sim.scenario_json``)."""
+        return cls.from_core_dict(json.loads(s))
+
+    @classmethod
+    def from_core_dict(cls, d: Mapping[str, Any]) -> "Scenario":
+        """A scenario from a dict the core made (``Sim.scenario()``, ``_core.preset``):
+        complete and validated already, so it is not sent back to Rust to be checked again."""
         obj = object.__new__(cls)
         for k in cls.__dataclass_fields__:
             object.__setattr__(obj, k, d[k])
@@ -130,7 +140,7 @@ class Scenario:
         ``"paper_torque_loe"`` (the paper's 50 % LOE in the torques instead of the kinematics)."""
         if name not in PRESETS:
             raise ValueError(f"unknown scenario preset {name!r}; allowed: {list(PRESETS)}{suggestion(name, PRESETS)}")
-        return cls.from_json(_core.preset_json(name))
+        return cls.from_core_dict(_core.preset(name))
 
     @classmethod
     def sample(cls, kind: str, seed: int) -> "Scenario":
@@ -138,32 +148,30 @@ class Scenario:
         for the Rust-side seed ``seed``."""
         if kind not in SAMPLERS:
             raise ValueError(f"unknown sampler {kind!r}; allowed: {list(SAMPLERS)}{suggestion(kind, SAMPLERS)}")
-        return cls.from_json(_core.sample_scenario_json(kind, int(seed)))
+        return cls.from_core_dict(_core.sample_scenario(kind, int(seed)))
 
     def replace(self, **overrides: Any) -> "Scenario":
         """A copy with fields overridden; nested dicts merge (``fault={"onset": 3}``)."""
         return self.with_overrides(overrides)
 
     def with_overrides(self, overrides: Mapping[str, Any]) -> "Scenario":
-        return Scenario.from_json(_core.scenario_with_overrides(self.to_json(), to_json(dict(overrides), "")))
+        return Scenario.from_core_dict(_core.override_scenario(self._fields(), dict(overrides)))
 
 
-def resolve_scenario(spec: ScenarioLike) -> str:
-    """What the Rust core takes: a sampler name, or a complete scenario as JSON.
+def resolve_scenario(spec: ScenarioLike) -> Union[str, Dict[str, Any]]:
+    """What the Rust core takes: a preset or sampler name, or a complete scenario as a dict.
 
     A dict starts from the ``"paper"`` preset and overrides the fields it names.
     """
     if isinstance(spec, Scenario):
-        return spec.to_json()
+        return spec._fields()
     if isinstance(spec, str):
-        if spec in SAMPLERS:
+        if spec in SAMPLERS or spec in PRESETS:
             return spec
-        if spec in PRESETS:
-            return _core.preset_json(spec)
         raise ValueError(
             f"scenario={spec!r} is not a known name; allowed: {list(PRESETS + SAMPLERS)}, "
             f"a ddmr_env.Scenario, or a dict of Scenario fields{suggestion(spec, PRESETS + SAMPLERS)}"
         )
     if isinstance(spec, Mapping):
-        return _core.scenario_with_overrides(_core.preset_json("paper"), to_json(dict(spec), ""))
+        return _core.override_scenario("paper", dict(spec))
     raise ValueError(f"scenario must be a name, a ddmr_env.Scenario or a dict, got {type(spec).__name__}")

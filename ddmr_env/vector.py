@@ -11,6 +11,7 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from . import _core
 from ._engine import BatchEngine
 from ._suggest import check_kwargs, choice_error, keyword_names
 from .env import OBS_CLIP, ActType, DDMRFaultEnv, ObsType
@@ -55,7 +56,8 @@ class DDMRFaultVectorEnv(VectorEnv[ObsType, ActType, npt.NDArray[Any]]):
         full_info: bool = True,
         **env_kwargs: Any,
     ) -> None:
-        modes = {"next_step": AutoresetMode.NEXT_STEP, "same_step": AutoresetMode.SAME_STEP}
+        # The core's modes (_core.AUTORESET_MODES) by Gymnasium's enum member.
+        modes = {m: AutoresetMode[m.upper()] for m in _core.AUTORESET_MODES}
         # Also Gymnasium's enum and its string values ("NextStep", "SameStep").
         aliases = {
             AutoresetMode.NEXT_STEP: "next_step",

@@ -29,6 +29,24 @@ pub enum AutoresetMode {
     SameStep,
 }
 
+impl AutoresetMode {
+    /// Both modes (`_core.AUTORESET_MODES`).
+    pub const ALL: [AutoresetMode; 2] = [AutoresetMode::NextStep, AutoresetMode::SameStep];
+
+    /// Gymnasium's name of the mode (its serde name).
+    pub fn name(&self) -> &'static str {
+        match self {
+            AutoresetMode::NextStep => "next_step",
+            AutoresetMode::SameStep => "same_step",
+        }
+    }
+
+    /// The mode named `name`, if any.
+    pub fn from_name(name: &str) -> Option<AutoresetMode> {
+        AutoresetMode::ALL.into_iter().find(|m| m.name() == name)
+    }
+}
+
 /// Output buffers of one batch step, each of length N (or N × width).
 pub struct BatchOut<'a> {
     pub obs: &'a mut [f32],
@@ -651,4 +669,18 @@ fn split_mut<'a, T>(rest: &mut &'a mut [T], k: usize) -> &'a mut [T] {
     let (now, later) = std::mem::take(rest).split_at_mut(k);
     *rest = later;
     now
+}
+
+#[cfg(test)]
+mod mode_tests {
+    use super::AutoresetMode;
+
+    #[test]
+    fn modes_are_named_by_serde_and_found_by_name() {
+        for m in AutoresetMode::ALL {
+            assert_eq!(serde_json::to_value(m).expect("serialises"), m.name());
+            assert_eq!(AutoresetMode::from_name(m.name()), Some(m));
+        }
+        assert_eq!(AutoresetMode::from_name("NextStep"), None);
+    }
 }

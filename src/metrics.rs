@@ -98,6 +98,60 @@ pub struct EpisodeMetrics {
     pub duration: f64,
 }
 
+/// One metric's value as Python gets it: a float, or `diverged`'s bool.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum MetricValue {
+    Number(f64),
+    Flag(bool),
+}
+
+impl EpisodeMetrics {
+    /// Every metric by the name Python reads it under (`Sim.metrics()`, `_core.METRICS`),
+    /// in docs/env.md's order: the one list the bindings, the stubs' test and
+    /// `ddmr_env` read (`episode_return` is `"return"` there). A field left out here
+    /// fails the unit test below, which counts the struct's serde fields.
+    pub fn entries(&self) -> [(&'static str, MetricValue); 14] {
+        use MetricValue::{Flag, Number};
+        [
+            ("rmse_x", Number(self.rmse_x)),
+            ("rmse_y", Number(self.rmse_y)),
+            ("rmse_position", Number(self.rmse_position)),
+            ("rmse_heading", Number(self.rmse_heading)),
+            ("max_position_error", Number(self.max_position_error)),
+            ("post_fault_rmse", Number(self.post_fault_rmse)),
+            ("recovery_time", Number(self.recovery_time)),
+            ("effort", Number(self.effort)),
+            ("chattering", Number(self.chattering)),
+            ("saturation", Number(self.saturation)),
+            ("score", Number(self.score)),
+            ("return", Number(self.episode_return)),
+            ("diverged", Flag(self.diverged)),
+            ("duration", Number(self.duration)),
+        ]
+    }
+
+    /// The names of [`EpisodeMetrics::entries`], in order.
+    pub fn names() -> Vec<&'static str> {
+        let zero = EpisodeMetrics {
+            rmse_x: 0.0,
+            rmse_y: 0.0,
+            rmse_position: 0.0,
+            rmse_heading: 0.0,
+            max_position_error: 0.0,
+            post_fault_rmse: 0.0,
+            recovery_time: 0.0,
+            effort: 0.0,
+            chattering: 0.0,
+            saturation: 0.0,
+            score: 0.0,
+            episode_return: 0.0,
+            diverged: false,
+            duration: 0.0,
+        };
+        zero.entries().iter().map(|(k, _)| *k).collect()
+    }
+}
+
 /// Running sums behind [`EpisodeMetrics`].
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct MetricsAcc {
@@ -289,5 +343,47 @@ impl MetricsAcc {
             diverged,
             duration,
         }
+    }
+}
+
+#[cfg(test)]
+mod entries_tests {
+    use super::*;
+
+    #[test]
+    fn entries_name_every_field_once() {
+        let names = EpisodeMetrics::names();
+        let zero: EpisodeMetrics = serde_json::from_value(serde_json::json!({
+            "rmse_x": 1.0, "rmse_y": 2.0, "rmse_position": 3.0, "rmse_heading": 4.0,
+            "max_position_error": 5.0, "post_fault_rmse": 6.0, "recovery_time": 7.0,
+            "effort": 8.0, "chattering": 9.0, "saturation": 10.0, "score": 11.0,
+            "episode_return": 12.0, "diverged": true, "duration": 13.0
+        }))
+        .expect("every field given");
+        let fields = serde_json::to_value(zero).expect("serialises");
+        let fields = fields.as_object().expect("a struct");
+        assert_eq!(
+            names.len(),
+            fields.len(),
+            "a metric is missing from entries()"
+        );
+        let mut unique = names.clone();
+        unique.sort_unstable();
+        unique.dedup();
+        assert_eq!(unique.len(), names.len(), "a metric is named twice");
+        // Each entry reads its own field: the values are 1..=13 and the flag, once each.
+        let mut numbers: Vec<f64> = zero
+            .entries()
+            .iter()
+            .filter_map(|(_, v)| match v {
+                MetricValue::Number(x) => Some(*x),
+                MetricValue::Flag(_) => None,
+            })
+            .collect();
+        numbers.sort_by(f64::total_cmp);
+        assert_eq!(numbers, (1..=13).map(f64::from).collect::<Vec<_>>());
+        assert!(zero
+            .entries()
+            .contains(&("diverged", MetricValue::Flag(true))));
     }
 }

@@ -163,21 +163,32 @@ impl Scenario {
         serde_json::to_string(self).expect("a scenario always serialises")
     }
 
+    /// Validates a scenario given as a parsed document (what the Python boundary hands
+    /// over: a dict converted without JSON text), with [`Scenario::from_json`]'s errors.
+    pub fn from_value(doc: Value) -> Result<Scenario> {
+        let sc: Scenario = from_value_explained(Some("scenario"), doc).map_err(scenario_error)?;
+        sc.validate()?;
+        Ok(sc)
+    }
+
     /// `self` with the fields of the JSON object `overrides` replaced (objects merge
     /// recursively; an object whose `kind` differs from the base's replaces it whole).
     pub fn with_overrides(&self, overrides: &str) -> Result<Scenario> {
         let ov: Value = serde_json::from_str(overrides)
             .map_err(|e| DdmrError::InvalidScenario(e.to_string()))?;
+        self.with_overrides_value(&ov)
+    }
+
+    /// [`Scenario::with_overrides`] for a parsed document.
+    pub fn with_overrides_value(&self, ov: &Value) -> Result<Scenario> {
         if !ov.is_object() {
             return Err(DdmrError::InvalidScenario(
                 "scenario overrides must be a JSON object".into(),
             ));
         }
         let mut base = serde_json::to_value(self).expect("a scenario always serialises");
-        merge(&mut base, &ov);
-        let sc: Scenario = from_value_explained(Some("scenario"), base).map_err(scenario_error)?;
-        sc.validate()?;
-        Ok(sc)
+        merge(&mut base, ov);
+        Scenario::from_value(base)
     }
 
     /// A preset by name (one of [`PRESETS`]).
@@ -267,6 +278,14 @@ impl ScenarioSource {
             Ok(ScenarioSource::Fixed(Scenario::from_json(spec)?))
         } else {
             ScenarioSource::from_name(spec)
+        }
+    }
+
+    /// A name ([`ScenarioSource::parse`]) or a complete scenario as a parsed document.
+    pub fn from_value(doc: Value) -> Result<ScenarioSource> {
+        match doc {
+            Value::String(name) => ScenarioSource::parse(&name),
+            other => Scenario::from_value(other).map(ScenarioSource::Fixed),
         }
     }
 

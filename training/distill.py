@@ -125,7 +125,7 @@ def teacher(args: Args) -> List[Dict[str, Any]]:
         {
             "name": f"teach-{i:04d}",
             "seed": args.seed_start + i,
-            "scenario": json.loads(_core.sample_scenario_json(args.sampler, args.seed_start + i)),
+            "scenario": _core.sample_scenario(args.sampler, args.seed_start + i),
         }
         for i in range(args.episodes)
     ]

@@ -466,10 +466,11 @@ def write_json(path: str, specs: List[PolicySpec], results: Dict[str, dict], sui
 def main(argv: Optional[List[str]] = None) -> dict:
     args = parse_args(argv)
     import ddmr_env  # noqa: F401  (registers the env; fails early if _core is missing)
+    from ddmr_env import _core
 
     for c in args.controllers:
-        if c not in ("asmc", "smc", "pid"):
-            raise SystemExit(f"--controllers: unknown controller {c!r}; allowed: asmc smc pid")
+        if c not in _core.INNER_CONTROLLERS:
+            raise SystemExit(f"--controllers: unknown controller {c!r}; allowed: {' '.join(_core.INNER_CONTROLLERS)}")
     from ddmr_env.baselines import BASELINES
 
     for b in args.baselines:

@@ -42,14 +42,14 @@ def parse_args(argv: Optional[Sequence[str]] = None) -> Args:
 
 
 def build() -> dict:
-    suites = {"paper": [{"name": "paper", "seed": 0, "scenario": json.loads(_core.preset_json("paper"))}]}
+    suites = {"paper": [{"name": "paper", "seed": 0, "scenario": _core.preset("paper")}]}
     for name, (sampler, start, n) in PLAN.items():
         suites[name] = [
             {
                 "name": f"{name}-{i:03d}",
                 "seed": start + i,
                 "draw": {"sampler": sampler, "seed": start + i},
-                "scenario": json.loads(_core.sample_scenario_json(sampler, start + i)),
+                "scenario": _core.sample_scenario(sampler, start + i),
             }
             for i in range(n)
         ]

@@ -140,9 +140,13 @@ def main(argv=None) -> dict:
     if args.smoke:
         args.trials, args.out = 2, None
         args.storage = os.path.join(args.storage, f"smoke_{int(time.time())}")
+    from ddmr_env import _core
+
     for c in args.controllers:
-        if c not in ("asmc", "smc", "pid"):
-            raise SystemExit(f"--controllers: unknown controller {c!r}; choose among asmc, smc, pid")
+        if c not in _core.INNER_CONTROLLERS:
+            raise SystemExit(
+                f"--controllers: unknown controller {c!r}; choose among {', '.join(_core.INNER_CONTROLLERS)}"
+            )
     try:
         import optuna
         import ray

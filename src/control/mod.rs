@@ -24,6 +24,15 @@ pub enum InnerController {
 }
 
 impl InnerController {
+    /// Every velocity loop, in docs/model.md §6's order (`_core.INNER_CONTROLLERS`, which
+    /// the Python CLIs take their choices from).
+    pub const ALL: [InnerController; 3] = [
+        InnerController::Asmc,
+        InnerController::Smc,
+        InnerController::Pid,
+    ];
+
+    /// The config's name of the loop (its serde name).
     pub fn name(&self) -> &'static str {
         match self {
             InnerController::Asmc => "asmc",
@@ -47,4 +56,20 @@ pub enum VelocityFeedback {
     /// model (eq. 11-12): v_k = (R/2)(k_R φ̇_R + k_L φ̇_L), w_k = (R/2L)(k_R φ̇_R − k_L φ̇_L),
     /// the paper's block diagram ("wheel angular velocities from the kinematic model").
     Wheels,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::InnerController;
+
+    #[test]
+    fn every_loop_is_listed_under_its_serde_name() {
+        for c in InnerController::ALL {
+            let serde_name = serde_json::to_value(c).expect("serialises");
+            assert_eq!(serde_name, c.name());
+            let back: InnerController =
+                serde_json::from_value(serde_json::json!(c.name())).expect("parses");
+            assert_eq!(back, c);
+        }
+    }
 }

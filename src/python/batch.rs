@@ -16,11 +16,11 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
+use super::convert;
 use super::errors::{busy_err, guard, guard_interruptible};
 use super::sim::{metrics_dict, parse_config};
 use crate::batch::{AutoresetMode, Batch, BatchOut, PARALLEL_MIN_ENVS};
 use crate::error::DdmrError;
-use crate::scenario::ScenarioSource;
 
 /// N independent closed loops with autoreset (see `ddmr_env.DDMRFaultVectorEnv`).
 ///
@@ -83,7 +83,7 @@ impl PyBatch {
     #[pyo3(signature = (config_json, scenario, num_envs, autoreset_mode = "next_step", max_episode_steps = None, num_threads = 0))]
     fn new(
         config_json: &str,
-        scenario: &str,
+        scenario: &Bound<'_, PyAny>,
         num_envs: usize,
         autoreset_mode: &str,
         max_episode_steps: Option<u64>,
@@ -91,18 +91,11 @@ impl PyBatch {
     ) -> PyResult<Self> {
         guard(|| {
             let cfg = parse_config(config_json)?;
-            let source = ScenarioSource::parse(scenario)?;
-            let mode = match autoreset_mode {
-                "next_step" => AutoresetMode::NextStep,
-                "same_step" => AutoresetMode::SameStep,
-                other => {
-                    return Err(DdmrError::choice(
-                        "autoreset_mode",
-                        other,
-                        &["next_step", "same_step"],
-                    ))
-                }
-            };
+            let source = convert::scenario_source(scenario)?;
+            let mode = AutoresetMode::from_name(autoreset_mode).ok_or_else(|| {
+                let names: Vec<&str> = AutoresetMode::ALL.iter().map(|m| m.name()).collect();
+                DdmrError::choice("autoreset_mode", autoreset_mode, &names)
+            })?;
             let b = Batch::new(cfg, source, num_envs, mode, max_episode_steps, num_threads)?;
             Ok(PyBatch::wrap(b))
         })
@@ -224,6 +217,13 @@ impl PyBatch {
         guard(|| Ok(b.try_env(i)?.sim().scenario().to_json()))
     }
 
+    /// Env `i`'s current scenario as a dict.
+    fn scenario<'py>(&self, py: Python<'py>, i: usize) -> PyResult<Bound<'py, PyAny>> {
+        let b = self.batch()?;
+        let sc = guard(|| Ok(*b.try_env(i)?.sim().scenario()))?;
+        convert::to_py(py, &sc)
+    }
+
     /// The reference (x_r, y_r, θ_r) of env `i`'s episode at time t [s].
     fn reference_at(&self, i: usize, t: f64) -> PyResult<(f64, f64, f64)> {
         let b = self.batch()?;
@@ -253,10 +253,7 @@ impl PyBatch {
     }
     #[getter]
     fn autoreset_mode(&self) -> PyResult<&'static str> {
-        Ok(match self.batch()?.mode() {
-            AutoresetMode::NextStep => "next_step",
-            AutoresetMode::SameStep => "same_step",
-        })
+        Ok(self.batch()?.mode().name())
     }
 
     fn get_state(&self) -> PyResult<String> {

@@ -2,6 +2,7 @@
 //! Classes wrap the Python-free core; every error goes through `errors.rs`.
 
 mod batch;
+mod convert;
 mod errors;
 mod info;
 mod plan;
@@ -53,6 +54,56 @@ fn scenario_with_overrides(base: &str, overrides: &str) -> PyResult<String> {
     })
 }
 
+/// A preset scenario (`paper`, `nominal`, `paper_torque_loe`) as a dict.
+#[pyfunction]
+fn preset<'py>(py: Python<'py>, name: &str) -> PyResult<Bound<'py, PyAny>> {
+    let sc = guard(|| Scenario::preset(name))?;
+    convert::to_py(py, &sc)
+}
+
+/// One draw of a sampler for `seed`, as a dict (what `reset(seed)` uses).
+#[pyfunction]
+fn sample_scenario<'py>(py: Python<'py>, kind: &str, seed: u64) -> PyResult<Bound<'py, PyAny>> {
+    let sc = guard(|| {
+        let mut rng = crate::rng::stream(seed, crate::rng::STREAM_SCENARIO);
+        Ok(ScenarioSource::from_name(kind)?.draw(&mut rng))
+    })?;
+    convert::to_py(py, &sc)
+}
+
+/// A complete scenario dict validated and with every default filled in (canonical form).
+#[pyfunction]
+fn normalize_scenario<'py>(
+    py: Python<'py>,
+    scenario: &Bound<'py, PyAny>,
+) -> PyResult<Bound<'py, PyAny>> {
+    let sc = guard(|| convert::scenario(scenario))?;
+    convert::to_py(py, &sc)
+}
+
+/// `base` (a preset name or a complete scenario dict) with the fields of the dict
+/// `overrides` replaced, as a dict (nested dicts merge; a `kind` change replaces).
+#[pyfunction]
+fn override_scenario<'py>(
+    py: Python<'py>,
+    base: &Bound<'py, PyAny>,
+    overrides: &Bound<'py, PyAny>,
+) -> PyResult<Bound<'py, PyAny>> {
+    let sc = guard(|| {
+        let base = match convert::scenario_source(base)? {
+            ScenarioSource::Fixed(s) => s,
+            other => {
+                return Err(crate::error::DdmrError::InvalidScenario(format!(
+                    "overrides need a fixed base scenario, not the sampler {:?}",
+                    other.sampler_name().unwrap_or("?")
+                )))
+            }
+        };
+        base.with_overrides_value(&convert::overrides(overrides)?)
+    })?;
+    convert::to_py(py, &sc)
+}
+
 /// JSON of the default simulation configuration (every kwarg the core understands).
 #[pyfunction]
 fn default_config_json() -> String {
@@ -85,6 +136,10 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(sample_scenario_json, m)?)?;
     m.add_function(wrap_pyfunction!(normalize_scenario_json, m)?)?;
     m.add_function(wrap_pyfunction!(scenario_with_overrides, m)?)?;
+    m.add_function(wrap_pyfunction!(preset, m)?)?;
+    m.add_function(wrap_pyfunction!(sample_scenario, m)?)?;
+    m.add_function(wrap_pyfunction!(normalize_scenario, m)?)?;
+    m.add_function(wrap_pyfunction!(override_scenario, m)?)?;
     m.add_function(wrap_pyfunction!(default_config_json, m)?)?;
     m.add_function(wrap_pyfunction!(normalize_config_json, m)?)?;
     m.add_function(wrap_pyfunction!(did_you_mean, m)?)?;
@@ -129,6 +184,19 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
         crate::sim::GainSource::ALL.map(|g| g.name()).to_vec(),
     )?;
     m.add("SAMPLERS", crate::scenario::SAMPLERS.to_vec())?;
+    // The names of Sim.metrics()'s keys, the velocity loops and the vector env's
+    // autoreset modes, each from its Rust declaration.
+    m.add("METRICS", crate::metrics::EpisodeMetrics::names())?;
+    m.add(
+        "INNER_CONTROLLERS",
+        crate::control::InnerController::ALL
+            .map(|c| c.name())
+            .to_vec(),
+    )?;
+    m.add(
+        "AUTORESET_MODES",
+        crate::batch::AutoresetMode::ALL.map(|a| a.name()).to_vec(),
+    )?;
     m.add("MAX_ENVS", crate::batch::MAX_ENVS)?;
     m.add("MAGNITUDE_LIMIT", crate::error::MAGNITUDE_LIMIT)?;
     m.add("OBS_CLIP", crate::sim::OBS_CLIP)?;

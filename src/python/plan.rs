@@ -11,14 +11,13 @@ use super::sim::{metrics_dict, parse_config};
 use crate::env::Env;
 use crate::error::{from_json_explained, Result, SerdeProblem};
 use crate::plan::{plan_episode as run_planner, PlannerConfig, PlannerKind};
-use crate::scenario::ScenarioSource;
 
 /// PlannerConfig from JSON (unknown fields rejected; validated against the episode).
 pub fn parse_planner(json: &str) -> Result<PlannerConfig> {
     from_json_explained(Some("planner"), json).map_err(SerdeProblem::into_config)
 }
 
-/// Runs one episode (`config_json`, `scenario` a name or scenario JSON object, `seed`)
+/// Runs one episode (`config_json`, `scenario` a name or a scenario dict, `seed`)
 /// under the planner `planner` ("oracle" or "mppi") with settings `planner_json`.
 /// Returns the episode's metrics dict plus `actions` (the applied actions, flattened,
 /// steps × action_dim), `baseline_steps` (control steps whose applied action was the
@@ -33,7 +32,7 @@ pub fn parse_planner(json: &str) -> Result<PlannerConfig> {
 pub fn plan_episode<'py>(
     py: Python<'py>,
     config_json: &str,
-    scenario: &str,
+    scenario: &Bound<'py, PyAny>,
     seed: u64,
     planner: &str,
     planner_json: &str,
@@ -42,7 +41,7 @@ pub fn plan_episode<'py>(
     let (cfg, source, kind, pc) = guard(|| {
         Ok((
             parse_config(config_json)?,
-            ScenarioSource::parse(scenario)?,
+            super::convert::scenario_source(scenario)?,
             PlannerKind::from_name(planner)?,
             parse_planner(planner_json)?,
         ))

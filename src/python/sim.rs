@@ -4,11 +4,12 @@ use numpy::{PyArray1, PyReadonlyArray1};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
+use super::convert;
 use super::errors::{guard, guard_interruptible};
 use super::info::info_dict;
 use crate::env::Env;
-use crate::error::{from_json_explained, Result, SerdeProblem};
-use crate::metrics::EpisodeMetrics;
+use crate::error::Result;
+use crate::metrics::{EpisodeMetrics, MetricValue};
 use crate::scenario::{InitialStateOverride, ScenarioSource};
 use crate::sim::SimConfig;
 
@@ -30,7 +31,8 @@ type StepTuple<'py> = (
 ///
 /// Sim(config_json="{}", scenario="paper"): `config_json` holds SimConfig fields
 /// (action_mode, inner_controller, gain_source, physics_dt, control_period, ...);
-/// `scenario` is "random", "ood", "paper", "nominal" or a scenario JSON object.
+/// `scenario` is a preset or sampler name ("paper", "random", ...; default "paper") or a
+/// complete scenario dict.
 #[pyclass(name = "Sim", module = "ddmr_env._core")]
 pub struct PySim {
     /// The same env type as every slot of a `Batch`.
@@ -41,20 +43,12 @@ pub struct PySim {
 
 pub fn metrics_dict<'py>(py: Python<'py>, m: &EpisodeMetrics) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
-    d.set_item("rmse_x", m.rmse_x)?;
-    d.set_item("rmse_y", m.rmse_y)?;
-    d.set_item("rmse_position", m.rmse_position)?;
-    d.set_item("rmse_heading", m.rmse_heading)?;
-    d.set_item("max_position_error", m.max_position_error)?;
-    d.set_item("post_fault_rmse", m.post_fault_rmse)?;
-    d.set_item("recovery_time", m.recovery_time)?;
-    d.set_item("effort", m.effort)?;
-    d.set_item("chattering", m.chattering)?;
-    d.set_item("saturation", m.saturation)?;
-    d.set_item("score", m.score)?;
-    d.set_item("return", m.episode_return)?;
-    d.set_item("diverged", m.diverged)?;
-    d.set_item("duration", m.duration)?;
+    for (name, value) in m.entries() {
+        match value {
+            MetricValue::Number(x) => d.set_item(name, x)?,
+            MetricValue::Flag(b) => d.set_item(name, b)?,
+        }
+    }
     Ok(d)
 }
 
@@ -81,42 +75,41 @@ impl PySim {
 #[pymethods]
 impl PySim {
     #[new]
-    #[pyo3(signature = (config_json = "{}", scenario = "paper"))]
-    fn new(config_json: &str, scenario: &str) -> PyResult<Self> {
+    #[pyo3(signature = (config_json = "{}", scenario = None))]
+    fn new(config_json: &str, scenario: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
         guard(|| {
             let cfg = parse_config(config_json)?;
-            let source = ScenarioSource::parse(scenario)?;
+            let source = match scenario {
+                Some(s) => convert::scenario_source(s)?,
+                None => ScenarioSource::from_name("paper")?,
+            };
             Ok(PySim::wrap(Env::new(cfg, source)?))
         })
     }
 
     /// Replaces the scenario source used by the next `reset`.
-    fn set_scenario(&mut self, scenario: &str) -> PyResult<()> {
+    fn set_scenario(&mut self, scenario: &Bound<'_, PyAny>) -> PyResult<()> {
         guard(|| {
-            self.env.set_source(ScenarioSource::parse(scenario)?);
+            self.env.set_source(convert::scenario_source(scenario)?);
             Ok(())
         })
     }
 
-    /// Starts an episode; returns (observation, info). `scenario` (a name or a scenario
-    /// JSON object) replaces the source for this episode only.
-    #[pyo3(signature = (seed, initial_state_json = None, scenario = None))]
+    /// Starts an episode; returns (observation, info). `initial_state`: a dict of some of
+    /// x, y, theta, v, w; `scenario` (a name or a complete scenario dict) replaces the
+    /// source for this episode only. Neither goes through JSON text.
+    #[pyo3(signature = (seed, initial_state = None, scenario = None))]
     fn reset<'py>(
         &mut self,
         py: Python<'py>,
         seed: u64,
-        initial_state_json: Option<&str>,
-        scenario: Option<&str>,
+        initial_state: Option<&Bound<'py, PyAny>>,
+        scenario: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<(Bound<'py, PyArray1<f32>>, Bound<'py, PyDict>)> {
         guard(|| {
-            let init: Option<InitialStateOverride> = match initial_state_json {
-                Some(j) => Some(
-                    from_json_explained(Some("options[\"initial_state\"]"), j)
-                        .map_err(SerdeProblem::into_config)?,
-                ),
-                None => None,
-            };
-            let once = scenario.map(ScenarioSource::parse).transpose()?;
+            let init: Option<InitialStateOverride> =
+                initial_state.map(convert::initial_state).transpose()?;
+            let once = scenario.map(convert::scenario_source).transpose()?;
             self.env.reset(seed, once.as_ref(), init.as_ref())
         })?;
         let obs = self.obs_array(py);
@@ -171,6 +164,11 @@ impl PySim {
     /// The episode's scenario as JSON (after any random draw).
     fn scenario_json(&self) -> String {
         self.env.sim().scenario().to_json()
+    }
+
+    /// The episode's scenario as a dict (after any random draw).
+    fn scenario<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        convert::to_py(py, self.env.sim().scenario())
     }
 
     /// The continuous state (x, y, θ, v, w, ∫e_v, ∫e_w, γ̂, α̂, x_f1, x_f2).

@@ -1,0 +1,164 @@
+"""The per-episode boundary carries Python values, not JSON text.
+
+A suite evaluation and ``reset(options=...)`` hand the core dicts (converted in
+``src/python/convert.rs``); these tests count every JSON encode and decode the Python
+side makes (the ``json`` module's functions and the core's ``*_json`` functions) and
+check that evaluating more entries, or resetting with a scenario and an initial state,
+adds none. What crosses as a dict must mean what the JSON meant: the same episode.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections import Counter
+from typing import Any, Callable, Dict, Iterator
+
+import numpy as np
+import pytest
+
+from ddmr_env import Scenario, _core, evaluate
+from ddmr_env.suites import load_suite
+from conftest import make
+
+
+@pytest.fixture
+def json_calls(monkeypatch: pytest.MonkeyPatch) -> Iterator[Counter]:
+    """Counts calls of json.dumps/loads/dump/load and of every ``_core.*_json`` function."""
+    calls: Counter = Counter()
+
+    def counting(name: str, fn: Callable[..., Any]) -> Callable[..., Any]:
+        def wrapper(*a: Any, **k: Any) -> Any:
+            calls[name] += 1
+            return fn(*a, **k)
+
+        return wrapper
+
+    for name in ("dumps", "loads", "dump", "load"):
+        monkeypatch.setattr(json, name, counting(f"json.{name}", getattr(json, name)))
+    for name in dir(_core):
+        fn = getattr(_core, name)
+        if name.endswith("_json") and callable(fn):
+            monkeypatch.setattr(_core, name, counting(f"_core.{name}", fn))
+    yield calls
+
+
+def _entries(n: int) -> list:
+    return load_suite("test")[:n]
+
+
+@pytest.mark.parametrize("policy", ["tuned", "callable"])
+def test_evaluate_adds_no_json_per_episode(json_calls: Counter, policy: str) -> None:
+    zero = np.zeros(3)
+    pol: Any = policy if policy == "tuned" else (lambda obs: zero)
+    kwargs: Dict[str, Any] = {"episode_seconds": 0.5} if policy == "callable" else {}
+    entries2, entries6 = _entries(2), _entries(6)  # loaded before counting starts
+    evaluate(pol, _entries(1), **kwargs)  # caches what is read once (the tuned gains file)
+    json_calls.clear()
+    evaluate(pol, entries2, **kwargs)
+    two = Counter(json_calls)
+    json_calls.clear()
+    evaluate(pol, entries6, **kwargs)
+    six = Counter(json_calls)
+    # Construction may use JSON once (the config); episodes may not.
+    assert six == two, f"JSON calls grow with the episodes: 2 entries {dict(two)}, 6 entries {dict(six)}"
+
+
+def test_reset_with_scenario_and_initial_state_uses_no_json(json_calls: Counter) -> None:
+    env = make(episode_seconds=0.5)
+    sc = Scenario.sample("random", 3).to_dict()
+    init = {"x": 0.1, "y": -0.2, "theta": 0.3}
+    json_calls.clear()
+    for seed in range(3):
+        env.reset(seed=seed, options={"scenario": sc, "initial_state": init})
+        env.reset(seed=seed, options={"scenario": Scenario.from_dict(sc)})
+        env.reset(seed=seed, options={"scenario": "ood"})
+        env.reset(seed=seed, options={"scenario": "paper_torque_loe"})
+    _ = env.unwrapped.scenario
+    assert sum(json_calls.values()) == 0, dict(json_calls)
+
+
+def test_dict_and_json_scenarios_give_the_same_episode() -> None:
+    """The dict path and the old JSON text path (still accepted) build one episode."""
+    sc = Scenario.sample("ood", 7)
+    runs = []
+    for spec in (sc.to_dict(), sc, sc.to_json()):
+        env = make(episode_seconds=1.0, scenario="paper")
+        obs, _ = env.reset(
+            seed=5, options={"scenario": spec if not isinstance(spec, str) else Scenario.from_json(spec)}
+        )
+        trace = [obs]
+        for _ in range(20):
+            obs, *_ = env.step(env.action_space.sample() * 0)
+            trace.append(obs)
+        runs.append((np.array(trace), env.unwrapped.scenario, env.unwrapped.metrics()))
+    for trace, scen, m in runs[1:]:
+        np.testing.assert_array_equal(trace, runs[0][0])
+        assert scen == runs[0][1] == sc
+        np.testing.assert_equal(m, runs[0][2])  # NaN (no fault yet) equals NaN here
+
+
+def test_core_scenario_dict_equals_its_json() -> None:
+    for name in ("paper", "nominal", "paper_torque_loe"):
+        assert _core.preset(name) == json.loads(_core.preset_json(name))
+    for seed in range(4):
+        assert _core.sample_scenario("ood", seed) == json.loads(_core.sample_scenario_json("ood", seed))
+
+
+@pytest.mark.parametrize(
+    "bad, field",
+    [
+        ({"fault": {"onset": math.nan}}, "scenario.fault.onset"),
+        ({"params": {"mass": math.inf}}, "scenario.params.mass"),
+        ({"fault": {"onset": object()}}, "scenario.fault.onset"),
+        ({"fault": {1: 2.0}}, "scenario.fault"),
+    ],
+)
+def test_unusable_values_are_named(bad: Dict[str, Any], field: str) -> None:
+    env = make(episode_seconds=0.5)
+    with pytest.raises(ValueError, match=field.replace(".", r"\.")):
+        env.reset(seed=0, options={"scenario": bad})
+
+
+def test_initial_state_non_finite_is_named() -> None:
+    env = make(episode_seconds=0.5)
+    with pytest.raises(ValueError, match=r"initial_state"):
+        env.reset(seed=0, options={"initial_state": {"x": math.nan}})
+
+
+# The names the Python side needs come from their Rust declarations.
+
+
+def test_metrics_are_the_cores_list() -> None:
+    env = make(episode_seconds=0.5)
+    env.reset(seed=0)
+    assert list(env.unwrapped.metrics()) == list(_core.METRICS)
+    from ddmr_env._aggregate import METRICS as AGGREGATED
+
+    assert set(AGGREGATED) == set(_core.METRICS) - {"diverged", "duration"}
+    agg = evaluate("tuned", _entries(2))["aggregate"]
+    assert set(AGGREGATED) <= set(agg) and "diverged" in agg
+
+
+@pytest.mark.parametrize("controller", list(_core.INNER_CONTROLLERS))
+def test_every_inner_controller_runs(controller: str) -> None:
+    env = make(episode_seconds=0.5, inner_controller=controller)
+    env.reset(seed=0)
+    for _ in range(5):
+        obs, *_ = env.step(np.zeros(env.action_space.shape))
+    assert np.all(np.isfinite(obs))
+    with pytest.raises(ValueError, match="inner_controller"):
+        make(inner_controller="lqr")
+
+
+@pytest.mark.parametrize("mode", list(_core.AUTORESET_MODES))
+def test_every_autoreset_mode_builds_a_vector_env(mode: str) -> None:
+    import gymnasium as gym
+
+    from ddmr_env.vector import DDMRFaultVectorEnv
+
+    v = DDMRFaultVectorEnv(num_envs=2, autoreset_mode=mode, episode_seconds=0.5)
+    assert v.metadata["autoreset_mode"] == gym.vector.AutoresetMode[mode.upper()]
+    assert v._engine.core.autoreset_mode == mode
+    with pytest.raises(ValueError, match="autoreset_mode"):
+        DDMRFaultVectorEnv(num_envs=2, autoreset_mode="sometimes")
