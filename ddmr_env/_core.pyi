@@ -21,6 +21,7 @@ __all__ = [
     "default_config_json",
     "normalize_config_json",
     "did_you_mean",
+    "control_steps",
     "plan_episode",
     "PLANNERS",
     "PLANNER_DEFAULTS",
@@ -126,6 +127,10 @@ def did_you_mean(word: str, candidates: list[str]) -> Optional[str]:
     """The candidate `word` was probably meant to be (a near miss: the same up to case, a
     small edit distance, or one containing the other), or None. The one matcher behind
     every "did you mean" of the package's errors."""
+
+def control_steps(config_json: str) -> int:
+    """Control steps of a whole episode under a configuration JSON (episode_seconds /
+    control_period, as a Sim counts them), without building a Sim."""
 
 def plan_episode(
     config_json: str,

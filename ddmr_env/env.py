@@ -44,7 +44,7 @@ def core_seed(rng: np.random.Generator) -> int:
 def horizon(config_json: str) -> int:
     """Control steps of a whole episode under a ``SimConfig`` JSON: episode_seconds /
     control_period, as the core counts them."""
-    return int(_core.Sim(config_json).control_steps_per_episode)
+    return _core.control_steps(config_json)
 
 
 def episode_steps(**env_kwargs: Any) -> int:

@@ -162,3 +162,13 @@ def test_every_autoreset_mode_builds_a_vector_env(mode: str) -> None:
     assert v._engine.core.autoreset_mode == mode
     with pytest.raises(ValueError, match="autoreset_mode"):
         DDMRFaultVectorEnv(num_envs=2, autoreset_mode="sometimes")
+
+
+@pytest.mark.parametrize("kw", [{}, {"episode_seconds": 0.5}, {"control_period": 0.05, "episode_seconds": 3.0}])
+def test_horizon_without_a_sim_equals_the_sims(kw: Dict[str, Any]) -> None:
+    from ddmr_env.env import build_config, episode_steps
+
+    cfg = build_config(**kw)
+    assert _core.control_steps(cfg) == _core.Sim(cfg).control_steps_per_episode == episode_steps(**kw)
+    with pytest.raises(ValueError, match="control_period"):
+        _core.control_steps(json.dumps({"control_period": 0.0}))

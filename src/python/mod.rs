@@ -119,6 +119,13 @@ fn normalize_config_json(json: &str) -> PyResult<String> {
     })
 }
 
+/// Control steps of a whole episode under a configuration JSON (episode_seconds /
+/// control_period, as a Sim counts them), without building a Sim.
+#[pyfunction]
+fn control_steps(config_json: &str) -> PyResult<u64> {
+    guard(|| sim::parse_config(config_json)?.control_steps_per_episode())
+}
+
 /// The candidate `word` was probably meant to be (a near miss: the same up to case, a
 /// small edit distance, or one containing the other), or None. The one matcher behind
 /// every "did you mean" of the package's errors.
@@ -143,6 +150,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(default_config_json, m)?)?;
     m.add_function(wrap_pyfunction!(normalize_config_json, m)?)?;
     m.add_function(wrap_pyfunction!(did_you_mean, m)?)?;
+    m.add_function(wrap_pyfunction!(control_steps, m)?)?;
     m.add_function(wrap_pyfunction!(plan::plan_episode, m)?)?;
     m.add(
         "PLANNERS",

@@ -216,6 +216,12 @@ impl SimConfig {
         self.periods().map(|_| ())
     }
 
+    /// Control steps of a whole episode, episode_seconds / control_period as the Sim
+    /// counts them (the horizon), without building a Sim.
+    pub fn control_steps_per_episode(&self) -> Result<u64> {
+        Ok(self.periods()?.control_steps)
+    }
+
     pub(super) fn periods(&self) -> Result<Periods> {
         require_magnitudes(
             "config",
