@@ -7,7 +7,7 @@ STAMP  := $(VENV)/.ddmr-deps
 export VIRTUAL_ENV := $(abspath $(VENV))
 
 # (headroom: the clairvoyant planner's bound and the fair MPPI on test, ood, torque)
-.PHONY: recipes sweep-residual-score ars headroom demo test test-fast rust-test py-test typecheck lint wheel-test docs build bench train export-policy paper tune-baselines sweep sweep-smoke leaderboard clean
+.PHONY: recipes sweep-residual-score ars ars-headroom headroom demo test test-fast rust-test py-test typecheck lint wheel-test docs build bench train export-policy paper tune-baselines sweep sweep-smoke leaderboard clean
 
 # Python extras the build installs: `test` (SB3 + torch, Ray Tune, Optuna, RLlib, pytest)
 # unless a target needs less; `make demo` only runs the shipped policy, from its exported
@@ -182,6 +182,18 @@ ars: build
 	printf '%s\n' $(ARS_SEEDS) | xargs -P 2 -I{} $(PY) training/ars.py --seed {} --out runs/ars/runs/s{} --eval-suites test ood torque
 	$(PY) training/ars.py --export-best training/models/ars_gains --runs runs/ars/runs
 	$(PY) training/leaderboard.py --sweeps runs/ars --suites test ood torque $(if $(wildcard runs/headroom),--headroom runs/headroom) --out runs/ars/leaderboard
+
+# The shipped ARS agent's "headroom closed" with its CI, without training: the bound
+# (the gains-mode oracle on test and ood, training/headroom.py --bound-only, cached in
+# runs/headroom), the agent evaluated in a one-run sweep layout, and the leaderboard of
+# it against the classical rows -> runs/ars_ship/leaderboard/leaderboard.md (about 10 min
+# on 2 busy cores, most of it the oracle).
+ars-headroom: build
+	$(PY) training/headroom.py --bound-only --suites test ood
+	mkdir -p runs/ars_ship/runs/s0
+	cp training/models/ars_gains/config.json runs/ars_ship/runs/s0/config.json
+	$(PY) training/evaluate.py --models training/models/ars_gains/policy.json --suites test ood --baselines --out runs/ars_ship/runs/s0/suites
+	$(PY) training/leaderboard.py --sweeps runs/ars_ship --suites test ood --headroom runs/headroom --out runs/ars_ship/leaderboard
 
 # The headroom table (training/headroom.py): the oracle's bound and the fair MPPI on every
 # entry of test, ood and torque -> runs/headroom/, README.md and docs/headroom.md (about
