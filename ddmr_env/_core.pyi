@@ -19,6 +19,7 @@ __all__ = [
     "normalize_scenario",
     "override_scenario",
     "default_config_json",
+    "default_config",
     "normalize_config_json",
     "did_you_mean",
     "control_steps",
@@ -120,6 +121,9 @@ def override_scenario(base: _ScenarioArg, overrides: Mapping[str, Any]) -> dict[
 def default_config_json() -> str:
     """JSON of the default simulation configuration (every kwarg the core understands)."""
 
+def default_config() -> dict[str, Any]:
+    """The default simulation configuration as a dict (every kwarg the core understands)."""
+
 def normalize_config_json(json: str) -> str:
     """Validates a configuration JSON and returns it in canonical form."""
 
@@ -191,6 +195,8 @@ class Sim:
         """The episode's scenario as JSON (after any random draw)."""
     def scenario(self) -> dict[str, Any]:
         """The episode's scenario as a dict (after any random draw)."""
+    def config(self) -> dict[str, Any]:
+        """The configuration as a dict (every field, defaults filled in)."""
     def state(self) -> list[float]:
         """The continuous state (x, y, θ, v, w, ∫e_v, ∫e_w, γ̂, α̂, x_f1, x_f2)."""
     def reference_at(self, t: float) -> tuple[float, float, float]:
@@ -276,6 +282,8 @@ class Batch:
         """Metrics of env `i`'s current episode."""
     def scenario_json(self, i: int) -> str:
         """Env `i`'s current scenario as JSON."""
+    def config(self) -> dict[str, Any]:
+        """The configuration every env shares, as a dict (every field, defaults filled in)."""
     def scenario(self, i: int) -> dict[str, Any]:
         """Env `i`'s current scenario as a dict."""
     def reference_at(self, i: int, t: float) -> tuple[float, float, float]:

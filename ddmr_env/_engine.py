@@ -5,7 +5,6 @@ Shared by [`ddmr_env.DDMRFaultVectorEnv`][ddmr_env.vector.DDMRFaultVectorEnv] an
 
 from __future__ import annotations
 
-import json
 from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
@@ -95,11 +94,8 @@ class BatchEngine:
             raise choice_error("render_mode", render_mode, list(RENDER_MODES))
         self.render_mode: Optional[str] = render_mode
         self.config_json = build_config(**env_kwargs)
-        cfg = json.loads(self.config_json)
         #: Control steps of a whole episode, episode_seconds / control_period.
         self.horizon_steps = horizon(self.config_json)
-        #: Seconds per control step (a video's frame period).
-        self.control_period = float(cfg["control_period"])
         if max_episode_steps is None:
             max_episode_steps = self.horizon_steps
         elif max_episode_steps < self.horizon_steps:
@@ -114,6 +110,10 @@ class BatchEngine:
             self.max_episode_steps,
             int(num_threads),
         )
+        cfg = self.core.config()
+        #: Seconds per control step (a video's frame period) and of a whole episode.
+        self.control_period = float(cfg["control_period"])
+        self.episode_seconds = float(cfg["episode_seconds"])
         n, d, a = int(num_envs), self.core.observation_dim, self.core.action_dim
         self.n, self.obs_dim, self.act_dim = n, d, a
         self.full_info = full_info

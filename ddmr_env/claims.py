@@ -49,7 +49,6 @@ comparisons (it tracks worst), and ``velocity_rises`` uses the samples before th
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass, field
 from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
@@ -287,11 +286,11 @@ def table_constants() -> Constants:
 
     from . import _core
 
-    pid = json.loads(_core.default_config_json())["pid"]["angular"]
+    pid = _core.default_config()["pid"]["angular"]
     env: Any = gym.make("DDMRFault-v0", scenario="paper")
     _, info = env.reset(seed=0)
     env.close()
-    params = json.loads(_core.preset_json("paper"))["params"]
+    params = _core.preset("paper")["params"]
     return (pid["kp"], pid["ki"], pid["kd"], pid["n"]), (params["R"], params["L"], info["params"]["I0"])
 
 

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import sys
 from types import FrameType
 from typing import TYPE_CHECKING, Any, Dict, List, Mapping, Optional, Sequence, Tuple
@@ -27,7 +26,7 @@ ActType = npt.NDArray[np.float32]
 
 #: The Rust ``SimConfig``'s defaults (``ddmr::sim::SimConfig::default``): the env's
 #: kwarg defaults below are read from it, not typed a second time.
-CORE_DEFAULTS: Dict[str, Any] = json.loads(_core.default_config_json())
+CORE_DEFAULTS: Dict[str, Any] = _core.default_config()
 
 #: Observations are clipped into [-OBS_CLIP, OBS_CLIP] (Rust ``sim::OBS_CLIP``).
 OBS_CLIP: float = float(_core.OBS_CLIP)
@@ -361,7 +360,7 @@ class DDMRFaultEnv(gym.Env[ObsType, ActType]):
         self.action_mode = action_mode
         self.gain_source = gain_source
         self.inner_controller = inner_controller
-        cfg = json.loads(self._config_json)
+        cfg = self._sim.config()
         self.episode_seconds: float = cfg["episode_seconds"]
         self.control_period: float = cfg["control_period"]
         self.metadata = {**type(self).metadata, "render_fps": 1.0 / self.control_period}

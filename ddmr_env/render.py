@@ -5,7 +5,6 @@ millisecond per frame."""
 
 from __future__ import annotations
 
-import json
 import math
 from typing import TYPE_CHECKING, Any, Callable, Dict, List, Optional, Protocol, Sequence, Tuple
 
@@ -73,7 +72,7 @@ class BatchSource(Protocol):
     def info(self) -> Optional[npt.NDArray[np.float64]]: ...
 
     @property
-    def config_json(self) -> str: ...
+    def episode_seconds(self) -> float: ...
 
     @property
     def core(self) -> _core.Batch: ...
@@ -243,8 +242,7 @@ class BatchRenderer:
         self._engine = engine
         self._renderers = [Renderer(size) for _ in range(engine.n)]
         self._views: List[Optional[EpisodeView]] = [None] * engine.n
-        cfg = json.loads(engine.config_json)
-        self._episode_seconds = float(cfg["episode_seconds"])
+        self._episode_seconds = float(engine.episode_seconds)
 
     def start(self, i: int) -> None:
         """Env i has just reset: a new episode view."""

@@ -172,3 +172,15 @@ def test_horizon_without_a_sim_equals_the_sims(kw: Dict[str, Any]) -> None:
     assert _core.control_steps(cfg) == _core.Sim(cfg).control_steps_per_episode == episode_steps(**kw)
     with pytest.raises(ValueError, match="control_period"):
         _core.control_steps(json.dumps({"control_period": 0.0}))
+
+
+def test_config_getters_equal_the_config_json() -> None:
+    from ddmr_env.env import build_config
+
+    cfg = build_config(episode_seconds=2.0, inner_controller="pid")
+    sim = _core.Sim(cfg)
+    assert sim.config() == json.loads(sim.config_json) == json.loads(cfg)
+    assert list(sim.config()) == list(json.loads(cfg))  # field order too
+    batch = _core.Batch(cfg, "paper", 2, "next_step", None, 1)
+    assert batch.config() == sim.config()
+    assert _core.default_config() == json.loads(_core.default_config_json())

@@ -217,6 +217,11 @@ impl PyBatch {
         guard(|| Ok(b.try_env(i)?.sim().scenario().to_json()))
     }
 
+    /// The configuration every env shares, as a dict (every field, defaults filled in).
+    fn config<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        convert::to_py(py, self.batch()?.sim(0).config())
+    }
+
     /// Env `i`'s current scenario as a dict.
     fn scenario<'py>(&self, py: Python<'py>, i: usize) -> PyResult<Bound<'py, PyAny>> {
         let b = self.batch()?;

@@ -110,6 +110,12 @@ fn default_config_json() -> String {
     serde_json::to_string(&SimConfig::default()).expect("config serialises")
 }
 
+/// The default simulation configuration as a dict (every kwarg the core understands).
+#[pyfunction]
+fn default_config(py: Python<'_>) -> PyResult<Bound<'_, PyAny>> {
+    convert::to_py(py, &SimConfig::default())
+}
+
 /// Validates a configuration JSON and returns it in canonical form.
 #[pyfunction]
 fn normalize_config_json(json: &str) -> PyResult<String> {
@@ -148,6 +154,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(normalize_scenario, m)?)?;
     m.add_function(wrap_pyfunction!(override_scenario, m)?)?;
     m.add_function(wrap_pyfunction!(default_config_json, m)?)?;
+    m.add_function(wrap_pyfunction!(default_config, m)?)?;
     m.add_function(wrap_pyfunction!(normalize_config_json, m)?)?;
     m.add_function(wrap_pyfunction!(did_you_mean, m)?)?;
     m.add_function(wrap_pyfunction!(control_steps, m)?)?;

@@ -171,6 +171,11 @@ impl PySim {
         convert::to_py(py, self.env.sim().scenario())
     }
 
+    /// The configuration as a dict (every field, defaults filled in).
+    fn config<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        convert::to_py(py, self.env.sim().config())
+    }
+
     /// The continuous state (x, y, θ, v, w, ∫e_v, ∫e_w, γ̂, α̂, x_f1, x_f2).
     fn state(&self) -> Vec<f64> {
         self.env.sim().state().to_vec()
