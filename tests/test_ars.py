@@ -95,3 +95,30 @@ def test_export_best_copies_the_run_with_the_lowest_validation_score(tmp_path):
     assert f"chosen: {chosen}" in prov and "reproduce this run alone: python training/ars.py" in prov
     with pytest.raises(SystemExit, match="no finished run"):
         mod.main(["--export-best", str(tmp_path / "m2"), "--runs", str(tmp_path / "none")])
+
+
+def test_the_privileged_teacher_reads_the_fault_channel(tmp_path):
+    """--observe-fault: three more features, the fault's k_R, k_L and active, read as
+    they are; the run is marked privileged and still starts at the tuned baseline."""
+    import gymnasium as gym
+
+    mod = load_script("ars")
+    env = gym.make("DDMRFault-v0", observe_fault=True, obs_history=10).unwrapped
+    names = list(env.observation_names)
+    p = mod.projection(names, "history-mean")
+    fair = mod.projection([n for n in names if not n.startswith("fault_")], "history-mean")
+    assert p.shape == (fair.shape[0] + 3, len(names))
+    np.testing.assert_array_equal(p[: fair.shape[0], : fair.shape[1]], fair)  # the same nine averages
+    for j, n in enumerate(["fault_k_R", "fault_k_L", "fault_active"]):
+        assert p[fair.shape[0] + j, names.index(n)] == 1.0 and p[fair.shape[0] + j].sum() == 1.0
+    out = tmp_path / "priv"
+    mod.main(["--out", str(out), "--observe-fault", *SMOKE])
+    cfg = json.loads((out / "config.json").read_text())["args"]
+    assert cfg["observe_fault"] is True
+    assert json.loads((out / "best" / "policy.json").read_text())["env_kwargs"]["observe_fault"] is True
+    hist = json.loads((out / "scores.json").read_text())["evaluations"]
+    entries = load_suite("validation")[:2]
+    tuned = ddmr_env.evaluate(
+        "tuned", suite=entries, progress=False, inner_controller="smc", episode_seconds=2.0, obs_history=10
+    )
+    assert hist[0]["scores"] == [e["score"] for e in tuned["episodes"]]

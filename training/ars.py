@@ -77,10 +77,15 @@ def projection(names: List[str], features: str) -> np.ndarray:
     if features == "all":
         return np.eye(d)
     frames = [i for i, n in enumerate(names) if n.endswith("_t-0")]
-    start, h = frames[0], (d - frames[0]) // FRAME
-    p = np.zeros((FRAME, d))
+    # The privileged fault channel (observe_fault) follows the frames: its entries are
+    # features of their own.
+    fault = [i for i, n in enumerate(names) if n.startswith("fault_")]
+    start, h = frames[0], (d - len(fault) - frames[0]) // FRAME
+    p = np.zeros((FRAME + len(fault), d))
     for q in range(FRAME):
         p[q, [start + k * FRAME + q for k in range(h)]] = 1.0 / h
+    for j, i in enumerate(fault):
+        p[FRAME + j, i] = 1.0
     return p
 
 
@@ -109,6 +114,9 @@ class Args:
     """the velocity loop under the gains (smc: the best classical row of test and ood)"""
     obs_history: int = 10
     """diagnostic frames in the observation (10 = 0.5 s at the 0.05 s control period)"""
+    observe_fault: bool = False
+    """**privileged**: the env's fault channel (k_R, k_L, active) as three more features: a
+    teacher, listed apart from the fair rows by the leaderboard"""
     features: str = "history-mean"
     """what the linear map reads: ``history-mean`` (each of the 9 diagnostic quantities
     averaged over the H frames, normalised: 9 features, 30 parameters) or ``all`` (every
@@ -165,6 +173,7 @@ def env_kwargs(args: Args) -> Dict[str, Any]:
         reward_mode="score",
         episode_seconds=args.episode_seconds,
         core_config={"k0": list(tuned_gains(args.inner_controller))},
+        **({"observe_fault": True} if args.observe_fault else {}),
     )
 
 
@@ -267,9 +276,14 @@ def export_best(runs: str, out: str) -> str:
         copy_file(os.path.join(src, rel), os.path.join(out, dst))
     with open(os.path.join(src, "config.json")) as f:
         a = json.load(f)["args"]["ars"]
-    flags = " ".join(
-        f"--{k.replace('_', '-')} {v}" for k, v in a.items() if k not in RESUMABLE + ("export_best", "runs")
-    )
+
+    def flag(k: str, v: Any) -> str:
+        name = k.replace("_", "-")
+        if isinstance(v, bool):  # tyro's --x / --no-x
+            return f"--{name}" if v else f"--no-{name}"
+        return f"--{name} {v}"
+
+    flags = " ".join(flag(k, v) for k, v in a.items() if k not in RESUMABLE + ("export_best", "runs"))
     best = min(ev, key=lambda e: e["mean_score"])
     lines = [
         f"command: python training/ars.py --export-best {out} --runs {runs}",
@@ -312,7 +326,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             "scenario": args.scenario,
             "obs_history": args.obs_history,
             "k0": "tuned",
-            "observe_fault": False,
+            "observe_fault": args.observe_fault,
             "recipe": "ars",
             "reward_mode": "score",
             "seed": args.seed,
