@@ -66,6 +66,7 @@ test-fast: build
 rust-test:
 	cargo fmt --check
 	cargo clippy --release --all-targets --features python -- -D warnings
+	RUSTDOCFLAGS="-D warnings" cargo doc --no-deps --features python
 	cargo test --release
 
 py-test: build

@@ -272,7 +272,7 @@ impl Batch {
         (ROUND_PHYSICS_STEPS / per_env).next_multiple_of(GROUP)
     }
 
-    /// [`Batch::step`] in rounds of [`Batch::round_envs`] envs, calling `check` between
+    /// [`Batch::step`] in rounds of `Batch::round_envs` envs, calling `check` between
     /// them (the numbers do not depend on the rounds). Interrupted, the step has stepped
     /// the rounds before and not the others, and the batch refuses to step until
     /// [`Batch::reset_all`].

@@ -64,7 +64,7 @@ impl PeriodAcc {
     }
 
     /// Mean commanded torques ÷ `max_torque` and the odometry residuals
-    /// (Δs/T − v̄, Δθ/T − w̄) of the period of length `period` [s] ending at `pose`,
+    /// (Δs/T − v̄, Δθ/T − w̄) of the period of length `period` \[s\] ending at `pose`,
     /// Δs measured along the period's mean heading.
     pub fn finish(&self, pose: [f64; 3], period: f64, max_torque: f64) -> [f64; 4] {
         if self.steps == 0 {

@@ -16,7 +16,7 @@ pub struct Disturbance {
     pub amplitude: [f64; 2],
     /// Angular frequencies [rad/s].
     pub frequency: [f64; 2],
-    /// Phases [rad].
+    /// Phases \[rad\].
     pub phase: [f64; 2],
 }
 
@@ -62,9 +62,9 @@ pub fn disturbance_at<T: Real>([a, f, ph]: &[[T; 2]; 3], t: T) -> [T; 2] {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SensorNoise {
-    /// On x and y [m].
+    /// On x and y \[m\].
     pub position: f64,
-    /// On θ [rad].
+    /// On θ \[rad\].
     pub heading: f64,
     /// On v [m/s].
     pub velocity: f64,
@@ -116,9 +116,9 @@ impl SensorNoise {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct LowPass {
-    /// Cutoff of the x, y, θ filters [Hz].
+    /// Cutoff of the x, y, θ filters \[Hz\].
     pub pose_hz: f64,
-    /// Cutoff of the v, w filters [Hz].
+    /// Cutoff of the v, w filters \[Hz\].
     pub velocity_hz: f64,
 }
 
@@ -134,7 +134,7 @@ impl LowPass {
         require_positive("sensor_noise.filter.velocity_hz", self.velocity_hz)
     }
 
-    /// The per-step coefficients α for (x, y, θ, v, w) at step `dt` [s].
+    /// The per-step coefficients α for (x, y, θ, v, w) at step `dt` \[s\].
     pub fn alphas(&self, dt: f64) -> [f64; 5] {
         let a = |f: f64| 1.0 - (-2.0 * std::f64::consts::PI * f * dt).exp();
         let (p, v) = (a(self.pose_hz), a(self.velocity_hz));

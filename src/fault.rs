@@ -76,7 +76,7 @@ pub struct Fault {
     /// Left-wheel effectiveness k_L in [0, 1]. Paper: 0.5.
     #[serde(rename = "k_L", default = "one")]
     pub k_l: f64,
-    /// Onset time t_fault [s]. Paper: 6.
+    /// Onset time t_fault \[s\]. Paper: 6.
     pub onset: f64,
     /// Right-wheel torque offset [N m] (kind `bias`).
     #[serde(rename = "bias_R", default)]

@@ -5,7 +5,7 @@
 //! control step, a round of envs). It returns `Err(Interrupted)` to stop the call, which
 //! then returns [`DdmrError::Interrupted`](crate::DdmrError::Interrupted). The Python
 //! bindings pass one that polls Python's signal handlers; Rust callers that never stop
-//! pass [`never`].
+//! pass [`never()`].
 
 /// The caller asked a long call to stop.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

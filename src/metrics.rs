@@ -17,7 +17,7 @@ use crate::simd::{Mask, Real};
 /// RMSE. Fixed constants (score version 1), not configuration, so that every published
 /// score means the same thing.
 pub mod score {
-    /// Position RMSE per unit of score [m].
+    /// Position RMSE per unit of score \[m\].
     pub const POSITION: f64 = 0.1;
     /// Chattering per unit of score [N m/s].
     pub const CHATTERING: f64 = 1000.0;
@@ -94,7 +94,7 @@ pub struct EpisodeMetrics {
     /// Sum of the rewards.
     pub episode_return: f64,
     pub diverged: bool,
-    /// Simulated time [s].
+    /// Simulated time \[s\].
     pub duration: f64,
 }
 

@@ -10,17 +10,17 @@ use crate::error::{require_positive, DdmrError, Result};
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RobotParams {
-    /// Body mass without the driven wheels m_c [kg] (Table 1: 17).
+    /// Body mass without the driven wheels m_c \[kg\] (Table 1: 17).
     pub mc: f64,
-    /// Mass of one driven wheel with its actuator m_w [kg] (Table 1: 0.5).
+    /// Mass of one driven wheel with its actuator m_w \[kg\] (Table 1: 0.5).
     pub mw: f64,
-    /// Wheel radius R [m] (Table 1: 0.095).
+    /// Wheel radius R \[m\] (Table 1: 0.095).
     #[serde(rename = "R")]
     pub r: f64,
-    /// Half the distance between the wheels L [m] (Table 1: 0.24).
+    /// Half the distance between the wheels L \[m\] (Table 1: 0.24).
     #[serde(rename = "L")]
     pub l: f64,
-    /// Distance from the axle midpoint A to the centre of mass C, d [m] (Table 1: 0.05).
+    /// Distance from the axle midpoint A to the centre of mass C, d \[m\] (Table 1: 0.05).
     /// May be zero or negative (C behind A).
     pub d: f64,
     /// Body moment of inertia about the vertical axis through C, I_c [kg m²] (Table 1: 0.537).

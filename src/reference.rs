@@ -18,7 +18,7 @@ use crate::simd::{Mask, Real, MAX_LANES};
 pub struct RefPoint<T = f64> {
     pub x: T,
     pub y: T,
-    /// Heading θ_r [rad] (continuous along the path where the path allows).
+    /// Heading θ_r \[rad\] (continuous along the path where the path allows).
     pub theta: T,
     /// cos θ_r and sin θ_r, kept so that the control loop needs no trigonometry of θ_r.
     pub cos_theta: T,
@@ -303,20 +303,20 @@ pub enum Reference {
     /// x_r = speed·t, y_r = amplitude·sin(omega·t + phase) − amplitude·sin(phase).
     /// The paper's path is amplitude = omega = speed = 1, phase = 0.
     Sinusoid {
-        /// Lateral amplitude [m].
+        /// Lateral amplitude \[m\].
         amplitude: f64,
         /// Angular frequency of the lateral motion [rad/s].
         omega: f64,
         /// Forward speed along x [m/s].
         speed: f64,
-        /// Phase [rad].
+        /// Phase \[rad\].
         phase: f64,
         /// `true` keeps Table 1's printed feed-forward θ_r = 0, v_r = 0.06 m/s, w_r = 0
         /// (which contradicts the path); `false` derives it from the path (docs/model.md §3).
         #[serde(default)]
         literal: bool,
     },
-    /// Circle of `radius` [m] at `speed` [m/s], counter-clockwise, starting at the
+    /// Circle of `radius` \[m\] at `speed` [m/s], counter-clockwise, starting at the
     /// origin heading +x when phase = 0.
     Circle { radius: f64, speed: f64, phase: f64 },
     /// Gerono figure-eight: x = size·sin(ωt+φ), y = (size/2)·sin(2(ωt+φ)); `omega` [rad/s].
@@ -324,9 +324,9 @@ pub enum Reference {
     /// Bernoulli lemniscate: x = size·cos s/(1+sin²s), y = size·sin s cos s/(1+sin²s),
     /// s = ωt + φ; `omega` [rad/s].
     Lemniscate { size: f64, omega: f64, phase: f64 },
-    /// Square of `side` [m] with corners rounded to `corner_radius` [m], driven
+    /// Square of `side` \[m\] with corners rounded to `corner_radius` \[m\], driven
     /// counter-clockwise at constant `speed` [m/s] from the middle of the bottom edge
-    /// (the origin). `phase` [m] is a head start along the path. w_r jumps between
+    /// (the origin). `phase` \[m\] is a head start along the path. w_r jumps between
     /// 0 and speed/corner_radius at the joins (ẇ_r = 0 almost everywhere).
     RoundedSquare {
         side: f64,
@@ -416,7 +416,7 @@ impl Reference {
         }
     }
 
-    /// The reference at time `t` [s] (libm's sin and cos).
+    /// The reference at time `t` \[s\] (libm's sin and cos).
     #[inline]
     pub fn eval(&self, t: f64) -> RefPoint {
         resolve(self.eval_deferred(t))

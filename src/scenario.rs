@@ -23,11 +23,11 @@ use crate::rng::{index, uniform};
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
 #[serde(deny_unknown_fields, default)]
 pub struct InitialState {
-    /// [m]
+    /// \[m\]
     pub x: f64,
-    /// [m]
+    /// \[m\]
     pub y: f64,
-    /// [rad]
+    /// \[rad\]
     pub theta: f64,
     /// [m/s]
     pub v: f64,

@@ -35,7 +35,7 @@ pub struct AsmcConfig {
     /// Robustness gains η1 [m/s²], η2 [rad/s²] (not given by the paper: 4).
     pub eta1: f64,
     pub eta2: f64,
-    /// Projection bounds on m0 [kg]; γ ∈ m0_bounds · R (simulation section: 17.51-37.51).
+    /// Projection bounds on m0 \[kg\]; γ ∈ m0_bounds · R (simulation section: 17.51-37.51).
     pub m0_bounds: [f64; 2],
     /// Projection bounds on I0 [kg m²]; α ∈ I0_bounds · R / L (0.57-4.57).
     pub i0_bounds: [f64; 2],
@@ -150,7 +150,7 @@ pub fn surfaces<T: Real>(
     }
 }
 
-/// tanh(x) through one `exp` (see [`crate::math`]): the boundary layer's switching function.
+/// tanh(x) through one `exp` (see `src/math.rs`): the boundary layer's switching function.
 pub use crate::math::tanh;
 
 /// Eq. 76: u1 = γ̂ (φ1 + K1 s1 + η1 tanh(s1/ε)), u2 = α̂ (φ2 + K2 s2 + η2 tanh(s2/ε)),

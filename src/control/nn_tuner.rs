@@ -19,9 +19,9 @@ pub const HIDDEN: usize = 10;
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct NnTunerConfig {
-    /// Sample time Ts [s] (0.01).
+    /// Sample time Ts \[s\] (0.01).
     pub sample_time: f64,
-    /// Input scaling: in = (input_scale[0]·v_c, input_scale[1]·w_c) (0.5, 0.2).
+    /// Input scaling: in = (input_scale\[0\]·v_c, input_scale\[1\]·w_c) (0.5, 0.2).
     pub input_scale: [f64; 2],
     /// Pose normalisation box: lower corner (x, y, θ) (−5, −3, −π).
     pub target_lo: [f64; 3],

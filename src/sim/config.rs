@@ -101,11 +101,11 @@ pub struct SimConfig {
     pub action_mode: ActionMode,
     pub inner_controller: InnerController,
     pub gain_source: GainSource,
-    /// RK4 step [s] (0.001).
+    /// RK4 step \[s\] (0.001).
     pub physics_dt: f64,
     /// Seconds between agent actions (0.05); a whole multiple of `physics_dt`.
     pub control_period: f64,
-    /// Horizon [s] (20).
+    /// Horizon \[s\] (20).
     pub episode_seconds: f64,
     /// Nominal kinematic gains K0 = (Kx, Ky, Kθ) (Table 1: 2, 150, 5): a = 0 of the
     /// gains action, and the baselines' gains unless `fixed_gains` is set.
@@ -129,11 +129,11 @@ pub struct SimConfig {
     pub reward: RewardConfig,
     /// The shaped reward, or minus the score's increments (`RewardMode`).
     pub reward_mode: RewardMode,
-    /// Position error [m] beyond which the episode terminates as diverged (5).
+    /// Position error \[m\] beyond which the episode terminates as diverged (5).
     pub divergence_bound: f64,
-    /// Metric sample period [s] (0.01, Table 3's sampling).
+    /// Metric sample period \[s\] (0.01, Table 3's sampling).
     pub metric_period: f64,
-    /// Recovery band [m] of the recovery-time metric (0.1).
+    /// Recovery band \[m\] of the recovery-time metric (0.1).
     pub recovery_band: f64,
     /// Diagnostic frames appended to the observation: the current control step's and
     /// the previous `obs_history − 1` ones (0: none; at most 16; `diagnostics.rs`).

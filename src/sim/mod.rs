@@ -472,7 +472,7 @@ impl Sim {
 
     // --- read access for info dicts, metrics and tests -------------------------------
 
-    /// Current time [s].
+    /// Current time \[s\].
     #[inline]
     pub fn time(&self) -> f64 {
         self.run.time(self.cfg.physics_dt)

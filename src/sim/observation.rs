@@ -52,7 +52,7 @@ pub const OBS_NAMES_TORQUES: [&str; 19] = [
     "preview_y_1s",
     "time_fraction",
 ];
-/// Reference preview horizons [s].
+/// Reference preview horizons \[s\].
 pub const PREVIEW: [f64; 3] = [0.25, 0.5, 1.0];
 /// Observations are clipped into ±OBS_CLIP.
 pub const OBS_CLIP: f32 = 10.0;
