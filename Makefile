@@ -7,7 +7,7 @@ STAMP  := $(VENV)/.ddmr-deps
 export VIRTUAL_ENV := $(abspath $(VENV))
 
 # (headroom: the clairvoyant planner's bound and the fair MPPI on test, ood, torque)
-.PHONY: recipes sweep-residual-score ars ars-headroom headroom demo test test-fast rust-test py-test typecheck lint wheel-test docs build bench train export-policy paper tune-baselines sweep sweep-smoke leaderboard clean
+.PHONY: recipes sweep-residual-score ars ars-teacher ars-headroom headroom demo test test-fast rust-test py-test typecheck lint wheel-test docs build bench train export-policy paper tune-baselines sweep sweep-smoke leaderboard clean
 
 # Python extras the build installs: `test` (SB3 + torch, Ray Tune, Optuna, RLlib, pytest)
 # unless a target needs less; `make demo` only runs the shipped policy, from its exported
@@ -183,6 +183,13 @@ ars: build
 	printf '%s\n' $(ARS_SEEDS) | xargs -P 2 -I{} $(PY) training/ars.py --seed {} --out runs/ars/runs/s{} --eval-suites test ood torque
 	$(PY) training/ars.py --export-best training/models/ars_gains --runs runs/ars/runs
 	$(PY) training/leaderboard.py --sweeps runs/ars --suites test ood torque $(if $(wildcard runs/headroom),--headroom runs/headroom) --out runs/ars/leaderboard
+
+# The privileged teacher: make ars's recipe with the fault channel observed (ars.py
+# --observe-fault), five seeds -> runs/ars_teacher/, ranked beside make ars's fair runs
+# (about 45 min on 2 cores; run make ars first for the fair rows).
+ars-teacher: build
+	printf '%s\n' $(ARS_SEEDS) | xargs -P 2 -I{} $(PY) training/ars.py --seed {} --observe-fault --out runs/ars_teacher/runs/s{} --eval-suites test ood torque
+	$(PY) training/leaderboard.py --sweeps $(wildcard runs/ars) runs/ars_teacher --suites test ood torque $(if $(wildcard runs/headroom),--headroom runs/headroom) --out runs/ars_teacher/leaderboard
 
 # The shipped ARS agent's "headroom closed" with its CI, without training: the bound
 # (the gains-mode oracle on test and ood, training/headroom.py --bound-only, cached in

@@ -605,9 +605,8 @@ impl StepCtx {
     }
 }
 
-/// Robots stepped together by the kernel (one vector of four lanes). Eight, in two
-/// vectors, measured no faster with Horner's polynomials and, retried with Estrin's,
-/// 15-30 % slower (`examples/batch_steps 1024 60 paper|random`, alternated runs).
+/// Robots stepped together by the kernel (one vector of four lanes; why not eight:
+/// docs/speed.md).
 const GROUP: usize = 4;
 
 /// Row widths of a step's buffers: action, observation, info (0: no info).

@@ -18,10 +18,8 @@
 //!
 //! [`Lanes`] (four or eight `f64`: [`F64x4`], [`F64x8`]) is a 32-byte-aligned array with
 //! lane-wise operations: in the batch kernel's AVX2 clone (`multiversion`) the compiler turns them into 256-bit
-//! instructions, in the baseline clone into pairs of SSE2 ones. (`wide`'s `f64x4` was
-//! tried first: its representation and its sin/cos/exp are fixed when the crate is
-//! compiled, i.e. SSE2 for a portable wheel, whatever the run-time dispatch picks;
-//! measured at ~300 instructions per four-lane sin_cos, on 128-bit registers.)
+//! instructions, in the baseline clone into pairs of SSE2 ones (why not `wide`, and
+//! what eight lanes measured: docs/speed.md).
 //!
 //! A branch on data becomes a compare and a [`Real::select`]: both sides are evaluated,
 //! as the lanes must.
