@@ -252,8 +252,13 @@ for _threads in (1, 2):
     _LONG_CALLS[f"batch_step_threads_{_threads}"] = _LONG_CALLS["batch_step"].replace("THREADS", str(_threads))
 del _LONG_CALLS["batch_step"]
 
+# The child installs Python's own Ctrl-C handler first: a process started in the
+# background by a non-interactive shell (`make test &`, a CI runner) inherits SIGINT
+# ignored, and Python then keeps it ignored, which is not the interactive session the
+# test is about.
 _CHILD = """
-import sys, time
+import signal, sys, time
+signal.signal(signal.SIGINT, signal.default_int_handler)
 import numpy as np
 {setup}
 print("go", time.monotonic(), flush=True)
