@@ -185,11 +185,16 @@ ars: build
 	$(PY) training/leaderboard.py --sweeps runs/ars --suites test ood torque $(if $(wildcard runs/headroom),--headroom runs/headroom) --out runs/ars/leaderboard
 
 # The privileged teacher: make ars's recipe with the fault channel observed (ars.py
-# --observe-fault), five seeds -> runs/ars_teacher/, ranked beside make ars's fair runs
-# (about 45 min on 2 cores; run make ars first for the fair rows).
+# --observe-fault), five seeds -> runs/ars_teacher/, ranked beside make ars's fair runs on
+# test and ood (headroom closed where make ars-headroom's bound exists) and, in
+# leaderboard_vs_fair/, paired against them on test, ood and torque (about 45 min on 2 cores; run make ars
+# first for the fair rows; ARS_SEEDS="0 1 2" for three seeds of each).
+# The leaderboard's label of make ars's runs (a variable: its commas would split $(if)).
+ARS_LABEL := ARS gains / SMC (21760k) K0=tuned, H=10, ars
 ars-teacher: build
 	printf '%s\n' $(ARS_SEEDS) | xargs -P 2 -I{} $(PY) training/ars.py --seed {} --observe-fault --out runs/ars_teacher/runs/s{} --eval-suites test ood torque
-	$(PY) training/leaderboard.py --sweeps $(wildcard runs/ars) runs/ars_teacher --suites test ood torque $(if $(wildcard runs/headroom),--headroom runs/headroom) --out runs/ars_teacher/leaderboard
+	$(PY) training/leaderboard.py --sweeps $(wildcard runs/ars) runs/ars_teacher --suites test ood $(if $(wildcard runs/headroom),--headroom runs/headroom) --out runs/ars_teacher/leaderboard
+	$(if $(wildcard runs/ars),$(PY) training/leaderboard.py --sweeps runs/ars runs/ars_teacher --suites test ood torque --reference "$(ARS_LABEL)" --out runs/ars_teacher/leaderboard_vs_fair)
 
 # The shipped ARS agent's "headroom closed" with its CI, without training: the bound
 # (the gains-mode oracle on test and ood, training/headroom.py --bound-only, cached in
