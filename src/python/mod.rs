@@ -10,9 +10,8 @@ mod sim;
 
 use pyo3::prelude::*;
 
-use crate::scenario::{
-    sample_broad, sample_ood, sample_random, sample_torque, Scenario, ScenarioSource,
-};
+use crate::error::Result;
+use crate::scenario::{Scenario, ScenarioSource};
 use crate::sim::SimConfig;
 use errors::guard;
 
@@ -26,16 +25,14 @@ fn preset_json(name: &str) -> PyResult<String> {
 /// `reset(seed)` uses).
 #[pyfunction]
 fn sample_scenario_json(kind: &str, seed: u64) -> PyResult<String> {
-    guard(|| {
-        let mut rng = crate::rng::stream(seed, crate::rng::STREAM_SCENARIO);
-        match ScenarioSource::from_name(kind)? {
-            ScenarioSource::Random => Ok(sample_random(&mut rng).to_json()),
-            ScenarioSource::Ood => Ok(sample_ood(&mut rng).to_json()),
-            ScenarioSource::Broad => Ok(sample_broad(&mut rng).to_json()),
-            ScenarioSource::Torque => Ok(sample_torque(&mut rng).to_json()),
-            ScenarioSource::Fixed(s) => Ok(s.to_json()),
-        }
-    })
+    guard(|| Ok(sampled(kind, seed)?.to_json()))
+}
+
+/// The draw of sampler (or preset) `kind` for `seed`, from the scenario stream a reset
+/// with that seed uses.
+fn sampled(kind: &str, seed: u64) -> Result<Scenario> {
+    let mut rng = crate::rng::stream(seed, crate::rng::STREAM_SCENARIO);
+    Ok(ScenarioSource::from_name(kind)?.draw(&mut rng))
 }
 
 /// Parses, validates and re-serialises a scenario JSON (canonical form).
@@ -64,10 +61,7 @@ fn preset<'py>(py: Python<'py>, name: &str) -> PyResult<Bound<'py, PyAny>> {
 /// One draw of a sampler for `seed`, as a dict (what `reset(seed)` uses).
 #[pyfunction]
 fn sample_scenario<'py>(py: Python<'py>, kind: &str, seed: u64) -> PyResult<Bound<'py, PyAny>> {
-    let sc = guard(|| {
-        let mut rng = crate::rng::stream(seed, crate::rng::STREAM_SCENARIO);
-        Ok(ScenarioSource::from_name(kind)?.draw(&mut rng))
-    })?;
+    let sc = guard(|| sampled(kind, seed))?;
     convert::to_py(py, &sc)
 }
 
