@@ -24,7 +24,9 @@ targets (PASS/MISS) next to the measured values:
   7. issue 11: ns per physics step per robot of the native batch
      (``DDMRFaultVectorEnv(N, num_threads=1|2, full_info=False, scenario="paper",
      gain_source="fixed")``) and of a JAX vmap + lax.scan of the same loop
-     (benchmarks/jax_loop.py, float64, per-robot scenario values) at N = 1, 64, 1024, 4096,
+     (benchmarks/jax_loop.py, float64, both variants: exogenous signals once per instant for all
+     robots, and per robot) at N = 1, 64, 1024, 4096, with the CPU's vector flags and the kernel
+     clone that ran,
      JAX on one core (``taskset -c 0``, one XLA device, one intra-op thread) and on two
      (``taskset -c 0,1``), each in its own subprocess, compile excluded, blocks interleaved
      with the native ones; the issue's targets as PASS/MISS. Skipped (rows say so) without
@@ -93,7 +95,11 @@ T_BATCH_NS = 50.0  # ns per physics step per robot, at most
 T_VS_JAX = 2.0  # JAX one core / native one thread, at least
 T_BATCH_SCALING = 1.9  # two threads / one, at least
 JAX_SIZES = (1, 64, 1024, 4096)
-JAX_SIZES_QUICK = (1024,)  # each size is one more XLA compile per worker (5-10 s)
+JAX_SIZES_QUICK = (1024,)  # each size is one more XLA compile per worker and variant (5-15 s)
+#: benchmarks/jax_loop.py's two formulations: the exogenous signals once per RK4 node for
+#: all robots (every robot the paper's reference and disturbance, as the native rows), or
+#: per robot (every robot its own reference and disturbance parameters).
+JAX_VARIANTS = ("per-instant", "per-robot")
 
 #: ``--no-jax`` and ``--only-jax``: plain switches (no ``--no-no-jax``), at most one of them.
 _JAX_SECTION = tyro.conf.create_mutex_group(required=False)
@@ -511,18 +517,18 @@ class JaxWorker:
             raise RuntimeError(f"JAX worker {self.cmd} exited (rc {self.proc.wait()})")
         return json.loads(line)
 
-    def ask(self, n: int, calls: int) -> dict:
-        self.proc.stdin.write(f"{n} {calls}\n")
+    def ask(self, variant: str, n: int, calls: int) -> dict:
+        self.proc.stdin.write(f"{variant} {n} {calls}\n")
         self.proc.stdin.flush()
         return self._read()
 
-    def calibrate(self, n: int, target_s: float) -> None:
-        self.ask(n, 1)  # warm (caches, allocator) after the compile
-        s_per_call = self.ask(n, 0)["s_per_call"]
-        self.calls[n] = max(1, int(round(target_s / s_per_call)))
+    def calibrate(self, variant: str, n: int, target_s: float) -> None:
+        self.ask(variant, n, 1)  # warm (caches, allocator) after the compile
+        s_per_call = self.ask(variant, n, 0)["s_per_call"]
+        self.calls[(variant, n)] = max(1, int(round(target_s / s_per_call)))
 
-    def block(self, n: int) -> dict:
-        return self.ask(n, self.calls[n])
+    def block(self, variant: str, n: int) -> dict:
+        return self.ask(variant, n, self.calls[(variant, n)])
 
     def close(self) -> None:
         try:
@@ -584,10 +590,11 @@ def bench_jax_vs_native(sizes, repeats: int, target_s: float, warmup_s: float) -
                         break
                 calls[name] = max(1, int(round(target_s / (el / k))))
             for w in workers.values():
-                w.calibrate(n, target_s)
+                for v in JAX_VARIANTS:
+                    w.calibrate(v, n, target_s)
             ns = {k: [] for k in fns}
-            ns.update({f"jax{c}": [] for c in workers})
-            cpu = {f"jax{c}": [] for c in workers}
+            ns.update({f"jax{c} {v}": [] for c in workers for v in JAX_VARIANTS})
+            cpu = {f"jax{c} {v}": [] for c in workers for v in JAX_VARIANTS}
             names = list(ns)
             for rep in range(repeats):
                 for name in names if rep % 2 == 0 else names[::-1]:
@@ -598,7 +605,8 @@ def bench_jax_vs_native(sizes, repeats: int, target_s: float, warmup_s: float) -
                             fn()
                         ns[name].append((time.perf_counter() - t0) * 1e9 / (k * n * PHYS_PER_CONTROL))
                     else:
-                        r = workers[int(name[3:])].block(n)
+                        c, v = name[3:].split(" ")
+                        r = workers[int(c)].block(v, n)
                         ns[name].append(r["ns"])
                         cpu[name].append(r["cpu_per_wall"])
             for venv in venvs:
@@ -619,14 +627,18 @@ def bench_jax_vs_native(sizes, repeats: int, target_s: float, warmup_s: float) -
 def jax_setup_line(jv: dict) -> str:
     """The table header's description of section 7."""
     text = (
-        "- Section 7 (issue 11): **native** = `DDMRFaultVectorEnv(N, num_threads=T, full_info=False, "
+        "- Section 7: **native** = `DDMRFaultVectorEnv(N, num_threads=T, full_info=False, "
         'scenario="paper", gain_source="fixed")`, `step(zeros)` (50 physics steps per robot per call, '
-        "observation, reward and autoreset included; every robot the paper scenario); **JAX** = "
+        "observation, reward and autoreset included; every robot the paper scenario; kernel clone "
+        f"`{kernel_target()}` on a CPU with {cpu_simd_flags()}); **JAX** = "
         "benchmarks/jax_loop.py (the same loop: ASMC, fixed K0, RK4 1 ms, float64, kinematic LOE + "
-        "disturbance, no noise; every robot its own initial pose, fault k_R, k_L and onset, reference and "
-        "disturbance parameters), `jit(lax.scan(vmap(step)))` over blocks of physics steps, state chained "
-        "between calls, compile excluded; ns per physics step per robot = wall / (steps × N); blocks of the "
-        "four variants interleaved per round, medians of the rounds."
+        "disturbance, no noise; every robot its own initial pose and fault k_R, k_L, onset), "
+        "`jit(lax.scan)` over blocks of physics steps on (N,) arrays, its sin/cos/exp as vectorisable "
+        "polynomials, state chained between calls, compile excluded, two variants: **per-instant** (the "
+        "paper's reference and disturbance for every robot, evaluated once per RK4 node for all) and "
+        "**per-robot** (every robot its own reference and disturbance parameters, evaluated per robot); "
+        "ns per physics step per robot = wall / (steps × N); blocks of all variants interleaved per round, "
+        "medians of the rounds. The single-env kernel of the same run is row 1a."
     )
     if not jv["jax"]:
         return text + " JAX not installed (`pip install -e .[bench]`): JAX rows not measured."
@@ -637,17 +649,40 @@ def jax_setup_line(jv: dict) -> str:
             f"{c} core{'s' if c > 1 else ''}: `taskset -c {cpus}`, XLA_FLAGS=`{flags}` (affinity seen by the "
             f"worker {r['affinity']}, {r['devices']} device(s); compile "
             + "/".join(f"{float(v):.1f}" for v in r["compile_s"].values())
-            + f" s for N = {'/'.join(map(str, jv['sizes']))}, not timed)"
+            + f" s for {' / '.join(JAX_VARIANTS)} × N = {'/'.join(map(str, jv['sizes']))}, not timed)"
         )
     ready = next(iter(jv["jax_ready"].values()))
     text += f" jax {ready['jax']}; " + "; ".join(parts)
     if "sin_ns" in ready:
         text += (
             f". XLA:CPU's float64 `jnp.sin` alone costs {ready['sin_ns']:.1f} ns per element (1 core worker, "
-            f"N = 1024, scan of 1000 steps), `jnp.tanh` {ready['tanh_ns']:.1f} ns: the loop needs at least 16 "
-            "sin/cos per robot-step"
+            f"N = 1024, scan of 1000 steps), `jnp.tanh` {ready['tanh_ns']:.1f} ns, jax_loop.py's polynomial "
+            f"sin and cos together {ready.get('sincos_ns', float('nan')):.1f} ns"
         )
     return text + "."
+
+
+def kernel_target() -> str:
+    """The batch kernel's clone the run-time dispatch picks here."""
+    return getattr(ddmr_env._core, "BATCH_KERNEL_TARGET", "unknown")
+
+
+def cpu_simd_flags() -> str:
+    """The CPU's vector extensions that matter to the kernel and to XLA (/proc/cpuinfo)."""
+    try:
+        with open("/proc/cpuinfo") as f:
+            flags = next((ln.split(":", 1)[1].split() for ln in f if ln.startswith("flags")), [])
+    except OSError:
+        return "unknown flags"
+    wanted = ("sse2", "avx", "avx2", "fma", "avx512f", "avx512dq", "avx512vl")
+    have = [w for w in wanted if w in flags]
+    return " ".join(have) + ("" if "avx512f" in flags else " (no AVX-512)")
+
+
+def jax_faster(r: dict, cores: int) -> list:
+    """Per round, the faster of the two JAX variants on `cores` cores."""
+    a, b = (r["ns"][f"jax{cores} {v}"] for v in JAX_VARIANTS)
+    return [min(x, y) for x, y in zip(a, b)]
 
 
 def jax_rows(row, jv: dict, quick: bool) -> None:
@@ -662,14 +697,18 @@ def jax_rows(row, jv: dict, quick: bool) -> None:
         r = per[n]
         res = f"native T=1 **{m(n, 'native1'):,.1f}**, T=2 {m(n, 'native2'):,.1f}"
         if jv["jax"]:
+            for v in JAX_VARIANTS:
+                res += (
+                    f"; JAX {v} 1 core **{m(n, f'jax1 {v}'):,.1f}**, 2 cores {m(n, f'jax2 {v}'):,.1f} "
+                    f"(CPU s per wall s {med(r['cpu'][f'jax1 {v}']):.2f}, {med(r['cpu'][f'jax2 {v}']):.2f})"
+                )
             res += (
-                f"; JAX 1 core **{m(n, 'jax1'):,.1f}**, 2 cores {m(n, 'jax2'):,.1f} ns per physics step per robot; "
-                f"JAX/native (1 core / 1 thread) {med_ratio(r['ns']['jax1'], r['ns']['native1']):.1f}×; JAX "
-                f"CPU s per wall s {med(r['cpu']['jax1']):.2f} (1 core), {med(r['cpu']['jax2']):.2f} (2 cores)"
+                f" ns per physics step per robot; faster JAX / native (1 core / 1 thread) "
+                f"{med_ratio(jax_faster(r, 1), r['ns']['native1']):.2f}×"
             )
         else:
             res += " ns per physics step per robot; JAX not measured"
-        row(f"7 N={n}", "native batch (T threads) vs JAX vmap loop (cores), ns per physics step per robot", res)
+        row(f"7 N={n}", "native batch (T threads) vs JAX loop (cores), ns per physics step per robot", res)
     big = [n for n in jv["sizes"] if n >= 1024]
     if not big:
         return
@@ -682,10 +721,10 @@ def jax_rows(row, jv: dict, quick: bool) -> None:
         status(worst_ns <= T_BATCH_NS),
     )
     if jv["jax"]:
-        vs = min(med_ratio(per[n]["ns"]["jax1"], per[n]["ns"]["native1"]) for n in big)
+        vs = min(med_ratio(jax_faster(per[n], 1), per[n]["ns"]["native1"]) for n in big)
         row(
             "7 jax",
-            "… JAX one core / native one thread, N ≥ 1024 (worst N; per-round ratios)",
+            "… faster JAX variant on one core / native one thread, N ≥ 1024 (worst N; per-round ratios)",
             f"**{vs:.2f}×** (native faster if > 1)",
             f"≥ {T_VS_JAX:g}×",
             status(vs >= T_VS_JAX),

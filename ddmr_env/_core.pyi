@@ -43,6 +43,7 @@ __all__ = [
     "MAX_ENVS",
     "MAGNITUDE_LIMIT",
     "OBS_CLIP",
+    "BATCH_KERNEL_TARGET",
 ]
 
 __version__: str
@@ -81,6 +82,9 @@ MAX_ENVS: int
 MAGNITUDE_LIMIT: float
 #: Observations are clipped into [-OBS_CLIP, OBS_CLIP] (ddmr::sim::OBS_CLIP).
 OBS_CLIP: float
+#: The vector env kernel's clone the run-time dispatch picks on this CPU
+#: ("x86_64+avx2+fma", "x86_64+avx" or "baseline"; the numbers are the same whichever).
+BATCH_KERNEL_TARGET: str
 
 #: What the core takes as a scenario: a preset or sampler name (or a scenario as JSON
 #: text, as before), or a complete scenario as a dict (src/python/convert.rs).

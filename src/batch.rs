@@ -13,7 +13,7 @@ use crate::info::INFO_WIDTH;
 use crate::interrupt::{never, Check};
 use crate::pool::Pool;
 use crate::scenario::ScenarioSource;
-use crate::sim::{Sim, SimConfig, StepOut, KERNEL_GROUPS};
+use crate::sim::{ExoTable, Sim, SimConfig, StepOut, KERNEL_GROUPS};
 use crate::state;
 
 /// When a finished sub-environment starts its next episode (Gymnasium's modes).
@@ -494,6 +494,8 @@ impl StepCtx {
         let (actions, seeds) = (io.actions, io.seeds);
         let a = dims.a;
         let action = |i: usize| &actions[i * a..(i + 1) * a];
+        // The groups' shared exogenous signals (the same numbers without).
+        let mut table = ExoTable::new();
         // Up to three envs waiting per reference kind; a fourth fills the group.
         let mut waiting = [[0usize; GROUP - 1]; KERNEL_GROUPS];
         let mut n_waiting = [0usize; KERNEL_GROUPS];
@@ -510,7 +512,7 @@ impl StepCtx {
             n_waiting[g] = 0;
             let idx: [usize; GROUP] =
                 std::array::from_fn(|k| if k < GROUP - 1 { waiting[g][k] } else { i });
-            self.step_group(idx, slots, &action, &mut io, dims)?;
+            self.step_group(idx, slots, &mut table, &action, &mut io, dims)?;
         }
         // The rest: mixed groups of four, then one by one.
         let mut rest = [0usize; GROUP];
@@ -520,7 +522,7 @@ impl StepCtx {
                 rest[n_rest] = i;
                 n_rest += 1;
                 if n_rest == GROUP {
-                    self.step_group(rest, slots, &action, &mut io, dims)?;
+                    self.step_group(rest, slots, &mut table, &action, &mut io, dims)?;
                     n_rest = 0;
                 }
             }
@@ -537,6 +539,7 @@ impl StepCtx {
         &self,
         idx: [usize; GROUP],
         slots: &mut [Slot],
+        table: &mut ExoTable,
         action: &impl Fn(usize) -> &'x [f64],
         io: &mut ChunkIo<'_>,
         dims: Dims,
@@ -544,7 +547,7 @@ impl StepCtx {
         let group = slots
             .get_disjoint_mut(idx)
             .map_err(|_| DdmrError::argument("idx", "distinct envs"))?;
-        let r = Env::step4(group.map(|s| &mut s.env), idx.map(action))?;
+        let r = Env::step4(group.map(|s| &mut s.env), idx.map(action), table)?;
         for (k, &i) in idx.iter().enumerate() {
             let seed = io.seeds[i];
             self.finish(&mut slots[i], r[k], seed, io.env(i, dims))?;

@@ -12,7 +12,7 @@ use crate::info::{write_info_row, INFO_WIDTH};
 use crate::interrupt::{never, Check};
 use crate::metrics::EpisodeMetrics;
 use crate::scenario::{InitialStateOverride, ScenarioSource};
-use crate::sim::{Sim, SimConfig, StepOut};
+use crate::sim::{ExoTable, Sim, SimConfig, StepOut};
 use crate::state;
 
 /// A closed loop with its scenario source and its last step.
@@ -77,10 +77,18 @@ impl Env {
     }
 
     /// One control step of four envs in SIMD lanes ([`Sim::step4`]): the same numbers
-    /// as four [`Env::step`]s.
-    pub fn step4(envs: [&mut Env; 4], actions: [&[f64]; 4]) -> Result<[StepOut; 4]> {
+    /// as four [`Env::step`]s; `table` as in [`Sim::step4`].
+    pub fn step4(
+        envs: [&mut Env; 4],
+        actions: [&[f64]; 4],
+        table: &mut ExoTable,
+    ) -> Result<[StepOut; 4]> {
         let [a, b, c, d] = envs;
-        let out = Sim::step4([&mut a.sim, &mut b.sim, &mut c.sim, &mut d.sim], actions)?;
+        let out = Sim::step4(
+            [&mut a.sim, &mut b.sim, &mut c.sim, &mut d.sim],
+            actions,
+            table,
+        )?;
         for (e, o) in [a, b, c, d].into_iter().zip(out) {
             e.last = o;
         }

@@ -246,6 +246,14 @@ pub(crate) struct RefParams<T> {
     p: [T; 6],
 }
 
+impl RefParams<f64> {
+    /// The kind and the numbers' bit patterns: equal for parameters that evaluate to
+    /// the same bits at every time.
+    pub(crate) fn bits(&self) -> (RefKind, [u64; 6]) {
+        (self.kind, self.p.map(f64::to_bits))
+    }
+}
+
 impl<T: Real> RefParams<T> {
     /// Lane i holds `lanes(i)`, all of kind `kind`.
     #[inline]

@@ -118,6 +118,7 @@ fn the_simd_kernel_gives_the_same_score_rewards() {
         let out = Sim::step4(
             [a, b, c, d],
             [&acts[0][..], &acts[1][..], &acts[2][..], &acts[3][..]],
+            &mut ddmr::sim::ExoTable::new(),
         )
         .unwrap();
         for i in 0..4 {

@@ -73,7 +73,10 @@ def test_jax_loop_flags():
     assert jl.parse_args(["--time"]).time == []  # no value: main times the default sizes
     # what bench_env.py's JaxWorker runs
     a = jl.parse_args(["--worker", "--sizes", "1", "1024"])
-    assert a.worker and a.sizes == [1, 1024]
+    assert a.worker and a.sizes == [1, 1024] and a.variant == list(jl.EXO_VARIANTS)
+    assert jl.parse_args(["--variant", "per-robot"]).variant == ["per-robot"]
+    with pytest.raises(SystemExit):
+        jl.parse_args(["--variant", "per-lane"])
 
 
 def test_scaling_flags():

@@ -7,6 +7,7 @@
 
 use crate::env::Env;
 use crate::error::{require_len, DdmrError, Result};
+use crate::sim::ExoTable;
 
 /// Robots stepped together by the kernel ([`Env::step4`]).
 const GROUP: usize = 4;
@@ -18,6 +19,8 @@ pub struct Fork {
     /// Copy i's episode has ended (diverged or truncated): it is no longer stepped.
     done: Vec<bool>,
     action_dim: usize,
+    /// The copies' exogenous signals, computed once per control period for all.
+    exo: ExoTable,
 }
 
 impl Fork {
@@ -30,6 +33,7 @@ impl Fork {
             envs: vec![root.clone(); k],
             done: vec![Fork::ended(root); k],
             action_dim: root.sim().config().action_dim(),
+            exo: ExoTable::new(),
         })
     }
 
@@ -84,7 +88,7 @@ impl Fork {
                     .envs
                     .get_disjoint_mut(group)
                     .map_err(|_| DdmrError::argument("group", "distinct copies"))?;
-                let out = Env::step4(envs, group.map(act))?;
+                let out = Env::step4(envs, group.map(act), &mut self.exo)?;
                 for (k, &j) in group.iter().enumerate() {
                     self.done[j] = out[k].terminated || out[k].truncated;
                 }

@@ -209,5 +209,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("MAX_ENVS", crate::batch::MAX_ENVS)?;
     m.add("MAGNITUDE_LIMIT", crate::error::MAGNITUDE_LIMIT)?;
     m.add("OBS_CLIP", crate::sim::OBS_CLIP)?;
+    m.add("BATCH_KERNEL_TARGET", crate::sim::kernel_target())?;
     Ok(())
 }

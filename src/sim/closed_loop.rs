@@ -5,6 +5,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::config::SimConfig;
+use super::exo_table::ExoKey;
 use crate::control::asmc::{self, AdaptBounds, AsmcConfig};
 use crate::control::kinematic::{command, command_rate, tracking_error_sc, Gains};
 use crate::control::pid::{self, PidConfig};
@@ -123,6 +124,22 @@ impl ExoParams {
     /// The kind of reference formula (lanes of one kind step together).
     pub(super) fn kind(&self) -> RefKind {
         self.reference().kind
+    }
+
+    /// The parameters' bit patterns ([`super::exo_table::ExoTable`]'s key); `None` for
+    /// lanes of several reference kinds.
+    pub(super) fn key(&self) -> Option<ExoKey> {
+        let ExoRef::Uniform(r) = &self.reference else {
+            return None;
+        };
+        let (kind, p) = r.bits();
+        let d = self.dist;
+        let mut k = [0u64; 12];
+        k[..6].copy_from_slice(&p);
+        for (j, v) in d.iter().flatten().enumerate() {
+            k[6 + j] = v.to_bits();
+        }
+        Some((kind as u8, k))
     }
 
     fn reference(&self) -> &RefParams<f64> {
@@ -440,6 +457,9 @@ pub(super) struct StepRhs<'a, T: Real> {
     pub(super) t_half: T,
     pub(super) t1: T,
     pub(super) exo: [Exo<T>; 3],
+    /// The signals at t + h/2 and t + h when they were computed once for all lanes
+    /// ([`super::exo_table::ExoTable`]): read instead of evaluated.
+    pub(super) shared: Option<[Exo<T>; 2]>,
     /// sin θ, cos θ at t.
     pub(super) trig0: (T, T),
     /// Algebraic outputs of the first stage (those at t).
@@ -458,9 +478,17 @@ impl<T: Real> integrate::Stages<T, N> for StepRhs<'_, T> {
         match STAGE {
             0 => {
                 self.out0 = out;
-                self.exo[1] = self.exo_params.at(self.t_half);
+                self.exo[1] = match &self.shared {
+                    Some(s) => s[0],
+                    None => self.exo_params.at(self.t_half),
+                };
             }
-            1 => self.exo[2] = self.exo_params.at(self.t1),
+            1 => {
+                self.exo[2] = match &self.shared {
+                    Some(s) => s[1],
+                    None => self.exo_params.at(self.t1),
+                }
+            }
             _ => {}
         }
         dy

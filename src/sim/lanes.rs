@@ -14,6 +14,7 @@ use super::closed_loop::{
     Exo, ExoParams, Held, LoopLanes, LoopOutputs, StepRhs, ALP, GAM, N, TH, V, W, X, Y,
 };
 use super::config::Periods;
+use super::exo_table::ExoTable;
 use super::reward::{RewardAcc, RewardSums};
 use super::sensors::SensorModel;
 use super::{Episode, GainSource, Run, SimConfig};
@@ -140,12 +141,17 @@ impl<T: Real> Hot<T> {
 /// One control period's physics steps (`periods.per_control` of them, fewer for a
 /// robot that diverges) for the robots of `lanes`, `T::LANES` of them, all under
 /// `cfg`. Returns each robot's reward sums and whether it diverged.
+///
+/// With a `table`, lanes whose exogenous signals are the same (bitwise-equal parameters,
+/// the same first physics step) read them from it, computed once per period for every
+/// group that shares them; the numbers are the same without it.
 #[inline(always)]
 pub(super) fn control_period<T: Real>(
     cfg: &SimConfig,
     periods: &Periods,
     k_start: &Gains,
     lanes: &mut [Lane<'_>],
+    table: Option<&mut ExoTable>,
 ) -> [Option<LaneEnd>; MAX_LANES] {
     debug_assert_eq!(lanes.len(), T::LANES);
     let dt = cfg.physics_dt;
@@ -172,10 +178,25 @@ pub(super) fn control_period<T: Real>(
         T::splat(closed_loop.bounds.alpha[0]),
         T::splat(closed_loop.bounds.alpha[1]),
     );
+    let shared = match table {
+        Some(tb) if T::LANES > 1 => {
+            let key = ep0.exo_params.key();
+            let same = key.is_some()
+                && lanes
+                    .iter()
+                    .all(|l| l.ep.exo_params.key() == key && l.run.physics_steps == steps[0]);
+            if same {
+                tb.signals(&ep0.exo_params, steps[0], periods.per_control, dt)
+            } else {
+                None
+            }
+        }
+        _ => None,
+    };
     let mut active = [true; MAX_LANES];
     let mut live = T::LANES;
     let one = T::splat(1.0);
-    for _ in 0..periods.per_control {
+    for j in 0..periods.per_control {
         let t0 = T::from_fn(|i| steps[i] as f64 * dt);
         hot.fault_active = t0.ge(consts.onset);
         if nn {
@@ -230,6 +251,7 @@ pub(super) fn control_period<T: Real>(
             t_half: t0 + T::splat(0.5 * dt),
             t1: T::from_fn(|i| (steps[i] + 1) as f64 * dt),
             exo: [hot.exo_now; 3],
+            shared: shared.map(|(half, end)| [Exo::gather(|_| half[j]), Exo::gather(|_| end[j])]),
             trig0: hot.trig,
             out0: hot.outputs,
         };
@@ -353,6 +375,18 @@ pub(super) fn control_period_x4(
     periods: &Periods,
     k_start: &Gains,
     lanes: &mut [Lane<'_>; 4],
+    table: Option<&mut ExoTable>,
 ) -> [Option<LaneEnd>; MAX_LANES] {
-    control_period::<crate::simd::F64x4>(cfg, periods, k_start, lanes)
+    control_period::<crate::simd::F64x4>(cfg, periods, k_start, lanes, table)
+}
+
+/// The clone of [`control_period_x4`] the run-time dispatch picks on this CPU: the same
+/// targets, so the same choice ("x86_64+avx2+fma", "x86_64+avx" or "baseline").
+#[multiversion::multiversion(targets("x86_64+avx2+fma", "x86_64+avx"))]
+pub fn kernel_target() -> &'static str {
+    multiversion::target::match_target! {
+        "x86_64+avx2+fma" => "x86_64+avx2+fma",
+        "x86_64+avx" => "x86_64+avx",
+        _ => "baseline",
+    }
 }

@@ -14,6 +14,7 @@
 
 mod closed_loop;
 mod config;
+mod exo_table;
 mod lanes;
 mod observation;
 mod reward;
@@ -43,6 +44,8 @@ use crate::scenario::{InitialStateOverride, Scenario, ScenarioSource};
 use crate::simd::MAX_LANES;
 use closed_loop::{Exo, ExoParams, Held, Loop};
 use config::Periods;
+pub use exo_table::ExoTable;
+pub use lanes::kernel_target;
 use lanes::{Lane, LaneEnd};
 use reward::RewardAcc;
 use sensors::{SensorModel, Sensors};
@@ -317,14 +320,22 @@ impl Sim {
         } = self;
         let ep = episode.as_ref().ok_or(DdmrError::NotReset)?;
         let [end, ..] =
-            lanes::control_period::<f64>(cfg, periods, k_start, &mut [Lane { ep, run }]);
+            lanes::control_period::<f64>(cfg, periods, k_start, &mut [Lane { ep, run }], None);
         Ok(self.finish_step(acc, end.expect("one robot, one end")))
     }
 
     /// One control period of four simulations with the same configuration in SIMD
-    /// lanes (the batch's kernel): the same numbers as four [`Sim::step`]s.
-    pub fn step4(sims: [&mut Sim; 4], actions: [&[f64]; 4]) -> Result<[StepOut; 4]> {
-        Sim::step_lanes(sims, actions, lanes::control_period_x4)
+    /// lanes (the batch's kernel): the same numbers as four [`Sim::step`]s. `table`
+    /// carries the exogenous signals from one call to the next ([`ExoTable`]): a caller
+    /// stepping many groups of robots on one scenario passes the same table to each.
+    pub fn step4(
+        sims: [&mut Sim; 4],
+        actions: [&[f64]; 4],
+        table: &mut ExoTable,
+    ) -> Result<[StepOut; 4]> {
+        Sim::step_lanes(sims, actions, |cfg, periods, k_start, lanes| {
+            lanes::control_period_x4(cfg, periods, k_start, lanes, Some(table))
+        })
     }
 
     fn step_lanes<const L: usize>(
