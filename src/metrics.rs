@@ -191,28 +191,23 @@ pub(crate) struct TorqueSums<T: Real = f64> {
 
 impl<T: Real> TorqueSums<T> {
     /// One physics step's applied torques, held over `dt`, and whether a commanded
-    /// torque was at its limit, in the lanes of `on` (the others unchanged). Returns the
-    /// step's torque variation |Δτ_R| + |Δτ_L|.
+    /// torque was at its limit, in every lane (a lane that left the period is not read
+    /// again). Returns the step's torque variation |Δτ_R| + |Δτ_L|.
     #[inline(always)]
-    pub(crate) fn add(&mut self, tau: [T; 2], dt: f64, saturated: T::Mask, on: T::Mask) -> T {
+    pub(crate) fn add(&mut self, tau: [T; 2], dt: f64, saturated: T::Mask) -> T {
         let zero = T::splat(0.0);
         let one = T::splat(1.0);
-        let effort = self.effort + (tau[0] * tau[0] + tau[1] * tau[1]) * T::splat(dt);
         let dtv = T::select(
             self.has_prev,
             (tau[0] - self.prev_tau[0]).abs() + (tau[1] - self.prev_tau[1]).abs(),
             zero,
         );
-        let tv = self.tv + dtv;
-        self.effort = T::select(on, effort, self.effort);
-        self.tv = T::select(on, tv, self.tv);
-        self.prev_tau = [
-            T::select(on, tau[0], self.prev_tau[0]),
-            T::select(on, tau[1], self.prev_tau[1]),
-        ];
-        self.has_prev = self.has_prev | on;
-        self.n_steps = T::select(on, self.n_steps + one, self.n_steps);
-        self.n_saturated = T::select(on & saturated, self.n_saturated + one, self.n_saturated);
+        self.effort += (tau[0] * tau[0] + tau[1] * tau[1]) * T::splat(dt);
+        self.tv += dtv;
+        self.prev_tau = tau;
+        self.has_prev = T::Mask::splat_bool(true);
+        self.n_steps += one;
+        self.n_saturated = T::select(saturated, self.n_saturated + one, self.n_saturated);
         dtv
     }
 

@@ -16,7 +16,7 @@
 //!   against libm is tested there. (This module does not use them: `elementary` builds
 //!   on `simd`, not the other way round.)
 //!
-//! [`Lanes`] (four or eight `f64`: [`F64x4`], [`F64x8`]) is a 32-byte-aligned array with
+//! [`Lanes`] (the kernel's four `f64`: [`F64x4`]) is a 32-byte-aligned array with
 //! lane-wise operations: in the batch kernel's AVX2 clone (`multiversion`) the compiler turns them into 256-bit
 //! instructions, in the baseline clone into pairs of SSE2 ones (why not `wide`, and
 //! what eight lanes measured: docs/speed.md).
@@ -236,11 +236,9 @@ pub struct MaskLanes<const L: usize>(pub [u64; L]);
 pub type F64x4 = Lanes<4>;
 /// The mask of [`F64x4`].
 pub type M64x4 = MaskLanes<4>;
-/// Eight lanes: two AVX2 registers, two independent dependency chains.
-pub type F64x8 = Lanes<8>;
-
-/// The most lanes a [`Real`] holds.
-pub const MAX_LANES: usize = 8;
+/// The most lanes a [`Real`] the kernel steps holds (arrays of per-lane values are
+/// this long).
+pub const MAX_LANES: usize = 4;
 
 macro_rules! binop {
     ($Tr:ident, $m:ident, $TrA:ident, $ma:ident, $op:tt) => {

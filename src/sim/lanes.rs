@@ -277,8 +277,7 @@ pub(super) fn control_period<T: Real>(
         let out0 = stages.out0;
         let e1 = stages.exo[2];
         hot.outputs = out0;
-        let all = T::Mask::splat_bool(true);
-        let torque_variation = hot.torque.add(out0.tau, dt, out0.saturated, all);
+        let torque_variation = hot.torque.add(out0.tau, dt, out0.saturated);
         hot.state = y1;
         // Keep the estimates inside their projection bounds (docs/model.md §6).
         hot.state[GAM] = hot.state[GAM].clamp(gam_lo, gam_hi);
