@@ -228,6 +228,26 @@ impl<T: Real> FaultEffect<T> {
             torque_bias: two(&|e| e.torque_bias),
         }
     }
+
+    /// This effect in the lanes of `on` (the fault active), healthy in the others.
+    #[inline(always)]
+    pub fn held(&self, on: T::Mask) -> FaultEffect<T> {
+        let (h1, h0) = (T::splat(1.0), T::splat(0.0));
+        FaultEffect {
+            kin: [
+                T::select(on, self.kin[0], h1),
+                T::select(on, self.kin[1], h1),
+            ],
+            torque_gain: [
+                T::select(on, self.torque_gain[0], h1),
+                T::select(on, self.torque_gain[1], h1),
+            ],
+            torque_bias: [
+                T::select(on, self.torque_bias[0], h0),
+                T::select(on, self.torque_bias[1], h0),
+            ],
+        }
+    }
 }
 
 impl FaultEffect {

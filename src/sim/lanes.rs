@@ -128,6 +128,90 @@ impl<T: Real> Hot<T> {
         }
     }
 
+    /// The NN tuner's updates (eq. 47-63) of the active lanes due at this physics step,
+    /// one lane at a time on its own tuner.
+    fn nn_updates(
+        &mut self,
+        cfg: &SimConfig,
+        periods: &Periods,
+        k_start: &Gains,
+        lanes: &mut [Lane<'_>],
+        active: &[bool; MAX_LANES],
+        steps: &[u64; MAX_LANES],
+    ) {
+        let mut changed = false;
+        let mut g = [Gains::PAPER; MAX_LANES];
+        for i in 0..T::LANES {
+            g[i] = Gains {
+                kx: self.gains.kx.lane(i),
+                ky: self.gains.ky.lane(i),
+                kth: self.gains.kth.lane(i),
+            };
+            if !active[i] || !steps[i].is_multiple_of(periods.per_nn as u64) {
+                continue;
+            }
+            let pose = self.measured_pose(i);
+            let r = self.exo_now.r.lane(i);
+            let e = tracking_error(pose[0], pose[1], pose[2], &r);
+            let (vc, wc) = command(&e, &r, &g[i]);
+            let sample = Sample {
+                command: [vc, wc],
+                pose,
+                error: &e,
+                v_r: r.v,
+            };
+            let tuner = lanes[i].run.nn_tuner.as_mut().expect("nn tuner");
+            g[i] = tuner.update(&cfg.nn_tuner, &g[i], k_start, &sample);
+            changed = true;
+        }
+        if changed {
+            self.gains = Gains::gather(|i| g[i]);
+        }
+    }
+
+    /// The 10 ms metric samples (docs/model.md §11) of the active lanes due now.
+    #[inline(always)]
+    fn sample_metrics(
+        &self,
+        cfg: &SimConfig,
+        periods: &Periods,
+        lanes: &mut [Lane<'_>],
+        active: &[bool; MAX_LANES],
+        steps: &[u64; MAX_LANES],
+    ) {
+        for i in 0..T::LANES {
+            if active[i] && steps[i].is_multiple_of(periods.per_metric as u64) {
+                let r = self.exo_now.r.lane(i);
+                let ex = r.x - self.state[X].lane(i);
+                let ey = r.y - self.state[Y].lane(i);
+                let theta_e =
+                    wrap_angle(self.exo_now.heading.theta_lane(i) - self.state[TH].lane(i));
+                let t = steps[i] as f64 * cfg.physics_dt;
+                let onset = lanes[i].ep.onset();
+                lanes[i]
+                    .run
+                    .metrics
+                    .sample(t, ex, ey, theta_e, onset, cfg.recovery_band);
+            }
+        }
+    }
+
+    /// The diagnostic period's sums (the observation history) of the active lanes.
+    #[inline(always)]
+    fn record_history(&self, lanes: &mut [Lane<'_>], active: &[bool; MAX_LANES]) {
+        for i in 0..T::LANES {
+            if active[i] {
+                let vm = self.state[V].lane(i) + self.meas_err[3].lane(i);
+                let wm = self.state[W].lane(i) + self.meas_err[4].lane(i);
+                let tau_cmd = [
+                    self.outputs.tau_cmd[0].lane(i),
+                    self.outputs.tau_cmd[1].lane(i),
+                ];
+                lanes[i].run.period.add(tau_cmd, vm, wm);
+            }
+        }
+    }
+
     /// Lane `i`'s measured pose (x, y, θ).
     fn measured_pose(&self, i: usize) -> [f64; 3] {
         [
@@ -178,71 +262,16 @@ pub(super) fn control_period<T: Real>(
         T::splat(closed_loop.bounds.alpha[0]),
         T::splat(closed_loop.bounds.alpha[1]),
     );
-    let shared = match table {
-        Some(tb) if T::LANES > 1 => {
-            let key = ep0.exo_params.key();
-            let same = key.is_some()
-                && lanes
-                    .iter()
-                    .all(|l| l.ep.exo_params.key() == key && l.run.physics_steps == steps[0]);
-            if same {
-                tb.signals(&ep0.exo_params, steps[0], periods.per_control, dt)
-            } else {
-                None
-            }
-        }
-        _ => None,
-    };
+    let shared = shared_signals::<T>(lanes, &steps, periods.per_control, dt, table);
     let mut active = [true; MAX_LANES];
     let mut live = T::LANES;
-    let one = T::splat(1.0);
     for j in 0..periods.per_control {
         let t0 = T::from_fn(|i| steps[i] as f64 * dt);
         hot.fault_active = t0.ge(consts.onset);
         if nn {
-            let mut changed = false;
-            let mut g = [Gains::PAPER; MAX_LANES];
-            for i in 0..T::LANES {
-                g[i] = Gains {
-                    kx: hot.gains.kx.lane(i),
-                    ky: hot.gains.ky.lane(i),
-                    kth: hot.gains.kth.lane(i),
-                };
-                if !active[i] || !steps[i].is_multiple_of(periods.per_nn as u64) {
-                    continue;
-                }
-                let pose = hot.measured_pose(i);
-                let r = hot.exo_now.r.lane(i);
-                let e = tracking_error(pose[0], pose[1], pose[2], &r);
-                let (vc, wc) = command(&e, &r, &g[i]);
-                let sample = Sample {
-                    command: [vc, wc],
-                    pose,
-                    error: &e,
-                    v_r: r.v,
-                };
-                let tuner = lanes[i].run.nn_tuner.as_mut().expect("nn tuner");
-                g[i] = tuner.update(&cfg.nn_tuner, &g[i], k_start, &sample);
-                changed = true;
-            }
-            if changed {
-                hot.gains = Gains::gather(|i| g[i]);
-            }
+            hot.nn_updates(cfg, periods, k_start, lanes, &active, &steps);
         }
-        let f = &consts.fault;
-        let on = hot.fault_active;
-        let (h1, h0) = (one, T::splat(0.0));
-        let fault = FaultEffect {
-            kin: [T::select(on, f.kin[0], h1), T::select(on, f.kin[1], h1)],
-            torque_gain: [
-                T::select(on, f.torque_gain[0], h1),
-                T::select(on, f.torque_gain[1], h1),
-            ],
-            torque_bias: [
-                T::select(on, f.torque_bias[0], h0),
-                T::select(on, f.torque_bias[1], h0),
-            ],
-        };
+        let fault = consts.fault.held(hot.fault_active);
         let mut stages = StepRhs {
             closed_loop,
             lanes: &consts.lp,
@@ -288,47 +317,17 @@ pub(super) fn control_period<T: Real>(
         hot.exo_now = e1;
         hot.trig = hot.state[TH].sin_cos();
         // The sensors: each robot's noise from its own stream.
-        let noise: [T; 5] = if noisy {
-            let mut n = [[0.0; 5]; MAX_LANES];
-            for i in 0..T::LANES {
-                if active[i] && consts.sensors.noisy(i) {
-                    let ep = lanes[i].ep;
-                    n[i] = lanes[i].run.sensors.draw(ep.scenario.sensor_noise.as_ref());
-                }
-            }
-            std::array::from_fn(|k| T::from_fn(|i| n[i][k]))
+        let noise = if noisy {
+            draw_noise::<T>(&consts.sensors, lanes, &active)
         } else {
             [T::splat(0.0); 5]
         };
         hot.meas_err = consts
             .sensors
             .measure(&noise, &hot.state, &mut hot.filtered, false);
-        for i in 0..T::LANES {
-            if active[i] && steps[i].is_multiple_of(periods.per_metric as u64) {
-                let r = hot.exo_now.r.lane(i);
-                let ex = r.x - hot.state[X].lane(i);
-                let ey = r.y - hot.state[Y].lane(i);
-                let the = wrap_angle(hot.exo_now.heading.theta_lane(i) - hot.state[TH].lane(i));
-                let t = steps[i] as f64 * dt;
-                let onset = lanes[i].ep.onset();
-                lanes[i]
-                    .run
-                    .metrics
-                    .sample(t, ex, ey, the, onset, cfg.recovery_band);
-            }
-        }
+        hot.sample_metrics(cfg, periods, lanes, &active, &steps);
         if history {
-            for i in 0..T::LANES {
-                if active[i] {
-                    let vm = hot.state[V].lane(i) + hot.meas_err[3].lane(i);
-                    let wm = hot.state[W].lane(i) + hot.meas_err[4].lane(i);
-                    let tau_cmd = [
-                        hot.outputs.tau_cmd[0].lane(i),
-                        hot.outputs.tau_cmd[1].lane(i),
-                    ];
-                    lanes[i].run.period.add(tau_cmd, vm, wm);
-                }
-            }
+            hot.record_history(lanes, &active);
         }
         let pos2 = hot.sums.add(
             &hot.exo_now.r,
@@ -362,6 +361,45 @@ pub(super) fn control_period<T: Real>(
         l.run.physics_steps += end.map_or(0.0, |e| e.sums.steps()) as u64;
     }
     ends
+}
+
+/// One noise sample per noisy active lane, each from its robot's own stream (zero in
+/// the other lanes).
+fn draw_noise<T: Real>(
+    sensors: &SensorModel<T>,
+    lanes: &mut [Lane<'_>],
+    active: &[bool; MAX_LANES],
+) -> [T; 5] {
+    let mut n = [[0.0; 5]; MAX_LANES];
+    for i in 0..T::LANES {
+        if active[i] && sensors.noisy(i) {
+            let ep = lanes[i].ep;
+            n[i] = lanes[i].run.sensors.draw(ep.scenario.sensor_noise.as_ref());
+        }
+    }
+    std::array::from_fn(|k| T::from_fn(|i| n[i][k]))
+}
+
+/// The table's signals for this period when every lane shares them (bitwise-equal
+/// parameters, the same first physics step) and there is more than one lane.
+fn shared_signals<'t, T: Real>(
+    lanes: &[Lane<'_>],
+    steps: &[u64; MAX_LANES],
+    per_control: usize,
+    dt: f64,
+    table: Option<&'t mut ExoTable>,
+) -> Option<(&'t [Exo], &'t [Exo])> {
+    let tb = table.filter(|_| T::LANES > 1)?;
+    let params = &lanes[0].ep.exo_params;
+    let key = params.key()?;
+    let same = lanes
+        .iter()
+        .all(|l| l.ep.exo_params.key() == Some(key) && l.run.physics_steps == steps[0]);
+    if same {
+        tb.signals(params, steps[0], per_control, dt)
+    } else {
+        None
+    }
 }
 
 /// [`control_period`] for four robots in one [`F64x4`](crate::simd::F64x4), compiled for
