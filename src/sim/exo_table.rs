@@ -38,7 +38,7 @@ pub struct ExoTable {
 }
 
 impl ExoTable {
-    /// An empty table (filled by the first [`ExoTable::signals`]).
+    /// An empty table (filled the first time a period reads it).
     pub fn new() -> ExoTable {
         ExoTable::default()
     }

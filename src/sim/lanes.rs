@@ -417,8 +417,9 @@ pub(super) fn control_period_x4(
     control_period::<crate::simd::F64x4>(cfg, periods, k_start, lanes, table)
 }
 
-/// The clone of [`control_period_x4`] the run-time dispatch picks on this CPU: the same
-/// targets, so the same choice ("x86_64+avx2+fma", "x86_64+avx" or "baseline").
+/// The clone of the batch kernel (`control_period_x4`) the run-time dispatch picks on
+/// this CPU: the same targets, so the same choice ("x86_64+avx2+fma", "x86_64+avx" or
+/// "baseline").
 #[multiversion::multiversion(targets("x86_64+avx2+fma", "x86_64+avx"))]
 pub fn kernel_target() -> &'static str {
     multiversion::target::match_target! {
