@@ -28,8 +28,8 @@ struct Key {
 pub(super) type ExoKey = (u8, [u64; 12]);
 
 /// One control period's exogenous signals at t_n + h/2 and t_{n+1} for n = start,
-/// start + 1, …; reused while the key matches (a vector env steps every chunk's
-/// groups with one table per thread).
+/// start + 1, …; reused while the key matches (a vector env steps the groups of one
+/// chunk with one table, a planner's fork its copies with one).
 #[derive(Debug, Clone, Default)]
 pub struct ExoTable {
     key: Option<Key>,
