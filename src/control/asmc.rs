@@ -2,6 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::{LoopConfigs, LoopInput, LoopStates, VelocityLoop};
 use crate::error::{require_positive, DdmrError, Result};
 use crate::math;
 use crate::params::RobotParams;
@@ -211,6 +212,36 @@ pub fn adaptation<T: Real>(
             k(sign) * k(cfg.b) * s.s2 * s.phi2,
         ),
     ]
+}
+
+/// The ASMC velocity loop of one episode: eq. 65 surfaces, eq. 73-75 adaptation of
+/// (γ̂, α̂) (its own states), eq. 76 torques.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Asmc {
+    pub cfg: AsmcConfig,
+    pub bounds: AdaptBounds,
+}
+
+impl VelocityLoop for Asmc {
+    const STATES: LoopStates = LoopStates::Estimates;
+    const WHEEL_FEEDBACK: bool = true;
+    const USES_COMMAND_RATE: bool = true;
+
+    fn new(cfg: &LoopConfigs) -> Asmc {
+        Asmc {
+            cfg: *cfg.asmc,
+            bounds: cfg.asmc.bounds(),
+        }
+    }
+
+    #[inline(always)]
+    fn torques<T: Real>(&self, x: &LoopInput<T>) -> ([T; 2], [T; 2]) {
+        let [vcd, wcd] = x.command_rate;
+        let s = surfaces(&self.cfg, x.error, x.integral, vcd, wcd);
+        let [gamma, alpha] = x.own;
+        let d = adaptation(&self.cfg, &self.bounds, &s, gamma, alpha);
+        (law(&self.cfg, &self.bounds, &s, gamma, alpha), d) // eq. 76
+    }
 }
 
 #[cfg(test)]

@@ -3,6 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::{LoopConfigs, LoopInput, LoopStates, VelocityLoop};
 use crate::error::{require_finite, require_positive, Result};
 use crate::simd::Real;
 
@@ -63,4 +64,30 @@ pub fn channel<T: Real>(g: &PidGains, e: T, integral: T, xf: T) -> (T, T) {
     let k = T::splat;
     let d = k(g.n) * (e - xf);
     (k(g.kp) * e + k(g.ki) * integral + k(g.kd) * d, d)
+}
+
+/// The PID velocity loop of one episode: one [`channel`] per velocity, its derivative
+/// filters its own states. It feeds back the dynamic model's velocities: "unlike ASMC,
+/// the PID controller generates the control signal without using wheel angular
+/// velocities".
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Pid {
+    pub cfg: PidConfig,
+}
+
+impl VelocityLoop for Pid {
+    const STATES: LoopStates = LoopStates::Filters;
+    const WHEEL_FEEDBACK: bool = false;
+    const USES_COMMAND_RATE: bool = false;
+
+    fn new(cfg: &LoopConfigs) -> Pid {
+        Pid { cfg: *cfg.pid }
+    }
+
+    #[inline(always)]
+    fn torques<T: Real>(&self, x: &LoopInput<T>) -> ([T; 2], [T; 2]) {
+        let (u1, d1) = channel(&self.cfg.linear, x.error[0], x.integral[0], x.own[0]);
+        let (u2, d2) = channel(&self.cfg.angular, x.error[1], x.integral[1], x.own[1]);
+        ([u1, u2], [d1, d2])
+    }
 }

@@ -199,8 +199,9 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add(
         "INNER_CONTROLLERS",
         crate::control::InnerController::ALL
+            .iter()
             .map(|c| c.name())
-            .to_vec(),
+            .collect::<Vec<_>>(),
     )?;
     m.add(
         "AUTORESET_MODES",

@@ -6,11 +6,9 @@ use serde::{Deserialize, Serialize};
 
 use super::config::SimConfig;
 use super::exo_table::ExoKey;
-use crate::control::asmc::{self, AdaptBounds, AsmcConfig};
-use crate::control::kinematic::{command, command_rate, tracking_error_sc, Gains};
-use crate::control::pid::{self, PidConfig};
-use crate::control::smc::smc_law;
-use crate::control::{InnerController, VelocityFeedback};
+use crate::control::asmc::AdaptBounds;
+use crate::control::kinematic::{command, command_rate, tracking_error_sc, Gains, TrackingError};
+use crate::control::{Law, LoopInput, LoopStates, VelocityFeedback, VelocityLoop, WithLoop};
 use crate::disturbance::disturbance_at;
 use crate::elementary::Elementary;
 use crate::fault::FaultEffect;
@@ -35,6 +33,15 @@ pub const XF1: usize = 9;
 pub const XF2: usize = 10;
 /// Length of the continuous state.
 pub const N: usize = 11;
+
+/// The indices of the pair of states a velocity loop owns.
+#[inline(always)]
+fn own_states(s: LoopStates) -> [usize; 2] {
+    match s {
+        LoopStates::Estimates => [GAM, ALP],
+        LoopStates::Filters => [XF1, XF2],
+    }
+}
 
 /// Exogenous signals at one instant (cached: RK4 needs three distinct times per step,
 /// and the end of one step is the start of the next): one robot's or one per lane.
@@ -284,23 +291,29 @@ impl<T: Real> LoopOutputs<T> {
 }
 
 /// The constant part of the loop for one episode: what the configuration fixes for
-/// every robot of a batch, and (`plant`, `limit`) what the scenario gives each.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+/// every robot of a batch, and (`plant`, `limit`) what the scenario gives each. Not
+/// saved with a state: [`Loop::new`] rebuilds it from the config and the scenario.
+#[derive(Debug, Clone, Copy)]
 pub(super) struct Loop {
     pub(super) plant: PlantConsts,
-    inner: InnerController,
+    /// The velocity loop and its constants.
+    law: Law,
     classical: bool,
-    asmc: AsmcConfig,
-    /// The ASMC's projection bounds on γ̂, α̂ (docs/model.md §6).
+    /// The projection bounds on γ̂, α̂ (docs/model.md §6), which every physics step
+    /// clamps the estimates into.
     pub(super) bounds: AdaptBounds,
-    gamma0: f64,
-    alpha0: f64,
-    pid: PidConfig,
     /// Per-wheel torque limit [N m] (f64::MAX: none).
     pub(super) limit: f64,
     /// The sliding-mode loops feed back the faulty wheels' velocities (eq. 11-12).
-    #[serde(default)]
     wheel_feedback: bool,
+}
+
+impl Default for Loop {
+    /// The default config's loop under the paper's scenario (what a state's episode
+    /// holds until [`Loop::new`] rebuilds it).
+    fn default() -> Loop {
+        Loop::new(&SimConfig::default(), &Scenario::paper())
+    }
 }
 
 /// The per-robot constants of [`Loop`], one per lane.
@@ -324,20 +337,15 @@ impl<T: Real> LoopLanes<T> {
 impl Loop {
     /// The constant part of the loop for scenario `sc` under `cfg`.
     pub(super) fn new(cfg: &SimConfig, sc: &Scenario) -> Loop {
-        let (gamma0, alpha0) = cfg.asmc.initial_estimates();
+        let law = cfg.inner_controller.law(&cfg.loop_configs());
         Loop {
             plant: PlantConsts::new(&sc.params, cfg.u2_gain),
-            inner: cfg.inner_controller,
+            law,
             classical: cfg.classical(),
-            asmc: cfg.asmc,
             bounds: cfg.asmc.bounds(),
-            gamma0,
-            alpha0,
-            pid: cfg.pid,
-            // f64::MAX, not infinity: the state must serialise to JSON (pickling).
             limit: sc.torque_limit.unwrap_or(f64::MAX),
             wheel_feedback: cfg.velocity_feedback == VelocityFeedback::Wheels
-                && cfg.inner_controller != InnerController::Pid,
+                && law.wheel_feedback(),
         }
     }
 
@@ -396,27 +404,15 @@ impl Loop {
             let ew = wc - wm;
             dy[IEV] = ev;
             dy[IEW] = ew;
-            let u = match self.inner {
-                InnerController::Asmc | InnerController::Smc => {
-                    let (vcd, wcd) = command_rate(&e, &exo.r, &h.gains, pose_dot);
-                    let s = asmc::surfaces(&self.asmc, [ev, ew], [y[IEV], y[IEW]], vcd, wcd);
-                    if self.inner == InnerController::Asmc {
-                        let a = asmc::adaptation(&self.asmc, &self.bounds, &s, y[GAM], y[ALP]);
-                        dy[GAM] = a[0];
-                        dy[ALP] = a[1];
-                        asmc::law(&self.asmc, &self.bounds, &s, y[GAM], y[ALP]) // eq. 76
-                    } else {
-                        smc_law(&self.asmc, &self.bounds, &s, self.gamma0, self.alpha0)
-                    }
-                }
-                InnerController::Pid => {
-                    let (u1, d1) = pid::channel(&self.pid.linear, ev, y[IEV], y[XF1]);
-                    let (u2, d2) = pid::channel(&self.pid.angular, ew, y[IEW], y[XF2]);
-                    dy[XF1] = d1;
-                    dy[XF2] = d2;
-                    [u1, u2]
-                }
-            };
+            let u = self.law.with(VelocityStage {
+                e: &e,
+                r: &exo.r,
+                gains: &h.gains,
+                pose_dot,
+                error: [ev, ew],
+                y,
+                dy: &mut dy,
+            });
             wheel_torques(u) // eq. 37
         } else {
             h.tau_agent
@@ -438,6 +434,44 @@ impl Loop {
             ],
         };
         (dy, out)
+    }
+}
+
+/// The velocity loop's part of [`Loop::rhs`]: its input from the state and the
+/// kinematic controller, its torques' u, its own states' derivatives into `dy`.
+struct VelocityStage<'a, T: Real> {
+    e: &'a TrackingError<T>,
+    r: &'a RefPoint<T>,
+    gains: &'a Gains<T>,
+    pose_dot: [T; 3],
+    /// (e_v, e_w), eq. 64.
+    error: [T; 2],
+    y: &'a [T; N],
+    dy: &'a mut [T; N],
+}
+
+impl<T: Real> WithLoop for VelocityStage<'_, T> {
+    type Out = [T; 2];
+
+    #[inline(always)]
+    fn run<L: VelocityLoop>(self, law: &L) -> [T; 2] {
+        let y = self.y;
+        let command_rate = if L::USES_COMMAND_RATE {
+            let (vcd, wcd) = command_rate(self.e, self.r, self.gains, self.pose_dot);
+            [vcd, wcd]
+        } else {
+            [T::splat(0.0); 2]
+        };
+        let [i, j] = own_states(L::STATES);
+        let (u, d) = law.torques(&LoopInput {
+            error: self.error,
+            integral: [y[IEV], y[IEW]],
+            own: [y[i], y[j]],
+            command_rate,
+        });
+        self.dy[i] = d[0];
+        self.dy[j] = d[1];
+        u
     }
 }
 

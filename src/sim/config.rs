@@ -7,7 +7,7 @@ use crate::control::asmc::AsmcConfig;
 use crate::control::kinematic::Gains;
 use crate::control::nn_tuner::NnTunerConfig;
 use crate::control::pid::PidConfig;
-use crate::control::{InnerController, VelocityFeedback};
+use crate::control::{InnerController, LoopConfigs, VelocityFeedback};
 use crate::error::{
     from_json_explained, quoted_list, require_magnitudes, require_non_negative, require_positive,
     steps_per, variant_names, DdmrError, Result,
@@ -322,6 +322,14 @@ impl SimConfig {
         match self.action_mode {
             ActionMode::Gains => 3,
             ActionMode::Torques => 2,
+        }
+    }
+
+    /// The sections the velocity loops build themselves from.
+    pub fn loop_configs(&self) -> LoopConfigs<'_> {
+        LoopConfigs {
+            asmc: &self.asmc,
+            pid: &self.pid,
         }
     }
 

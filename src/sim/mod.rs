@@ -61,7 +61,9 @@ static NO_EPISODE_SCENARIO: LazyLock<Scenario> = LazyLock::new(Scenario::paper);
 struct Episode {
     /// The drawn (and validated) scenario.
     scenario: Scenario,
-    /// The closed loop's constants under this scenario.
+    /// The closed loop's constants under this scenario (rebuilt from the config and the
+    /// scenario on restore).
+    #[serde(skip)]
     closed_loop: Loop,
     /// The sensor filter's per-step coefficients α, `None` without a filter.
     filter_alpha: Option<[f64; 5]>,
@@ -601,9 +603,10 @@ impl Sim {
     }
 
     /// Recomputes what a saved state leaves out because it follows from the rest: the
-    /// exogenous signals' parameters and values now, and sin, cos θ.
+    /// loop's constants, the exogenous signals' parameters and values now, and sin, cos θ.
     fn restore_derived(&mut self) {
         if let Some(ep) = &mut self.episode {
+            ep.closed_loop = Loop::new(&self.cfg, &ep.scenario);
             ep.exo_params = ExoParams::new(&ep.scenario);
             self.run.exo_now = ep.exo_params.at(self.run.time(self.cfg.physics_dt));
         }
