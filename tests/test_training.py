@@ -23,7 +23,7 @@ import pytest
 
 import ddmr_env
 from conftest import INNER_CONTROLLERS, ROOT, assert_bitwise_equal, parse_table
-from ddmr_env import DDMRFaultEnv, Scenario, SuiteEnv, load_suite
+from ddmr_env import DDMRFaultEnv, Scenario, SuiteEnv, _core, load_suite
 from ddmr_env.evaluation import METRICS
 
 TRAINING = ROOT / "training"
@@ -474,6 +474,20 @@ def test_evaluate_is_deterministic(policy):
     c = ddmr_env.evaluate(policy, "validation", progress=False, record=True)
     assert_bitwise_equal(a["episodes"], c["episodes"])
     assert len(c["traces"]) == 20
+
+
+def test_evaluate_script_takes_every_core_loop_and_skips_tuned_baselines_it_has_no_gains_for(monkeypatch, capsys):
+    """training/evaluate.py's default --controllers are the core's loops; a tuned
+    baseline of a loop without shipped tuned gains is reported and skipped, not a crash."""
+    ev = load_script("evaluate")
+    assert ev.Args().controllers == list(_core.INNER_CONTROLLERS)
+    shipped = ev.load_tuned()
+    without_pid = dict(shipped, controllers={k: v for k, v in shipped["controllers"].items() if k != "pid"})
+    monkeypatch.setattr(ev, "load_tuned", lambda: without_pid)
+    specs = ev.build_policies(ev.Args(controllers=["asmc", "pid"], baselines=["fixed", "tuned"]))
+    assert [s.label for s in specs] == ["fixed / ASMC", "tuned / ASMC", "fixed / PID"]
+    err = capsys.readouterr().err
+    assert "no tuned gains for 'pid'" in err and "tune_baselines.py --controllers pid" in err
 
 
 def test_zero_action_agent_equals_fixed_gains():

@@ -52,7 +52,9 @@ if _HERE not in sys.path:
     sys.path.insert(0, _HERE)
 from figures import write_figures  # noqa: E402
 
+from ddmr_env import _core  # noqa: E402
 from ddmr_env._atomic import atomic_open, write_text  # noqa: E402
+from ddmr_env.baselines import TUNED_SOURCES, load_tuned  # noqa: E402
 
 
 @dataclass
@@ -64,8 +66,10 @@ class Args:
     ``policy.json`` beside it when stable-baselines3 is not installed"""
     suites: List[str] = field(default_factory=lambda: ["test", "ood", "paper"])
     """suites to evaluate on: names (paper, test, validation, ood, torque) or suite JSON paths"""
-    controllers: List[str] = field(default_factory=lambda: ["asmc", "smc", "pid"])
-    """velocity loops (inner_controller) under which the baselines run"""
+    controllers: List[str] = field(default_factory=lambda: list(_core.INNER_CONTROLLERS))
+    """velocity loops (inner_controller) under which the baselines run (default: every
+    loop of the core, ``_core.INNER_CONTROLLERS``); a tuned baseline of a loop without
+    shipped tuned gains is skipped with a note"""
     baselines: List[str] = field(default_factory=lambda: ["fixed", "tuned", "nn_tuner", "nn_tuner_tuned"])
     """baseline gain sources to evaluate (pass the flag with no value for none)"""
     out: str = "runs/eval"
@@ -286,8 +290,16 @@ def build_policies(args: Args) -> List[PolicySpec]:
         seen[s.label] = seen.get(s.label, 0) + 1
         if seen[s.label] > 1:
             s.label = f"{s.label}#{seen[s.label]}"
+    tuned = load_tuned()["controllers"]
     for c in args.controllers:
         for b in args.baselines:
+            if b in TUNED_SOURCES and c not in tuned:
+                print(
+                    f"note: no tuned gains for {c!r} in ddmr_env/baselines/tuned_gains.json: "
+                    f"baseline {b!r} / {c.upper()} skipped (python training/tune_baselines.py --controllers {c})",
+                    file=sys.stderr,
+                )
+                continue
             specs.append(
                 PolicySpec(
                     label=f"{b} / {c.upper()}",

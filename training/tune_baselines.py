@@ -29,13 +29,14 @@ from typing import List, Optional
 
 import numpy as np
 
+from ddmr_env import _core
 from ddmr_env._optional import missing
 
 
 @dataclass
 class Args:
-    controllers: List[str] = field(default_factory=lambda: ["asmc", "smc", "pid"])
-    """inner controllers to tune (asmc, smc, pid)"""
+    controllers: List[str] = field(default_factory=lambda: list(_core.INNER_CONTROLLERS))
+    """inner controllers to tune (default: every loop of the core, ``_core.INNER_CONTROLLERS``)"""
     trials: int = 150
     """trials per controller (the first is K0)"""
     seed: int = 0
@@ -140,8 +141,6 @@ def main(argv=None) -> dict:
     if args.smoke:
         args.trials, args.out = 2, None
         args.storage = os.path.join(args.storage, f"smoke_{int(time.time())}")
-    from ddmr_env import _core
-
     for c in args.controllers:
         if c not in _core.INNER_CONTROLLERS:
             raise SystemExit(
