@@ -153,7 +153,6 @@ def main(argv=None) -> dict:
         raise missing("Optuna and Ray Tune", "sweep", "training/tune_baselines.py") from e
 
     import ddmr_env
-    from ddmr_env import _core
 
     # "local": a new Ray on this machine, never a stale cluster left in /tmp/ray. A caller
     # that already started Ray (training/sweep.py --baselines) keeps it.
