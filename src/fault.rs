@@ -6,7 +6,7 @@ use rand::Rng;
 
 use crate::error::{require_non_negative, require_range, DdmrError, Result};
 use crate::rng::{index, uniform};
-use crate::simd::Real;
+use crate::simd::{lanewise, Real};
 
 /// Declares [`FaultKind`], its names and [`FaultKind::ALL`] from one list, so that a kind
 /// cannot be left out of the list that the info's `fault.kind` index, Python's
@@ -212,23 +212,13 @@ pub struct FaultEffect<T = f64> {
     pub torque_bias: [T; 2],
 }
 
-impl<T: Real> FaultEffect<T> {
-    /// Lane i holds `lanes(i)`.
-    #[inline]
-    pub fn gather(lanes: impl Fn(usize) -> FaultEffect) -> FaultEffect<T> {
-        let two = |f: &dyn Fn(&FaultEffect) -> [f64; 2]| {
-            [
-                T::from_fn(|i| f(&lanes(i))[0]),
-                T::from_fn(|i| f(&lanes(i))[1]),
-            ]
-        };
-        FaultEffect {
-            kin: two(&|e| e.kin),
-            torque_gain: two(&|e| e.torque_gain),
-            torque_bias: two(&|e| e.torque_bias),
-        }
-    }
+lanewise!(FaultEffect {
+    kin,
+    torque_gain,
+    torque_bias
+});
 
+impl<T: Real> FaultEffect<T> {
     /// This effect in the lanes of `on` (the fault active), healthy in the others.
     #[inline(always)]
     pub fn held(&self, on: T::Mask) -> FaultEffect<T> {

@@ -3,7 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::simd::{Mask, Real};
+use crate::simd::{lanewise, Mask, Real};
 
 /// The episode score (docs/env.md "Score"), a cost: lower is better. One number that
 /// says "A beats B", combining accuracy, smoothness, effort and failure:
@@ -189,6 +189,15 @@ pub(crate) struct TorqueSums<T: Real = f64> {
     n_saturated: T,
 }
 
+lanewise!(TorqueSums {
+    effort,
+    tv,
+    prev_tau,
+    has_prev,
+    n_steps,
+    n_saturated
+});
+
 impl<T: Real> TorqueSums<T> {
     /// One physics step's applied torques, held over `dt`, and whether a commanded
     /// torque was at its limit, in every lane (a lane that left the period is not read
@@ -209,35 +218,6 @@ impl<T: Real> TorqueSums<T> {
         self.n_steps += one;
         self.n_saturated = T::select(saturated, self.n_saturated + one, self.n_saturated);
         dtv
-    }
-
-    /// Lane i holds `lanes(i)`.
-    #[inline]
-    pub(crate) fn gather(lanes: impl Fn(usize) -> TorqueSums) -> TorqueSums<T> {
-        TorqueSums {
-            effort: T::from_fn(|i| lanes(i).effort),
-            tv: T::from_fn(|i| lanes(i).tv),
-            prev_tau: [
-                T::from_fn(|i| lanes(i).prev_tau[0]),
-                T::from_fn(|i| lanes(i).prev_tau[1]),
-            ],
-            has_prev: T::Mask::from_bits_fn(|i| lanes(i).has_prev),
-            n_steps: T::from_fn(|i| lanes(i).n_steps),
-            n_saturated: T::from_fn(|i| lanes(i).n_saturated),
-        }
-    }
-
-    /// Lane `i`.
-    #[inline]
-    pub(crate) fn lane(&self, i: usize) -> TorqueSums {
-        TorqueSums {
-            effort: self.effort.lane(i),
-            tv: self.tv.lane(i),
-            prev_tau: [self.prev_tau[0].lane(i), self.prev_tau[1].lane(i)],
-            has_prev: self.has_prev.bit(i),
-            n_steps: self.n_steps.lane(i),
-            n_saturated: self.n_saturated.lane(i),
-        }
     }
 }
 

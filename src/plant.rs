@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::fault::FaultEffect;
 use crate::params::RobotParams;
-use crate::simd::Real;
+use crate::simd::{lanewise, Real};
 
 /// How u2 enters the angular dynamics (docs/model.md §7 switch).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -38,6 +38,19 @@ pub struct PlantConsts<T = f64> {
     pub r_over_2l: T,
 }
 
+lanewise!(PlantConsts {
+    r,
+    l,
+    m0,
+    i0,
+    mcd,
+    u2_gain,
+    inv_r,
+    inv_m0,
+    inv_i0,
+    r_over_2l
+});
+
 impl PlantConsts {
     pub fn new(p: &RobotParams, u2: U2Gain) -> PlantConsts {
         PlantConsts {
@@ -54,25 +67,6 @@ impl PlantConsts {
             inv_m0: 1.0 / p.m0(),
             inv_i0: 1.0 / p.i0(),
             r_over_2l: 0.5 * p.r / p.l,
-        }
-    }
-}
-
-impl<T: Real> PlantConsts<T> {
-    /// Lane i holds `lanes(i)`'s constants.
-    #[inline]
-    pub fn gather(lanes: impl Fn(usize) -> PlantConsts) -> PlantConsts<T> {
-        PlantConsts {
-            r: T::from_fn(|i| lanes(i).r),
-            l: T::from_fn(|i| lanes(i).l),
-            m0: T::from_fn(|i| lanes(i).m0),
-            i0: T::from_fn(|i| lanes(i).i0),
-            mcd: T::from_fn(|i| lanes(i).mcd),
-            u2_gain: T::from_fn(|i| lanes(i).u2_gain),
-            inv_r: T::from_fn(|i| lanes(i).inv_r),
-            inv_m0: T::from_fn(|i| lanes(i).inv_m0),
-            inv_i0: T::from_fn(|i| lanes(i).inv_i0),
-            r_over_2l: T::from_fn(|i| lanes(i).r_over_2l),
         }
     }
 }

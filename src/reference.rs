@@ -10,7 +10,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::elementary::Elementary;
 use crate::error::{require_finite, require_positive, DdmrError, Result};
-use crate::simd::{Mask, Real, MAX_LANES};
+use crate::simd::{lanewise, Lanewise, Mask, Real, MAX_LANES};
 
 /// The reference at one instant: pose and the feed-forward the controllers use
 /// (`T = f64`), or one per SIMD lane.
@@ -33,39 +33,17 @@ pub struct RefPoint<T = f64> {
     pub w_dot: T,
 }
 
-impl<T: Real> RefPoint<T> {
-    /// Lane i holds `lanes(i)`.
-    #[inline]
-    pub fn gather(lanes: impl Fn(usize) -> RefPoint) -> RefPoint<T> {
-        RefPoint {
-            x: T::from_fn(|i| lanes(i).x),
-            y: T::from_fn(|i| lanes(i).y),
-            theta: T::from_fn(|i| lanes(i).theta),
-            cos_theta: T::from_fn(|i| lanes(i).cos_theta),
-            sin_theta: T::from_fn(|i| lanes(i).sin_theta),
-            v: T::from_fn(|i| lanes(i).v),
-            w: T::from_fn(|i| lanes(i).w),
-            v_dot: T::from_fn(|i| lanes(i).v_dot),
-            w_dot: T::from_fn(|i| lanes(i).w_dot),
-        }
-    }
-
-    /// Lane `i`.
-    #[inline]
-    pub fn lane(&self, i: usize) -> RefPoint {
-        RefPoint {
-            x: self.x.lane(i),
-            y: self.y.lane(i),
-            theta: self.theta.lane(i),
-            cos_theta: self.cos_theta.lane(i),
-            sin_theta: self.sin_theta.lane(i),
-            v: self.v.lane(i),
-            w: self.w.lane(i),
-            v_dot: self.v_dot.lane(i),
-            w_dot: self.w_dot.lane(i),
-        }
-    }
-}
+lanewise!(RefPoint {
+    x,
+    y,
+    theta,
+    cos_theta,
+    sin_theta,
+    v,
+    w,
+    v_dot,
+    w_dot
+});
 
 /// θ_r as the reference kind provides it, for a loop that needs the angle only now and
 /// then (metrics, info) and otherwise cos θ_r, sin θ_r: the `atan2` of a path's
@@ -78,6 +56,13 @@ pub(crate) struct Heading<T: Real = f64> {
     dx: T,
     is_angle: T::Mask,
 }
+
+lanewise!(Heading {
+    angle,
+    dy,
+    dx,
+    is_angle
+});
 
 impl<T: Real> Heading<T> {
     #[inline(always)]
@@ -107,28 +92,6 @@ impl<T: Real> Heading<T> {
             self.angle.lane(i)
         } else {
             self.dy.lane(i).atan2(self.dx.lane(i))
-        }
-    }
-
-    /// Lane i holds `lanes(i)`.
-    #[inline]
-    pub(crate) fn gather(lanes: impl Fn(usize) -> Heading) -> Heading<T> {
-        Heading {
-            angle: T::from_fn(|i| lanes(i).angle),
-            dy: T::from_fn(|i| lanes(i).dy),
-            dx: T::from_fn(|i| lanes(i).dx),
-            is_angle: T::Mask::from_bits_fn(|i| lanes(i).is_angle),
-        }
-    }
-
-    /// Lane `i`.
-    #[inline]
-    pub(crate) fn lane(&self, i: usize) -> Heading {
-        Heading {
-            angle: self.angle.lane(i),
-            dy: self.dy.lane(i),
-            dx: self.dx.lane(i),
-            is_angle: self.is_angle.bit(i),
         }
     }
 }
@@ -260,7 +223,7 @@ impl<T: Real> RefParams<T> {
     pub(crate) fn gather(kind: RefKind, lanes: impl Fn(usize) -> RefParams<f64>) -> RefParams<T> {
         RefParams {
             kind,
-            p: std::array::from_fn(|k| T::from_fn(|i| lanes(i).p[k])),
+            p: Lanewise::gather(|i| lanes(i).p),
         }
     }
 

@@ -47,6 +47,79 @@ pub trait Mask:
     fn from_bits_fn(f: impl FnMut(usize) -> bool) -> Self;
 }
 
+/// A value of one robot (`f64`, `bool`) or of one robot per SIMD lane (`F64x4`,
+/// `M64x4`), and the structs and arrays made of them: the one trait that moves robots
+/// into the lanes and back. The crate's `lanewise!` macro implements it for a struct field
+/// by field.
+pub trait Lanewise: Copy {
+    /// One robot's value: the same struct with `f64` (and `bool`) fields.
+    type One: Copy;
+    /// Lane i holds `one(i)`.
+    fn gather(one: impl Fn(usize) -> Self::One) -> Self;
+    /// Lane `i`.
+    fn lane(&self, i: usize) -> Self::One;
+}
+
+impl Lanewise for f64 {
+    type One = f64;
+    #[inline(always)]
+    fn gather(one: impl Fn(usize) -> f64) -> f64 {
+        one(0)
+    }
+    #[inline(always)]
+    fn lane(&self, _i: usize) -> f64 {
+        *self
+    }
+}
+
+impl Lanewise for bool {
+    type One = bool;
+    #[inline(always)]
+    fn gather(one: impl Fn(usize) -> bool) -> bool {
+        one(0)
+    }
+    #[inline(always)]
+    fn lane(&self, _i: usize) -> bool {
+        *self
+    }
+}
+
+impl<X: Lanewise, const K: usize> Lanewise for [X; K] {
+    type One = [X::One; K];
+    #[inline(always)]
+    fn gather(one: impl Fn(usize) -> [X::One; K]) -> [X; K] {
+        std::array::from_fn(|k| X::gather(|i| one(i)[k]))
+    }
+    #[inline(always)]
+    fn lane(&self, i: usize) -> [X::One; K] {
+        std::array::from_fn(|k| self[k].lane(i))
+    }
+}
+
+/// Implements [`Lanewise`] for `$name<T: Real>` (one robot: `$name<f64>`) from its
+/// fields, each `Lanewise` itself (`T`, `T::Mask`, arrays of them, such structs). The
+/// list must name every field: the struct literals it builds do not compile otherwise.
+macro_rules! lanewise {
+    ($name:ident { $($field:ident),+ $(,)? }) => {
+        impl<T: $crate::simd::Real> $crate::simd::Lanewise for $name<T> {
+            type One = $name<f64>;
+            #[inline]
+            fn gather(one: impl Fn(usize) -> $name<f64>) -> $name<T> {
+                $name {
+                    $($field: $crate::simd::Lanewise::gather(|i| one(i).$field),)+
+                }
+            }
+            #[inline]
+            fn lane(&self, i: usize) -> $name<f64> {
+                $name {
+                    $($field: $crate::simd::Lanewise::lane(&self.$field, i),)+
+                }
+            }
+        }
+    };
+}
+pub(crate) use lanewise;
+
 /// 1.5 · 2^52: x + M − M rounds x to an integer (ties to even) for |x| < 2^51, and the
 /// low bits of x + M are that integer's.
 const ROUND_MAGIC: f64 = 6_755_399_441_055_744.0;
@@ -66,8 +139,9 @@ pub trait Real:
     + Send
     + Sync
     + 'static
+    + Lanewise<One = f64>
 {
-    type Mask: Mask;
+    type Mask: Mask + Lanewise<One = bool>;
     /// How many robots one value holds.
     const LANES: usize;
 
@@ -354,6 +428,30 @@ impl<const L: usize> Mask for MaskLanes<L> {
     #[inline(always)]
     fn from_bits_fn(mut f: impl FnMut(usize) -> bool) -> MaskLanes<L> {
         MaskLanes(std::array::from_fn(|i| ones(f(i))))
+    }
+}
+
+impl<const L: usize> Lanewise for Lanes<L> {
+    type One = f64;
+    #[inline(always)]
+    fn gather(one: impl Fn(usize) -> f64) -> Lanes<L> {
+        Lanes(std::array::from_fn(one))
+    }
+    #[inline(always)]
+    fn lane(&self, i: usize) -> f64 {
+        self.0[i]
+    }
+}
+
+impl<const L: usize> Lanewise for MaskLanes<L> {
+    type One = bool;
+    #[inline(always)]
+    fn gather(one: impl Fn(usize) -> bool) -> MaskLanes<L> {
+        <MaskLanes<L> as Mask>::from_bits_fn(one)
+    }
+    #[inline(always)]
+    fn lane(&self, i: usize) -> bool {
+        self.bit(i)
     }
 }
 

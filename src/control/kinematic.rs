@@ -4,7 +4,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::math;
 use crate::reference::RefPoint;
-use crate::simd::Real;
+use crate::simd::{lanewise, Real};
 
 /// Kinematic gains K = (Kx, Ky, Kθ) (one robot's, or one per lane).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -14,17 +14,7 @@ pub struct Gains<T = f64> {
     pub kth: T,
 }
 
-impl<T: Real> Gains<T> {
-    /// Lane i holds `lanes(i)`.
-    #[inline]
-    pub fn gather(lanes: impl Fn(usize) -> Gains) -> Gains<T> {
-        Gains {
-            kx: T::from_fn(|i| lanes(i).kx),
-            ky: T::from_fn(|i| lanes(i).ky),
-            kth: T::from_fn(|i| lanes(i).kth),
-        }
-    }
-}
+lanewise!(Gains { kx, ky, kth });
 
 impl Gains {
     /// Table 1's initial gains K0 = (2, 150, 5).

@@ -16,7 +16,7 @@ use crate::integrate;
 use crate::plant::{actuate, dynamics, wheel_torques, wheel_velocities, PlantConsts};
 use crate::reference::{Heading, Poly, RefKind, RefParams, RefPoint};
 use crate::scenario::Scenario;
-use crate::simd::{Mask, Real, MAX_LANES};
+use crate::simd::{lanewise, Lanewise, Mask, Real, MAX_LANES};
 
 // Indices of the continuous state (docs/model.md §2). ∫e_v, ∫e_w serve both the ASMC's
 // PI surface and the PID's integrators: the same integral.
@@ -55,34 +55,14 @@ pub(super) struct Exo<T: Real = f64> {
     pub(super) d: [T; 2],
 }
 
+lanewise!(Exo { r, heading, d });
+
 impl Default for Exo {
     fn default() -> Exo {
         Exo {
             r: RefPoint::default(),
             heading: Heading::default(),
             d: [0.0; 2],
-        }
-    }
-}
-
-impl<T: Real> Exo<T> {
-    /// Lane i holds `lanes(i)`.
-    #[inline]
-    pub(super) fn gather(lanes: impl Fn(usize) -> Exo) -> Exo<T> {
-        Exo {
-            r: RefPoint::gather(|i| lanes(i).r),
-            heading: Heading::gather(|i| lanes(i).heading),
-            d: [T::from_fn(|i| lanes(i).d[0]), T::from_fn(|i| lanes(i).d[1])],
-        }
-    }
-
-    /// Lane `i`.
-    #[inline]
-    pub(super) fn lane(&self, i: usize) -> Exo {
-        Exo {
-            r: self.r.lane(i),
-            heading: self.heading.lane(i),
-            d: [self.d[0].lane(i), self.d[1].lane(i)],
         }
     }
 }
@@ -158,7 +138,8 @@ impl ExoParams {
 }
 
 impl<T: Real> ExoParams<T> {
-    /// Lane i holds `lanes(i)`.
+    /// Lane i holds `lanes(i)` (not [`Lanewise`]: lanes of several reference kinds keep
+    /// one robot's parameters each).
     pub(super) fn gather(lanes: impl Fn(usize) -> ExoParams) -> ExoParams<T> {
         let kind = lanes(0).reference().kind;
         let uniform = (1..T::LANES).all(|i| lanes(i).reference().kind == kind);
@@ -171,10 +152,9 @@ impl<T: Real> ExoParams<T> {
             }
             ExoRef::Mixed(m)
         };
-        let g = |k: usize, j: usize| T::from_fn(|i| lanes(i).dist[k][j]);
         ExoParams {
             reference,
-            dist: [[g(0, 0), g(0, 1)], [g(1, 0), g(1, 1)], [g(2, 0), g(2, 1)]],
+            dist: Lanewise::gather(|i| lanes(i).dist),
         }
     }
 
@@ -258,37 +238,13 @@ pub struct LoopOutputs<T: Real = f64> {
     pub tau_cmd: [T; 2],
 }
 
-impl<T: Real> LoopOutputs<T> {
-    /// Lane `i`.
-    #[inline]
-    pub(super) fn lane(&self, i: usize) -> LoopOutputs {
-        LoopOutputs {
-            tau: [self.tau[0].lane(i), self.tau[1].lane(i)],
-            vc: self.vc.lane(i),
-            wc: self.wc.lane(i),
-            saturated: self.saturated.bit(i),
-            tau_cmd: [self.tau_cmd[0].lane(i), self.tau_cmd[1].lane(i)],
-        }
-    }
-
-    /// Lane i holds `lanes(i)`.
-    #[inline]
-    pub(super) fn gather(lanes: impl Fn(usize) -> LoopOutputs) -> LoopOutputs<T> {
-        LoopOutputs {
-            tau: [
-                T::from_fn(|i| lanes(i).tau[0]),
-                T::from_fn(|i| lanes(i).tau[1]),
-            ],
-            vc: T::from_fn(|i| lanes(i).vc),
-            wc: T::from_fn(|i| lanes(i).wc),
-            saturated: T::Mask::from_bits_fn(|i| lanes(i).saturated),
-            tau_cmd: [
-                T::from_fn(|i| lanes(i).tau_cmd[0]),
-                T::from_fn(|i| lanes(i).tau_cmd[1]),
-            ],
-        }
-    }
-}
+lanewise!(LoopOutputs {
+    tau,
+    vc,
+    wc,
+    saturated,
+    tau_cmd
+});
 
 /// The constant part of the loop for one episode: what the configuration fixes for
 /// every robot of a batch, and (`plant`, `limit`) what the scenario gives each. Not
@@ -323,16 +279,7 @@ pub(super) struct LoopLanes<T: Real> {
     pub(super) limit: T,
 }
 
-impl<T: Real> LoopLanes<T> {
-    /// Lane i holds `lanes(i)`'s constants.
-    #[inline]
-    pub(super) fn gather(lanes: impl Fn(usize) -> (PlantConsts, f64)) -> LoopLanes<T> {
-        LoopLanes {
-            plant: PlantConsts::gather(|i| lanes(i).0),
-            limit: T::from_fn(|i| lanes(i).1),
-        }
-    }
-}
+lanewise!(LoopLanes { plant, limit });
 
 impl Loop {
     /// The constant part of the loop for scenario `sc` under `cfg`.

@@ -24,7 +24,7 @@ use crate::elementary::Elementary;
 use crate::fault::FaultEffect;
 use crate::integrate::rk4;
 use crate::metrics::TorqueSums;
-use crate::simd::{Mask, Real, MAX_LANES};
+use crate::simd::{Lanewise, Mask, Real, MAX_LANES};
 
 /// One robot of a period: its episode and its run.
 pub(super) struct Lane<'a> {
@@ -66,17 +66,13 @@ struct Consts<T: Real> {
 
 impl<T: Real> Consts<T> {
     fn gather(lanes: &[Lane<'_>]) -> Consts<T> {
+        let ep = |i: usize| lanes[i].ep;
         Consts {
-            lp: LoopLanes::gather(|i| {
-                let l = &lanes[i].ep.closed_loop;
-                (l.plant, l.limit)
-            }),
-            exo: ExoParams::gather(|i| lanes[i].ep.exo_params),
-            fault: FaultEffect::gather(|i| {
-                FaultEffect::of(lanes[i].ep.scenario.fault.as_ref(), true)
-            }),
-            onset: T::from_fn(|i| lanes[i].ep.onset().unwrap_or(f64::INFINITY)),
-            sensors: SensorModel::gather(|i| lanes[i].ep.sensor_model()),
+            lp: LoopLanes::gather(|i| ep(i).closed_loop.lanes()),
+            exo: ExoParams::gather(|i| ep(i).exo_params),
+            fault: FaultEffect::gather(|i| FaultEffect::of(ep(i).scenario.fault.as_ref(), true)),
+            onset: T::from_fn(|i| ep(i).onset().unwrap_or(f64::INFINITY)),
+            sensors: SensorModel::gather(|i| ep(i).sensor_model()),
         }
     }
 }
@@ -85,40 +81,31 @@ impl<T: Real> Hot<T> {
     fn gather(lanes: &[Lane<'_>]) -> Hot<T> {
         let run = |i: usize| &*lanes[i].run;
         Hot {
-            state: std::array::from_fn(|k| T::from_fn(|i| run(i).state[k])),
+            state: Lanewise::gather(|i| run(i).state),
             exo_now: Exo::gather(|i| run(i).exo_now),
             trig: (T::from_fn(|i| run(i).trig.0), T::from_fn(|i| run(i).trig.1)),
             outputs: LoopOutputs::gather(|i| run(i).outputs),
             gains: Gains::gather(|i| run(i).gains),
-            tau_agent: [
-                T::from_fn(|i| run(i).tau_agent[0]),
-                T::from_fn(|i| run(i).tau_agent[1]),
-            ],
-            meas_err: std::array::from_fn(|k| T::from_fn(|i| run(i).sensors.error[k])),
-            filtered: std::array::from_fn(|k| T::from_fn(|i| run(i).sensors.filtered()[k])),
+            tau_agent: Lanewise::gather(|i| run(i).tau_agent),
+            meas_err: Lanewise::gather(|i| run(i).sensors.error),
+            filtered: Lanewise::gather(|i| run(i).sensors.filtered()),
             torque: TorqueSums::gather(|i| run(i).metrics.torque),
-            fault_active: T::Mask::from_bits_fn(|i| run(i).fault_active),
+            fault_active: Lanewise::gather(|i| run(i).fault_active),
             sums: RewardSums::zero(),
         }
     }
 
     /// Writes lane `i` back into `run` and says how its period ended.
     fn scatter(&self, i: usize, run: &mut Run, diverged: bool) -> LaneEnd {
-        run.state = std::array::from_fn(|k| self.state[k].lane(i));
+        run.state = self.state.lane(i);
         run.exo_now = self.exo_now.lane(i);
         run.trig = (self.trig.0.lane(i), self.trig.1.lane(i));
         run.outputs = self.outputs.lane(i);
-        run.gains = Gains {
-            kx: self.gains.kx.lane(i),
-            ky: self.gains.ky.lane(i),
-            kth: self.gains.kth.lane(i),
-        };
-        run.sensors.set(
-            std::array::from_fn(|k| self.meas_err[k].lane(i)),
-            std::array::from_fn(|k| self.filtered[k].lane(i)),
-        );
+        run.gains = self.gains.lane(i);
+        run.sensors
+            .set(self.meas_err.lane(i), self.filtered.lane(i));
         run.metrics.torque = self.torque.lane(i);
-        run.fault_active = self.fault_active.bit(i);
+        run.fault_active = self.fault_active.lane(i);
         if diverged {
             run.diverged = true;
         }
@@ -142,11 +129,7 @@ impl<T: Real> Hot<T> {
         let mut changed = false;
         let mut g = [Gains::PAPER; MAX_LANES];
         for i in 0..T::LANES {
-            g[i] = Gains {
-                kx: self.gains.kx.lane(i),
-                ky: self.gains.ky.lane(i),
-                kth: self.gains.kth.lane(i),
-            };
+            g[i] = self.gains.lane(i);
             if !active[i] || !steps[i].is_multiple_of(periods.per_nn as u64) {
                 continue;
             }

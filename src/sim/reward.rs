@@ -9,7 +9,7 @@ use serde::{Deserialize, Serialize};
 use super::closed_loop::{N, X, Y};
 use super::config::RewardConfig;
 use crate::reference::RefPoint;
-use crate::simd::Real;
+use crate::simd::{lanewise, Real};
 
 /// The reward of one control step, by term; `total` is their sum in this order.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
@@ -76,6 +76,14 @@ pub(super) struct RewardSums<T: Real = f64> {
     steps: T,
 }
 
+lanewise!(RewardSums {
+    position,
+    heading,
+    torque,
+    torque_variation,
+    steps
+});
+
 impl<T: Real> RewardSums<T> {
     pub(super) fn zero() -> RewardSums<T> {
         let z = T::splat(0.0);
@@ -117,17 +125,6 @@ impl<T: Real> RewardSums<T> {
     /// Physics steps summed.
     pub(super) fn steps(&self) -> f64 {
         self.steps.lane(0)
-    }
-
-    /// Lane `i`.
-    pub(super) fn lane(&self, i: usize) -> RewardSums {
-        RewardSums {
-            position: self.position.lane(i),
-            heading: self.heading.lane(i),
-            torque: self.torque.lane(i),
-            torque_variation: self.torque_variation.lane(i),
-            steps: self.steps.lane(i),
-        }
     }
 }
 

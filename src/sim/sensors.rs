@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 use super::closed_loop::{N, TH, V, W, X, Y};
 use crate::disturbance::SensorNoise;
 use crate::rng::{normal, stream, STREAM_NOISE};
-use crate::simd::{Mask, Real};
+use crate::simd::{lanewise, Mask, Real};
 
 /// The sensors' state: their noise stream, the held measurement error and the filter's
 /// state. The filter's coefficients are the episode's (`Episode::filter_alpha`).
@@ -91,6 +91,12 @@ pub(super) struct SensorModel<T: Real> {
     alpha: [T; 5],
 }
 
+lanewise!(SensorModel {
+    noisy,
+    filtering,
+    alpha
+});
+
 impl SensorModel<f64> {
     /// The sensors of an episode with `noise` and filter coefficients `filter_alpha`.
     pub(super) fn new(noise: Option<&SensorNoise>, filter_alpha: Option<&[f64; 5]>) -> Self {
@@ -103,15 +109,6 @@ impl SensorModel<f64> {
 }
 
 impl<T: Real> SensorModel<T> {
-    /// Lane i holds `lanes(i)`.
-    pub(super) fn gather(lanes: impl Fn(usize) -> SensorModel<f64>) -> SensorModel<T> {
-        SensorModel {
-            noisy: T::Mask::from_bits_fn(|i| lanes(i).noisy),
-            filtering: T::Mask::from_bits_fn(|i| lanes(i).filtering),
-            alpha: std::array::from_fn(|k| T::from_fn(|i| lanes(i).alpha[k])),
-        }
-    }
-
     /// Any lane draws noise.
     pub(super) fn any_noisy(&self) -> bool {
         self.noisy.any()
