@@ -330,7 +330,11 @@ impl Batch {
             mut final_info,
         } = out;
         let serial = self.threads == 1 || n < PARALLEL_MIN_ENVS;
-        let dims = Dims { a, d, iw };
+        let dims = RowWidths {
+            action: a,
+            obs: d,
+            info: iw,
+        };
         let round = self.round_envs();
         let (mut actions, mut next_seeds) = (actions, next_seeds);
         let mut slots = &mut self.slots[..];
@@ -420,8 +424,12 @@ impl Slot {
 impl StepCtx {
     /// The envs of `slots` split into chunks stepped in parallel on the current rayon
     /// pool (each chunk as [`StepCtx::step_chunk`]).
-    fn step_parallel(&self, slots: &mut [Slot], dims: Dims, io: ChunkIo<'_>) -> Result<()> {
-        let Dims { a, d, iw } = dims;
+    fn step_parallel(&self, slots: &mut [Slot], dims: RowWidths, io: ChunkIo<'_>) -> Result<()> {
+        let RowWidths {
+            action: a,
+            obs: d,
+            info: iw,
+        } = dims;
         let ChunkIo {
             actions,
             seeds,
@@ -490,9 +498,9 @@ impl StepCtx {
     /// The envs of one chunk: pending resets first, then the physics in groups of four
     /// robots that evaluate the same kind of reference (SIMD lanes, [`Sim::step4`]), the
     /// rest one by one (the same numbers either way), then each env's outputs.
-    fn step_chunk(&self, slots: &mut [Slot], dims: Dims, mut io: ChunkIo<'_>) -> Result<()> {
+    fn step_chunk(&self, slots: &mut [Slot], dims: RowWidths, mut io: ChunkIo<'_>) -> Result<()> {
         let (actions, seeds) = (io.actions, io.seeds);
-        let a = dims.a;
+        let a = dims.action;
         let action = |i: usize| &actions[i * a..(i + 1) * a];
         // The groups' shared exogenous signals (the same numbers without).
         let mut table = ExoTable::new();
@@ -542,7 +550,7 @@ impl StepCtx {
         table: &mut ExoTable,
         action: &impl Fn(usize) -> &'x [f64],
         io: &mut ChunkIo<'_>,
-        dims: Dims,
+        dims: RowWidths,
     ) -> Result<()> {
         let group = slots
             .get_disjoint_mut(idx)
@@ -614,16 +622,18 @@ const GROUP: usize = 4;
 
 /// Row widths of a step's buffers: action, observation, info (0: no info).
 #[derive(Clone, Copy)]
-struct Dims {
-    a: usize,
-    d: usize,
-    iw: usize,
+struct RowWidths {
+    action: usize,
+    obs: usize,
+    info: usize,
 }
 
 impl ChunkIo<'_> {
     /// Env `i`'s rows.
-    fn env(&mut self, i: usize, dims: Dims) -> EnvOut<'_> {
-        let Dims { d, iw, .. } = dims;
+    fn env(&mut self, i: usize, dims: RowWidths) -> EnvOut<'_> {
+        let RowWidths {
+            obs: d, info: iw, ..
+        } = dims;
         EnvOut {
             obs: &mut self.obs[i * d..(i + 1) * d],
             reward: &mut self.reward[i],

@@ -183,7 +183,7 @@ impl<T: Real> ExoParams<T> {
 
 /// What is held constant over one physics step.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub(super) struct Held<T: Real = f64> {
+pub(super) struct StepInputs<T: Real = f64> {
     pub(super) gains: Gains<T>,
     pub(super) fault: FaultEffect<T>,
     pub(super) tau_agent: [T; 2],
@@ -195,7 +195,7 @@ pub(super) struct Held<T: Real = f64> {
     pub(super) meas_err_trig: (T, T),
 }
 
-impl<T: Real> Held<T> {
+impl<T: Real> StepInputs<T> {
     /// What is held over a step with gains `gains`, fault effect `fault`, the agent's
     /// torques and the sensors' measurement error.
     #[inline(always)]
@@ -204,8 +204,8 @@ impl<T: Real> Held<T> {
         fault: FaultEffect<T>,
         tau_agent: [T; 2],
         meas_err: [T; 5],
-    ) -> Held<T> {
-        Held {
+    ) -> StepInputs<T> {
+        StepInputs {
             gains,
             fault,
             tau_agent,
@@ -314,7 +314,7 @@ impl Loop {
         exo: &Exo<T>,
         y: &[T; N],
         (s, c): (T, T),
-        h: &Held<T>,
+        h: &StepInputs<T>,
     ) -> ([T; N], LoopOutputs<T>) {
         let k = T::splat;
         let zero = k(0.0);
@@ -433,7 +433,7 @@ pub(super) struct StepRhs<'a, T: Real> {
     pub(super) closed_loop: &'a Loop,
     pub(super) lanes: &'a LoopLanes<T>,
     pub(super) exo_params: &'a ExoParams<T>,
-    pub(super) held: Held<T>,
+    pub(super) held: StepInputs<T>,
     /// t + h/2 and t + h.
     pub(super) t_half: T,
     pub(super) t1: T,

@@ -11,7 +11,7 @@
 //! scattered back then, and its lane is computed on but never read again.
 
 use super::closed_loop::{
-    Exo, ExoParams, Held, LoopLanes, LoopOutputs, StepRhs, ALP, GAM, N, TH, V, W, X, Y,
+    Exo, ExoParams, LoopLanes, LoopOutputs, StepInputs, StepRhs, ALP, GAM, N, TH, V, W, X, Y,
 };
 use super::config::Periods;
 use super::exo_table::ExoTable;
@@ -40,7 +40,7 @@ pub(super) struct LaneEnd {
 }
 
 /// What steps, per lane, during a period.
-struct Hot<T: Real> {
+struct Stepped<T: Real> {
     state: [T; N],
     exo_now: Exo<T>,
     trig: (T, T),
@@ -55,7 +55,7 @@ struct Hot<T: Real> {
 }
 
 /// The episodes' constants, per lane.
-struct Consts<T: Real> {
+struct EpisodeLanes<T: Real> {
     lp: LoopLanes<T>,
     exo: ExoParams<T>,
     /// The fault's effect once active (healthy without a fault) and its onset (+∞).
@@ -64,10 +64,10 @@ struct Consts<T: Real> {
     sensors: SensorModel<T>,
 }
 
-impl<T: Real> Consts<T> {
-    fn gather(lanes: &[Lane<'_>]) -> Consts<T> {
+impl<T: Real> EpisodeLanes<T> {
+    fn gather(lanes: &[Lane<'_>]) -> EpisodeLanes<T> {
         let ep = |i: usize| lanes[i].ep;
-        Consts {
+        EpisodeLanes {
             lp: LoopLanes::gather(|i| ep(i).closed_loop.lanes()),
             exo: ExoParams::gather(|i| ep(i).exo_params),
             fault: FaultEffect::gather(|i| FaultEffect::of(ep(i).scenario.fault.as_ref(), true)),
@@ -77,10 +77,10 @@ impl<T: Real> Consts<T> {
     }
 }
 
-impl<T: Real> Hot<T> {
-    fn gather(lanes: &[Lane<'_>]) -> Hot<T> {
+impl<T: Real> Stepped<T> {
+    fn gather(lanes: &[Lane<'_>]) -> Stepped<T> {
         let run = |i: usize| &*lanes[i].run;
-        Hot {
+        Stepped {
             state: Lanewise::gather(|i| run(i).state),
             exo_now: Exo::gather(|i| run(i).exo_now),
             trig: (T::from_fn(|i| run(i).trig.0), T::from_fn(|i| run(i).trig.1)),
@@ -222,8 +222,8 @@ pub(super) fn control_period<T: Real>(
 ) -> [Option<LaneEnd>; MAX_LANES] {
     debug_assert_eq!(lanes.len(), T::LANES);
     let dt = cfg.physics_dt;
-    let consts = Consts::<T>::gather(lanes);
-    let mut hot = Hot::<T>::gather(lanes);
+    let consts = EpisodeLanes::<T>::gather(lanes);
+    let mut hot = Stepped::<T>::gather(lanes);
     let mut ends: [Option<LaneEnd>; MAX_LANES] = [None; MAX_LANES];
     let mut steps = [0u64; MAX_LANES];
     for (i, l) in lanes.iter().enumerate() {
@@ -259,7 +259,7 @@ pub(super) fn control_period<T: Real>(
             closed_loop,
             lanes: &consts.lp,
             exo_params: &consts.exo,
-            held: Held::new(hot.gains, fault, hot.tau_agent, hot.meas_err),
+            held: StepInputs::new(hot.gains, fault, hot.tau_agent, hot.meas_err),
             t_half: t0 + T::splat(0.5 * dt),
             t1: T::from_fn(|i| (steps[i] + 1) as f64 * dt),
             exo: [hot.exo_now; 3],

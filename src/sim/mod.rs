@@ -42,7 +42,7 @@ use crate::reference::{RefPoint, Reference};
 use crate::rng::{stream, STREAM_NN, STREAM_SCENARIO};
 use crate::scenario::{InitialStateOverride, Scenario, ScenarioSource};
 use crate::simd::MAX_LANES;
-use closed_loop::{Exo, ExoParams, Held, Loop};
+use closed_loop::{Exo, ExoParams, Loop, StepInputs};
 use config::Periods;
 pub use exo_table::ExoTable;
 pub use lanes::kernel_target;
@@ -208,7 +208,7 @@ impl Run {
             .measure(&noise, &run.state, &mut filtered, true);
         run.sensors.set(error, filtered);
         // Outputs at t = 0 (for info and the first observation).
-        let held = Held::new(
+        let held = StepInputs::new(
             run.gains,
             FaultEffect::HEALTHY,
             run.tau_agent,
