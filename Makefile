@@ -7,7 +7,7 @@ STAMP  := $(VENV)/.ddmr-deps
 export VIRTUAL_ENV := $(abspath $(VENV))
 
 # (headroom: the clairvoyant planner's bound and the fair MPPI on test, ood, torque)
-.PHONY: recipes sweep-residual-score ars ars-teacher ars-headroom headroom demo test test-fast rust-test py-test typecheck lint wheel-test docs build bench train export-policy paper tune-baselines sweep sweep-smoke leaderboard clean
+.PHONY: recipes sweep-residual-score ars ars-broad ars-teacher ars-headroom headroom demo test test-fast rust-test py-test typecheck lint wheel-test docs build bench train export-policy paper tune-baselines sweep sweep-smoke leaderboard clean
 
 # Python extras the build installs: `test` (SB3 + torch, Ray Tune, Optuna, RLlib, pytest)
 # unless a target needs less; `make demo` only runs the shipped policy, from its exported
@@ -183,6 +183,15 @@ ars: build
 	printf '%s\n' $(ARS_SEEDS) | xargs -P 2 -I{} $(PY) training/ars.py --seed {} --out runs/ars/runs/s{} --eval-suites test ood torque
 	$(PY) training/ars.py --export-best training/models/ars_gains --runs runs/ars/runs
 	$(PY) training/leaderboard.py --sweeps runs/ars --suites test ood torque $(if $(wildcard runs/headroom),--headroom runs/headroom) --out runs/ars/leaderboard
+
+# make ars's recipe trained on `broad` (every fault kind: stuck wheels, biases, LOE down to
+# 0.1) instead of `random`, five seeds -> runs/ars_broad/, ranked on test, ood and torque
+# (headroom closed where make ars-headroom's bound exists) and, where make ars ran, paired
+# against its runs in leaderboard_vs_random/ (about 60 min on 2 cores).
+ars-broad: build
+	printf '%s\n' $(ARS_SEEDS) | xargs -P 2 -I{} $(PY) training/ars.py --seed {} --scenario broad --out runs/ars_broad/runs/s{} --eval-suites test ood torque
+	$(PY) training/leaderboard.py --sweeps runs/ars_broad --suites test ood torque $(if $(wildcard runs/headroom),--headroom runs/headroom) --out runs/ars_broad/leaderboard
+	$(if $(wildcard runs/ars),$(PY) training/leaderboard.py --sweeps runs/ars runs/ars_broad --suites test ood torque --reference "$(ARS_LABEL)" --out runs/ars_broad/leaderboard_vs_random)
 
 # The privileged teacher: make ars's recipe with the fault channel observed (ars.py
 # --observe-fault), five seeds -> runs/ars_teacher/, ranked beside make ars's fair runs on
