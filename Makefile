@@ -187,7 +187,7 @@ ars: build
 # make ars's recipe trained on `broad` (every fault kind: stuck wheels, biases, LOE down to
 # 0.1) instead of `random`, five seeds -> runs/ars_broad/, ranked on test, ood and torque
 # (headroom closed where make ars-headroom's bound exists) and, where make ars ran, paired
-# against its runs in leaderboard_vs_random/ (about 60 min on 2 cores).
+# against its runs in leaderboard_vs_random/ (one to two hours on 2 cores).
 ars-broad: build
 	printf '%s\n' $(ARS_SEEDS) | xargs -P 2 -I{} $(PY) training/ars.py --seed {} --scenario broad --out runs/ars_broad/runs/s{} --eval-suites test ood torque
 	$(PY) training/leaderboard.py --sweeps runs/ars_broad --suites test ood torque $(if $(wildcard runs/headroom),--headroom runs/headroom) --out runs/ars_broad/leaderboard
