@@ -116,14 +116,6 @@ macro_rules! velocity_loops {
         }
 
         impl Law {
-            /// The pair of states the loop integrates.
-            #[inline(always)]
-            pub fn states(&self) -> LoopStates {
-                match self {
-                    $(Law::$variant(_) => <$law as VelocityLoop>::STATES,)+
-                }
-            }
-
             /// Whether `velocity_feedback = "wheels"` applies to the loop.
             pub fn wheel_feedback(&self) -> bool {
                 match self {
