@@ -7,7 +7,7 @@ STAMP  := $(VENV)/.ddmr-deps
 export VIRTUAL_ENV := $(abspath $(VENV))
 
 # (headroom: the clairvoyant planner's bound and the fair MPPI on test, ood, torque)
-.PHONY: recipes sweep-residual-score ars ars-broad ars-teacher ars-headroom headroom demo test test-fast rust-test py-test typecheck lint wheel-test docs build bench train export-policy paper tune-baselines sweep sweep-smoke leaderboard clean
+.PHONY: recipes sweep-residual-score ars ars-broad ars-mix ars-teacher ars-headroom headroom demo test test-fast rust-test py-test typecheck lint wheel-test docs build bench train export-policy paper tune-baselines sweep sweep-smoke leaderboard clean
 
 # Python extras the build installs: `test` (SB3 + torch, Ray Tune, Optuna, RLlib, pytest)
 # unless a target needs less; `make demo` only runs the shipped policy, from its exported
@@ -185,13 +185,21 @@ ars: build
 	$(PY) training/leaderboard.py --sweeps runs/ars --suites test ood torque $(if $(wildcard runs/headroom),--headroom runs/headroom) --out runs/ars/leaderboard
 
 # make ars's recipe trained on `broad` (every fault kind: stuck wheels, biases, LOE down to
-# 0.1) instead of `random`, five seeds -> runs/ars_broad/, ranked on test, ood and torque
+# 0.2) instead of `random`, five seeds -> runs/ars_broad/, ranked on test, ood and torque
 # (headroom closed where make ars-headroom's bound exists) and, where make ars ran, paired
 # against its runs in leaderboard_vs_random/ (one to two hours on 2 cores).
 ars-broad: build
 	printf '%s\n' $(ARS_SEEDS) | xargs -P 2 -I{} $(PY) training/ars.py --seed {} --scenario broad --out runs/ars_broad/runs/s{} --eval-suites test ood torque
 	$(PY) training/leaderboard.py --sweeps runs/ars_broad --suites test ood torque $(if $(wildcard runs/headroom),--headroom runs/headroom) --out runs/ars_broad/leaderboard
 	$(if $(wildcard runs/ars),$(PY) training/leaderboard.py --sweeps runs/ars runs/ars_broad --suites test ood torque --reference "$(ARS_LABEL)" --out runs/ars_broad/leaderboard_vs_random)
+
+# make ars's recipe trained on a mixture: of each iteration's 16 draws, 8 from `random`
+# and 8 from `broad` (ars.py --scenario random+broad), five seeds -> runs/ars_mix/, ranked
+# and paired like make ars-broad (one to two hours on 2 cores).
+ars-mix: build
+	printf '%s\n' $(ARS_SEEDS) | xargs -P 2 -I{} $(PY) training/ars.py --seed {} --scenario random+broad --out runs/ars_mix/runs/s{} --eval-suites test ood torque
+	$(PY) training/leaderboard.py --sweeps runs/ars_mix --suites test ood torque $(if $(wildcard runs/headroom),--headroom runs/headroom) --out runs/ars_mix/leaderboard
+	$(if $(wildcard runs/ars),$(PY) training/leaderboard.py --sweeps runs/ars runs/ars_mix --suites test ood torque --reference "$(ARS_LABEL)" --out runs/ars_mix/leaderboard_vs_random)
 
 # The privileged teacher: make ars's recipe with the fault channel observed (ars.py
 # --observe-fault), five seeds -> runs/ars_teacher/, ranked beside make ars's fair runs on

@@ -122,3 +122,27 @@ def test_the_privileged_teacher_reads_the_fault_channel(tmp_path):
         "tuned", suite=entries, progress=False, inner_controller="smc", episode_seconds=2.0, obs_history=10
     )
     assert hist[0]["scores"] == [e["score"] for e in tuned["episodes"]]
+
+
+def test_a_mixture_runs_draw_j_from_sampler_j_mod_s(tmp_path):
+    """``--scenario random+broad``: env k runs draw j = k mod episodes, from sampler
+    j mod 2; its returns are those of one-sampler vector envs on the same seeds."""
+    mod = load_script("ars")
+    args = mod.parse_args(["--out", str(tmp_path), *SMOKE, "--scenario", "random+broad"])
+    kw = mod.env_kwargs(args)
+    n_ep, n_env = 4, 8
+    mix = mod.MixedRollout(["random", "broad"], n_env, n_ep, 1, kw)
+    seeds = [11, 11, 12, 12] * 2  # draws 0 and 1: one seed, two samplers
+    theta = np.zeros((n_env, 3, 1))
+    ret, steps, _ = mix(None, theta, seeds)
+    for name, draws in (("random", [0, 2]), ("broad", [1, 3])):
+        idx = [k for k in range(n_env) if k % n_ep in draws]
+        venv = ddmr_env.DDMRFaultVectorEnv(num_envs=len(idx), scenario=name, full_info=False, **kw)
+        r, _, _ = mod.rollout(venv, None, theta[idx], [seeds[k] for k in idx])
+        assert ret[idx].tolist() == r.tolist()
+    # one seed, two samplers: different episodes (the mixture is not one sampler twice)
+    assert ret[0] != ret[1] and ret[2] != ret[3]
+    with pytest.raises(SystemExit, match="multiples of 2"):
+        mod.parse_args(["--out", str(tmp_path), *SMOKE, "--scenario", "random+broad", "--episodes", "3"])
+    with pytest.raises(SystemExit, match="'bogus' is not a sampler"):
+        mod.parse_args(["--out", str(tmp_path), *SMOKE, "--scenario", "random+bogus"])

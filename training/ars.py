@@ -51,7 +51,7 @@ try:
 except ImportError as e:
     raise missing("tyro", "demo", "training/ars.py") from e
 
-from ddmr_env import DDMRFaultVectorEnv, evaluate
+from ddmr_env import DDMRFaultVectorEnv, _core, evaluate
 from ddmr_env._atomic import copy_file, write_text
 from ddmr_env.baselines import tuned_gains
 from ddmr_env.policy import FORMAT, MlpPolicy
@@ -68,6 +68,8 @@ STD_FLOOR = 0.05
 FEATURES = ("history-mean", "all")
 #: The diagnostic frame's quantities (docs/env.md "Diagnostic frames").
 FRAME = 9
+#: The samplers ``--scenario`` names or mixes.
+SAMPLERS = tuple(_core.SAMPLERS)
 
 
 def projection(names: List[str], features: str) -> np.ndarray:
@@ -109,7 +111,9 @@ class Args:
     """α: the step's scale"""
     scenario: str = "random"
     """training scenario sampler (``random``: the distribution of test and validation;
-    ``broad``: every fault kind)"""
+    ``broad``: every fault kind), or a mixture of samplers joined by ``+``
+    (``random+broad``): draw j of an iteration (and of the normaliser's episodes) comes
+    from sampler j mod S, so every iteration sees the same share of each"""
     inner_controller: str = "smc"
     """the velocity loop under the gains (smc: the best classical row of test and ood)"""
     obs_history: int = 10
@@ -159,6 +163,17 @@ def parse_args(argv: Optional[Sequence[str]] = None) -> Args:
         raise SystemExit(f"--features {args.features!r}: allowed {' '.join(FEATURES)}")
     if args.features == "history-mean" and args.obs_history < 1:
         raise SystemExit("--features history-mean needs --obs-history >= 1")
+    samplers = args.scenario.split("+")
+    unknown = [x for x in samplers if x not in SAMPLERS]
+    if unknown:
+        raise SystemExit(
+            f"--scenario {args.scenario!r}: {unknown[0]!r} is not a sampler (allowed: {' '.join(SAMPLERS)})"
+        )
+    if args.episodes % len(samplers) or args.normalizer_episodes % len(samplers):
+        raise SystemExit(
+            f"--scenario {args.scenario!r} mixes {len(samplers)} samplers: --episodes ({args.episodes}) and "
+            f"--normalizer-episodes ({args.normalizer_episodes}) must be multiples of {len(samplers)}"
+        )
     if not (args.noise > 0 and args.step_size > 0):
         raise SystemExit("--noise and --step-size must be positive")
     return args
@@ -236,6 +251,36 @@ def rollout(venv: DDMRFaultVectorEnv, pol: Optional[LinearPolicies], theta: np.n
     return ret, steps, np.concatenate(seen)
 
 
+class MixedRollout:
+    """Whole episodes over a mixture of samplers: env k runs draw j = k mod ``episodes``
+    of its candidate, and draw j comes from sampler j mod S (one vector env per sampler).
+    With one sampler it is exactly ``rollout`` on one vector env."""
+
+    def __init__(
+        self, samplers: List[str], n_envs: int, episodes: int, num_threads: int, kwargs: Dict[str, Any]
+    ) -> None:
+        draw = np.arange(n_envs) % episodes
+        self.index = [np.flatnonzero(draw % len(samplers) == s) for s in range(len(samplers))]
+        self.venvs = [
+            DDMRFaultVectorEnv(num_envs=len(idx), scenario=name, num_threads=num_threads, full_info=False, **kwargs)
+            for name, idx in zip(samplers, self.index)
+        ]
+
+    def __call__(self, pol: Optional[LinearPolicies], theta: np.ndarray, seeds: List[int]) -> tuple:
+        ret = np.zeros(len(seeds))
+        steps, seen = 0, []
+        for venv, idx in zip(self.venvs, self.index):
+            r, n, obs = rollout(venv, pol, theta[idx], [seeds[k] for k in idx])
+            ret[idx] = r
+            steps += n
+            seen.append(obs)
+        return ret, steps, np.concatenate(seen)
+
+    def close(self) -> None:
+        for venv in self.venvs:
+            venv.close()
+
+
 def validation_score(policy: MlpPolicy, args: Args, kwargs: Dict[str, Any]) -> Dict[str, Any]:
     entries = load_suite(args.eval_suite)
     if args.validation_entries:
@@ -309,9 +354,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     n_dir, n_ep = args.directions, args.episodes
     n_envs = (2 * n_dir + 2) * n_ep
     t_start, cpu_start = time.perf_counter(), time.process_time()
-    venv = DDMRFaultVectorEnv(
-        num_envs=n_envs, scenario=args.scenario, num_threads=args.num_threads, full_info=False, **kwargs
-    )
+    samplers = args.scenario.split("+")
+    train = MixedRollout(samplers, n_envs, n_ep, args.num_threads, kwargs)
+    venv = train.venvs[0]
     n_act = venv.single_action_space.shape[0]
     venv_steps = venv._engine.max_episode_steps  # control steps of a whole episode
     proj = projection(list(venv.observation_names), args.features)
@@ -346,11 +391,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     else:
         seeds = [SEED_BASE + args.seed * 10_000_000 + 9_000_000 + j for j in range(args.normalizer_episodes)]
         obs_seen = []
-        fit_env = DDMRFaultVectorEnv(
-            num_envs=len(seeds), scenario=args.scenario, num_threads=args.num_threads, full_info=False, **kwargs
-        )
-        _, env_steps, obs_seen = rollout(fit_env, None, np.zeros((len(seeds), n_act, 1)), seeds)
-        fit_env.close()
+        fit = MixedRollout(samplers, len(seeds), len(seeds), args.num_threads, kwargs)
+        _, env_steps, obs_seen = fit(None, np.zeros((len(seeds), n_act, 1)), seeds)
+        fit.close()
         obs_seen = obs_seen.astype(np.float64)  # float64 statistics: what state.json restores
         pol = LinearPolicies(obs_seen.mean(0), np.maximum(obs_seen.std(0), STD_FLOOR), args.residual_bound, proj)
         theta = np.zeros((n_act, n_feat + 1))
@@ -401,7 +444,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         # all on the same draws: the last two give the paired training-set improvement.
         cand = np.concatenate([theta + args.noise * deltas, theta - args.noise * deltas, [theta, 0 * theta]])
         ep_seeds = [SEED_BASE + args.seed * 10_000_000 + it * n_ep + j for j in range(n_ep)]
-        ret, steps, _ = rollout(venv, pol, np.repeat(cand, n_ep, axis=0), ep_seeds * (2 * n_dir + 2))
+        ret, steps, _ = train(pol, np.repeat(cand, n_ep, axis=0), ep_seeds * (2 * n_dir + 2))
         env_steps += steps
         r = ret.reshape(2 * n_dir + 2, n_ep).mean(1)
         r_plus, r_minus = r[:n_dir], r[n_dir : 2 * n_dir]
