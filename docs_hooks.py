@@ -11,7 +11,9 @@ are typeset at build time.
   JavaScript, no CDN, nothing fetched when the site is built or read.
 - **Defaults as values.** `CoreDefaults` is a griffe extension (mkdocs.yml, mkdocstrings
   `extensions:`): a signature default written `CORE_DEFAULTS["key"]` (the env's kwargs
-  default to the core's config) is shown as the core's value, e.g. `'gains'`.
+  default to the core's config) is shown as the core's value, e.g. `'gains'`, in
+  signatures and in `EnvConfig`'s fields; and `DDMRFaultEnv`'s `**overrides` is shown as
+  `EnvConfig`'s fields, the keyword parameters the env's runtime signature has.
 """
 
 from __future__ import annotations
@@ -76,21 +78,46 @@ def on_page_content(content: str, **kwargs: Any) -> str:
     return _MATH.sub(_mathml, content)
 
 
-_CORE_DEFAULT = re.compile(r"""^CORE_DEFAULTS\[['"](\w+)['"]\]$""")
+_CORE_DEFAULT = re.compile(r"""^(tuple\()?CORE_DEFAULTS\[['"](\w+)['"]\]\)?$""")
+
+
+def _core_value(m: "re.Match[str]", defaults: Any) -> str:
+    value = defaults[m.group(2)]
+    return repr(tuple(value) if m.group(1) else value)
 
 
 class CoreDefaults(griffe.Extension):
     """Shows ``CORE_DEFAULTS["key"]`` parameter defaults as the core's values."""
 
     def __init__(self) -> None:
-        import json
-
         from ddmr_env import _core
 
-        self.defaults = json.loads(_core.default_config_json())
+        self.defaults = _core.default_config()
 
     def on_function_instance(self, *, func: griffe.Function, **kwargs: Any) -> None:
         for p in func.parameters:
             m = _CORE_DEFAULT.match(str(p.default)) if p.default is not None else None
             if m:
-                p.default = repr(self.defaults[m.group(1)])
+                p.default = _core_value(m, self.defaults)
+        if func.path == "ddmr_env.env.DDMRFaultEnv.__init__":
+            import dataclasses
+
+            from ddmr_env.config import EnvConfig
+
+            params = [p for p in func.parameters if p.kind is not griffe.ParameterKind.var_keyword]
+            for f in dataclasses.fields(EnvConfig):
+                if f.init:
+                    params.append(
+                        griffe.Parameter(
+                            f.name,
+                            annotation=str(f.type),
+                            kind=griffe.ParameterKind.keyword_only,
+                            default=repr(f.default),
+                        )
+                    )
+            func.parameters = griffe.Parameters(*params)
+
+    def on_attribute_instance(self, *, attr: griffe.Attribute, **kwargs: Any) -> None:
+        m = _CORE_DEFAULT.match(str(attr.value)) if attr.value is not None else None
+        if m:
+            attr.value = _core_value(m, self.defaults)

@@ -8,6 +8,7 @@ works without the import.
 from gymnasium.envs.registration import register, registry
 
 from . import _core
+from .config import EnvConfig
 from .env import DDMRFaultEnv, episode_steps
 from .evaluation import evaluate
 from .scenario import Scenario
@@ -19,6 +20,7 @@ __version__ = _core.__version__
 __all__ = [
     "DDMRFaultEnv",
     "DDMRFaultVectorEnv",
+    "EnvConfig",
     "Scenario",
     "SuiteEnv",
     "episode_steps",

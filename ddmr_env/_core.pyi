@@ -21,6 +21,7 @@ __all__ = [
     "default_config_json",
     "default_config",
     "normalize_config_json",
+    "normalize_config",
     "did_you_mean",
     "control_steps",
     "plan_episode",
@@ -128,28 +129,35 @@ def default_config_json() -> str:
 def default_config() -> dict[str, Any]:
     """The default simulation configuration as a dict (every kwarg the core understands)."""
 
-def normalize_config_json(json: str) -> str:
-    """Validates a configuration JSON and returns it in canonical form."""
+def normalize_config_json(config: Union[str, Mapping[str, Any]]) -> str:
+    """Validates a configuration (a dict of SimConfig fields or its JSON) and returns it in
+    canonical form, as JSON."""
+
+def normalize_config(config: Union[str, Mapping[str, Any]]) -> dict[str, Any]:
+    """Validates a configuration (a dict of SimConfig fields, the ones left out at their
+    defaults, or its JSON) and returns the whole of it as a dict (what `Sim.config()`
+    of a Sim built from it returns): the check `ddmr_env.EnvConfig` makes at construction."""
 
 def did_you_mean(word: str, candidates: list[str]) -> Optional[str]:
     """The candidate `word` was probably meant to be (a near miss: the same up to case, a
     small edit distance, or one containing the other), or None. The one matcher behind
     every "did you mean" of the package's errors."""
 
-def control_steps(config_json: str) -> int:
-    """Control steps of a whole episode under a configuration JSON (episode_seconds /
-    control_period, as a Sim counts them), without building a Sim."""
+def control_steps(config: Union[str, Mapping[str, Any]]) -> int:
+    """Control steps of a whole episode under a configuration (a dict of SimConfig fields or
+    its JSON; episode_seconds / control_period, as a Sim counts them), without a Sim."""
 
 def plan_episode(
-    config_json: str,
+    config: Union[str, Mapping[str, Any]],
     scenario: _ScenarioArg,
     seed: int,
     planner: str,
-    planner_json: str = "{}",
+    planner_config: Union[None, str, Mapping[str, Any]] = None,
     cancel: Optional[Callable[[], object]] = None,
 ) -> dict[str, Any]:
-    """Runs one episode (`config_json`, `scenario` a name or a scenario dict, `seed`)
-    under the planner `planner` ("oracle" or "mppi") with settings `planner_json`.
+    """Runs one episode (`config` a dict of SimConfig fields or its JSON, `scenario` a name
+    or a scenario dict, `seed`) under the planner `planner` ("oracle" or "mppi") with
+    settings `planner_config` (a dict of PlannerConfig fields or its JSON).
     Returns the episode's metrics dict plus `actions` (the applied actions, flattened,
     steps × action_dim), `baseline_steps` (control steps whose applied action was the
     baseline's) and, for the oracle in gains mode with hindsight, `hindsight_score` and
@@ -163,13 +171,16 @@ def plan_episode(
 class Sim:
     """One closed loop (plant, faults, controllers) of the ddmr core.
 
-    Sim(config_json="{}", scenario="paper"): `config_json` holds SimConfig fields
-    (action_mode, inner_controller, gain_source, physics_dt, control_period, ...);
+    Sim(config=None, scenario="paper"): `config` is a dict of SimConfig fields
+    (action_mode, inner_controller, gain_source, physics_dt, control_period, ...; those
+    left out at their defaults, `ddmr_env.EnvConfig.core`) or their JSON text;
     `scenario` is a preset or sampler name ("paper", "random", ...; default "paper") or a
     complete scenario dict.
     """
 
-    def __new__(cls, config_json: str = "{}", scenario: Optional[_ScenarioArg] = None) -> Self: ...
+    def __new__(
+        cls, config: Union[None, str, Mapping[str, Any]] = None, scenario: Optional[_ScenarioArg] = None
+    ) -> Self: ...
     def set_scenario(self, scenario: _ScenarioArg) -> None:
         """Replaces the scenario source used by the next `reset`."""
     def reset(
@@ -233,8 +244,8 @@ class Sim:
 class Batch:
     """N independent closed loops with autoreset (see `ddmr_env.DDMRFaultVectorEnv`).
 
-    Batch(config_json, scenario, num_envs, autoreset_mode="next_step",
-          max_episode_steps=None, num_threads=0)
+    Batch(config, scenario, num_envs, autoreset_mode="next_step",
+          max_episode_steps=None, num_threads=0): `config` as for `Sim`
 
     One thread at a time: a call while another thread's call on the same batch runs
     raises RuntimeError. Its worker threads are started again in a forked child.
@@ -242,7 +253,7 @@ class Batch:
 
     def __new__(
         cls,
-        config_json: str,
+        config: Union[str, Mapping[str, Any]],
         scenario: _ScenarioArg,
         num_envs: int,
         autoreset_mode: str = "next_step",

@@ -13,7 +13,8 @@ from gymnasium.utils import seeding
 
 from . import _core
 from ._suggest import choice_error
-from .env import build_config, core_seed, horizon, warn_short_limit
+from .config import make_config
+from .env import core_seed, warn_short_limit
 from .render import BatchRenderer
 
 from .scenario import ScenarioLike, resolve_scenario
@@ -93,9 +94,10 @@ class BatchEngine:
         if render_mode not in RENDER_MODES:
             raise choice_error("render_mode", render_mode, list(RENDER_MODES))
         self.render_mode: Optional[str] = render_mode
-        self.config_json = build_config(**env_kwargs)
+        #: The envs' configuration (``EnvConfig``: ``config=``, ``core_config=`` and the field kwargs).
+        self.config = make_config(**env_kwargs)
         #: Control steps of a whole episode, episode_seconds / control_period.
-        self.horizon_steps = horizon(self.config_json)
+        self.horizon_steps = self.config.horizon
         if max_episode_steps is None:
             max_episode_steps = self.horizon_steps
         elif max_episode_steps < self.horizon_steps:
@@ -103,7 +105,7 @@ class BatchEngine:
         self.max_episode_steps = int(max_episode_steps)
         self.scenario_spec = resolve_scenario(scenario)
         self.core = _core.Batch(
-            self.config_json,
+            self.config.core,
             self.scenario_spec,
             int(num_envs),
             autoreset_mode,

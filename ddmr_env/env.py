@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import dataclasses
+import inspect
 import sys
 from types import FrameType
-from typing import TYPE_CHECKING, Any, Dict, List, Mapping, Optional, Sequence, Tuple
+from typing import TYPE_CHECKING, Any, Dict, List, Mapping, Optional, Tuple
 
 import gymnasium as gym
 import numpy as np
@@ -12,21 +14,19 @@ import numpy.typing as npt
 from gymnasium import spaces
 
 from . import _core
-from ._suggest import choice_error, keyword_names, kwargs_checked, suggestion
-from .baselines import resolve_gain_source
-from .scenario import ScenarioLike, resolve_scenario, to_json
+from ._suggest import check_kwargs, choice_error, keyword_names, suggestion
+from .config import ConfigLike, EnvConfig, EnvConfigFields, make_config
+from .scenario import ScenarioLike, resolve_scenario
 
 if TYPE_CHECKING:
+    from typing_extensions import Unpack
+
     from .render import Renderer
     from .scenario import Scenario
 
 #: Observation and action arrays: float32 vectors (``gym.Env[ObsType, ActType]``).
 ObsType = npt.NDArray[np.float32]
 ActType = npt.NDArray[np.float32]
-
-#: The Rust ``SimConfig``'s defaults (``ddmr::sim::SimConfig::default``): the env's
-#: kwarg defaults below are read from it, not typed a second time.
-CORE_DEFAULTS: Dict[str, Any] = _core.default_config()
 
 #: Observations are clipped into [-OBS_CLIP, OBS_CLIP] (Rust ``sim::OBS_CLIP``).
 OBS_CLIP: float = float(_core.OBS_CLIP)
@@ -40,10 +40,12 @@ def core_seed(rng: np.random.Generator) -> int:
     return int(rng.integers(0, 2**63 - 1, dtype=np.int64))
 
 
-def horizon(config_json: str) -> int:
-    """Control steps of a whole episode under a ``SimConfig`` JSON: episode_seconds /
-    control_period, as the core counts them."""
-    return _core.control_steps(config_json)
+def horizon(config: Any) -> int:
+    """Control steps of a whole episode under a config (an ``EnvConfig``, a dict of its
+    core fields, or their JSON): episode_seconds / control_period, as the core counts them."""
+    if isinstance(config, EnvConfig):
+        return config.horizon
+    return int(_core.control_steps(config))
 
 
 def episode_steps(**env_kwargs: Any) -> int:
@@ -51,21 +53,7 @@ def episode_steps(**env_kwargs: Any) -> int:
     / control_period, as the core counts them): the ``max_episode_steps`` that lets
     ``gymnasium.make`` run whole episodes. ``scenario`` and ``render_mode`` are ignored."""
     kw = {k: v for k, v in env_kwargs.items() if k not in ("scenario", "render_mode")}
-    return horizon(build_config(**kw))
-
-
-def _number(value: Any) -> Any:
-    """A float for anything float() takes (numpy scalars, ints, numeric strings) so that it
-    crosses as JSON; anything else unchanged, for the Rust validator to reject by name."""
-    try:
-        return float(value)
-    except (TypeError, ValueError, OverflowError):
-        return value
-
-
-def _plain(value: Any) -> Any:
-    """numpy scalars as the Python scalars JSON knows; anything else unchanged."""
-    return value.item() if isinstance(value, np.generic) else value
+    return make_config(**kw).horizon
 
 
 def _time_limit_around(env: "gym.Env[Any, Any]") -> Optional[int]:
@@ -106,78 +94,11 @@ def warn_short_limit(limit: int, steps: int, where: str) -> None:
     )
 
 
-@kwargs_checked
-def build_config(
-    action_mode: str = CORE_DEFAULTS["action_mode"],
-    inner_controller: str = CORE_DEFAULTS["inner_controller"],
-    gain_source: str = CORE_DEFAULTS["gain_source"],
-    episode_seconds: float = CORE_DEFAULTS["episode_seconds"],
-    control_period: float = CORE_DEFAULTS["control_period"],
-    physics_dt: float = CORE_DEFAULTS["physics_dt"],
-    reward_weights: Optional[Mapping[str, float]] = None,
-    divergence_bound: float = CORE_DEFAULTS["divergence_bound"],
-    max_torque: float = CORE_DEFAULTS["max_torque"],
-    core_config: Optional[Mapping[str, Any]] = None,
-    fixed_gains: Optional[Sequence[float]] = None,
-    obs_history: int = CORE_DEFAULTS["obs_history"],
-    observe_fault: bool = CORE_DEFAULTS["observe_fault"],
-    reward_mode: str = CORE_DEFAULTS["reward_mode"],
-) -> str:
-    """The env kwargs as the Rust ``SimConfig`` JSON, validated by Rust (the one
-    validator: a bad value raises ``ValueError`` naming the field and, for a choice, the
-    allowed values).
-
-    Python only resolves what the core does not know: ``gain_source`` ``"tuned"`` /
-    ``"nn_tuner_tuned"`` become ``"fixed"`` / ``"nn_tuner"`` with the shipped tuned gains
-    of ``inner_controller`` as ``fixed_gains`` ([`ddmr_env.baselines`][ddmr_env.baselines]), and
-    ``reward_weights`` / ``core_config`` are merged in."""
-    core_source, gains = resolve_gain_source(gain_source, inner_controller, fixed_gains)
-    cfg: Dict[str, Any] = {
-        "action_mode": action_mode,
-        "inner_controller": inner_controller,
-        "gain_source": core_source,
-        "episode_seconds": _number(episode_seconds),
-        "control_period": _number(control_period),
-        "physics_dt": _number(physics_dt),
-        "divergence_bound": _number(divergence_bound),
-        "max_torque": _number(max_torque),
-        "obs_history": _plain(obs_history),
-        "observe_fault": _plain(observe_fault),
-        "reward_mode": reward_mode,
-    }
-    if gains is not None:
-        cfg["fixed_gains"] = list(gains)
-    if reward_weights is not None:
-        cfg["reward_weights"] = (
-            {k: _number(v) for k, v in reward_weights.items()}
-            if isinstance(reward_weights, Mapping)
-            else reward_weights
-        )
-    if core_config:
-        clash = set(core_config) & set(cfg)
-        if clash:
-            raise ValueError(f"core_config repeats kwargs {sorted(clash)}; pass them as kwargs")
-        kwargs = keyword_names(build_config)
-        fields = [k for k in CORE_DEFAULTS if k not in kwargs]
-        for k in core_config:
-            if k not in CORE_DEFAULTS and k != "reward":  # ("reward": the old name, read too)
-                raise ValueError(
-                    f"core_config has an unknown key {k!r}{suggestion(k, list(CORE_DEFAULTS))}; "
-                    f"its keys are the core's SimConfig fields that are not kwargs: {fields}"
-                )
-    # Only what differs from the core's defaults crosses (the core fills the rest in), so
-    # an error quotes the fields the user set, not the whole config.
-    cfg = {k: v for k, v in cfg.items() if not _is_default(k, v)}
-    cfg.update(core_config or {})
-    return _core.normalize_config_json(to_json(cfg, ""))
-
-
-def _is_default(key: str, value: Any) -> bool:
-    d = CORE_DEFAULTS.get(key, _NO_DEFAULT)
-    return type(value) is type(d) and value == d
-
-
-_NO_DEFAULT = object()
+def build_config(**env_kwargs: Any) -> str:
+    """The env kwargs (``EnvConfig``'s fields, ``config=``, ``core_config=``) as the core's
+    canonical ``SimConfig`` JSON: for files and the Rust examples (the Python side passes
+    ``EnvConfig.core``, a dict). Validated by the core, as ``EnvConfig`` is."""
+    return str(_core.normalize_config_json(make_config(**env_kwargs).core))
 
 
 class DDMRFaultEnv(gym.Env[ObsType, ActType]):
@@ -288,19 +209,23 @@ class DDMRFaultEnv(gym.Env[ObsType, ActType]):
 
     ## Arguments
 
-    ``action_mode`` ("gains" | "torques"), ``inner_controller`` ("asmc" | "smc" | "pid"),
-    ``gain_source`` ("agent" | "fixed" | "tuned" | "nn_tuner" | "nn_tuner_tuned"),
-    ``fixed_gains`` ((Kx, Ky, Kθ): the gains of "fixed" and the start of "nn_tuner"; default
-    K0), ``scenario`` ("random" | "ood" |
-    "paper" | "nominal" | [`ddmr_env.Scenario`][ddmr_env.scenario.Scenario] | dict of fields over "paper"),
-    ``episode_seconds`` [s] = 20, ``control_period`` [s] = 0.05, ``physics_dt`` [s] = 0.001
-    (must divide control_period), ``render_mode`` (None | "rgb_array" | "human"),
-    ``reward_weights`` (dict of w_theta, w_tau, tau_ref [N m], w_delta, w_rate),
-    ``reward_mode`` ("shaped" | "score": the reward above, or minus the score's increments),
-    ``divergence_bound`` [m] = 5, ``max_torque`` [N m] = 10 (torques-mode scale),
-    ``core_config`` (dict of further Rust ``SimConfig`` fields: ``asmc``, ``pid``,
-    ``nn_tuner``, ``k0``, ``u2_gain``, ``metric_period``, ``recovery_band``). Sensor
-    noise, its low-pass filter and the torque limit are scenario fields.
+    All keywords. ``scenario`` ("random" | "ood" | "broad" | "torque" | "paper" |
+    "nominal" | [`ddmr_env.Scenario`][ddmr_env.scenario.Scenario] | dict of fields over
+    "paper"), ``render_mode`` (None | "rgb_array" | "human"), ``config`` (an
+    [`EnvConfig`][ddmr_env.config.EnvConfig] or a dict of its fields) and, as overrides of
+    ``config``, every ``EnvConfig`` field: ``action_mode`` ("gains" | "torques"),
+    ``inner_controller`` ("asmc" | "smc" | "pid"), ``gain_source`` ("agent" | "fixed" |
+    "tuned" | "nn_tuner" | "nn_tuner_tuned"), ``fixed_gains`` ((Kx, Ky, Kθ): the gains of
+    "fixed" and the start of "nn_tuner"; default K0), ``episode_seconds`` [s] = 20,
+    ``control_period`` [s] = 0.05, ``physics_dt`` [s] = 0.001 (must divide
+    control_period), ``reward_weights`` (dict of w_theta, w_tau, tau_ref [N m], w_delta,
+    w_rate), ``reward_mode`` ("shaped" | "score": the reward above, or minus the score's
+    increments), ``divergence_bound`` [m] = 5, ``max_torque`` [N m] = 10 (torques-mode
+    scale), ``obs_history``, ``observe_fault``, ``k0``, ``asmc``, ``pid``, ``nn_tuner``,
+    ``u2_gain``, ``velocity_feedback``, ``metric_period``, ``recovery_band``.
+    ``core_config`` (a dict of the same fields, the older spelling) is merged in. Sensor
+    noise, its low-pass filter and the torque limit are scenario fields. The resulting
+    configuration is ``env.config``.
 
     ## Version History
 
@@ -308,58 +233,36 @@ class DDMRFaultEnv(gym.Env[ObsType, ActType]):
       sensors), torque-rate reward term, ``saturation`` and ``score`` metrics,
       ``gain_source`` "tuned" / "nn_tuner_tuned", ``fixed_gains``. Then:
       ``metadata["render_fps"]`` = 1 / ``control_period`` (was 20 whatever the period),
-      the TimeLimit warning fires.
+      the TimeLimit warning fires. Then: one ``EnvConfig`` (``config=``), every
+      SimConfig field a kwarg, all arguments keyword-only.
     """
 
     #: Class defaults; each instance sets ``render_fps`` to 1 / control_period, so a
     #: recorded video plays in real time.
     metadata: Dict[str, Any] = {"render_modes": ["rgb_array", "human"], "render_fps": 20}
 
-    @kwargs_checked
     def __init__(
         self,
-        action_mode: str = CORE_DEFAULTS["action_mode"],
-        inner_controller: str = CORE_DEFAULTS["inner_controller"],
-        gain_source: str = CORE_DEFAULTS["gain_source"],
+        *,
         scenario: ScenarioLike = "random",
-        episode_seconds: float = CORE_DEFAULTS["episode_seconds"],
-        control_period: float = CORE_DEFAULTS["control_period"],
-        physics_dt: float = CORE_DEFAULTS["physics_dt"],
         render_mode: Optional[str] = None,
-        reward_weights: Optional[Mapping[str, float]] = None,
-        divergence_bound: float = CORE_DEFAULTS["divergence_bound"],
-        max_torque: float = CORE_DEFAULTS["max_torque"],
+        config: ConfigLike = None,
         core_config: Optional[Mapping[str, Any]] = None,
-        fixed_gains: Optional[Sequence[float]] = None,
-        obs_history: int = CORE_DEFAULTS["obs_history"],
-        observe_fault: bool = CORE_DEFAULTS["observe_fault"],
-        reward_mode: str = CORE_DEFAULTS["reward_mode"],
+        **overrides: Unpack[EnvConfigFields],
     ) -> None:
+        # ``overrides``: EnvConfig's fields (the signature below lists them with their defaults).
+        check_kwargs(type(self).__name__, overrides, ENV_KWARGS)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise choice_error("render_mode", render_mode, [None] + self.metadata["render_modes"])
         self.render_mode = render_mode
-        self._config_json = build_config(
-            action_mode,
-            inner_controller,
-            gain_source,
-            episode_seconds,
-            control_period,
-            physics_dt,
-            reward_weights,
-            divergence_bound,
-            max_torque,
-            core_config,
-            fixed_gains,
-            obs_history,
-            observe_fault,
-            reward_mode,
-        )
+        #: The env's configuration (frozen; every field of the core's SimConfig).
+        self.config: EnvConfig = make_config(config, core_config, **overrides)
         self._scenario_spec = resolve_scenario(scenario)
-        self._sim = _core.Sim(self._config_json, self._scenario_spec)
+        self._sim = _core.Sim(self.config.core, self._scenario_spec)
         self._horizon_checked = False
-        self.action_mode = action_mode
-        self.gain_source = gain_source
-        self.inner_controller = inner_controller
+        self.action_mode = self.config.action_mode
+        self.gain_source = self.config.gain_source
+        self.inner_controller = self.config.inner_controller
         cfg = self._sim.config()
         self.episode_seconds: float = cfg["episode_seconds"]
         self.control_period: float = cfg["control_period"]
@@ -492,3 +395,25 @@ class DDMRFaultEnv(gym.Env[ObsType, ActType]):
         state = d.pop("_sim")
         self.__dict__.update(d)
         self._sim = _core.Sim.from_state(state)
+
+
+def _with_config_fields(init: Any) -> inspect.Signature:
+    """``init``'s signature with ``EnvConfig``'s fields spelt out as keyword-only
+    parameters (their defaults the core's) in place of ``**overrides``: what ``help``,
+    ``inspect`` and the kwarg checks of the vector envs read. Declared once, in
+    ``EnvConfig``."""
+    sig = inspect.signature(init)
+    params = [p for p in sig.parameters.values() if p.kind is not inspect.Parameter.VAR_KEYWORD]
+    for f in dataclasses.fields(EnvConfig):
+        if f.init:
+            params.append(
+                inspect.Parameter(f.name, inspect.Parameter.KEYWORD_ONLY, default=f.default, annotation=f.type)
+            )
+    return sig.replace(parameters=params)
+
+
+DDMRFaultEnv.__init__.__signature__ = _with_config_fields(DDMRFaultEnv.__init__)  # type: ignore[attr-defined]
+
+#: Every kwarg of ``DDMRFaultEnv`` (scenario, render_mode, config, core_config and
+#: ``EnvConfig``'s fields): what the vector envs pass through to it.
+ENV_KWARGS = keyword_names(DDMRFaultEnv.__init__)

@@ -46,8 +46,8 @@ from . import _core
 from ._aggregate import aggregate
 from ._suggest import suggestion
 from .baselines import tuned_gains
-from .env import build_config, core_seed
-from .scenario import to_json
+from .config import make_config
+from .env import core_seed
 from .suites import SuiteLike, load_suite
 
 #: The planners by name (the core's list).
@@ -118,7 +118,7 @@ def evaluate_planner(
             and the oracle's hindsight in gains mode: ``hindsight_grid``,
             ``hindsight_span``, ``replan_every``;
             defaults in ``PLANNER_DEFAULTS``, with ``PLANNER_OVERRIDES`` over them:
-            the fair MPPI's ``deviation_cost`` is 30), and the env kwargs ``build_config`` takes
+            the fair MPPI's ``deviation_cost`` is 30), and the env kwargs (``EnvConfig``'s fields)
             (``episode_seconds``, ``control_period``, ...).
 
     Bad settings (zero samples, a horizon longer than the episode, a NaN temperature)
@@ -137,9 +137,9 @@ def evaluate_planner(
     cc: Dict[str, Any] = dict(core_config or {})
     if action_mode == "gains":
         cc.setdefault("k0", list(settings["baseline_gains"]))
-    config_json = build_config(action_mode=action_mode, inner_controller=inner_controller, core_config=cc, **env_kwargs)
-    planner_json = to_json(settings, "planner")
-    control_period = float(json.loads(config_json)["control_period"])
+    config = make_config(action_mode=action_mode, inner_controller=inner_controller, core_config=cc, **env_kwargs)
+    core = config.core  # the dict every episode's plan_episode reads (no JSON text)
+    control_period = float(config.control_period)
     name = suite if isinstance(suite, str) else "custom"
     entries = load_suite(suite)
     if limit is not None:
@@ -151,7 +151,7 @@ def evaluate_planner(
         # The core seed an env reset with seed=entry["seed"] hands to Rust (Gymnasium's
         # seeding, then one draw), so the planner runs exactly the episode `evaluate` runs.
         seed = core_seed(seeding.np_random(int(e["seed"]))[0])
-        m = dict(_core.plan_episode(config_json, e["scenario"], seed, planner, planner_json, cancel=stop.is_set))
+        m = dict(_core.plan_episode(core, e["scenario"], seed, planner, settings, cancel=stop.is_set))
         acts = m.pop("actions")
         ha = m.pop("hindsight_action")
         if return_actions:

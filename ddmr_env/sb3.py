@@ -22,8 +22,7 @@ except ImportError as e:
 
 from ._engine import BatchEngine
 from ._suggest import check_kwargs, keyword_names
-from .env import OBS_CLIP
-from .vector import ENV_KWARGS
+from .env import ENV_KWARGS, OBS_CLIP
 
 
 class DDMRVecEnv(VecEnv):

@@ -14,11 +14,7 @@ from gymnasium.vector.utils import batch_space
 from . import _core
 from ._engine import BatchEngine
 from ._suggest import check_kwargs, choice_error, keyword_names
-from .env import OBS_CLIP, ActType, DDMRFaultEnv, ObsType
-
-
-#: What ``**env_kwargs`` may hold: the single env's kwargs.
-ENV_KWARGS = keyword_names(DDMRFaultEnv.__init__)
+from .env import ENV_KWARGS, OBS_CLIP, ActType, ObsType
 
 
 class DDMRFaultVectorEnv(VectorEnv[ObsType, ActType, npt.NDArray[Any]]):

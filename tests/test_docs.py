@@ -51,7 +51,12 @@ def test_docs_build_strict_with_the_api_reference(tmp_path):
     # defaults shown as values, cross-references resolved, no raw reST roles
     assert "CORE_DEFAULTS" not in api
     signature = re.sub(r"<[^>]+>", "", api)
-    assert "DDMRFaultEnv(action_mode='gains', inner_controller='asmc'" in signature
+    # the env's **overrides shown as EnvConfig's fields, the core's defaults as values
+    assert (
+        "DDMRFaultEnv(*, scenario='random', render_mode=None, config=None, core_config=None, action_mode='gains', inner_controller='asmc'"
+        in signature
+    )
+    assert "EnvConfig(action_mode='gains'" in signature and "k0=(2.0, 150.0, 5.0)" in signature
     assert "episode_seconds=20.0" in signature
     assert "/work/" not in signature and "/home/" not in signature  # no path of the build machine
     for role in (":func:", ":class:", ":meth:", ":data:", ":mod:"):

@@ -377,7 +377,8 @@ def test_config_errors_in_the_users_words(entry, kwargs, must_mention, meant):
     [
         (ddmr_env.DDMRFaultEnv, "DDMRFaultEnv", "inner_contoller", "inner_controller"),
         (_make_quiet, "DDMRFaultEnv", "rewrad_weights", "reward_weights"),
-        (ddmr_env.episode_steps, "build_config", "episode_second", "episode_seconds"),
+        (ddmr_env.episode_steps, "EnvConfig", "episode_second", "episode_seconds"),
+        (ddmr_env.EnvConfig, "EnvConfig", "episode_second", "episode_seconds"),
         (lambda **k: DDMRFaultVectorEnv(**k), "DDMRFaultVectorEnv", "num_env", "num_envs"),
         (_vector, "DDMRFaultVectorEnv", "gain_sorce", "gain_source"),
         (

@@ -17,7 +17,7 @@ from typing import Any, Callable, Dict, Iterator
 import numpy as np
 import pytest
 
-from ddmr_env import Scenario, _core, evaluate
+from ddmr_env import DDMRFaultEnv, DDMRFaultVectorEnv, Scenario, _core, evaluate
 from ddmr_env.suites import load_suite
 from conftest import make
 
@@ -60,8 +60,88 @@ def test_evaluate_adds_no_json_per_episode(json_calls: Counter, policy: str) -> 
     json_calls.clear()
     evaluate(pol, entries6, **kwargs)
     six = Counter(json_calls)
-    # Construction may use JSON once (the config); episodes may not.
-    assert six == two, f"JSON calls grow with the episodes: 2 entries {dict(two)}, 6 entries {dict(six)}"
+    # Neither construction (the config crosses as EnvConfig.core, a dict) nor episodes.
+    assert sum(two.values()) == 0 and sum(six.values()) == 0, f"JSON calls: {dict(two)}, {dict(six)}"
+
+
+def test_planner_episodes_use_no_json(json_calls: Counter) -> None:
+    from ddmr_env.planners import evaluate_planner
+
+    kw: Dict[str, Any] = dict(
+        episode_seconds=0.5, progress=False, num_threads=1, planner_samples=2, planner_horizon=2, planner_iterations=1
+    )
+    entries = _entries(3)
+    json_calls.clear()
+    evaluate_planner("mppi", entries, **kw)
+    assert sum(json_calls.values()) == 0, dict(json_calls)
+
+
+def test_env_config_fields_are_the_cores() -> None:
+    """EnvConfig declares every SimConfig field once, with the core's defaults: a field
+    added to the core and not here (or the reverse) fails this."""
+    from ddmr_env.config import CORE_DEFAULTS, EnvConfig, fields
+
+    assert fields() == list(CORE_DEFAULTS)  # the core's order too
+    assert EnvConfig().resolved() == _core.default_config()
+    assert EnvConfig().core == {} and EnvConfig().overrides() == {}
+
+
+def test_the_kwargs_type_is_env_configs_fields() -> None:
+    """EnvConfigFields (the static type of DDMRFaultEnv's **overrides) has EnvConfig's
+    fields, names, order and annotations."""
+    import dataclasses
+
+    from ddmr_env.config import EnvConfig, EnvConfigFields
+
+    typed = {k: getattr(v, "__forward_arg__", v) for k, v in EnvConfigFields.__annotations__.items()}
+    declared = {f.name: f.type for f in dataclasses.fields(EnvConfig) if f.init}
+    assert list(typed.items()) == list(declared.items())
+
+
+def test_an_env_config_and_its_kwargs_build_the_same_env() -> None:
+    from ddmr_env import EnvConfig
+
+    kw: Dict[str, Any] = dict(inner_controller="smc", episode_seconds=1.0, obs_history=3, k0=[1.5, 120.0, 4.0])
+    cfg = EnvConfig(**kw)
+    assert cfg.overrides() == kw and cfg.core == {**kw, "obs_history": 3}
+    builds = [
+        DDMRFaultEnv(config=cfg, scenario="paper"),
+        DDMRFaultEnv(scenario="paper", **kw),
+        DDMRFaultEnv(config=kw, scenario="paper"),
+        DDMRFaultEnv(scenario="paper", core_config={"k0": kw["k0"]}, **{k: v for k, v in kw.items() if k != "k0"}),
+        DDMRFaultEnv(config=EnvConfig(inner_controller="smc"), scenario="paper", **{k: v for k, v in kw.items() if k != "inner_controller"}),
+    ]  # fmt: skip
+    runs = []
+    for env in builds:
+        assert env.config == cfg
+        obs, _ = env.reset(seed=1)
+        out = [obs]
+        for _ in range(5):
+            out.append(env.step(np.full(3, 0.2, np.float32))[0])
+        runs.append(np.array(out))
+    for r in runs[1:]:
+        assert np.array_equal(r, runs[0])
+    v = DDMRFaultVectorEnv(num_envs=2, config=cfg, scenario="paper")
+    assert v._engine.config == cfg
+
+
+def test_an_env_config_is_checked_at_construction() -> None:
+    from ddmr_env import EnvConfig
+
+    with pytest.raises(ValueError, match="physics_dt"):
+        EnvConfig(physics_dt=0.0)
+    cfg = EnvConfig(episode_seconds=2.0)
+    with pytest.raises(ValueError, match="control_period"):
+        cfg.replace(control_period=0.0015)
+    with pytest.raises(TypeError, match="did you mean 'obs_history'"):
+        cfg.replace(obs_histroy=2)
+    assert cfg.replace(obs_history=2).obs_history == 2 and cfg.obs_history == 0  # a copy
+    with pytest.raises(ValueError, match=r"config and the kwargs both set \['episode_seconds'\]"):
+        DDMRFaultEnv(config={"episode_seconds": 1.0}, episode_seconds=2.0)
+    with pytest.raises(ValueError, match=r"core_config repeats kwargs \['k0'\]"):
+        DDMRFaultEnv(core_config={"k0": [1.0, 1.0, 1.0]}, k0=[2.0, 2.0, 2.0])
+    with pytest.raises(TypeError, match="config must be an EnvConfig"):
+        DDMRFaultEnv(config=3)
 
 
 def test_reset_with_scenario_and_initial_state_uses_no_json(json_calls: Counter) -> None:

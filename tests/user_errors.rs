@@ -6,6 +6,16 @@ use ddmr::error::{did_you_mean, edit_distance};
 use ddmr::{DdmrError, Scenario, SimConfig};
 
 fn config_error(json: &str) -> (String, String, String, String) {
+    // A Python dict reaches the core as a parsed document (SimConfig::from_value): it
+    // must fail the same way, word for word, as the JSON text does.
+    if let Ok(doc) = serde_json::from_str::<serde_json::Value>(json) {
+        let (a, b) = (SimConfig::from_json(json), SimConfig::from_value(doc));
+        assert_eq!(
+            a.as_ref().map_err(|e| e.to_string()).err(),
+            b.as_ref().map_err(|e| e.to_string()).err(),
+            "{json}: from_json and from_value disagree"
+        );
+    }
     match SimConfig::from_json(json) {
         Err(e @ DdmrError::InvalidConfig { .. }) => {
             let msg = e.to_string();

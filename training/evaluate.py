@@ -54,6 +54,7 @@ from figures import write_figures  # noqa: E402
 
 from ddmr_env import _core  # noqa: E402
 from ddmr_env._atomic import atomic_open, write_text  # noqa: E402
+from ddmr_env.config import fields as config_fields  # noqa: E402
 from ddmr_env.baselines import TUNED_SOURCES, load_tuned  # noqa: E402
 
 
@@ -97,9 +98,13 @@ def parse_args(argv: Optional[List[str]] = None) -> Args:
 
 
 # --- policies ---------------------------------------------------------------------------
-#: DDMRFaultEnv kwargs a model's config.json may carry (``scenario``, ``gain_source`` and
-#: ``render_mode`` are the suite's and the evaluation's business).
-ENV_KWARGS = (
+#: DDMRFaultEnv kwargs a model's ``env_kwargs`` (config.json, policy.json) may carry:
+#: ``EnvConfig``'s fields and ``core_config`` (``gain_source`` and ``fixed_gains`` are the
+#: evaluation's business, ``scenario`` the suite's).
+ENV_KWARGS = tuple(f for f in config_fields() if f not in ("gain_source", "fixed_gains")) + ("core_config",)
+#: Those read from a config.json's ``args`` and top level too: not the core-only fields,
+#: whose names the training scripts' own flags share (``args.k0`` is ``"tuned"`` there).
+ARGS_ENV_KWARGS = (
     "action_mode",
     "inner_controller",
     "episode_seconds",
@@ -157,9 +162,14 @@ def _config_env_kwargs(cfg: dict) -> dict:
     """Env kwargs from a config.json: a nested ``env_kwargs``/``env`` dict wins over an
     ``args`` dict, which wins over top-level keys."""
     out: dict = {}
-    for src in (cfg, cfg.get("args") or {}, cfg.get("env") or {}, cfg.get("env_kwargs") or {}):
+    for src, names in (
+        (cfg, ARGS_ENV_KWARGS),
+        (cfg.get("args") or {}, ARGS_ENV_KWARGS),
+        (cfg.get("env") or {}, ENV_KWARGS),
+        (cfg.get("env_kwargs") or {}, ENV_KWARGS),
+    ):
         if isinstance(src, dict):
-            out.update({k: v for k, v in src.items() if k in ENV_KWARGS and v is not None})
+            out.update({k: v for k, v in src.items() if k in names and v is not None})
     return out
 
 

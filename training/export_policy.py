@@ -74,7 +74,7 @@ def export(model_path: str, out_path: str) -> Dict[str, Any]:
     import stable_baselines3 as sb3
     from stable_baselines3.common.policies import ActorCriticPolicy
 
-    from ddmr_env.env import build_config
+    from ddmr_env.config import make_config
 
     model_dir = os.path.dirname(os.path.abspath(model_path))
     cfg_path = os.path.join(model_dir, "config.json")
@@ -120,7 +120,7 @@ def export(model_path: str, out_path: str) -> Dict[str, Any]:
     observation["dim"] = obs_dim
 
     env_kwargs = dict(cfg.get("env_kwargs") or {})
-    sim_config = json.loads(build_config(**env_kwargs))
+    sim_config = make_config(**env_kwargs).resolved()
     if sim_config.get("gain_source") != "agent":
         raise ValueError("the model's env kwargs do not let the agent act (gain_source must be 'agent')")
     low, high = model.action_space.low, model.action_space.high

@@ -24,8 +24,8 @@ use crate::error::DdmrError;
 
 /// N independent closed loops with autoreset (see `ddmr_env.DDMRFaultVectorEnv`).
 ///
-/// Batch(config_json, scenario, num_envs, autoreset_mode="next_step",
-///       max_episode_steps=None, num_threads=0)
+/// Batch(config, scenario, num_envs, autoreset_mode="next_step",
+///       max_episode_steps=None, num_threads=0): `config` as for `Sim`
 ///
 /// One thread at a time: a call while another thread's call on the same batch runs
 /// raises RuntimeError. Its worker threads are started again in a forked child.
@@ -80,9 +80,9 @@ impl PyBatch {
 #[pymethods]
 impl PyBatch {
     #[new]
-    #[pyo3(signature = (config_json, scenario, num_envs, autoreset_mode = "next_step", max_episode_steps = None, num_threads = 0))]
+    #[pyo3(signature = (config, scenario, num_envs, autoreset_mode = "next_step", max_episode_steps = None, num_threads = 0))]
     fn new(
-        config_json: &str,
+        config: &Bound<'_, PyAny>,
         scenario: &Bound<'_, PyAny>,
         num_envs: usize,
         autoreset_mode: &str,
@@ -90,7 +90,7 @@ impl PyBatch {
         num_threads: usize,
     ) -> PyResult<Self> {
         guard(|| {
-            let cfg = parse_config(config_json)?;
+            let cfg = parse_config(config)?;
             let source = convert::scenario_source(scenario)?;
             let mode = AutoresetMode::from_name(autoreset_mode).ok_or_else(|| {
                 let names: Vec<&str> = AutoresetMode::ALL.iter().map(|m| m.name()).collect();

@@ -12,6 +12,7 @@ use serde_json::{Map, Number, Value};
 
 use crate::error::{from_value_explained, DdmrError, Result, SerdeProblem};
 use crate::scenario::{InitialStateOverride, Scenario, ScenarioSource};
+use crate::sim::SimConfig;
 
 /// What is wrong with the Python value at a path: the path (`a.b[2]`) and the reason.
 pub struct Unusable {
@@ -107,6 +108,19 @@ fn scenario_value(obj: &Bound<'_, PyAny>) -> Result<Value> {
     to_value(obj, "scenario").map_err(|u| {
         DdmrError::InvalidScenario(format!("`{}` = {}: {}", u.path, u.value, u.reason))
     })
+}
+
+/// A SimConfig from a dict of its fields (through a `Value` tree, no JSON text) or from
+/// a JSON string (the older form, kept for scripts and the Rust examples' files).
+pub fn config(obj: &Bound<'_, PyAny>) -> Result<SimConfig> {
+    if let Ok(s) = obj.cast::<PyString>() {
+        let json = s
+            .to_cow()
+            .map_err(|_| DdmrError::config("config", "?", "is not UTF-8"))?;
+        return SimConfig::from_json(&json);
+    }
+    let doc = to_value(obj, "").map_err(|u| DdmrError::config(&u.path, u.value, u.reason))?;
+    SimConfig::from_value(doc)
 }
 
 /// A scenario source from a name (or a scenario JSON string, as before) or a dict of a

@@ -110,20 +110,33 @@ fn default_config(py: Python<'_>) -> PyResult<Bound<'_, PyAny>> {
     convert::to_py(py, &SimConfig::default())
 }
 
-/// Validates a configuration JSON and returns it in canonical form.
+/// Validates a configuration (a dict of SimConfig fields or its JSON) and returns it in
+/// canonical form, as JSON.
 #[pyfunction]
-fn normalize_config_json(json: &str) -> PyResult<String> {
+fn normalize_config_json(config: &Bound<'_, PyAny>) -> PyResult<String> {
     guard(|| {
-        let cfg = sim::parse_config(json)?;
+        let cfg = sim::parse_config(config)?;
         Ok(serde_json::to_string(&cfg).expect("config serialises"))
     })
 }
 
-/// Control steps of a whole episode under a configuration JSON (episode_seconds /
-/// control_period, as a Sim counts them), without building a Sim.
+/// Validates a configuration (a dict of SimConfig fields, the ones left out at their
+/// defaults, or its JSON) and returns the whole of it as a dict (what `Sim.config()`
+/// of a Sim built from it returns): the check `ddmr_env.EnvConfig` makes at construction.
 #[pyfunction]
-fn control_steps(config_json: &str) -> PyResult<u64> {
-    guard(|| sim::parse_config(config_json)?.control_steps_per_episode())
+fn normalize_config<'py>(
+    py: Python<'py>,
+    config: &Bound<'py, PyAny>,
+) -> PyResult<Bound<'py, PyAny>> {
+    let cfg = guard(|| sim::parse_config(config))?;
+    convert::to_py(py, &cfg)
+}
+
+/// Control steps of a whole episode under a configuration (a dict of SimConfig fields or
+/// its JSON; episode_seconds / control_period, as a Sim counts them), without a Sim.
+#[pyfunction]
+fn control_steps(config: &Bound<'_, PyAny>) -> PyResult<u64> {
+    guard(|| sim::parse_config(config)?.control_steps_per_episode())
 }
 
 /// The candidate `word` was probably meant to be (a near miss: the same up to case, a
@@ -150,6 +163,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(default_config_json, m)?)?;
     m.add_function(wrap_pyfunction!(default_config, m)?)?;
     m.add_function(wrap_pyfunction!(normalize_config_json, m)?)?;
+    m.add_function(wrap_pyfunction!(normalize_config, m)?)?;
     m.add_function(wrap_pyfunction!(did_you_mean, m)?)?;
     m.add_function(wrap_pyfunction!(control_steps, m)?)?;
     m.add_function(wrap_pyfunction!(plan::plan_episode, m)?)?;

@@ -4,21 +4,31 @@
 use numpy::PyArray1;
 use pyo3::exceptions::PyInterruptedError;
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyDict, PyString};
 
 use super::errors::{guard, guard_polling};
 use super::sim::{metrics_dict, parse_config};
 use crate::env::Env;
-use crate::error::{from_json_explained, Result, SerdeProblem};
+use crate::error::{from_json_explained, from_value_explained, DdmrError, Result, SerdeProblem};
 use crate::plan::{plan_episode as run_planner, PlannerConfig, PlannerKind};
 
-/// PlannerConfig from JSON (unknown fields rejected; validated against the episode).
-pub fn parse_planner(json: &str) -> Result<PlannerConfig> {
-    from_json_explained(Some("planner"), json).map_err(SerdeProblem::into_config)
+/// PlannerConfig from a dict of its fields or a JSON string (unknown fields rejected;
+/// validated against the episode).
+pub fn parse_planner(obj: &Bound<'_, PyAny>) -> Result<PlannerConfig> {
+    if let Ok(s) = obj.cast::<PyString>() {
+        let json = s
+            .to_cow()
+            .map_err(|_| DdmrError::config("planner", "?", "is not UTF-8"))?;
+        return from_json_explained(Some("planner"), &json).map_err(SerdeProblem::into_config);
+    }
+    let doc = super::convert::to_value(obj, "planner")
+        .map_err(|u| DdmrError::config(&u.path, u.value, u.reason))?;
+    from_value_explained(Some("planner"), doc).map_err(SerdeProblem::into_config)
 }
 
-/// Runs one episode (`config_json`, `scenario` a name or a scenario dict, `seed`)
-/// under the planner `planner` ("oracle" or "mppi") with settings `planner_json`.
+/// Runs one episode (`config` a dict of SimConfig fields or its JSON, `scenario` a name
+/// or a scenario dict, `seed`) under the planner `planner` ("oracle" or "mppi") with
+/// settings `planner_config` (a dict of PlannerConfig fields or its JSON).
 /// Returns the episode's metrics dict plus `actions` (the applied actions, flattened,
 /// steps × action_dim), `baseline_steps` (control steps whose applied action was the
 /// baseline's) and, for the oracle in gains mode with hindsight, `hindsight_score` and
@@ -28,22 +38,25 @@ pub fn parse_planner(json: &str) -> Result<PlannerConfig> {
 /// callable polled as often, by returning true (InterruptedError): how a thread other
 /// than the main one, where Python runs no signal handler, is stopped.
 #[pyfunction]
-#[pyo3(signature = (config_json, scenario, seed, planner, planner_json = "{}", cancel = None))]
+#[pyo3(signature = (config, scenario, seed, planner, planner_config = None, cancel = None))]
 pub fn plan_episode<'py>(
     py: Python<'py>,
-    config_json: &str,
+    config: &Bound<'py, PyAny>,
     scenario: &Bound<'py, PyAny>,
     seed: u64,
     planner: &str,
-    planner_json: &str,
+    planner_config: Option<&Bound<'py, PyAny>>,
     cancel: Option<Py<PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let (cfg, source, kind, pc) = guard(|| {
         Ok((
-            parse_config(config_json)?,
+            parse_config(config)?,
             super::convert::scenario_source(scenario)?,
             PlannerKind::from_name(planner)?,
-            parse_planner(planner_json)?,
+            match planner_config {
+                Some(p) => parse_planner(p)?,
+                None => PlannerConfig::default(),
+            },
         ))
     })?;
     let poll = |py: Python<'_>| {

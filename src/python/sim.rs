@@ -13,9 +13,10 @@ use crate::metrics::{EpisodeMetrics, MetricValue};
 use crate::scenario::{InitialStateOverride, ScenarioSource};
 use crate::sim::SimConfig;
 
-/// SimConfig from JSON (unknown fields rejected, then validated).
-pub fn parse_config(json: &str) -> Result<SimConfig> {
-    SimConfig::from_json(json)
+/// SimConfig from a dict of its fields (`ddmr_env.EnvConfig.core`: no JSON text) or,
+/// as before, a JSON string; unknown fields rejected, then validated.
+pub fn parse_config(obj: &Bound<'_, PyAny>) -> Result<SimConfig> {
+    convert::config(obj)
 }
 
 /// What `Sim.step` returns: (observation, reward, terminated, truncated, info).
@@ -29,8 +30,9 @@ type StepTuple<'py> = (
 
 /// One closed loop (plant, faults, controllers) of the ddmr core.
 ///
-/// Sim(config_json="{}", scenario="paper"): `config_json` holds SimConfig fields
-/// (action_mode, inner_controller, gain_source, physics_dt, control_period, ...);
+/// Sim(config=None, scenario="paper"): `config` is a dict of SimConfig fields
+/// (action_mode, inner_controller, gain_source, physics_dt, control_period, ...; those
+/// left out at their defaults, `ddmr_env.EnvConfig.core`) or their JSON text;
 /// `scenario` is a preset or sampler name ("paper", "random", ...; default "paper") or a
 /// complete scenario dict.
 #[pyclass(name = "Sim", module = "ddmr_env._core")]
@@ -75,10 +77,16 @@ impl PySim {
 #[pymethods]
 impl PySim {
     #[new]
-    #[pyo3(signature = (config_json = "{}", scenario = None))]
-    fn new(config_json: &str, scenario: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
+    #[pyo3(signature = (config = None, scenario = None))]
+    fn new(
+        config: Option<&Bound<'_, PyAny>>,
+        scenario: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<Self> {
         guard(|| {
-            let cfg = parse_config(config_json)?;
+            let cfg = match config {
+                Some(c) => parse_config(c)?,
+                None => SimConfig::default(),
+            };
             let source = match scenario {
                 Some(s) => convert::scenario_source(s)?,
                 None => ScenarioSource::from_name("paper")?,

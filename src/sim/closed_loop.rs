@@ -46,7 +46,7 @@ fn own_states(s: LoopStates) -> [usize; 2] {
 /// Exogenous signals at one instant (cached: RK4 needs three distinct times per step,
 /// and the end of one step is the start of the next): one robot's or one per lane.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub(super) struct Exo<T: Real = f64> {
+pub(super) struct Exogenous<T: Real = f64> {
     /// The reference with `theta` not filled in: the loop needs only cos θ_r, sin θ_r.
     pub(super) r: RefPoint<T>,
     /// θ_r, resolved where the angle is needed (metrics, [`super::Sim::reference_point`]).
@@ -55,11 +55,11 @@ pub(super) struct Exo<T: Real = f64> {
     pub(super) d: [T; 2],
 }
 
-lanewise!(Exo { r, heading, d });
+lanewise!(Exogenous { r, heading, d });
 
-impl Default for Exo {
-    fn default() -> Exo {
-        Exo {
+impl Default for Exogenous {
+    fn default() -> Exogenous {
+        Exogenous {
             r: RefPoint::default(),
             heading: Heading::default(),
             d: [0.0; 2],
@@ -72,13 +72,13 @@ impl Default for Exo {
 /// amplitudes, frequencies and phases (amplitude 0 without one: the same arithmetic
 /// for every robot).
 #[derive(Debug, Clone, Copy)]
-pub(super) struct ExoParams<T: Real = f64> {
+pub(super) struct ExogenousParams<T: Real = f64> {
     reference: ExoRef<T>,
     /// amplitude, frequency, phase of (Δ1, Δ2).
     dist: [[T; 2]; 3],
 }
 
-/// The reference of [`ExoParams`]: lanes of one kind are evaluated together; lanes of
+/// The reference of [`ExogenousParams`]: lanes of one kind are evaluated together; lanes of
 /// several kinds one at a time (the same bits either way).
 #[derive(Debug, Clone, Copy)]
 // Built once per control period on the stack: the size does not matter.
@@ -88,21 +88,21 @@ enum ExoRef<T: Real> {
     Mixed([RefParams<f64>; MAX_LANES]),
 }
 
-impl Default for ExoParams {
+impl Default for ExogenousParams {
     /// A placeholder (a Sim's restore rebuilds it from the scenario).
-    fn default() -> ExoParams {
-        ExoParams::new(&Scenario::paper())
+    fn default() -> ExogenousParams {
+        ExogenousParams::new(&Scenario::paper())
     }
 }
 
-impl ExoParams {
+impl ExogenousParams {
     /// The exogenous signals of scenario `sc` (the loop's sin and cos: [`Poly`]).
-    pub(super) fn new(sc: &Scenario) -> ExoParams {
+    pub(super) fn new(sc: &Scenario) -> ExogenousParams {
         let dist = match &sc.disturbance {
             Some(d) => [d.amplitude, d.frequency, d.phase],
             None => [[0.0; 2]; 3],
         };
-        ExoParams {
+        ExogenousParams {
             reference: ExoRef::Uniform(sc.reference.params::<Poly>()),
             dist,
         }
@@ -137,10 +137,10 @@ impl ExoParams {
     }
 }
 
-impl<T: Real> ExoParams<T> {
+impl<T: Real> ExogenousParams<T> {
     /// Lane i holds `lanes(i)` (not [`Lanewise`]: lanes of several reference kinds keep
     /// one robot's parameters each).
-    pub(super) fn gather(lanes: impl Fn(usize) -> ExoParams) -> ExoParams<T> {
+    pub(super) fn gather(lanes: impl Fn(usize) -> ExogenousParams) -> ExogenousParams<T> {
         let kind = lanes(0).reference().kind;
         let uniform = (1..T::LANES).all(|i| lanes(i).reference().kind == kind);
         let reference = if uniform {
@@ -152,7 +152,7 @@ impl<T: Real> ExoParams<T> {
             }
             ExoRef::Mixed(m)
         };
-        ExoParams {
+        ExogenousParams {
             reference,
             dist: Lanewise::gather(|i| lanes(i).dist),
         }
@@ -161,7 +161,7 @@ impl<T: Real> ExoParams<T> {
     /// The exogenous signals at time t: Δ_i = amplitude_i sin(frequency_i t + phase_i)
     /// (docs/model.md §7) and the reference (docs/model.md §3).
     #[inline(always)]
-    pub(super) fn at(&self, t: T) -> Exo<T> {
+    pub(super) fn at(&self, t: T) -> Exogenous<T> {
         let (r, heading) = match &self.reference {
             ExoRef::Uniform(p) => p.eval::<Poly>(t),
             ExoRef::Mixed(p) => {
@@ -173,7 +173,7 @@ impl<T: Real> ExoParams<T> {
                 (RefPoint::gather(|i| pt[i]), Heading::gather(|i| hd[i]))
             }
         };
-        Exo {
+        Exogenous {
             r,
             heading,
             d: disturbance_at(&self.dist, t),
@@ -248,9 +248,9 @@ lanewise!(LoopOutputs {
 
 /// The constant part of the loop for one episode: what the configuration fixes for
 /// every robot of a batch, and (`plant`, `limit`) what the scenario gives each. Not
-/// saved with a state: [`Loop::new`] rebuilds it from the config and the scenario.
+/// saved with a state: [`LoopConstants::new`] rebuilds it from the config and the scenario.
 #[derive(Debug, Clone, Copy)]
-pub(super) struct Loop {
+pub(super) struct LoopConstants {
     pub(super) plant: PlantConsts,
     /// The velocity loop and its constants.
     law: Law,
@@ -264,15 +264,15 @@ pub(super) struct Loop {
     wheel_feedback: bool,
 }
 
-impl Default for Loop {
+impl Default for LoopConstants {
     /// The default config's loop under the paper's scenario (what a state's episode
-    /// holds until [`Loop::new`] rebuilds it).
-    fn default() -> Loop {
-        Loop::new(&SimConfig::default(), &Scenario::paper())
+    /// holds until [`LoopConstants::new`] rebuilds it).
+    fn default() -> LoopConstants {
+        LoopConstants::new(&SimConfig::default(), &Scenario::paper())
     }
 }
 
-/// The per-robot constants of [`Loop`], one per lane.
+/// The per-robot constants of [`LoopConstants`], one per lane.
 #[derive(Debug, Clone, Copy)]
 pub(super) struct LoopLanes<T: Real> {
     pub(super) plant: PlantConsts<T>,
@@ -281,11 +281,11 @@ pub(super) struct LoopLanes<T: Real> {
 
 lanewise!(LoopLanes { plant, limit });
 
-impl Loop {
+impl LoopConstants {
     /// The constant part of the loop for scenario `sc` under `cfg`.
-    pub(super) fn new(cfg: &SimConfig, sc: &Scenario) -> Loop {
+    pub(super) fn new(cfg: &SimConfig, sc: &Scenario) -> LoopConstants {
         let law = cfg.inner_controller.law(&cfg.loop_configs());
-        Loop {
+        LoopConstants {
             plant: PlantConsts::new(&sc.params, cfg.u2_gain),
             law,
             classical: cfg.classical(),
@@ -311,7 +311,7 @@ impl Loop {
     pub(super) fn rhs<T: Real>(
         &self,
         lp: &LoopLanes<T>,
-        exo: &Exo<T>,
+        exo: &Exogenous<T>,
         y: &[T; N],
         (s, c): (T, T),
         h: &StepInputs<T>,
@@ -384,7 +384,7 @@ impl Loop {
     }
 }
 
-/// The velocity loop's part of [`Loop::rhs`]: its input from the state and the
+/// The velocity loop's part of [`LoopConstants::rhs`]: its input from the state and the
 /// kinematic controller, its torques' u, its own states' derivatives into `dy`.
 struct VelocityStage<'a, T: Real> {
     e: &'a TrackingError<T>,
@@ -430,17 +430,17 @@ impl<T: Real> WithLoop for VelocityStage<'_, T> {
 /// they do not depend on the state, so the processor overlaps them with the stages'
 /// dependency chains instead of running them up front.
 pub(super) struct StepRhs<'a, T: Real> {
-    pub(super) closed_loop: &'a Loop,
+    pub(super) closed_loop: &'a LoopConstants,
     pub(super) lanes: &'a LoopLanes<T>,
-    pub(super) exo_params: &'a ExoParams<T>,
+    pub(super) exo_params: &'a ExogenousParams<T>,
     pub(super) held: StepInputs<T>,
     /// t + h/2 and t + h.
     pub(super) t_half: T,
     pub(super) t1: T,
-    pub(super) exo: [Exo<T>; 3],
+    pub(super) exo: [Exogenous<T>; 3],
     /// The signals at t + h/2 and t + h when they were computed once for all lanes
     /// ([`super::exo_table::ExoTable`]): read instead of evaluated.
-    pub(super) shared: Option<[Exo<T>; 2]>,
+    pub(super) shared: Option<[Exogenous<T>; 2]>,
     /// sin θ, cos θ at t.
     pub(super) trig0: (T, T),
     /// Algebraic outputs of the first stage (those at t).

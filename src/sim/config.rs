@@ -9,8 +9,9 @@ use crate::control::nn_tuner::NnTunerConfig;
 use crate::control::pid::PidConfig;
 use crate::control::{InnerController, LoopConfigs, VelocityFeedback};
 use crate::error::{
-    from_json_explained, quoted_list, require_magnitudes, require_non_negative, require_positive,
-    steps_per, variant_names, DdmrError, Result,
+    from_json_explained, from_value_explained, quoted_list, require_magnitudes,
+    require_non_negative, require_positive, steps_per, variant_names, DdmrError, Result,
+    SerdeProblem,
 };
 use crate::plant::U2Gain;
 
@@ -189,7 +190,17 @@ impl SimConfig {
     /// Parses a config from JSON (keys: the env's kwargs; unknown keys rejected with the
     /// allowed ones and a "did you mean") and validates it.
     pub fn from_json(json: &str) -> Result<SimConfig> {
-        let cfg: SimConfig = from_json_explained(None, json).map_err(|mut p| {
+        SimConfig::checked(from_json_explained(None, json))
+    }
+
+    /// [`SimConfig::from_json`] for a document already parsed (what a Python dict
+    /// becomes at the boundary, without JSON text).
+    pub fn from_value(doc: serde_json::Value) -> Result<SimConfig> {
+        SimConfig::checked(from_value_explained(None, doc))
+    }
+
+    fn checked(parsed: std::result::Result<SimConfig, SerdeProblem>) -> Result<SimConfig> {
+        let cfg: SimConfig = parsed.map_err(|mut p| {
             // A choice given something that is not a name at all (null, a number): say
             // which names it takes, as for a misspelt one.
             let names = match p.field.as_str() {

@@ -12,7 +12,7 @@
 //! evaluations of the reference (one sin/cos pair, one square root, divisions) and of
 //! the two disturbance sines. The numbers are the same with or without the table.
 
-use super::closed_loop::{Exo, ExoParams};
+use super::closed_loop::{Exogenous, ExogenousParams};
 
 /// Which signals a table holds: the parameters' bit patterns, the first physics step,
 /// the number of steps and the step length's bits.
@@ -24,7 +24,7 @@ struct Key {
     dt: u64,
 }
 
-/// The bit patterns of an [`ExoParams`] (reference kind and numbers, disturbance).
+/// The bit patterns of an [`ExogenousParams`] (reference kind and numbers, disturbance).
 pub(super) type ExoKey = (u8, [u64; 12]);
 
 /// One control period's exogenous signals at t_n + h/2 and t_{n+1} for n = start,
@@ -33,8 +33,8 @@ pub(super) type ExoKey = (u8, [u64; 12]);
 #[derive(Debug, Clone, Default)]
 pub struct ExoTable {
     key: Option<Key>,
-    half: Vec<Exo>,
-    end: Vec<Exo>,
+    half: Vec<Exogenous>,
+    end: Vec<Exogenous>,
 }
 
 impl ExoTable {
@@ -49,11 +49,11 @@ impl ExoTable {
     /// several reference kinds).
     pub(super) fn signals(
         &mut self,
-        params: &ExoParams,
+        params: &ExogenousParams,
         start: u64,
         steps: usize,
         dt: f64,
-    ) -> Option<(&[Exo], &[Exo])> {
+    ) -> Option<(&[Exogenous], &[Exogenous])> {
         let key = Key {
             params: params.key()?,
             start,

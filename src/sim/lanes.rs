@@ -11,7 +11,8 @@
 //! scattered back then, and its lane is computed on but never read again.
 
 use super::closed_loop::{
-    Exo, ExoParams, LoopLanes, LoopOutputs, StepInputs, StepRhs, ALP, GAM, N, TH, V, W, X, Y,
+    Exogenous, ExogenousParams, LoopLanes, LoopOutputs, StepInputs, StepRhs, ALP, GAM, N, TH, V, W,
+    X, Y,
 };
 use super::config::Periods;
 use super::exo_table::ExoTable;
@@ -42,7 +43,7 @@ pub(super) struct LaneEnd {
 /// What steps, per lane, during a period.
 struct Stepped<T: Real> {
     state: [T; N],
-    exo_now: Exo<T>,
+    exo_now: Exogenous<T>,
     trig: (T, T),
     outputs: LoopOutputs<T>,
     gains: Gains<T>,
@@ -57,7 +58,7 @@ struct Stepped<T: Real> {
 /// The episodes' constants, per lane.
 struct EpisodeLanes<T: Real> {
     lp: LoopLanes<T>,
-    exo: ExoParams<T>,
+    exo: ExogenousParams<T>,
     /// The fault's effect once active (healthy without a fault) and its onset (+∞).
     fault: FaultEffect<T>,
     onset: T,
@@ -69,7 +70,7 @@ impl<T: Real> EpisodeLanes<T> {
         let ep = |i: usize| lanes[i].ep;
         EpisodeLanes {
             lp: LoopLanes::gather(|i| ep(i).closed_loop.lanes()),
-            exo: ExoParams::gather(|i| ep(i).exo_params),
+            exo: ExogenousParams::gather(|i| ep(i).exo_params),
             fault: FaultEffect::gather(|i| FaultEffect::of(ep(i).scenario.fault.as_ref(), true)),
             onset: T::from_fn(|i| ep(i).onset().unwrap_or(f64::INFINITY)),
             sensors: SensorModel::gather(|i| ep(i).sensor_model()),
@@ -82,7 +83,7 @@ impl<T: Real> Stepped<T> {
         let run = |i: usize| &*lanes[i].run;
         Stepped {
             state: Lanewise::gather(|i| run(i).state),
-            exo_now: Exo::gather(|i| run(i).exo_now),
+            exo_now: Exogenous::gather(|i| run(i).exo_now),
             trig: (T::from_fn(|i| run(i).trig.0), T::from_fn(|i| run(i).trig.1)),
             outputs: LoopOutputs::gather(|i| run(i).outputs),
             gains: Gains::gather(|i| run(i).gains),
@@ -263,7 +264,12 @@ pub(super) fn control_period<T: Real>(
             t_half: t0 + T::splat(0.5 * dt),
             t1: T::from_fn(|i| (steps[i] + 1) as f64 * dt),
             exo: [hot.exo_now; 3],
-            shared: shared.map(|(half, end)| [Exo::gather(|_| half[j]), Exo::gather(|_| end[j])]),
+            shared: shared.map(|(half, end)| {
+                [
+                    Exogenous::gather(|_| half[j]),
+                    Exogenous::gather(|_| end[j]),
+                ]
+            }),
             trig0: hot.trig,
             out0: hot.outputs,
         };
@@ -371,7 +377,7 @@ fn shared_signals<'t, T: Real>(
     per_control: usize,
     dt: f64,
     table: Option<&'t mut ExoTable>,
-) -> Option<(&'t [Exo], &'t [Exo])> {
+) -> Option<(&'t [Exogenous], &'t [Exogenous])> {
     let tb = table.filter(|_| T::LANES > 1)?;
     let params = &lanes[0].ep.exo_params;
     let key = params.key()?;

@@ -42,7 +42,7 @@ use crate::reference::{RefPoint, Reference};
 use crate::rng::{stream, STREAM_NN, STREAM_SCENARIO};
 use crate::scenario::{InitialStateOverride, Scenario, ScenarioSource};
 use crate::simd::MAX_LANES;
-use closed_loop::{Exo, ExoParams, Loop, StepInputs};
+use closed_loop::{Exogenous, ExogenousParams, LoopConstants, StepInputs};
 use config::Periods;
 pub use exo_table::ExoTable;
 pub use lanes::kernel_target;
@@ -64,25 +64,25 @@ struct Episode {
     /// The closed loop's constants under this scenario (rebuilt from the config and the
     /// scenario on restore).
     #[serde(skip)]
-    closed_loop: Loop,
+    closed_loop: LoopConstants,
     /// The sensor filter's per-step coefficients α, `None` without a filter.
     filter_alpha: Option<[f64; 5]>,
     /// What the exogenous signals are made of (rebuilt from the scenario on restore).
     #[serde(skip)]
-    exo_params: ExoParams,
+    exo_params: ExogenousParams,
 }
 
 impl Episode {
     fn new(cfg: &SimConfig, scenario: Scenario) -> Episode {
         Episode {
-            closed_loop: Loop::new(cfg, &scenario),
+            closed_loop: LoopConstants::new(cfg, &scenario),
             filter_alpha: match &scenario.sensor_noise {
                 Some(SensorNoise {
                     filter: Some(f), ..
                 }) => Some(f.alphas(cfg.physics_dt)),
                 _ => None,
             },
-            exo_params: ExoParams::new(&scenario),
+            exo_params: ExogenousParams::new(&scenario),
             scenario,
         }
     }
@@ -121,7 +121,7 @@ struct Run {
     /// The exogenous signals at the current time (a function of the scenario and the
     /// time: recomputed on restore).
     #[serde(skip)]
-    exo_now: Exo,
+    exo_now: Exogenous,
     /// sin θ, cos θ of the current state[TH]: the reward's and the next step's first
     /// stage (recomputed on restore).
     #[serde(skip)]
@@ -155,7 +155,7 @@ impl Run {
             gains: k0,
             nn_tuner: None,
             sensors: Sensors::new(0),
-            exo_now: Exo::default(),
+            exo_now: Exogenous::default(),
             trig: (0.0, 1.0),
             outputs: LoopOutputs::default(),
             last_action: [0.0; 3],
@@ -606,8 +606,8 @@ impl Sim {
     /// loop's constants, the exogenous signals' parameters and values now, and sin, cos θ.
     fn restore_derived(&mut self) {
         if let Some(ep) = &mut self.episode {
-            ep.closed_loop = Loop::new(&self.cfg, &ep.scenario);
-            ep.exo_params = ExoParams::new(&ep.scenario);
+            ep.closed_loop = LoopConstants::new(&self.cfg, &ep.scenario);
+            ep.exo_params = ExogenousParams::new(&ep.scenario);
             self.run.exo_now = ep.exo_params.at(self.run.time(self.cfg.physics_dt));
         }
         self.run.trig = Elementary::sin_cos(self.run.state[TH]);
