@@ -176,21 +176,25 @@ sweep-residual-score: build
 # the score"): a 30-parameter linear residual gain schedule around the tuned SMC gains,
 # five seeds two at a time, each evaluated on test, ood and torque -> runs/ars/runs/s<seed>/
 # (rerun after an interruption: each run resumes from its last checkpoint); then the
-# leaderboard of those runs against the classical rows -> runs/ars/leaderboard/, and the run
-# with the lowest validation score exported to training/models/ars_gains/ (the shipped one).
+# leaderboard of those runs against the classical rows -> runs/ars/leaderboard/ (and, where
+# make ars-headroom's bound exists, the headroom closed on test and ood ->
+# runs/ars/leaderboard_headroom/), and the run with the lowest validation score exported to training/models/ars_gains/ (the shipped one).
 ARS_SEEDS ?= 0 1 2 3 4
 ars: build
 	printf '%s\n' $(ARS_SEEDS) | xargs -P 2 -I{} $(PY) training/ars.py --seed {} --out runs/ars/runs/s{} --eval-suites test ood torque
 	$(PY) training/ars.py --export-best training/models/ars_gains --runs runs/ars/runs
-	$(PY) training/leaderboard.py --sweeps runs/ars --suites test ood torque $(if $(wildcard runs/headroom),--headroom runs/headroom) --out runs/ars/leaderboard
+	$(PY) training/leaderboard.py --sweeps runs/ars --suites test ood torque --out runs/ars/leaderboard
+	$(if $(wildcard runs/headroom),$(PY) training/leaderboard.py --sweeps runs/ars --suites test ood --headroom runs/headroom --out runs/ars/leaderboard_headroom)
 
 # make ars's recipe trained on `broad` (every fault kind: stuck wheels, biases, LOE down to
 # 0.2) instead of `random`, five seeds -> runs/ars_broad/, ranked on test, ood and torque
-# (headroom closed where make ars-headroom's bound exists) and, where make ars ran, paired
-# against its runs in leaderboard_vs_random/ (one to two hours on 2 cores).
+# (headroom closed on test and ood in leaderboard_headroom/ where make ars-headroom's bound
+# exists: the bound has no torque row) and, where make ars ran, paired against its runs in
+# leaderboard_vs_random/ (one to two hours on 2 cores).
 ars-broad: build
 	printf '%s\n' $(ARS_SEEDS) | xargs -P 2 -I{} $(PY) training/ars.py --seed {} --scenario broad --out runs/ars_broad/runs/s{} --eval-suites test ood torque
-	$(PY) training/leaderboard.py --sweeps runs/ars_broad --suites test ood torque $(if $(wildcard runs/headroom),--headroom runs/headroom) --out runs/ars_broad/leaderboard
+	$(PY) training/leaderboard.py --sweeps runs/ars_broad --suites test ood torque --out runs/ars_broad/leaderboard
+	$(if $(wildcard runs/headroom),$(PY) training/leaderboard.py --sweeps runs/ars_broad --suites test ood --headroom runs/headroom --out runs/ars_broad/leaderboard_headroom)
 	$(if $(wildcard runs/ars),$(PY) training/leaderboard.py --sweeps runs/ars runs/ars_broad --suites test ood torque --reference "$(ARS_LABEL)" --out runs/ars_broad/leaderboard_vs_random)
 
 # make ars's recipe trained on a mixture: of each iteration's 16 draws, 8 from `random`
@@ -198,7 +202,8 @@ ars-broad: build
 # and paired like make ars-broad (one to two hours on 2 cores).
 ars-mix: build
 	printf '%s\n' $(ARS_SEEDS) | xargs -P 2 -I{} $(PY) training/ars.py --seed {} --scenario random+broad --out runs/ars_mix/runs/s{} --eval-suites test ood torque
-	$(PY) training/leaderboard.py --sweeps runs/ars_mix --suites test ood torque $(if $(wildcard runs/headroom),--headroom runs/headroom) --out runs/ars_mix/leaderboard
+	$(PY) training/leaderboard.py --sweeps runs/ars_mix --suites test ood torque --out runs/ars_mix/leaderboard
+	$(if $(wildcard runs/headroom),$(PY) training/leaderboard.py --sweeps runs/ars_mix --suites test ood --headroom runs/headroom --out runs/ars_mix/leaderboard_headroom)
 	$(if $(wildcard runs/ars),$(PY) training/leaderboard.py --sweeps runs/ars runs/ars_mix --suites test ood torque --reference "$(ARS_LABEL)" --out runs/ars_mix/leaderboard_vs_random)
 
 # The privileged teacher: make ars's recipe with the fault channel observed (ars.py

@@ -4,7 +4,9 @@ entry to build the entry's scenario and reset the core with it.
 ``json`` rows take the path the package took before scenarios crossed as dicts (dump the
 entry, the core normalises the JSON text, load it, dump it again, the core parses it);
 ``dict`` rows take today's (``Scenario.from_dict`` validates through
-``_core.normalize_scenario``, ``Sim.reset`` converts the dict in ``src/python/convert.rs``).
+``_core.normalize_scenario``, ``Sim.reset`` converts the dict in ``src/python/convert.rs``);
+then the config at construction, the same two ways (``EnvConfig.core`` dumped and
+normalised as JSON text, against the dict).
 The core still accepts a scenario as JSON text, so both run on one build. Then the whole
 ``evaluate("tuned", "test")`` for scale. Prints microseconds per entry, alternating the
 two paths twice; times on a shared VM are noisy, compare within one run.
@@ -21,7 +23,7 @@ from typing import Any, Callable, Dict, List
 import gymnasium as gym
 
 import ddmr_env
-from ddmr_env import Scenario, _core
+from ddmr_env import EnvConfig, Scenario, _core
 from ddmr_env.scenario import to_json
 from ddmr_env.suites import load_suite
 
@@ -47,6 +49,27 @@ def main() -> None:
     print("| path | scenario + reset per entry [us] |\n|---|---:|")
     for name, f in [("json", json_path), ("dict", dict_path)] * 2:
         print(f"| {name} | {per_entry(f):.1f} |")
+
+    # The config at construction: the JSON text the package built before EnvConfig
+    # (the kwargs dumped, normalised by the core, parsed by Sim) against EnvConfig.core.
+    kw: Dict[str, Any] = dict(inner_controller="smc", episode_seconds=10.0, obs_history=10, k0=[1.5, 120.0, 4.0])
+
+    def config_json() -> None:
+        text = _core.normalize_config_json(json.dumps(EnvConfig(**kw).core))
+        _core.Sim(text, "paper")
+
+    def config_dict() -> None:
+        _core.Sim(EnvConfig(**kw).core, "paper")
+
+    def per_build(f: Callable[[], None], repeats: int = 2000) -> float:
+        t = time.perf_counter()
+        for _ in range(repeats):
+            f()
+        return (time.perf_counter() - t) / repeats * 1e6
+
+    print("\n| path | EnvConfig + Sim per construction [us] |\n|---|---:|")
+    for name, g in [("json", config_json), ("dict", config_dict)] * 2:
+        print(f"| {name} | {per_build(g):.1f} |")
     t = time.perf_counter()
     ddmr_env.evaluate("tuned", "test")
     dt = time.perf_counter() - t

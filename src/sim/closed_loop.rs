@@ -433,7 +433,7 @@ pub(super) struct StepRhs<'a, T: Real> {
     pub(super) closed_loop: &'a LoopConstants,
     pub(super) lanes: &'a LoopLanes<T>,
     pub(super) exo_params: &'a ExogenousParams<T>,
-    pub(super) held: StepInputs<T>,
+    pub(super) inputs: StepInputs<T>,
     /// t + h/2 and t + h.
     pub(super) t_half: T,
     pub(super) t1: T,
@@ -455,7 +455,7 @@ impl<T: Real> integrate::Stages<T, N> for StepRhs<'_, T> {
             1 | 2 => (&self.exo[1], y[TH].sin_cos()),
             _ => (&self.exo[2], y[TH].sin_cos()),
         };
-        let (dy, out) = self.closed_loop.rhs(self.lanes, exo, y, trig, &self.held);
+        let (dy, out) = self.closed_loop.rhs(self.lanes, exo, y, trig, &self.inputs);
         match STAGE {
             0 => {
                 self.out0 = out;

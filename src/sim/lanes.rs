@@ -223,8 +223,8 @@ pub(super) fn control_period<T: Real>(
 ) -> [Option<LaneEnd>; MAX_LANES] {
     debug_assert_eq!(lanes.len(), T::LANES);
     let dt = cfg.physics_dt;
-    let consts = EpisodeLanes::<T>::gather(lanes);
-    let mut hot = Stepped::<T>::gather(lanes);
+    let episode = EpisodeLanes::<T>::gather(lanes);
+    let mut stepped = Stepped::<T>::gather(lanes);
     let mut ends: [Option<LaneEnd>; MAX_LANES] = [None; MAX_LANES];
     let mut steps = [0u64; MAX_LANES];
     for (i, l) in lanes.iter().enumerate() {
@@ -235,7 +235,7 @@ pub(super) fn control_period<T: Real>(
     let closed_loop = &ep0.closed_loop;
     let nn = cfg.gain_source == GainSource::NnTuner && lanes[0].run.nn_tuner.is_some();
     let history = !lanes[0].run.history.is_empty();
-    let noisy = consts.sensors.any_noisy();
+    let noisy = episode.sensors.any_noisy();
     let inv_tau2 = RewardAcc::inv_tau2(&cfg.reward);
     let bound2 = T::splat(cfg.divergence_bound * cfg.divergence_bound);
     let (gam_lo, gam_hi) = (
@@ -251,29 +251,29 @@ pub(super) fn control_period<T: Real>(
     let mut live = T::LANES;
     for j in 0..periods.per_control {
         let t0 = T::from_fn(|i| steps[i] as f64 * dt);
-        hot.fault_active = t0.ge(consts.onset);
+        stepped.fault_active = t0.ge(episode.onset);
         if nn {
-            hot.nn_updates(cfg, periods, k_start, lanes, &active, &steps);
+            stepped.nn_updates(cfg, periods, k_start, lanes, &active, &steps);
         }
-        let fault = consts.fault.held(hot.fault_active);
+        let fault = episode.fault.held(stepped.fault_active);
         let mut stages = StepRhs {
             closed_loop,
-            lanes: &consts.lp,
-            exo_params: &consts.exo,
-            held: StepInputs::new(hot.gains, fault, hot.tau_agent, hot.meas_err),
+            lanes: &episode.lp,
+            exo_params: &episode.exo,
+            inputs: StepInputs::new(stepped.gains, fault, stepped.tau_agent, stepped.meas_err),
             t_half: t0 + T::splat(0.5 * dt),
             t1: T::from_fn(|i| (steps[i] + 1) as f64 * dt),
-            exo: [hot.exo_now; 3],
+            exo: [stepped.exo_now; 3],
             shared: shared.map(|(half, end)| {
                 [
                     Exogenous::gather(|_| half[j]),
                     Exogenous::gather(|_| end[j]),
                 ]
             }),
-            trig0: hot.trig,
-            out0: hot.outputs,
+            trig0: stepped.trig,
+            out0: stepped.outputs,
         };
-        let y1 = rk4(&mut stages, &hot.state, dt);
+        let y1 = rk4(&mut stages, &stepped.state, dt);
         let mut finite = y1[0].is_finite();
         for v in &y1[1..] {
             finite = finite & v.is_finite();
@@ -283,7 +283,7 @@ pub(super) fn control_period<T: Real>(
             // at the last finite step.
             for i in 0..T::LANES {
                 if active[i] && !finite.bit(i) {
-                    ends[i] = Some(hot.scatter(i, lanes[i].run, true));
+                    ends[i] = Some(stepped.scatter(i, lanes[i].run, true));
                     active[i] = false;
                     live -= 1;
                 }
@@ -294,35 +294,36 @@ pub(super) fn control_period<T: Real>(
         }
         let out0 = stages.out0;
         let e1 = stages.exo[2];
-        hot.outputs = out0;
-        let torque_variation = hot.torque.add(out0.tau, dt, out0.saturated);
-        hot.state = y1;
+        stepped.outputs = out0;
+        let torque_variation = stepped.torque.add(out0.tau, dt, out0.saturated);
+        stepped.state = y1;
         // Keep the estimates inside their projection bounds (docs/model.md §6).
-        hot.state[GAM] = hot.state[GAM].clamp(gam_lo, gam_hi);
-        hot.state[ALP] = hot.state[ALP].clamp(alp_lo, alp_hi);
+        stepped.state[GAM] = stepped.state[GAM].clamp(gam_lo, gam_hi);
+        stepped.state[ALP] = stepped.state[ALP].clamp(alp_lo, alp_hi);
         for s in steps.iter_mut().take(T::LANES) {
             *s += 1;
         }
-        hot.exo_now = e1;
-        hot.trig = hot.state[TH].sin_cos();
+        stepped.exo_now = e1;
+        stepped.trig = stepped.state[TH].sin_cos();
         // The sensors: each robot's noise from its own stream.
         let noise = if noisy {
-            draw_noise::<T>(&consts.sensors, lanes, &active)
+            draw_noise::<T>(&episode.sensors, lanes, &active)
         } else {
             [T::splat(0.0); 5]
         };
-        hot.meas_err = consts
-            .sensors
-            .measure(&noise, &hot.state, &mut hot.filtered, false);
-        hot.sample_metrics(cfg, periods, lanes, &active, &steps);
+        stepped.meas_err =
+            episode
+                .sensors
+                .measure(&noise, &stepped.state, &mut stepped.filtered, false);
+        stepped.sample_metrics(cfg, periods, lanes, &active, &steps);
         if history {
-            hot.record_history(lanes, &active);
+            stepped.record_history(lanes, &active);
         }
-        let pos2 = hot.sums.add(
-            &hot.exo_now.r,
-            &hot.state,
-            hot.trig,
-            hot.outputs.tau,
+        let pos2 = stepped.sums.add(
+            &stepped.exo_now.r,
+            &stepped.state,
+            stepped.trig,
+            stepped.outputs.tau,
             torque_variation,
             inv_tau2,
         );
@@ -330,7 +331,7 @@ pub(super) fn control_period<T: Real>(
         if out.any() {
             for i in 0..T::LANES {
                 if active[i] && out.bit(i) {
-                    ends[i] = Some(hot.scatter(i, lanes[i].run, true));
+                    ends[i] = Some(stepped.scatter(i, lanes[i].run, true));
                     active[i] = false;
                     live -= 1;
                 }
@@ -342,7 +343,7 @@ pub(super) fn control_period<T: Real>(
     }
     for i in 0..T::LANES {
         if active[i] {
-            ends[i] = Some(hot.scatter(i, lanes[i].run, false));
+            ends[i] = Some(stepped.scatter(i, lanes[i].run, false));
         }
     }
     for (l, end) in lanes.iter_mut().zip(ends) {
