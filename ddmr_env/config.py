@@ -64,7 +64,33 @@ def _tree(value: Any) -> Any:
     return _plain(value)
 
 
+#: Fields of the core's SimConfig that ``EnvConfig`` does not declare (filled in by
+#: ``_with_core_fields``: a new velocity loop's config section, say). Empty today.
+UNDECLARED: list[str] = []
+
+
+def _with_core_fields(cls: Any) -> Any:
+    """``cls`` with its fields in the core's order and every SimConfig field it does not
+    declare added as ``Optional[Mapping[str, Any]] = None`` (None: the core's default), so
+    that a field added to the core (a new loop's config) is an env kwarg without a change
+    here; a declared field the core does not have is an error at import."""
+    declared = dict(cls.__dict__.get("__annotations__", {}))
+    stray = [k for k in declared if k not in CORE_DEFAULTS and not k.startswith("_")]
+    if stray:
+        raise AssertionError(f"EnvConfig declares {stray}, which the core's SimConfig does not have")
+    ordered: Dict[str, Any] = {}
+    for k in CORE_DEFAULTS:
+        if k not in declared:
+            UNDECLARED.append(k)
+            setattr(cls, k, None)
+        ordered[k] = declared.get(k, "Optional[Mapping[str, Any]]")
+    ordered.update({k: v for k, v in declared.items() if k.startswith("_")})
+    cls.__annotations__ = ordered
+    return cls
+
+
 @dataclass(frozen=True)
+@_with_core_fields
 class EnvConfig:
     """The simulation's configuration (every field of the core's ``SimConfig``; docs/env.md
     "Arguments"). Frozen; ``replace`` gives a changed copy. Checked at construction."""
@@ -179,7 +205,9 @@ class EnvConfig:
 class EnvConfigFields(TypedDict, total=False):
     """``EnvConfig``'s fields as keyword arguments, for type checkers: the type of
     ``DDMRFaultEnv(**overrides)`` (PEP 692), so that ``episode_seconds="20"`` is caught
-    statically. A test keeps it equal to ``EnvConfig``'s fields, names and types."""
+    statically. A test keeps it equal to ``EnvConfig``'s declared fields, names and types
+    (a field the core has and ``EnvConfig`` does not declare, ``UNDECLARED``, is a kwarg at
+    run time but not in this type until declared)."""
 
     action_mode: str
     inner_controller: str

@@ -81,7 +81,7 @@ def test_env_config_fields_are_the_cores() -> None:
     added to the core and not here (or the reverse) fails this."""
     from ddmr_env.config import CORE_DEFAULTS, EnvConfig, fields
 
-    assert fields() == list(CORE_DEFAULTS)  # the core's order too
+    assert fields() == list(CORE_DEFAULTS)  # the core's order too (undeclared ones filled in)
     assert EnvConfig().resolved() == _core.default_config()
     assert EnvConfig().core == {} and EnvConfig().overrides() == {}
 
@@ -91,10 +91,10 @@ def test_the_kwargs_type_is_env_configs_fields() -> None:
     fields, names, order and annotations."""
     import dataclasses
 
-    from ddmr_env.config import EnvConfig, EnvConfigFields
+    from ddmr_env.config import UNDECLARED, EnvConfig, EnvConfigFields
 
     typed = {k: getattr(v, "__forward_arg__", v) for k, v in EnvConfigFields.__annotations__.items()}
-    declared = {f.name: f.type for f in dataclasses.fields(EnvConfig) if f.init}
+    declared = {f.name: f.type for f in dataclasses.fields(EnvConfig) if f.init and f.name not in UNDECLARED}
     assert list(typed.items()) == list(declared.items())
 
 
@@ -264,3 +264,40 @@ def test_config_getters_equal_the_config_json() -> None:
     batch = _core.Batch(cfg, "paper", 2, "next_step", None, 1)
     assert batch.config() == sim.config()
     assert _core.default_config() == json.loads(_core.default_config_json())
+
+
+def test_a_core_field_envconfig_does_not_declare_is_still_a_kwarg() -> None:
+    """A SimConfig field added in Rust (a new velocity loop's config section, "pi" here)
+    becomes an EnvConfig field, in the core's order, without a change to config.py; a
+    fresh interpreter whose core reports one more default field, with config.py executed
+    again, shows it."""
+    import subprocess
+    import sys
+    import textwrap
+
+    code = textwrap.dedent(
+        """
+        from ddmr_env import _core
+        real = _core.default_config
+        def with_pi():
+            d = real()
+            d["pi"] = {"kp": 1.0, "ki": 0.5}
+            return d
+        _core.default_config = with_pi
+        import importlib
+        import ddmr_env.config
+        importlib.reload(ddmr_env.config)  # its fields as a core with one more would make them
+        from ddmr_env.config import UNDECLARED, EnvConfig, fields
+        assert UNDECLARED == ["pi"], UNDECLARED
+        assert fields()[-1] == "pi" and "pi" not in EnvConfig().core
+        try:
+            EnvConfig(pi={"kp": 2.0})  # reaches the core, which (here) has no such field
+        except ValueError as e:
+            assert "pi" in str(e), e
+        else:
+            raise AssertionError("the core accepted a field it does not have")
+        print("ok")
+        """
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr
