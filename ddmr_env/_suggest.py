@@ -4,13 +4,10 @@
 
 from __future__ import annotations
 
-import functools
 import inspect
-from typing import Any, Callable, Iterable, Sequence, TypeVar
+from typing import Any, Callable, Iterable, Sequence
 
 from . import _core
-
-F = TypeVar("F", bound=Callable[..., Any])
 
 
 def suggestion(word: Any, candidates: Iterable[str]) -> str:
@@ -42,18 +39,3 @@ def keyword_names(f: Callable[..., Any]) -> list[str]:
     """The names ``f`` takes as keywords (not ``self``, ``*args`` or ``**kwargs``)."""
     kinds = (inspect.Parameter.POSITIONAL_OR_KEYWORD, inspect.Parameter.KEYWORD_ONLY)
     return [p.name for p in inspect.signature(f).parameters.values() if p.kind in kinds and p.name != "self"]
-
-
-def kwargs_checked(f: F) -> F:
-    """``f`` raising :func:`check_kwargs`'s ``TypeError`` for an unknown keyword (named
-    after its class for an ``__init__``), instead of Python's bare one."""
-    allowed = keyword_names(f)
-    owner, _, method = f.__qualname__.rpartition(".")
-    where = owner if method == "__init__" and owner else f.__qualname__
-
-    @functools.wraps(f)
-    def wrapper(*args: Any, **kwargs: Any) -> Any:
-        check_kwargs(where, kwargs, allowed)
-        return f(*args, **kwargs)
-
-    return wrapper  # type: ignore[return-value]

@@ -47,13 +47,6 @@ def _plain(value: Any) -> Any:
     return value.item() if isinstance(value, np.generic) else value
 
 
-def _numbers(value: Any) -> Any:
-    """A sequence of numbers as a list of floats (numpy arrays too); else unchanged."""
-    if isinstance(value, (list, tuple, np.ndarray)):
-        return [_number(v) for v in value]
-    return value
-
-
 def _tree(value: Any) -> Any:
     """Mappings as dicts, tuples and arrays as lists, numpy scalars as Python ones, nested:
     the plain values the core's converter reads."""
@@ -152,10 +145,8 @@ class EnvConfig:
                 continue  # an optional field left out: the core's default
             if f == "reward_weights" and isinstance(v, Mapping):
                 v = {k: _number(w) for k, w in v.items()}
-            elif isinstance(v, Mapping):
+            elif isinstance(v, (Mapping, list, tuple, np.ndarray)):
                 v = _tree(v)
-            elif isinstance(v, (list, tuple, np.ndarray)):
-                v = _numbers(v)
             elif isinstance(CORE_DEFAULTS.get(f), float):
                 v = _number(v)
             else:
@@ -269,8 +260,7 @@ def make_config(
     """One ``EnvConfig`` from a base (an ``EnvConfig``, a dict of its fields, or None for
     the core's defaults) and keyword overrides. ``core_config`` (the older spelling of
     the same fields as a dict) is merged into the overrides; a field given twice is an
-    error."""
-    check_kwargs("EnvConfig", overrides, fields())
+    error. Unknown field names raise ``TypeError`` (``EnvConfig``'s own check)."""
     if core_config:
         if not isinstance(core_config, Mapping):
             raise ValueError(f"core_config must be a dict of EnvConfig fields, got {core_config!r}")
@@ -289,7 +279,6 @@ def make_config(
     if isinstance(config, EnvConfig):
         return config.replace(**overrides) if overrides else config
     if isinstance(config, Mapping):
-        check_kwargs("EnvConfig", config, fields())
         clash = sorted(set(config) & set(overrides))
         if clash:
             raise ValueError(f"config and the kwargs both set {clash}; pass each once")

@@ -40,14 +40,6 @@ def core_seed(rng: np.random.Generator) -> int:
     return int(rng.integers(0, 2**63 - 1, dtype=np.int64))
 
 
-def horizon(config: Any) -> int:
-    """Control steps of a whole episode under a config (an ``EnvConfig``, a dict of its
-    core fields, or their JSON): episode_seconds / control_period, as the core counts them."""
-    if isinstance(config, EnvConfig):
-        return config.horizon
-    return int(_core.control_steps(config))
-
-
 def episode_steps(**env_kwargs: Any) -> int:
     """Control steps of a whole episode of ``DDMRFaultEnv(**env_kwargs)`` (episode_seconds
     / control_period, as the core counts them): the ``max_episode_steps`` that lets

@@ -60,29 +60,24 @@ pub trait Lanewise: Copy {
     fn lane(&self, i: usize) -> Self::One;
 }
 
-impl Lanewise for f64 {
-    type One = f64;
-    #[inline(always)]
-    fn gather(one: impl Fn(usize) -> f64) -> f64 {
-        one(0)
-    }
-    #[inline(always)]
-    fn lane(&self, _i: usize) -> f64 {
-        *self
-    }
+/// One robot's scalar is its own lane value (the scalar kernel: one lane).
+macro_rules! scalar_lanewise {
+    ($($t:ty),*) => {$(
+        impl Lanewise for $t {
+            type One = $t;
+            #[inline(always)]
+            fn gather(one: impl Fn(usize) -> $t) -> $t {
+                one(0)
+            }
+            #[inline(always)]
+            fn lane(&self, _i: usize) -> $t {
+                *self
+            }
+        }
+    )*};
 }
 
-impl Lanewise for bool {
-    type One = bool;
-    #[inline(always)]
-    fn gather(one: impl Fn(usize) -> bool) -> bool {
-        one(0)
-    }
-    #[inline(always)]
-    fn lane(&self, _i: usize) -> bool {
-        *self
-    }
-}
+scalar_lanewise!(f64, bool);
 
 impl<X: Lanewise, const K: usize> Lanewise for [X; K] {
     type One = [X::One; K];
