@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import ddmr_env
-from ddmr_env.policy import load_policy
+from ddmr_env.policy import MlpPolicy, load_policy
 from ddmr_env.suites import load_suite
 from test_training import load_script
 
@@ -146,3 +146,42 @@ def test_a_mixture_runs_draw_j_from_sampler_j_mod_s(tmp_path):
         mod.parse_args(["--out", str(tmp_path), *SMOKE, "--scenario", "random+broad", "--episodes", "3"])
     with pytest.raises(SystemExit, match="'bogus' is not a sampler"):
         mod.parse_args(["--out", str(tmp_path), *SMOKE, "--scenario", "random+bogus"])
+
+
+def test_a_hidden_layer_starts_at_the_tuned_baseline_and_exports_what_was_evaluated(tmp_path):
+    """``--hidden H``: a = b · tanh(W₂ tanh(W₁ x + c₁) + c₂) with W₂ = c₂ = 0 at the start:
+    iteration 0 scores the tuned gains bit for bit although W₁ is not zero; the exported
+    file (three layers) replays the best checkpoint's validation scores; the linear
+    parameters are the same draws as before in a flat layout."""
+    mod = load_script("ars")
+    out = tmp_path / "mlp"
+    mod.main(["--out", str(out), "--hidden", "4", *SMOKE])
+    hist = json.loads((out / "scores.json").read_text())["evaluations"]
+    entries = load_suite("validation")[:2]
+    tuned = ddmr_env.evaluate(
+        "tuned", suite=entries, progress=False, inner_controller="smc", episode_seconds=2.0, obs_history=10
+    )
+    assert hist[0]["scores"] == [e["score"] for e in tuned["episodes"]]
+    st = json.loads((out / "state.json").read_text())
+    assert len(st["theta"]) == 4 * (9 + 1) + 3 * (4 + 1)
+    data = json.loads((out / "best" / "policy.json").read_text())
+    assert [len(layer["weight"]) for layer in data["layers"]] == [4, 3, 3]
+    args = mod.parse_args(["--out", str(out), "--hidden", "4", *SMOKE])
+    best = min(hist, key=lambda h: h["mean_score"])
+    again = ddmr_env.evaluate(load_policy(out / "best"), suite=entries, progress=False, **mod.env_kwargs(args))
+    assert [e["score"] for e in again["episodes"]] == best["scores"]
+    # The numpy forward pass ARS trains with is the exported policy's (float32 obs aside).
+    kw = mod.env_kwargs(args)
+    venv = ddmr_env.DDMRFaultVectorEnv(num_envs=3, scenario="random", full_info=False, **kw)
+    obs, _ = venv.reset(seed=[1, 2, 3])
+    for _ in range(5):
+        obs, *_ = venv.step(np.zeros((3, 3)))
+    proj = mod.projection(list(venv.observation_names), "history-mean")
+    pol = mod.Policies(np.array(st["mean"]), np.array(st["std"]), 1.0, proj, 3, hidden=4)
+    theta = np.array(st["theta"])
+    exported = MlpPolicy(pol.export(theta, kw, {}))
+    act = pol.actions(np.repeat(theta[None], 3, 0), obs)
+    assert np.abs(act).max() > 1e-3  # trained: the hidden layer reaches the action
+    np.testing.assert_allclose(act, exported.action(obs), atol=1e-6)
+    with pytest.raises(SystemExit, match="--hidden must be"):
+        mod.parse_args(["--out", str(out), "--hidden", "-1", *SMOKE])

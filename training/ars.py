@@ -10,7 +10,11 @@ is competitive for reinforcement learning": the policy is
     a = b · tanh(W x + c),   x = clip((obs − μ) / σ, −5, 5),
 
 with W, c zero at the start, so the untrained policy is a = 0: exactly the tuned
-constant gains (K0 = the tuned gains of ``--inner-controller``; tested). Each iteration
+constant gains (K0 = the tuned gains of ``--inner-controller``; tested). With
+``--hidden H`` the policy has one tanh layer of H units before that one,
+a = b · tanh(W₂ tanh(W₁ x + c₁) + c₂): W₁, c₁ drawn once from the run's seed
+(N(0, 1/F) entries, F the features) and trained with the rest, W₂, c₂ zero at the start,
+so the untrained policy is still the tuned gains. Each iteration
 draws ``--directions`` Gaussian directions δ_k of (W, c) and rolls θ ± ν δ_k on the same
 ``--episodes`` fresh scenario draws (common random numbers: the ± pair and every
 direction see identical scenarios, noise and disturbances), so that the paired difference
@@ -125,6 +129,9 @@ class Args:
     """what the linear map reads: ``history-mean`` (each of the 9 diagnostic quantities
     averaged over the H frames, normalised: 9 features, 30 parameters) or ``all`` (every
     normalised observation entry: 111 × 3 parameters)"""
+    hidden: int = 0
+    """0: the linear policy; H > 0: one tanh layer of H units before it (W₁ drawn from the
+    run's seed, trained with the rest; the output layer starts at zero)"""
     residual_bound: float = 1.0
     """b: |a| ≤ b decades around the tuned gains (1: the env's whole box)"""
     normalizer_episodes: int = 64
@@ -157,6 +164,8 @@ def parse_args(argv: Optional[Sequence[str]] = None) -> Args:
             raise SystemExit(f"--{name.replace('_', '-')} must be at least 1, got {getattr(args, name)}")
     if args.top > args.directions:
         raise SystemExit(f"--top ({args.top}) must not exceed --directions ({args.directions})")
+    if args.hidden < 0:
+        raise SystemExit(f"--hidden must be 0 (linear) or a number of units, got {args.hidden}")
     if not (0.0 < args.residual_bound <= 1.0):
         raise SystemExit(f"--residual-bound must be in (0, 1], got {args.residual_bound}")
     if args.features not in FEATURES:
@@ -192,11 +201,37 @@ def env_kwargs(args: Args) -> Dict[str, Any]:
     )
 
 
-class LinearPolicies:
-    """K linear policies a = b · tanh(W x + c) over the frozen normalisation, one per env."""
+class Policies:
+    """K policies over the frozen normalisation, one per env, each a flat parameter vector:
+    the linear a = b · tanh(W x + c) (``hidden`` = 0; W, c row-major as (A, F + 1)) or
+    a = b · tanh(W₂ tanh(W₁ x + c₁) + c₂) (W₁, c₁ as (H, F + 1), then W₂, c₂ as (A, H + 1))."""
 
-    def __init__(self, mean: np.ndarray, std: np.ndarray, bound: float, proj: np.ndarray) -> None:
+    def __init__(
+        self, mean: np.ndarray, std: np.ndarray, bound: float, proj: np.ndarray, n_act: int, hidden: int = 0
+    ) -> None:
         self.mean, self.std, self.bound, self.proj = mean, std, bound, proj
+        self.n_act, self.hidden = n_act, hidden
+        f1 = proj.shape[0] + 1
+        self.shapes = [(n_act, f1)] if hidden == 0 else [(hidden, f1), (n_act, hidden + 1)]
+        self.size = sum(r * c for r, c in self.shapes)
+
+    def initial(self, seed: int) -> np.ndarray:
+        """The untrained parameters: zero (linear), or W₁, c₁ ~ N(0, 1/F) from ``seed`` and
+        W₂ = c₂ = 0 (so a = 0 either way)."""
+        theta = np.zeros(self.size)
+        if self.hidden:
+            h, f1 = self.shapes[0]
+            rng = np.random.default_rng([seed, 2**31])  # apart from the iterations' streams
+            theta[: h * f1] = rng.standard_normal(h * f1) / math.sqrt(f1 - 1)
+        return theta
+
+    def unpack(self, theta: np.ndarray) -> List[np.ndarray]:
+        """theta (n, P) → its layers, (n, rows, cols) each."""
+        out, k = [], 0
+        for r, c in self.shapes:
+            out.append(theta[:, k : k + r * c].reshape(-1, r, c))
+            k += r * c
+        return out
 
     def features(self, obs: np.ndarray) -> np.ndarray:
         """(n, F + 1): P times the normalised, clipped observation, and a 1 for the bias."""
@@ -204,16 +239,36 @@ class LinearPolicies:
         return np.concatenate([x @ self.proj.T, np.ones((x.shape[0], 1))], axis=1)
 
     def actions(self, theta: np.ndarray, obs: np.ndarray) -> np.ndarray:
-        """theta (n, A, F + 1), obs (n, D) → actions (n, A)."""
-        return self.bound * np.tanh(np.einsum("naj,nj->na", theta, self.features(obs)))
+        """theta (n, P), obs (n, D) → actions (n, A)."""
+        z = self.features(obs)
+        layers = self.unpack(theta)
+        for w in layers[:-1]:
+            h = np.tanh(np.einsum("naj,nj->na", w, z))
+            z = np.concatenate([h, np.ones((h.shape[0], 1))], axis=1)
+        return self.bound * np.tanh(np.einsum("naj,nj->na", layers[-1], z))
 
     def export(self, theta: np.ndarray, kwargs: Dict[str, Any], source: Dict[str, Any]) -> Dict[str, Any]:
-        """One policy (theta (A, F + 1)) as an exported policy (``ddmr_env.policy``'s format):
-        the frozen normalisation, a tanh layer (W P, c) and a linear layer b · I."""
-        a = theta.shape[0]
+        """One policy (theta (P,)) as an exported policy (``ddmr_env.policy``'s format): the
+        frozen normalisation, the tanh layers (the first as W P, c) and a linear layer b · I."""
+        a = self.n_act
+        layers = [w[0] for w in self.unpack(theta[None, :])]
+        dense = [
+            {
+                "weight": (w[:, :-1] @ self.proj if k == 0 else w[:, :-1]).tolist(),
+                "bias": w[:, -1].tolist(),
+                "activation": "tanh",
+            }
+            for k, w in enumerate(layers)
+        ]
+        description = "ARS linear policy: clip(b * tanh(W clip((obs - mean) / sqrt(var), -clip, clip) + c), -b, b)"
+        if self.hidden:
+            description = (
+                f"ARS policy, one tanh layer of {self.hidden} units: "
+                "clip(b * tanh(W2 tanh(W1 clip((obs - mean) / sqrt(var), -clip, clip) + c1) + c2), -b, b)"
+            )
         return {
             "format": FORMAT,
-            "description": "ARS linear policy: clip(b * tanh(W clip((obs - mean) / sqrt(var), -clip, clip) + c), -b, b)",
+            "description": description,
             "source": source,
             "env_kwargs": kwargs,
             "observation": {
@@ -223,15 +278,13 @@ class LinearPolicies:
                 "epsilon": 0.0,
                 "clip": OBS_CLIP,
             },
-            "layers": [
-                {"weight": (theta[:, :-1] @ self.proj).tolist(), "bias": theta[:, -1].tolist(), "activation": "tanh"},
-                {"weight": (self.bound * np.eye(a)).tolist(), "bias": [0.0] * a, "activation": "identity"},
-            ],
+            "layers": dense
+            + [{"weight": (self.bound * np.eye(a)).tolist(), "bias": [0.0] * a, "activation": "identity"}],
             "action": {"dim": a, "low": [-self.bound] * a, "high": [self.bound] * a},
         }
 
 
-def rollout(venv: DDMRFaultVectorEnv, pol: Optional[LinearPolicies], theta: np.ndarray, seeds: List[int]) -> tuple:
+def rollout(venv: DDMRFaultVectorEnv, pol: Optional[Policies], theta: np.ndarray, seeds: List[int]) -> tuple:
     """Whole episodes of env k under theta[k] from scenario seed seeds[k]: the returns (n,),
     the env steps run, and the observations seen (for the normaliser)."""
     obs, _ = venv.reset(seed=seeds)
@@ -241,7 +294,7 @@ def rollout(venv: DDMRFaultVectorEnv, pol: Optional[LinearPolicies], theta: np.n
     steps = 0
     seen = [obs.copy()]
     while alive.any():
-        act = np.zeros((n, theta.shape[1])) if pol is None else pol.actions(theta, obs)
+        act = np.zeros((n, venv.single_action_space.shape[0])) if pol is None else pol.actions(theta, obs)
         obs, reward, term, trunc, _ = venv.step(act)
         ret += np.where(alive, reward, 0.0)
         steps += int(alive.sum())
@@ -266,7 +319,7 @@ class MixedRollout:
             for name, idx in zip(samplers, self.index)
         ]
 
-    def __call__(self, pol: Optional[LinearPolicies], theta: np.ndarray, seeds: List[int]) -> tuple:
+    def __call__(self, pol: Optional[Policies], theta: np.ndarray, seeds: List[int]) -> tuple:
         ret = np.zeros(len(seeds))
         steps, seen = 0, []
         for venv, idx in zip(self.venvs, self.index):
@@ -360,7 +413,6 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     n_act = venv.single_action_space.shape[0]
     venv_steps = venv._engine.max_episode_steps  # control steps of a whole episode
     proj = projection(list(venv.observation_names), args.features)
-    n_feat = proj.shape[0]
     state_path = os.path.join(args.out, "state.json")
     config = {
         "args": {
@@ -384,19 +436,21 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             st = json.load(f)
         if st["args"] != {k: v for k, v in asdict(args).items() if k not in RESUMABLE}:
             raise SystemExit(f"{state_path} was written with other settings; use another --out or the same flags")
-        theta = np.array(st["theta"])
-        pol = LinearPolicies(np.array(st["mean"]), np.array(st["std"]), args.residual_bound, proj)
+        pol = Policies(np.array(st["mean"]), np.array(st["std"]), args.residual_bound, proj, n_act, args.hidden)
+        theta = np.array(st["theta"]).reshape(pol.size)
         history, start, env_steps = st["history"], st["iteration"], st["env_steps"]
         print(f"resuming {args.out} at iteration {start}")
     else:
         seeds = [SEED_BASE + args.seed * 10_000_000 + 9_000_000 + j for j in range(args.normalizer_episodes)]
         obs_seen = []
         fit = MixedRollout(samplers, len(seeds), len(seeds), args.num_threads, kwargs)
-        _, env_steps, obs_seen = fit(None, np.zeros((len(seeds), n_act, 1)), seeds)
+        _, env_steps, obs_seen = fit(None, np.zeros((len(seeds), 1)), seeds)
         fit.close()
         obs_seen = obs_seen.astype(np.float64)  # float64 statistics: what state.json restores
-        pol = LinearPolicies(obs_seen.mean(0), np.maximum(obs_seen.std(0), STD_FLOOR), args.residual_bound, proj)
-        theta = np.zeros((n_act, n_feat + 1))
+        pol = Policies(
+            obs_seen.mean(0), np.maximum(obs_seen.std(0), STD_FLOOR), args.residual_bound, proj, n_act, args.hidden
+        )
+        theta = pol.initial(args.seed)
         history, start = [], 0
     source = {"algorithm": "ARS V2-t (Mania et al. 2018), training/ars.py", "seed": args.seed}
     best_score = min((h["mean_score"] for h in history), default=math.inf)
@@ -439,7 +493,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         checkpoint(0)
     for it in range(start, args.iterations):
         rng = np.random.default_rng([args.seed, it])
-        deltas = rng.standard_normal((n_dir, n_act, n_feat + 1))
+        deltas = rng.standard_normal((n_dir, pol.size))  # the same draws as (n_dir, A, F + 1)
         # 2N perturbed candidates, then the current policy and the untrained one (a = 0),
         # all on the same draws: the last two give the paired training-set improvement.
         cand = np.concatenate([theta + args.noise * deltas, theta - args.noise * deltas, [theta, 0 * theta]])
