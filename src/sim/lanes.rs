@@ -407,6 +407,19 @@ pub(super) fn control_period_x4(
     control_period::<crate::simd::F64x4>(cfg, periods, k_start, lanes, table)
 }
 
+/// [`control_period`] for one robot (`T = f64`, [`super::Sim::step`]), compiled for the
+/// same targets as [`control_period_x4`] and chosen at run time: the scalar code gains the
+/// three-operand VEX encodings (fewer register copies). The same numbers whichever runs.
+#[multiversion::multiversion(targets("x86_64+avx2+fma", "x86_64+avx"))]
+pub(super) fn control_period_x1(
+    cfg: &SimConfig,
+    periods: &Periods,
+    k_start: &Gains,
+    lane: &mut [Lane<'_>; 1],
+) -> [Option<LaneEnd>; MAX_LANES] {
+    control_period::<f64>(cfg, periods, k_start, lane, None)
+}
+
 /// The clone of the batch kernel (`control_period_x4`) the run-time dispatch picks on
 /// this CPU: the same targets, so the same choice ("x86_64+avx2+fma", "x86_64+avx" or
 /// "baseline").

@@ -321,8 +321,7 @@ impl Sim {
             ..
         } = self;
         let ep = episode.as_ref().ok_or(DdmrError::NotReset)?;
-        let [end, ..] =
-            lanes::control_period::<f64>(cfg, periods, k_start, &mut [Lane { ep, run }], None);
+        let [end, ..] = lanes::control_period_x1(cfg, periods, k_start, &mut [Lane { ep, run }]);
         Ok(self.finish_step(acc, end.expect("one robot, one end")))
     }
 
