@@ -185,3 +185,19 @@ def test_a_hidden_layer_starts_at_the_tuned_baseline_and_exports_what_was_evalua
     np.testing.assert_allclose(act, exported.action(obs), atol=1e-6)
     with pytest.raises(SystemExit, match="--hidden must be"):
         mod.parse_args(["--out", str(out), "--hidden", "-1", *SMOKE])
+
+
+@pytest.mark.parametrize("name", ["ars_gains", "ars_mlp_gains"])
+def test_a_shipped_ars_agent_replays_its_recorded_validation_scores(name):
+    """The shipped file is the checkpoint its scores.json chose: evaluated again under its
+    own env_kwargs, it gives the recorded validation scores bit for bit (first 10 entries)."""
+    import pathlib
+
+    folder = pathlib.Path(__file__).resolve().parents[1] / "training" / "models" / name
+    ev = json.loads((folder / "scores.json").read_text())["evaluations"]
+    best = min(ev, key=lambda e: e["mean_score"])
+    assert best["iteration"] > 0  # the learner moved off the tuned gains
+    data = json.loads((folder / "policy.json").read_text())
+    pol = load_policy(folder / "policy.json")
+    res = ddmr_env.evaluate(pol, suite=load_suite("validation")[:10], progress=False, **data["env_kwargs"])
+    assert [e["score"] for e in res["episodes"]] == best["scores"][:10]

@@ -387,7 +387,7 @@ def export_best(runs: str, out: str) -> str:
         f"command: python training/ars.py --export-best {out} --runs {runs}",
         f"chosen: {name} (best/policy.json), the lowest mean validation score of the runs",
         "validation score by run: " + ", ".join(f"{d}: {s:.4f}" for s, d, _ in sorted(found)),
-        f"reproduce this run alone: python training/ars.py --out runs/ars/runs/{name} --iterations {a['iterations']} {flags}",
+        f"reproduce this run alone: python training/ars.py --out {os.path.join(runs, name)} --iterations {a['iterations']} {flags}",
         f"best checkpoint: iteration {best['iteration']} ({best['env_steps']} env steps), validation score "
         f"{best['mean_score']:.4f}; untrained (the tuned gains) {ev[0]['mean_score']:.4f}",
         "validation score by iteration: " + ", ".join(f"{e['iteration']}: {e['mean_score']:.4f}" for e in ev),
@@ -424,7 +424,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             "obs_history": args.obs_history,
             "k0": "tuned",
             "observe_fault": args.observe_fault,
-            "recipe": "ars",
+            # The leaderboard's label: "ars" (linear), "ars hidden=H" (one hidden layer).
+            "recipe": "ars" + (f" hidden={args.hidden}" if args.hidden else ""),
             "reward_mode": "score",
             "seed": args.seed,
             "ars": asdict(args),
