@@ -151,8 +151,8 @@ def test_a_mixture_runs_draw_j_from_sampler_j_mod_s(tmp_path):
 def test_a_hidden_layer_starts_at_the_tuned_baseline_and_exports_what_was_evaluated(tmp_path):
     """``--hidden H``: a = b · tanh(W₂ tanh(W₁ x + c₁) + c₂) with W₂ = c₂ = 0 at the start:
     iteration 0 scores the tuned gains bit for bit although W₁ is not zero; the exported
-    file (three layers) replays the best checkpoint's validation scores; the linear
-    parameters are the same draws as before in a flat layout."""
+    file (three layers) replays the best checkpoint's validation scores, and its actions
+    are those of the numpy forward pass ARS trains with."""
     mod = load_script("ars")
     out = tmp_path / "mlp"
     mod.main(["--out", str(out), "--hidden", "4", *SMOKE])
@@ -166,12 +166,11 @@ def test_a_hidden_layer_starts_at_the_tuned_baseline_and_exports_what_was_evalua
     assert len(st["theta"]) == 4 * (9 + 1) + 3 * (4 + 1)
     data = json.loads((out / "best" / "policy.json").read_text())
     assert [len(layer["weight"]) for layer in data["layers"]] == [4, 3, 3]
-    args = mod.parse_args(["--out", str(out), "--hidden", "4", *SMOKE])
+    kw = mod.env_kwargs(mod.parse_args(["--out", str(out), "--hidden", "4", *SMOKE]))
     best = min(hist, key=lambda h: h["mean_score"])
-    again = ddmr_env.evaluate(load_policy(out / "best"), suite=entries, progress=False, **mod.env_kwargs(args))
+    again = ddmr_env.evaluate(load_policy(out / "best"), suite=entries, progress=False, **kw)
     assert [e["score"] for e in again["episodes"]] == best["scores"]
     # The numpy forward pass ARS trains with is the exported policy's (float32 obs aside).
-    kw = mod.env_kwargs(args)
     venv = ddmr_env.DDMRFaultVectorEnv(num_envs=3, scenario="random", full_info=False, **kw)
     obs, _ = venv.reset(seed=[1, 2, 3])
     for _ in range(5):
