@@ -69,7 +69,7 @@ def test_the_step_moves_the_policy_and_an_interrupted_run_resumes_bitwise(tmp_pa
     [
         (["--top", "9", "--directions", "8"], "must not exceed --directions"),
         (["--residual-bound", "0"], "residual-bound"),
-        (["--features", "raw"], "allowed history-mean all"),
+        (["--features", "raw"], "allowed history-mean history-trend all"),
         (["--obs-history", "0"], "needs --obs-history"),
         (["--episodes", "0"], "--episodes must be at least 1"),
     ],
@@ -184,6 +184,29 @@ def test_a_hidden_layer_starts_at_the_tuned_baseline_and_exports_what_was_evalua
     np.testing.assert_allclose(act, exported.action(obs), atol=1e-6)
     with pytest.raises(SystemExit, match="--hidden must be"):
         mod.parse_args(["--out", str(out), "--hidden", "-1", *SMOKE])
+
+
+def test_trend_features_are_the_window_mean_and_the_newest_half_minus_the_oldest():
+    """``--features history-trend``: 18 features per observation, the 9 diagnostic
+    quantities' means over the H frames and, per quantity, the mean of the newest ⌊H/2⌋
+    frames minus the mean of the oldest ⌊H/2⌋ (the frames are newest first); a constant
+    history has no trend."""
+    mod = load_script("ars")
+    venv = ddmr_env.DDMRFaultVectorEnv(num_envs=1, scenario="random", full_info=False, obs_history=5)
+    names = list(venv.observation_names)
+    p = mod.projection(names, "history-trend")
+    assert p.shape == (18, len(names))
+    np.testing.assert_array_equal(p[:9], mod.projection(names, "history-mean"))
+    x = np.zeros(len(names))
+    for k in range(5):  # x_e_t-k = k: the error was larger in the past, so it shrinks
+        x[names.index(f"x_e_t-{k}")] = k
+    z = p @ x
+    assert z[0] == pytest.approx(2.0)  # x_e is the frame's first quantity: the mean of 0..4
+    assert z[9] == pytest.approx((0 + 1) / 2 - (3 + 4) / 2)  # newest two minus oldest two
+    x[:] = 1.0
+    np.testing.assert_allclose((p @ x)[9:], 0.0)
+    with pytest.raises(SystemExit, match="history-trend needs --obs-history >= 2"):
+        mod.parse_args(["--features", "history-trend", "--obs-history", "1"])
 
 
 @pytest.mark.parametrize("name", ["ars_gains", "ars_mlp_gains"])

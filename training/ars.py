@@ -69,7 +69,7 @@ OBS_CLIP = 5.0
 #: Flags a resumed run may change (--iterations extends or shortens the run).
 RESUMABLE = ("out", "eval_suites", "num_threads", "iterations")
 STD_FLOOR = 0.05
-FEATURES = ("history-mean", "all")
+FEATURES = ("history-mean", "history-trend", "all")
 #: The diagnostic frame's quantities (docs/env.md "Diagnostic frames").
 FRAME = 9
 #: The samplers ``--scenario`` names or mixes.
@@ -87,11 +87,19 @@ def projection(names: List[str], features: str) -> np.ndarray:
     # features of their own.
     fault = [i for i, n in enumerate(names) if n.startswith("fault_")]
     start, h = frames[0], (d - len(fault) - frames[0]) // FRAME
-    p = np.zeros((FRAME + len(fault), d))
+    trend = features == "history-trend"
+    rows = FRAME * (2 if trend else 1)
+    p = np.zeros((rows + len(fault), d))
     for q in range(FRAME):
         p[q, [start + k * FRAME + q for k in range(h)]] = 1.0 / h
+        if trend:
+            # Newest half of the frames (k = 0 is the newest) minus the oldest half: how
+            # each quantity moved over the window (a fault's onset, a growing error).
+            half = h // 2
+            p[FRAME + q, [start + k * FRAME + q for k in range(half)]] = 1.0 / half
+            p[FRAME + q, [start + k * FRAME + q for k in range(h - half, h)]] = -1.0 / half
     for j, i in enumerate(fault):
-        p[FRAME + j, i] = 1.0
+        p[rows + j, i] = 1.0
     return p
 
 
@@ -127,8 +135,10 @@ class Args:
     teacher, listed apart from the fair rows by the leaderboard"""
     features: str = "history-mean"
     """what the linear map reads: ``history-mean`` (each of the 9 diagnostic quantities
-    averaged over the H frames, normalised: 9 features, 30 parameters) or ``all`` (every
-    normalised observation entry: 111 × 3 parameters)"""
+    averaged over the H frames, normalised: 9 features, 30 parameters), ``history-trend``
+    (those 9 means and, per quantity, the mean of the newest ⌊H/2⌋ frames minus that of
+    the oldest ⌊H/2⌋: 18 features) or ``all`` (every normalised observation entry: 111 × 3
+    parameters)"""
     hidden: int = 0
     """0: the linear policy; H > 0: one tanh layer of H units before it (W₁ drawn from the
     run's seed, trained with the rest; the output layer starts at zero)"""
@@ -172,6 +182,8 @@ def parse_args(argv: Optional[Sequence[str]] = None) -> Args:
         raise SystemExit(f"--features {args.features!r}: allowed {' '.join(FEATURES)}")
     if args.features == "history-mean" and args.obs_history < 1:
         raise SystemExit("--features history-mean needs --obs-history >= 1")
+    if args.features == "history-trend" and args.obs_history < 2:
+        raise SystemExit("--features history-trend needs --obs-history >= 2")
     samplers = args.scenario.split("+")
     unknown = [x for x in samplers if x not in SAMPLERS]
     if unknown:
@@ -424,8 +436,11 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             "obs_history": args.obs_history,
             "k0": "tuned",
             "observe_fault": args.observe_fault,
-            # The leaderboard's label: "ars" (linear), "ars hidden=H" (one hidden layer).
-            "recipe": "ars" + (f" hidden={args.hidden}" if args.hidden else ""),
+            # The leaderboard's label: "ars" (linear), "ars hidden=H" (one hidden layer),
+            # " features=F" appended when the features are not the default history-mean.
+            "recipe": "ars"
+            + (f" hidden={args.hidden}" if args.hidden else "")
+            + (f" features={args.features}" if args.features != "history-mean" else ""),
             "reward_mode": "score",
             "seed": args.seed,
             "ars": asdict(args),
