@@ -153,18 +153,19 @@ impl<T: Real> Stepped<T> {
         }
     }
 
-    /// The 10 ms metric samples (docs/model.md §11) of the active lanes due now.
+    /// The 10 ms metric samples (docs/model.md §11) of the active lanes due now: those
+    /// whose step count is a multiple of the metric period (`phase[i] == 0`).
     #[inline(always)]
     fn sample_metrics(
         &self,
         cfg: &SimConfig,
-        periods: &Periods,
         lanes: &mut [Lane<'_>],
         active: &[bool; MAX_LANES],
         steps: &[u64; MAX_LANES],
+        phase: &[u64; MAX_LANES],
     ) {
         for i in 0..T::LANES {
-            if active[i] && steps[i].is_multiple_of(periods.per_metric as u64) {
+            if active[i] && phase[i] == 0 {
                 let r = self.exo_now.r.lane(i);
                 let ex = r.x - self.state[X].lane(i);
                 let ey = r.y - self.state[Y].lane(i);
@@ -249,8 +250,17 @@ pub(super) fn control_period<T: Real>(
     let shared = shared_signals::<T>(lanes, &steps, periods.per_control, dt, table);
     let mut active = [true; MAX_LANES];
     let mut live = T::LANES;
+    // steps[i] mod the metric period, kept by increments: one integer division per lane
+    // and period instead of one per physics step.
+    let per_metric = periods.per_metric as u64;
+    let mut metric_phase = [0u64; MAX_LANES];
+    for i in 0..T::LANES {
+        metric_phase[i] = steps[i] % per_metric;
+    }
+    // Each step's end time is the next step's start: steps[i] as f64 * dt, converted once.
+    let mut t0 = T::from_fn(|i| steps[i] as f64 * dt);
     for j in 0..periods.per_control {
-        let t0 = T::from_fn(|i| steps[i] as f64 * dt);
+        let t1 = T::from_fn(|i| (steps[i] + 1) as f64 * dt);
         stepped.fault_active = t0.ge(episode.onset);
         if nn {
             stepped.nn_updates(cfg, periods, k_start, lanes, &active, &steps);
@@ -262,7 +272,7 @@ pub(super) fn control_period<T: Real>(
             exo_params: &episode.exo,
             inputs: StepInputs::new(stepped.gains, fault, stepped.tau_agent, stepped.meas_err),
             t_half: t0 + T::splat(0.5 * dt),
-            t1: T::from_fn(|i| (steps[i] + 1) as f64 * dt),
+            t1,
             exo: [stepped.exo_now; 3],
             shared: shared.map(|(half, end)| {
                 [
@@ -300,9 +310,15 @@ pub(super) fn control_period<T: Real>(
         // Keep the estimates inside their projection bounds (docs/model.md §6).
         stepped.state[GAM] = stepped.state[GAM].clamp(gam_lo, gam_hi);
         stepped.state[ALP] = stepped.state[ALP].clamp(alp_lo, alp_hi);
-        for s in steps.iter_mut().take(T::LANES) {
-            *s += 1;
+        for i in 0..T::LANES {
+            steps[i] += 1;
+            metric_phase[i] = if metric_phase[i] + 1 == per_metric {
+                0
+            } else {
+                metric_phase[i] + 1
+            };
         }
+        t0 = t1;
         stepped.exo_now = e1;
         stepped.trig = stepped.state[TH].sin_cos();
         // The sensors: each robot's noise from its own stream.
@@ -315,7 +331,7 @@ pub(super) fn control_period<T: Real>(
             episode
                 .sensors
                 .measure(&noise, &stepped.state, &mut stepped.filtered, false);
-        stepped.sample_metrics(cfg, periods, lanes, &active, &steps);
+        stepped.sample_metrics(cfg, lanes, &active, &steps, &metric_phase);
         if history {
             stepped.record_history(lanes, &active);
         }
