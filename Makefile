@@ -34,9 +34,10 @@ build: $(STAMP)
 	@echo "   (the first time 5-10 min on 2 busy cores, most of it compiling the Rust core; seconds when nothing changed)"
 	PIP_QUIET=1 $(VENV)/bin/maturin develop --release --extras $(EXTRAS)
 
-# The main job: the three shipped agents, the PPO gain scheduler, the ARS linear gain
-# schedule (training/models/ars_gains, `make ars`) and the ARS schedule with one hidden
-# layer (training/models/ars_mlp_gains, `make ars-mlp`), against fixed gains and the NN tuner
+# The main job: the four shipped agents, the PPO gain scheduler, the ARS linear gain
+# schedule (training/models/ars_gains, `make ars`), the ARS schedule with one hidden
+# layer (training/models/ars_mlp_gains, `make ars-mlp`) and the ensemble of its five seeds
+# (training/models/ars_mlp_ensemble), against fixed gains and the NN tuner
 # (under ASMC, SMC, PID) on the paper, test and ood suites, plus a rendered episode.
 # Measured on this 2-core machine shared with other jobs (load average 8): the rendered
 # episode 31 s and the evaluation 6 min (13 policies, 201 suite entries); the first build
@@ -48,7 +49,7 @@ demo:
 	@echo "   classical baselines on the paper, test and ood suites; everything goes to runs/demo/."
 	@$(MAKE) --no-print-directory build EXTRAS=demo
 	$(PY) -m ddmr_env.demo --out runs/demo/render
-	$(PY) training/evaluate.py --models training/models/ppo_gains/model.zip training/models/ars_gains/policy.json training/models/ars_mlp_gains/policy.json --suites paper test ood --out runs/demo
+	$(PY) training/evaluate.py --models training/models/ppo_gains/model.zip training/models/ars_gains/policy.json training/models/ars_mlp_gains/policy.json training/models/ars_mlp_ensemble/policy.json --suites paper test ood --out runs/demo
 	@echo "== make demo done: runs/demo/report.md (tables, comparisons, figures), runs/demo/render/ =="
 
 test: build rust-test lint py-test typecheck wheel-test recipes
@@ -212,12 +213,14 @@ ars-mix: build
 # five seeds -> runs/ars_mlp/, ranked and paired like make ars-mix, and in
 # leaderboard_vs_random/ paired against make ars's linear runs (and make ars-mix's, where
 # it ran), the run with the lowest validation score exported to training/models/ars_mlp_gains
-# (about 55 min on 2 cores).
+# and the mean-action ensemble of the five to training/models/ars_mlp_ensemble (ranked as the
+# leaderboards' shipped row) (about 55 min on 2 cores).
 ars-mlp: build
 	printf '%s\n' $(ARS_SEEDS) | xargs -P 2 -I{} $(PY) training/ars.py --seed {} --scenario random+broad --hidden 16 --directions 32 --top 16 --out runs/ars_mlp/runs/s{} --eval-suites test ood torque
 	$(PY) training/ars.py --export-best training/models/ars_mlp_gains --runs runs/ars_mlp/runs
-	$(PY) training/leaderboard.py --sweeps runs/ars_mlp --suites test ood torque --out runs/ars_mlp/leaderboard
-	$(if $(wildcard runs/headroom),$(PY) training/leaderboard.py --sweeps runs/ars_mlp --suites test ood --headroom runs/headroom --out runs/ars_mlp/leaderboard_headroom)
+	$(PY) training/ars.py --export-ensemble training/models/ars_mlp_ensemble --runs runs/ars_mlp/runs
+	$(PY) training/leaderboard.py --sweeps runs/ars_mlp --shipped training/models/ars_mlp_ensemble --suites test ood torque --out runs/ars_mlp/leaderboard
+	$(if $(wildcard runs/headroom),$(PY) training/leaderboard.py --sweeps runs/ars_mlp --shipped training/models/ars_mlp_ensemble --suites test ood --headroom runs/headroom --out runs/ars_mlp/leaderboard_headroom)
 	$(if $(wildcard runs/ars),$(PY) training/leaderboard.py --sweeps runs/ars $(wildcard runs/ars_mix) runs/ars_mlp --suites test ood torque --reference "$(ARS_LABEL)" --out runs/ars_mlp/leaderboard_vs_random)
 
 # The privileged teacher: make ars's recipe with the fault channel observed (ars.py

@@ -14,6 +14,11 @@ The action is SB3's ``predict(obs, deterministic=True)``:
 ``clip(MLP(clip((obs − mean) / sqrt(var + ε), −c, c)), low, high)``, computed in
 float64 from the float32 weights (within 1e-6 of SB3's float32 arithmetic; the Rust
 example ``examples/policy.rs`` computes the same float64 values).
+
+An ensemble (format ``ddmr-ensemble-policy/1``, ``training/ars.py --export-ensemble``)
+holds several such policies, trained alike with different seeds, and acts with the mean
+of their actions: ``load_policy`` returns an ``EnsemblePolicy`` for it, with the same
+``action``, ``predict`` and ``env_kwargs``.
 """
 
 from __future__ import annotations
@@ -26,6 +31,7 @@ import numpy as np
 import numpy.typing as npt
 
 FORMAT = "ddmr-mlp-policy/1"
+ENSEMBLE_FORMAT = "ddmr-ensemble-policy/1"
 ACTIVATIONS = ("tanh", "relu", "identity")
 
 Array = npt.NDArray[np.float64]
@@ -40,7 +46,30 @@ def _array(data: Mapping[str, Any], key: str, where: str, ndim: int) -> Array:
     return a
 
 
-class MlpPolicy:
+class _Deterministic:
+    """SB3's ``predict`` and a callable on top of ``action`` (float64)."""
+
+    def action(self, obs: npt.ArrayLike) -> Array:
+        raise NotImplementedError
+
+    def predict(
+        self,
+        observation: npt.ArrayLike,
+        state: Any = None,
+        episode_start: Any = None,
+        deterministic: bool = True,
+    ) -> Tuple[npt.NDArray[np.float32], None]:
+        """SB3's ``predict`` signature, so ``ddmr_env.evaluate`` and SB3-style loops take
+        it as a model. Only the deterministic action exists here."""
+        if not deterministic:
+            raise ValueError("an exported policy is deterministic only (its Gaussian's std is not exported)")
+        return self.action(observation).astype(np.float32), None
+
+    def __call__(self, obs: npt.ArrayLike) -> npt.NDArray[np.float32]:
+        return self.predict(obs)[0]
+
+
+class MlpPolicy(_Deterministic):
     """A deterministic MLP policy with observation normalisation (see the module doc).
 
     Attributes:
@@ -108,24 +137,48 @@ class MlpPolicy:
                 x = np.maximum(x, 0.0)
         return np.clip(x, self._low, self._high)
 
-    def predict(
-        self,
-        observation: npt.ArrayLike,
-        state: Any = None,
-        episode_start: Any = None,
-        deterministic: bool = True,
-    ) -> Tuple[npt.NDArray[np.float32], None]:
-        """SB3's ``predict`` signature, so ``ddmr_env.evaluate`` and SB3-style loops take
-        it as a model. Only the deterministic action exists here."""
-        if not deterministic:
-            raise ValueError("an exported policy is deterministic only (its Gaussian's std is not exported)")
-        return self.action(observation).astype(np.float32), None
 
-    def __call__(self, obs: npt.ArrayLike) -> npt.NDArray[np.float32]:
-        return self.predict(obs)[0]
+class EnsemblePolicy(_Deterministic):
+    """The mean action of several exported policies (format ``ddmr-ensemble-policy/1``:
+    ``members``, a list of ``ddmr-mlp-policy/1`` dicts with the same observation and
+    action sizes and the same ``env_kwargs``). The mean of actions each inside the
+    action box is inside it.
+
+    Attributes:
+        members: the ``MlpPolicy`` of each member.
+        env_kwargs, source, obs_dim, act_dim: as ``MlpPolicy``'s (the members').
+    """
+
+    def __init__(self, data: Mapping[str, Any]) -> None:
+        if data.get("format") != ENSEMBLE_FORMAT:
+            raise ValueError(f"not an ensemble: format {data.get('format')!r}, expected {ENSEMBLE_FORMAT!r}")
+        members = data.get("members")
+        if not isinstance(members, list) or not members:
+            raise ValueError("an ensemble needs a non-empty 'members' list")
+        if data.get("combine", "mean") != "mean":
+            raise ValueError(f"combine = {data.get('combine')!r}; allowed: ['mean']")
+        self.members = [MlpPolicy(m) for m in members]
+        first = self.members[0]
+        for k, m in enumerate(self.members[1:], 1):
+            if (m.obs_dim, m.act_dim) != (first.obs_dim, first.act_dim) or m.env_kwargs != first.env_kwargs:
+                raise ValueError(
+                    f"members[{k}]: observation/action sizes ({m.obs_dim}, {m.act_dim}) or env_kwargs differ "
+                    f"from members[0]'s ({first.obs_dim}, {first.act_dim}): an ensemble's members must be "
+                    "trained for the same env"
+                )
+        self.obs_dim, self.act_dim = first.obs_dim, first.act_dim
+        self.env_kwargs: Dict[str, Any] = dict(first.env_kwargs)
+        self.source: Dict[str, Any] = dict(data.get("source") or {})
+
+    def action(self, obs: npt.ArrayLike) -> Array:
+        """The mean of the members' actions (float64), for one observation or a batch."""
+        total = self.members[0].action(obs)
+        for m in self.members[1:]:
+            total = total + m.action(obs)
+        return total / len(self.members)
 
 
-def load_policy(path: Union[str, "os.PathLike[str]"]) -> MlpPolicy:
+def load_policy(path: Union[str, "os.PathLike[str]"]) -> Union[MlpPolicy, EnsemblePolicy]:
     """An exported policy from its JSON file, or from a directory holding ``policy.json``."""
     p = os.fspath(path)
     if os.path.isdir(p):
@@ -137,4 +190,6 @@ def load_policy(path: Union[str, "os.PathLike[str]"]) -> MlpPolicy:
             data = json.load(f)
         except json.JSONDecodeError as e:
             raise ValueError(f"{p}: not JSON ({e})") from None
+    if isinstance(data, dict) and data.get("format") == ENSEMBLE_FORMAT:
+        return EnsemblePolicy(data)
     return MlpPolicy(data)

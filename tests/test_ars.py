@@ -97,6 +97,44 @@ def test_export_best_copies_the_run_with_the_lowest_validation_score(tmp_path):
         mod.main(["--export-best", str(tmp_path / "m2"), "--runs", str(tmp_path / "none")])
 
 
+def test_export_ensemble_averages_every_run_and_scores_what_it_wrote(tmp_path):
+    """``--export-ensemble``: one policy.json holding every finished run's best checkpoint,
+    acting with their mean action; the validation score in its provenance is that of the
+    file written, and a run trained for another env is refused."""
+    mod = load_script("ars")
+    runs = tmp_path / "runs"
+    for seed in (0, 1):
+        mod.main(["--out", str(runs / f"s{seed}"), "--seed", str(seed), *SMOKE])
+    mod.main(["--export-ensemble", str(tmp_path / "e"), "--runs", str(runs)])
+    pol = load_policy(tmp_path / "e")
+    members = [load_policy(runs / s / "best") for s in ("s0", "s1")]
+    obs = np.random.default_rng(0).normal(size=(7, pol.obs_dim))
+    np.testing.assert_array_equal(pol.action(obs), (members[0].action(obs) + members[1].action(obs)) / 2)
+    entries = load_suite("validation")[:2]
+    res = ddmr_env.evaluate(pol, suite=entries, progress=False, **pol.env_kwargs)
+    mean = float(np.mean([e["score"] for e in res["episodes"]]))
+    assert f"ensemble validation score (validation): {mean:.4f}" in (tmp_path / "e" / "provenance.txt").read_text()
+    recorded = json.loads((tmp_path / "e" / "scores.json").read_text())
+    assert recorded["ensemble"]["scores"] == [e["score"] for e in res["episodes"]]
+    assert sorted(recorded["members_best"]) == ["s0", "s1"]
+    mod.main(["--out", str(runs / "other"), "--obs-history", "4", *SMOKE])
+    with pytest.raises(ValueError, match="members must be trained for the same env"):
+        mod.main(["--export-ensemble", str(tmp_path / "e2"), "--runs", str(runs)])
+
+
+def test_a_run_started_before_a_flag_existed_resumes(tmp_path):
+    """A state.json without a flag added since (here ``hidden``) resumes as if it had been
+    at its default, instead of being refused as written with other settings."""
+    mod = load_script("ars")
+    out = tmp_path / "r"
+    mod.main(["--out", str(out), *SMOKE])
+    st = json.loads((out / "state.json").read_text())
+    del st["args"]["hidden"]
+    (out / "state.json").write_text(json.dumps(st))
+    mod.main(["--out", str(out), *SMOKE[:1], "6", *SMOKE[2:]])
+    assert json.loads((out / "state.json").read_text())["iteration"] == 6
+
+
 def test_the_privileged_teacher_reads_the_fault_channel(tmp_path):
     """--observe-fault: three more features, the fault's k_R, k_L and active, read as
     they are; the run is marked privileged and still starts at the tuned baseline."""
@@ -223,3 +261,18 @@ def test_a_shipped_ars_agent_replays_its_recorded_validation_scores(name):
     pol = load_policy(folder / "policy.json")
     res = ddmr_env.evaluate(pol, suite=load_suite("validation")[:10], progress=False, **data["env_kwargs"])
     assert [e["score"] for e in res["episodes"]] == best["scores"][:10]
+
+
+def test_the_shipped_ensemble_replays_its_validation_scores_and_beats_each_member():
+    """training/models/ars_mlp_ensemble: evaluated again, its first 10 validation scores are
+    the recorded ones bit for bit; its recorded mean validation score is below every
+    member's best checkpoint's (so averaging the seeds' actions helped on validation)."""
+    import pathlib
+
+    folder = pathlib.Path(__file__).resolve().parents[1] / "training" / "models" / "ars_mlp_ensemble"
+    rec = json.loads((folder / "scores.json").read_text())
+    pol = load_policy(folder)
+    assert len(pol.members) == len(rec["members_best"]) == 5
+    res = ddmr_env.evaluate(pol, suite=load_suite(rec["suite"])[:10], progress=False, **pol.env_kwargs)
+    assert [e["score"] for e in res["episodes"]] == rec["ensemble"]["scores"][:10]
+    assert rec["ensemble"]["mean_score"] < min(rec["members_best"].values())

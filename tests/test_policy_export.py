@@ -166,3 +166,28 @@ def test_rust_example_rejects_a_bad_policy_file(tmp_path):
     bad.write_text(json.dumps({"format": "nope"}))
     out = _cargo_example("--policy", str(bad), check=False)
     assert out.returncode == 1 and "not an exported policy" in out.stderr
+
+
+def test_an_ensemble_of_one_is_its_member_and_bad_ensembles_are_refused():
+    """``ddmr-ensemble-policy/1``: one member acts exactly as that member; an empty list,
+    another combine rule or members for different envs raise naming the problem."""
+    from ddmr_env.policy import ENSEMBLE_FORMAT, EnsemblePolicy
+
+    path = os.path.join(ROOT, "training", "models", "ars_mlp_gains", "policy.json")
+    with open(path) as f:
+        member = json.load(f)
+    one = EnsemblePolicy({"format": ENSEMBLE_FORMAT, "members": [member]})
+    single = MlpPolicy(member)
+    obs = np.random.default_rng(1).normal(size=(5, single.obs_dim))
+    np.testing.assert_array_equal(one.action(obs), single.action(obs))
+    assert one.env_kwargs == single.env_kwargs and one.predict(obs)[0].dtype == np.float32
+    with pytest.raises(ValueError, match="non-empty 'members'"):
+        EnsemblePolicy({"format": ENSEMBLE_FORMAT, "members": []})
+    with pytest.raises(ValueError, match="combine = 'median'"):
+        EnsemblePolicy({"format": ENSEMBLE_FORMAT, "members": [member], "combine": "median"})
+    other = copy.deepcopy(member)
+    other["env_kwargs"]["obs_history"] = 4
+    with pytest.raises(ValueError, match=r"members\[1\]"):
+        EnsemblePolicy({"format": ENSEMBLE_FORMAT, "members": [member, other]})
+    with pytest.raises(ValueError, match="not an ensemble"):
+        EnsemblePolicy(member)

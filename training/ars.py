@@ -44,7 +44,7 @@ import subprocess
 import sys
 import time
 from dataclasses import asdict, dataclass, field
-from typing import Any, Dict, List, Optional, Sequence
+from typing import Any, Dict, List, Optional, Sequence, Union
 
 import numpy as np
 
@@ -58,7 +58,7 @@ except ImportError as e:
 from ddmr_env import DDMRFaultVectorEnv, _core, evaluate
 from ddmr_env._atomic import copy_file, write_text
 from ddmr_env.baselines import tuned_gains
-from ddmr_env.policy import FORMAT, MlpPolicy
+from ddmr_env.policy import ENSEMBLE_FORMAT, FORMAT, EnsemblePolicy, MlpPolicy
 from ddmr_env.suites import load_suite
 
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -162,8 +162,12 @@ class Args:
     """instead of training: copy the run of ``--runs`` whose best checkpoint has the lowest
     mean validation score into this folder (policy.json, config.json, scores.json and a
     provenance.txt), as ``sweep.py --export-best`` does for SB3 runs"""
+    export_ensemble: Optional[str] = None
+    """instead of training: write into this folder an ensemble of every finished run of
+    ``--runs`` (their best/policy.json; format ``ddmr-ensemble-policy/1``, the mean of the
+    members' actions), its validation scores (scores.json) and a provenance.txt"""
     runs: str = "runs/ars/runs"
-    """the run folders ``--export-best`` chooses from"""
+    """the run folders ``--export-best`` chooses from (``--export-ensemble``: all of them)"""
 
 
 def parse_args(argv: Optional[Sequence[str]] = None) -> Args:
@@ -346,7 +350,7 @@ class MixedRollout:
             venv.close()
 
 
-def validation_score(policy: MlpPolicy, args: Args, kwargs: Dict[str, Any]) -> Dict[str, Any]:
+def validation_score(policy: Union[MlpPolicy, EnsemblePolicy], args: Args, kwargs: Dict[str, Any]) -> Dict[str, Any]:
     entries = load_suite(args.eval_suite)
     if args.validation_entries:
         entries = entries[: args.validation_entries]
@@ -393,7 +397,9 @@ def export_best(runs: str, out: str) -> str:
             return f"--{name}" if v else f"--no-{name}"
         return f"--{name} {v}"
 
-    flags = " ".join(flag(k, v) for k, v in a.items() if k not in RESUMABLE + ("export_best", "runs"))
+    flags = " ".join(
+        flag(k, v) for k, v in a.items() if k not in RESUMABLE + ("export_best", "export_ensemble", "runs")
+    )
     best = min(ev, key=lambda e: e["mean_score"])
     lines = [
         f"command: python training/ars.py --export-best {out} --runs {runs}",
@@ -409,10 +415,56 @@ def export_best(runs: str, out: str) -> str:
     return src
 
 
+def export_ensemble(runs: str, out: str) -> Dict[str, Any]:
+    """Writes ``out/policy.json``: the mean-action ensemble of every finished run's best
+    checkpoint under ``runs`` (runs of one recipe: the same env kwargs, checked), scored on
+    the runs' validation suite; returns the policy dict."""
+    found = []
+    for d in sorted(os.listdir(runs)) if os.path.isdir(runs) else []:
+        run = os.path.join(runs, d)
+        if all(os.path.exists(os.path.join(run, f)) for f in ("config.json", "scores.json", "best/policy.json")):
+            found.append(d)
+    if not found:
+        raise SystemExit(f"--export-ensemble: no finished run (config.json, scores.json, best/) under {runs}")
+    members, member_best = [], {}
+    for d in found:
+        with open(os.path.join(runs, d, "best", "policy.json")) as f:
+            members.append(json.load(f))
+        with open(os.path.join(runs, d, "scores.json")) as f:
+            member_best[d] = min(e["mean_score"] for e in json.load(f)["evaluations"])
+    with open(os.path.join(runs, found[0], "config.json")) as f:
+        a = json.load(f)["args"]["ars"]
+    data: Dict[str, Any] = {
+        "format": ENSEMBLE_FORMAT,
+        "description": f"the mean action of {len(found)} ARS runs' best checkpoints ({', '.join(found)} of {runs})",
+        "combine": "mean",
+        "source": {"runs": runs, "members": found, "trainer": "training/ars.py"},
+        "members": members,
+    }
+    pol = EnsemblePolicy(data)  # refuses members trained for different envs
+    args = parse_args(["--eval-suite", a["eval_suite"], "--validation-entries", str(a["validation_entries"])])
+    val = validation_score(pol, args, dict(pol.env_kwargs))
+    _write_policy(os.path.join(out, "policy.json"), data)
+    scores = {"suite": a["eval_suite"], "ensemble": val, "members_best": member_best}
+    write_text(os.path.join(out, "scores.json"), json.dumps(scores) + "\n")
+    lines = [
+        f"command: python training/ars.py --export-ensemble {out} --runs {runs}",
+        f"members: {', '.join(found)} (each run's best/policy.json), action = their mean",
+        f"ensemble validation score ({a['eval_suite']}): {val['mean_score']:.4f}, {val['diverged']} diverged",
+        "members' best validation scores: " + ", ".join(f"{d}: {v:.4f}" for d, v in member_best.items()),
+    ]
+    write_text(os.path.join(out, "provenance.txt"), "\n".join(lines) + "\n")
+    print(f"exported the ensemble of {len(found)} runs of {runs} (validation score {val['mean_score']:.4f}) to {out}")
+    return data
+
+
 def main(argv: Optional[Sequence[str]] = None) -> int:
     args = parse_args(argv)
     if args.export_best:
         export_best(args.runs, args.export_best)
+        return 0
+    if args.export_ensemble:
+        export_ensemble(args.runs, args.export_ensemble)
         return 0
     os.makedirs(args.out, exist_ok=True)
     kwargs = env_kwargs(args)
@@ -450,7 +502,10 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     if os.path.exists(state_path):
         with open(state_path) as f:
             st = json.load(f)
-        if st["args"] != {k: v for k, v in asdict(args).items() if k not in RESUMABLE}:
+        now = {k: v for k, v in asdict(args).items() if k not in RESUMABLE}
+        # A flag added after the run was started is at its default there.
+        defaults = asdict(Args())
+        if {k: st["args"].get(k, defaults[k]) for k in now} != now:
             raise SystemExit(f"{state_path} was written with other settings; use another --out or the same flags")
         pol = Policies(np.array(st["mean"]), np.array(st["std"]), args.residual_bound, proj, n_act, args.hidden)
         theta = np.array(st["theta"]).reshape(pol.size)

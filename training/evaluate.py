@@ -63,8 +63,10 @@ class Args:
     models: List[str] = field(default_factory=list)
     """saved SB3 models (paths to ``model.zip``); a ``config.json`` and ``vecnormalize.pkl``
     beside each are used when present. An exported ``policy.json``
-    (training/export_policy.py) runs in NumPy; so does a ``model.zip`` with a
-    ``policy.json`` beside it when stable-baselines3 is not installed"""
+    (training/export_policy.py, training/ars.py, an ensemble) runs in NumPy; so does a
+    ``model.zip`` with a ``policy.json`` beside it when stable-baselines3 is not
+    installed. A folder means its ``model.zip``, or its ``policy.json`` when it has no
+    ``model.zip``"""
     suites: List[str] = field(default_factory=lambda: ["test", "ood", "paper"])
     """suites to evaluate on: names (paper, test, validation, ood, torque) or suite JSON paths"""
     controllers: List[str] = field(default_factory=lambda: list(_core.INNER_CONTROLLERS))
@@ -239,7 +241,10 @@ def load_model(path: str, args: Args) -> PolicySpec:
     """A saved model with its config.json env kwargs and frozen VecNormalize; or an
     exported policy.json (in NumPy), also in place of a model.zip when SB3 is missing."""
     if os.path.isdir(path):
-        path = os.path.join(path, "model.zip")
+        # A folder: its model.zip, or its policy.json when it has only that (ARS runs,
+        # ensembles).
+        zipped, exported_only = os.path.join(path, "model.zip"), os.path.join(path, "policy.json")
+        path = exported_only if not os.path.exists(zipped) and os.path.exists(exported_only) else zipped
     if path.endswith(".json"):
         return load_exported(path, args)
     exported = os.path.join(os.path.dirname(os.path.abspath(path)), "policy.json")
