@@ -157,15 +157,25 @@ class EnsemblePolicy(_Deterministic):
             raise ValueError("an ensemble needs a non-empty 'members' list")
         if data.get("combine", "mean") != "mean":
             raise ValueError(f"combine = {data.get('combine')!r}; allowed: ['mean']")
-        self.members = [MlpPolicy(m) for m in members]
+        self.members: List[MlpPolicy] = []
+        for k, m in enumerate(members):
+            if not isinstance(m, Mapping):
+                raise ValueError(f"members[{k}]: expected an exported policy dict, got {type(m).__name__}")
+            try:
+                self.members.append(MlpPolicy(m))
+            except ValueError as e:
+                raise ValueError(f"members[{k}]: {e}") from None
         first = self.members[0]
         for k, m in enumerate(self.members[1:], 1):
+            same_box = np.array_equal(m._low, first._low) and np.array_equal(m._high, first._high)
             if (m.obs_dim, m.act_dim) != (first.obs_dim, first.act_dim) or m.env_kwargs != first.env_kwargs:
                 raise ValueError(
                     f"members[{k}]: observation/action sizes ({m.obs_dim}, {m.act_dim}) or env_kwargs differ "
                     f"from members[0]'s ({first.obs_dim}, {first.act_dim}): an ensemble's members must be "
                     "trained for the same env"
                 )
+            if not same_box:
+                raise ValueError(f"members[{k}]: action low/high differ from members[0]'s")
         self.obs_dim, self.act_dim = first.obs_dim, first.act_dim
         self.env_kwargs: Dict[str, Any] = dict(first.env_kwargs)
         self.source: Dict[str, Any] = dict(data.get("source") or {})

@@ -117,8 +117,12 @@ def test_export_ensemble_averages_every_run_and_scores_what_it_wrote(tmp_path):
     recorded = json.loads((tmp_path / "e" / "scores.json").read_text())
     assert recorded["ensemble"]["scores"] == [e["score"] for e in res["episodes"]]
     assert sorted(recorded["members_best"]) == ["s0", "s1"]
+    assert recorded["members_best"]["s1"] == min(
+        h["mean_score"] for h in json.loads((runs / "s1" / "scores.json").read_text())["evaluations"]
+    )
+    # Another recipe in the same folder (here --obs-history 4) is refused, naming it.
     mod.main(["--out", str(runs / "other"), "--obs-history", "4", *SMOKE])
-    with pytest.raises(ValueError, match="members must be trained for the same env"):
+    with pytest.raises(SystemExit, match="s0 and other .* different recipes .*obs_history"):
         mod.main(["--export-ensemble", str(tmp_path / "e2"), "--runs", str(runs)])
 
 
@@ -133,6 +137,14 @@ def test_a_run_started_before_a_flag_existed_resumes(tmp_path):
     (out / "state.json").write_text(json.dumps(st))
     mod.main(["--out", str(out), *SMOKE[:1], "6", *SMOKE[2:]])
     assert json.loads((out / "state.json").read_text())["iteration"] == 6
+    # Not at its default: refused; and a saved flag this version does not know: refused.
+    with pytest.raises(SystemExit, match="other settings"):
+        mod.main(["--out", str(out), "--hidden", "4", *SMOKE])
+    st = json.loads((out / "state.json").read_text())
+    st["args"]["a_flag_from_elsewhere"] = 1
+    (out / "state.json").write_text(json.dumps(st))
+    with pytest.raises(SystemExit, match="other settings"):
+        mod.main(["--out", str(out), *SMOKE[:1], "8", *SMOKE[2:]])
 
 
 def test_the_privileged_teacher_reads_the_fault_channel(tmp_path):
@@ -264,15 +276,25 @@ def test_a_shipped_ars_agent_replays_its_recorded_validation_scores(name):
 
 
 def test_the_shipped_ensemble_replays_its_validation_scores_and_beats_each_member():
-    """training/models/ars_mlp_ensemble: evaluated again, its first 10 validation scores are
-    the recorded ones bit for bit; its recorded mean validation score is below every
-    member's best checkpoint's (so averaging the seeds' actions helped on validation)."""
+    """training/models/ars_mlp_ensemble: evaluated again, its validation scores are the
+    recorded ones bit for bit; its member s3 is the shipped ars_mlp_gains; its mean
+    validation score is below every member's best checkpoint's (so averaging the seeds'
+    actions helped on validation)."""
     import pathlib
 
     folder = pathlib.Path(__file__).resolve().parents[1] / "training" / "models" / "ars_mlp_ensemble"
     rec = json.loads((folder / "scores.json").read_text())
     pol = load_policy(folder)
     assert len(pol.members) == len(rec["members_best"]) == 5
-    res = ddmr_env.evaluate(pol, suite=load_suite(rec["suite"])[:10], progress=False, **pol.env_kwargs)
-    assert [e["score"] for e in res["episodes"]] == rec["ensemble"]["scores"][:10]
+    res = ddmr_env.evaluate(pol, suite=load_suite(rec["suite"]), progress=False, **pol.env_kwargs)
+    assert [e["score"] for e in res["episodes"]] == rec["ensemble"]["scores"]
+    assert rec["ensemble"]["mean_score"] == float(np.mean(rec["ensemble"]["scores"]))
+    # The member seed 3 is the shipped single agent, with its recorded best score.
+    single = folder.parent / "ars_mlp_gains"
+    assert (
+        pol.members[3].action(np.zeros(pol.obs_dim)).tolist()
+        == load_policy(single).action(np.zeros(pol.obs_dim)).tolist()
+    )
+    shipped_best = min(e["mean_score"] for e in json.loads((single / "scores.json").read_text())["evaluations"])
+    assert rec["members_best"]["s3"] == shipped_best
     assert rec["ensemble"]["mean_score"] < min(rec["members_best"].values())

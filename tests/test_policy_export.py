@@ -181,6 +181,13 @@ def test_an_ensemble_of_one_is_its_member_and_bad_ensembles_are_refused():
     obs = np.random.default_rng(1).normal(size=(5, single.obs_dim))
     np.testing.assert_array_equal(one.action(obs), single.action(obs))
     assert one.env_kwargs == single.env_kwargs and one.predict(obs)[0].dtype == np.float32
+    # Two different members (seeds 0 and 1 of the shipped ensemble): the mean of their actions.
+    with open(os.path.join(ROOT, "training", "models", "ars_mlp_ensemble", "policy.json")) as f:
+        pair = json.load(f)["members"][:2]
+    two = EnsemblePolicy({"format": ENSEMBLE_FORMAT, "members": pair})
+    a0, a1 = MlpPolicy(pair[0]).action(obs), MlpPolicy(pair[1]).action(obs)
+    assert np.abs(a0 - a1).max() > 1e-3
+    np.testing.assert_array_equal(two.action(obs), (a0 + a1) / 2)
     with pytest.raises(ValueError, match="non-empty 'members'"):
         EnsemblePolicy({"format": ENSEMBLE_FORMAT, "members": []})
     with pytest.raises(ValueError, match="combine = 'median'"):
@@ -191,3 +198,13 @@ def test_an_ensemble_of_one_is_its_member_and_bad_ensembles_are_refused():
         EnsemblePolicy({"format": ENSEMBLE_FORMAT, "members": [member, other]})
     with pytest.raises(ValueError, match="not an ensemble"):
         EnsemblePolicy(member)
+    narrow = copy.deepcopy(member)
+    narrow["action"]["high"] = [0.5] * len(narrow["action"]["high"])
+    with pytest.raises(ValueError, match=r"members\[1\]: action low/high differ"):
+        EnsemblePolicy({"format": ENSEMBLE_FORMAT, "members": [member, narrow]})
+    broken = copy.deepcopy(member)
+    del broken["layers"]
+    with pytest.raises(ValueError, match=r"members\[1\]: the policy has no layers"):
+        EnsemblePolicy({"format": ENSEMBLE_FORMAT, "members": [member, broken]})
+    with pytest.raises(ValueError, match=r"members\[0\]: expected an exported policy dict"):
+        EnsemblePolicy({"format": ENSEMBLE_FORMAT, "members": ["policy.json"]})

@@ -55,8 +55,9 @@ def test_exported_provenance_flags_rebuild_the_same_config():
         assert again[k] == saved[k], k
 
 
-def _board(lb, kinds_scores, reference="ref"):
-    """A leaderboard board over fake methods: kind -> per-entry scores."""
+def _board(lb, kinds_scores, reference="ref", diverged_from=None):
+    """A leaderboard board over fake methods: kind -> per-entry scores (an entry diverged
+    when its score is at least ``diverged_from``)."""
     keys = [(f"e{i}", i) for i in range(4)]
     methods = []
     for label, kind, scores in kinds_scores:
@@ -69,7 +70,7 @@ def _board(lb, kinds_scores, reference="ref"):
                 "chattering": 1.0,
                 "saturation": 0.0,
                 "effort": 1.0,
-                "diverged": False,
+                "diverged": diverged_from is not None and s >= diverged_from,
                 "fault": "kinematic_loe" if k[1] % 2 else None,
             }
             for k, s in zip(keys, scores)
@@ -99,6 +100,24 @@ def test_the_reference_best_is_the_best_classical_row_and_headroom_closed_is_pai
     assert split["none"]["point"] == pytest.approx(0.25) and split["kinematic_loe"]["point"] == pytest.approx(0.25)
     md = lb.markdown(board)
     assert "headroom closed" in md and "25 %" in md
+
+
+def test_the_headroom_in_divergences_the_bound_avoids_is_counted():
+    """Entries the reference diverges on and the bound finishes, and their share of the
+    headroom Σ(ref − bound)."""
+    lb = load_script("leaderboard")
+    rows = [
+        ("tuned / SMC", "baseline", [12, 2, 11, 2]),  # diverges on entries 0 and 2
+        ("oracle gains / SMC [privileged]", "privileged", [1, 1, 11, 1]),  # on entry 2 too
+        ("agent", "sweep", [2, 2, 2, 2]),
+    ]
+    board = _board(lb, rows, reference="best", diverged_from=10)
+    dh = board["divergence_headroom"]
+    assert (dh["reference_diverged"], dh["bound_diverged"], dh["both_diverged"], dh["avoided"]) == (2, 1, 1, 1)
+    assert dh["share_of_headroom"] == pytest.approx(11 / 13)  # gaps 11, 1, 0, 1
+    assert "the 1 entries the reference diverges on and the bound finishes hold 85 % of the headroom" in lb.markdown(
+        board
+    )
 
 
 def test_privileged_rows_are_listed_after_the_fair_ones_and_unranked():

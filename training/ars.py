@@ -432,8 +432,23 @@ def export_ensemble(runs: str, out: str) -> Dict[str, Any]:
             members.append(json.load(f))
         with open(os.path.join(runs, d, "scores.json")) as f:
             member_best[d] = min(e["mean_score"] for e in json.load(f)["evaluations"])
-    with open(os.path.join(runs, found[0], "config.json")) as f:
-        a = json.load(f)["args"]["ars"]
+    recipes = {}
+    for d in found:
+        with open(os.path.join(runs, d, "config.json")) as f:
+            ars = json.load(f)["args"].get("ars")
+        if not isinstance(ars, dict):
+            raise SystemExit(
+                f"--export-ensemble: {os.path.join(runs, d)} is not an ARS run (config.json has no args.ars)"
+            )
+        recipes[d] = {k: v for k, v in ars.items() if k not in RESUMABLE + ("seed", "export_best", "export_ensemble")}
+    a = recipes[found[0]]
+    for d in found[1:]:
+        if recipes[d] != a:
+            diff = sorted(k for k in set(a) | set(recipes[d]) if a.get(k) != recipes[d].get(k))
+            raise SystemExit(
+                f"--export-ensemble: {d} and {found[0]} of {runs} are different recipes ({', '.join(diff)} differ); "
+                "an ensemble averages seeds of one recipe"
+            )
     data: Dict[str, Any] = {
         "format": ENSEMBLE_FORMAT,
         "description": f"the mean action of {len(found)} ARS runs' best checkpoints ({', '.join(found)} of {runs})",
@@ -441,7 +456,10 @@ def export_ensemble(runs: str, out: str) -> Dict[str, Any]:
         "source": {"runs": runs, "members": found, "trainer": "training/ars.py"},
         "members": members,
     }
-    pol = EnsemblePolicy(data)  # refuses members trained for different envs
+    try:
+        pol = EnsemblePolicy(data)  # refuses members trained for different envs
+    except ValueError as e:
+        raise SystemExit(f"--export-ensemble: {e} (members in the order {', '.join(found)})") from None
     args = parse_args(["--eval-suite", a["eval_suite"], "--validation-entries", str(a["validation_entries"])])
     val = validation_score(pol, args, dict(pol.env_kwargs))
     _write_policy(os.path.join(out, "policy.json"), data)
@@ -503,9 +521,11 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         with open(state_path) as f:
             st = json.load(f)
         now = {k: v for k, v in asdict(args).items() if k not in RESUMABLE}
-        # A flag added after the run was started is at its default there.
+        # A flag added after the run was started is at its default there; a saved flag
+        # this version does not know is refused.
         defaults = asdict(Args())
-        if {k: st["args"].get(k, defaults[k]) for k in now} != now:
+        unknown = set(st["args"]) - set(defaults)
+        if unknown or {k: st["args"].get(k, defaults[k]) for k in now} != now:
             raise SystemExit(f"{state_path} was written with other settings; use another --out or the same flags")
         pol = Policies(np.array(st["mean"]), np.array(st["std"]), args.residual_bound, proj, n_act, args.hidden)
         theta = np.array(st["theta"]).reshape(pol.size)

@@ -305,11 +305,27 @@ def rank_suite(methods: List[Method], suite: str, ref_label: str, args: Args) ->
         )
     # Privileged rows (they observe the fault) are listed after the fair ones, unranked.
     rows.sort(key=lambda r: (r["kind"] == "privileged", r["score_mean"]["point"]))
+    divergence_headroom = None
+    if oracle is not None and bound is not None:
+        # How much of the headroom is divergences: entries the reference diverges on (in
+        # most of its runs) and the bound finishes.
+        ref_div = np.nanmean(_matrix(ref, suite, keys, "diverged"), axis=0) > 0.5
+        bound_div = np.nanmean(_matrix(oracle, suite, keys, "diverged"), axis=0) > 0.5
+        gap = ref_entry - bound
+        avoided = ref_div & ~bound_div
+        divergence_headroom = {
+            "reference_diverged": int(ref_div.sum()),
+            "bound_diverged": int(bound_div.sum()),
+            "both_diverged": int((ref_div & bound_div).sum()),
+            "avoided": int(avoided.sum()),
+            "share_of_headroom": float(gap[avoided].sum() / gap.sum()) if gap.sum() != 0 else float("nan"),
+        }
     return {
         "suite": suite,
         "entries": len(keys),
         "reference": ref_label,
         "bound": oracle.label if oracle is not None else None,
+        "divergence_headroom": divergence_headroom,
         "rows": rows,
     }
 
@@ -372,9 +388,17 @@ def markdown(board: dict) -> str:
         lines += [
             "",
             f"Headroom closed = Σ(ref − method) / Σ(ref − bound) over the entries, bound = {board['bound']} "
-            "(paired percentile-bootstrap CI over entries). By fault kind and by fault size min(k), learned rows:",
-            "",
+            "(paired percentile-bootstrap CI over entries).",
         ]
+        dh = board.get("divergence_headroom")
+        if dh and dh["reference_diverged"]:
+            lines[-1] += (
+                f" The reference diverges on {dh['reference_diverged']} entries, the bound on {dh['bound_diverged']} "
+                f"({dh['both_diverged']} of them both); the {dh['avoided']} entries the reference diverges on and the "
+                f"bound finishes hold {100 * dh['share_of_headroom']:.0f} % of the headroom."
+            )
+        lines[-1] += " By fault kind and by fault size min(k), learned rows:"
+        lines.append("")
         kinds = sorted({k for r in board["rows"] for k in r["headroom_closed_by"]})
         lines.append("| method | " + " | ".join(kinds) + " |")
         lines.append("|---|" + "---|" * len(kinds))
