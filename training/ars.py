@@ -68,6 +68,8 @@ SEED_BASE = 100_000_000
 OBS_CLIP = 5.0
 #: Flags a resumed run may change (--iterations extends or shortens the run).
 RESUMABLE = ("out", "eval_suites", "num_threads", "iterations")
+#: Flags that are not part of a run's recipe: the resumable ones and the export commands.
+NOT_RECIPE = RESUMABLE + ("export_best", "export_ensemble", "runs")
 STD_FLOOR = 0.05
 FEATURES = ("history-mean", "history-trend", "all")
 #: The diagnostic frame's quantities (docs/env.md "Diagnostic frames").
@@ -397,9 +399,7 @@ def export_best(runs: str, out: str) -> str:
             return f"--{name}" if v else f"--no-{name}"
         return f"--{name} {v}"
 
-    flags = " ".join(
-        flag(k, v) for k, v in a.items() if k not in RESUMABLE + ("export_best", "export_ensemble", "runs")
-    )
+    flags = " ".join(flag(k, v) for k, v in a.items() if k not in NOT_RECIPE)
     best = min(ev, key=lambda e: e["mean_score"])
     lines = [
         f"command: python training/ars.py --export-best {out} --runs {runs}",
@@ -417,30 +417,26 @@ def export_best(runs: str, out: str) -> str:
 
 def export_ensemble(runs: str, out: str) -> Dict[str, Any]:
     """Writes ``out/policy.json``: the mean-action ensemble of every finished run's best
-    checkpoint under ``runs`` (runs of one recipe: the same env kwargs, checked), scored on
-    the runs' validation suite; returns the policy dict."""
-    found = []
+    checkpoint under ``runs`` (runs of one recipe: the same flags but the seed, checked),
+    scored on the runs' validation suite; returns the policy dict."""
+    found: List[str] = []
+    members, member_best, recipes = [], {}, {}
     for d in sorted(os.listdir(runs)) if os.path.isdir(runs) else []:
         run = os.path.join(runs, d)
-        if all(os.path.exists(os.path.join(run, f)) for f in ("config.json", "scores.json", "best/policy.json")):
-            found.append(d)
-    if not found:
-        raise SystemExit(f"--export-ensemble: no finished run (config.json, scores.json, best/) under {runs}")
-    members, member_best = [], {}
-    for d in found:
-        with open(os.path.join(runs, d, "best", "policy.json")) as f:
+        if not all(os.path.exists(os.path.join(run, f)) for f in ("config.json", "scores.json", "best/policy.json")):
+            continue
+        found.append(d)
+        with open(os.path.join(run, "best", "policy.json")) as f:
             members.append(json.load(f))
-        with open(os.path.join(runs, d, "scores.json")) as f:
+        with open(os.path.join(run, "scores.json")) as f:
             member_best[d] = min(e["mean_score"] for e in json.load(f)["evaluations"])
-    recipes = {}
-    for d in found:
-        with open(os.path.join(runs, d, "config.json")) as f:
+        with open(os.path.join(run, "config.json")) as f:
             ars = json.load(f)["args"].get("ars")
         if not isinstance(ars, dict):
-            raise SystemExit(
-                f"--export-ensemble: {os.path.join(runs, d)} is not an ARS run (config.json has no args.ars)"
-            )
-        recipes[d] = {k: v for k, v in ars.items() if k not in RESUMABLE + ("seed", "export_best", "export_ensemble")}
+            raise SystemExit(f"--export-ensemble: {run} is not an ARS run (config.json has no args.ars)")
+        recipes[d] = {k: v for k, v in ars.items() if k not in NOT_RECIPE + ("seed",)}
+    if not found:
+        raise SystemExit(f"--export-ensemble: no finished run (config.json, scores.json, best/) under {runs}")
     a = recipes[found[0]]
     for d in found[1:]:
         if recipes[d] != a:
