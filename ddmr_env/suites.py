@@ -12,6 +12,9 @@ a complete [`Scenario`][ddmr_env.scenario.Scenario].
   faults, reference parameters outside the training ranges, up to 3× disturbances.
 * ``torque``: 100 draws of the ``torque`` sampler: ``random``'s distribution with a torque
   LOE (k ∈ [0.2, 0.9]) in every entry, the fault the velocity loops see.
+* ``validation_ood``: 20 further draws of ``ood``, disjoint from ``ood``: model selection
+  for a method trained on ``ood``'s own distribution (which then is no longer out of
+  distribution for it).
 
 ``training/make_suites.py`` wrote them; rerunning it must reproduce the files.
 """
@@ -31,7 +34,7 @@ from .env import ActType, ObsType
 from .scenario import Scenario
 
 SUITE_DIR = os.path.join(os.path.dirname(__file__), "suites")
-SUITES = ("paper", "test", "validation", "ood", "torque")
+SUITES = ("paper", "test", "validation", "ood", "torque", "validation_ood")
 
 SuiteLike = Union[str, Iterable[Mapping[str, Any]]]
 

@@ -213,3 +213,28 @@ def test_leaderboard_names_the_recipe_of_a_sweep(tmp_path):
         "PPO gains / ASMC (1k) K0=tuned, residual-score",
     ]
     assert all(len(r.runs["t"]) == 2 for r in rows)
+
+
+def test_grid_probe_rows_are_the_grid_chosen_in_sample_and_the_tuned_row_is_the_tuned_smc(tmp_path):
+    """grid_probe.py on 4 test entries: the a = 0 constant scores exactly the tuned SMC
+    row, and every richer in-sample choice (one constant, one per fault kind, one per
+    entry) scores no worse than the one before; with a headroom cache, the fraction closed
+    is (tuned − row) / (tuned − oracle) on the same entries."""
+    import ddmr_env
+    from ddmr_env.suites import load_suite
+
+    gp = load_script("grid_probe")
+    p = gp.probe("test", 4)
+    assert len(p["exponents"]) == 27 and all(len(s) == 4 for s in p["scores"])
+    tuned = ddmr_env.evaluate("tuned", suite=load_suite("test")[:4], progress=False, inner_controller="smc")
+    j = p["exponents"].index([0.0, 0.0, 0.0])
+    assert p["scores"][j] == [e["score"] for e in tuned["episodes"]]
+    oracle = np.array(p["scores"]).min(axis=0) - 0.1
+    a = gp.analyse(p, oracle)
+    means = [a["rows"][r]["mean"] for r in ("tuned", "best constant", "best constant per fault kind", "per-entry best")]
+    assert means == sorted(means, reverse=True) and means[-1] < means[0]
+    gap = means[0] - oracle.mean()
+    assert a["rows"]["per-entry best"]["headroom_closed"] == pytest.approx((means[0] - means[-1]) / gap)
+    assert a["rows"]["tuned"]["headroom_closed"] == 0.0
+    text = gp.markdown(a)
+    assert "| tuned |" in text and "headroom closed" in text

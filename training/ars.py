@@ -151,7 +151,7 @@ class Args:
     eval_every: int = 10
     """iterations between validation evaluations (and checkpoints)"""
     eval_suite: str = "validation"
-    """the suite checkpoints are selected on"""
+    """the suite checkpoints are selected on (``validation_ood`` for a run trained on ``--scenario ood``)"""
     validation_entries: int = 0
     """evaluate on the suite's first n entries only (0: all; smaller for smoke runs)"""
     episode_seconds: float = 20.0
