@@ -7,7 +7,7 @@ STAMP  := $(VENV)/.ddmr-deps
 export VIRTUAL_ENV := $(abspath $(VENV))
 
 # (headroom: the clairvoyant planner's bound and the fair MPPI on test, ood, torque)
-.PHONY: recipes sweep-residual-score ars ars-broad ars-mix ars-mlp ars-teacher ars-headroom headroom demo test test-fast rust-test py-test typecheck lint wheel-test docs build bench train export-policy paper tune-baselines sweep sweep-smoke leaderboard clean
+.PHONY: recipes sweep-residual-score ars ars-broad ars-mix ars-mlp ars-ood grid-probe ars-teacher ars-headroom headroom demo test test-fast rust-test py-test typecheck lint wheel-test docs build bench train export-policy paper tune-baselines sweep sweep-smoke leaderboard clean
 
 # Python extras the build installs: `test` (SB3 + torch, Ray Tune, Optuna, RLlib, pytest)
 # unless a target needs less; `make demo` only runs the shipped policy, from its exported
@@ -224,6 +224,24 @@ ars-mlp: build
 	$(PY) training/leaderboard.py --sweeps runs/ars_mlp --shipped training/models/ars_mlp_ensemble --suites test ood torque --out runs/ars_mlp/leaderboard
 	$(if $(wildcard runs/headroom),$(PY) training/leaderboard.py --sweeps runs/ars_mlp --shipped training/models/ars_mlp_ensemble --suites test ood --headroom runs/headroom --out runs/ars_mlp/leaderboard_headroom)
 	$(if $(wildcard runs/ars),$(PY) training/leaderboard.py --sweeps runs/ars $(wildcard runs/ars_mix) runs/ars_mlp --suites test ood torque --reference "$(ARS_LABEL)" --out runs/ars_mlp/leaderboard_vs_random)
+
+# Distribution shift or learner? make ars-mlp's recipe trained on `ood`'s own distribution
+# (ars.py --scenario ood; training draws disjoint from the ood suite's) with checkpoints
+# chosen on validation_ood (20 further ood draws), five seeds -> runs/ars_ood/, their
+# ensemble in runs/ars_ood/ood_ensemble/ (not shipped: it loses test to the tuned gains),
+# and the leaderboard of test, ood and torque with the headroom closed where make
+# ars-headroom's bound exists (about 45 min on 2 cores). `ood` is then no longer out of
+# distribution for it: a diagnostic, compared with make grid-probe's in-sample constants.
+ars-ood: build
+	printf '%s\n' $(ARS_SEEDS) | xargs -P 2 -I{} $(PY) training/ars.py --seed {} --scenario ood --eval-suite validation_ood --hidden 16 --directions 32 --top 16 --out runs/ars_ood/runs/s{} --eval-suites test ood torque
+	$(PY) training/ars.py --export-ensemble runs/ars_ood/ood_ensemble --runs runs/ars_ood/runs
+	$(PY) training/leaderboard.py --sweeps runs/ars_ood --shipped runs/ars_ood/ood_ensemble --suites test ood torque $(if $(wildcard runs/headroom),--headroom runs/headroom) --out runs/ars_ood/leaderboard
+
+# The tuned gains re-tuned in-sample on test and ood (training/grid_probe.py: one constant,
+# one per fault kind, one per entry), with the share of the headroom each closes where make
+# headroom's or make ars-headroom's bound exists (about 2 min on 2 cores).
+grid-probe: build
+	$(PY) training/grid_probe.py $(if $(wildcard runs/headroom),--headroom runs/headroom) --out runs/grid_probe
 
 # The privileged teacher: make ars's recipe with the fault channel observed (ars.py
 # --observe-fault), five seeds -> runs/ars_teacher/, ranked beside make ars's fair runs on
