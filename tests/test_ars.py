@@ -298,3 +298,38 @@ def test_the_shipped_ensemble_replays_its_validation_scores_and_beats_each_membe
     shipped_best = min(e["mean_score"] for e in json.loads((single / "scores.json").read_text())["evaluations"])
     assert rec["members_best"]["s3"] == shipped_best
     assert rec["ensemble"]["mean_score"] < min(rec["members_best"].values())
+
+
+def test_draw_normalised_returns_ignore_a_draws_scale_and_offset():
+    """--draw-normalise: a draw whose scores are ten times larger (an ``ood`` draw beside
+    ``random`` ones) and shifted weighs the same in the candidates' ranking; without it
+    that draw decides the ranking."""
+    mod = load_script("ars")
+    rng = np.random.default_rng(0)
+    per_draw = rng.standard_normal((6, 4))
+    scaled = per_draw.copy()
+    scaled[:, 2] = 10.0 * scaled[:, 2] - 3.0
+    assert np.allclose(mod.candidate_returns(per_draw, True), mod.candidate_returns(scaled, True))
+    assert not np.allclose(mod.candidate_returns(per_draw, False), mod.candidate_returns(scaled, False))
+    assert np.array_equal(mod.candidate_returns(per_draw, False), per_draw.mean(axis=1))
+    # a draw on which every candidate scores the same adds nothing (no division by zero)
+    flat = per_draw.copy()
+    flat[:, 1] = 5.0
+    assert np.all(np.isfinite(mod.candidate_returns(flat, True)))
+
+
+def test_checkpoints_on_two_suites_are_scored_relative_to_the_tuned_gains(tmp_path):
+    """--eval-suite validation+validation_ood: the checkpoint's score is the mean over the
+    suites of its mean ÷ the tuned gains' mean, so the untrained policy scores exactly 1."""
+    mod = load_script("ars")
+    out = tmp_path / "r"
+    argv = ["--out", str(out), *SMOKE, "--scenario", "random+ood", "--draw-normalise"]
+    mod.main([*argv, "--eval-suite", "validation+validation_ood"])
+    hist = json.loads((out / "scores.json").read_text())["evaluations"]
+    assert hist[0]["mean_score"] == 1.0
+    assert set(hist[0]["by_suite"]) == {"validation", "validation_ood"} and len(hist[0]["scores"]) == 4
+    for h in hist:
+        rel = [v["mean_score"] / v["tuned_mean_score"] for v in h["by_suite"].values()]
+        assert h["mean_score"] == pytest.approx(np.mean(rel))
+    with pytest.raises(SystemExit, match="--eval-suite 'validation\\+nope'"):
+        mod.parse_args(["--out", str(out), "--eval-suite", "validation+nope"])

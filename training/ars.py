@@ -44,7 +44,7 @@ import subprocess
 import sys
 import time
 from dataclasses import asdict, dataclass, field
-from typing import Any, Dict, List, Optional, Sequence, Union
+from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
@@ -151,7 +151,16 @@ class Args:
     eval_every: int = 10
     """iterations between validation evaluations (and checkpoints)"""
     eval_suite: str = "validation"
-    """the suite checkpoints are selected on (``validation_ood`` for a run trained on ``--scenario ood``)"""
+    """the suite checkpoints are selected on (``validation_ood`` for a run trained on ``--scenario ood``),
+    or suites joined by ``+`` (``validation+validation_ood``): then the checkpoint's score is
+    the mean over the suites of its mean score ÷ the tuned gains' (the untrained policy's)
+    mean score on that suite, so that each suite weighs the same whatever its score scale
+    (1.0: the tuned gains)"""
+    draw_normalise: bool = False
+    """standardise each training draw's returns across the iteration's candidates (mean 0,
+    std 1) before averaging over draws: every draw weighs the same in the step, whatever its
+    sampler's score scale (for mixtures such as ``random+broad+ood``, where ``ood``'s scores
+    are ten times ``random``'s)"""
     validation_entries: int = 0
     """evaluate on the suite's first n entries only (0: all; smaller for smoke runs)"""
     episode_seconds: float = 20.0
@@ -190,6 +199,11 @@ def parse_args(argv: Optional[Sequence[str]] = None) -> Args:
         raise SystemExit("--features history-mean needs --obs-history >= 1")
     if args.features == "history-trend" and args.obs_history < 2:
         raise SystemExit("--features history-trend needs --obs-history >= 2")
+    for name in args.eval_suite.split("+"):
+        try:
+            load_suite(name)
+        except (ValueError, OSError) as e:
+            raise SystemExit(f"--eval-suite {args.eval_suite!r}: {e}") from None
     samplers = args.scenario.split("+")
     unknown = [x for x in samplers if x not in SAMPLERS]
     if unknown:
@@ -353,16 +367,56 @@ class MixedRollout:
 
 
 def validation_score(policy: Union[MlpPolicy, EnsemblePolicy], args: Args, kwargs: Dict[str, Any]) -> Dict[str, Any]:
-    entries = load_suite(args.eval_suite)
-    if args.validation_entries:
-        entries = entries[: args.validation_entries]
-    res = evaluate(policy, suite=entries, progress=False, **kwargs)
-    scores = [float(e["score"]) for e in res["episodes"]]
-    return {
-        "mean_score": float(np.mean(scores)),
-        "diverged": int(sum(bool(e["diverged"]) for e in res["episodes"])),
-        "scores": scores,
-    }
+    """The checkpoint's score on ``--eval-suite``: its mean score, or with suites joined by
+    ``+`` the mean over them of its mean score ÷ the tuned gains' (``by_suite`` holds each
+    suite's mean, the tuned gains' mean and divergences; ``scores`` every entry's score in
+    suite order)."""
+    names = args.eval_suite.split("+")
+    scores: List[float] = []
+    diverged, by_suite = 0, {}
+    for name in names:
+        entries = load_suite(name)
+        if args.validation_entries:
+            entries = entries[: args.validation_entries]
+        res = evaluate(policy, suite=entries, progress=False, **kwargs)
+        sc = [float(e["score"]) for e in res["episodes"]]
+        div = int(sum(bool(e["diverged"]) for e in res["episodes"]))
+        scores += sc
+        diverged += div
+        if len(names) > 1:
+            tuned = _tuned_mean(name, args.validation_entries, kwargs)
+            by_suite[name] = {"mean_score": float(np.mean(sc)), "tuned_mean_score": tuned, "diverged": div}
+    if len(names) == 1:
+        return {"mean_score": float(np.mean(scores)), "diverged": diverged, "scores": scores}
+    rel = float(np.mean([v["mean_score"] / v["tuned_mean_score"] for v in by_suite.values()]))
+    return {"mean_score": rel, "diverged": diverged, "scores": scores, "by_suite": by_suite}
+
+
+_TUNED: Dict[Tuple[str, int, str], float] = {}
+
+
+def _tuned_mean(suite: str, limit: int, kwargs: Dict[str, Any]) -> float:
+    """The tuned gains' mean score on ``suite`` (its first ``limit`` entries; 0: all) in the
+    env of ``kwargs``: the untrained policy's, a = 0 (cached per process)."""
+    key = (suite, limit, json.dumps(kwargs, sort_keys=True))
+    if key not in _TUNED:
+        entries = load_suite(suite)
+        if limit:
+            entries = entries[:limit]
+        zero = np.zeros(3)
+        res = evaluate(lambda obs: zero, suite=entries, progress=False, **kwargs)
+        _TUNED[key] = float(np.mean([e["score"] for e in res["episodes"]]))
+    return _TUNED[key]
+
+
+def candidate_returns(per_draw: np.ndarray, normalise: bool) -> np.ndarray:
+    """Each candidate's return (candidates, draws) -> (candidates,): the mean over draws,
+    or with ``normalise`` (``--draw-normalise``) the mean of each draw's returns standardised
+    across the candidates, which a draw's scale and offset do not change."""
+    if normalise:
+        sd = per_draw.std(axis=0)
+        per_draw = (per_draw - per_draw.mean(axis=0)) / np.where(sd > 0, sd, 1.0)
+    return np.asarray(per_draw.mean(axis=1))
 
 
 def _write_policy(path: str, data: Dict[str, Any]) -> None:
@@ -587,9 +641,11 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         ep_seeds = [SEED_BASE + args.seed * 10_000_000 + it * n_ep + j for j in range(n_ep)]
         ret, steps, _ = train(pol, np.repeat(cand, n_ep, axis=0), ep_seeds * (2 * n_dir + 2))
         env_steps += steps
-        r = ret.reshape(2 * n_dir + 2, n_ep).mean(1)
+        per_draw = ret.reshape(2 * n_dir + 2, n_ep)
+        raw = per_draw.mean(1)
+        train_gain.append(float(raw[-2] - raw[-1]))  # score of a = 0 minus score of theta
+        r = candidate_returns(per_draw, args.draw_normalise)
         r_plus, r_minus = r[:n_dir], r[n_dir : 2 * n_dir]
-        train_gain.append(float(r[-2] - r[-1]))  # score of a = 0 minus score of theta
         keep = np.argsort(-np.maximum(r_plus, r_minus), kind="stable")[: args.top]
         sigma = float(np.std(np.concatenate([r_plus[keep], r_minus[keep]])))
         if sigma > 0:
