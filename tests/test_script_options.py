@@ -238,3 +238,16 @@ def test_grid_probe_rows_are_the_grid_chosen_in_sample_and_the_tuned_row_is_the_
     assert a["rows"]["tuned"]["headroom_closed"] == 0.0
     text = gp.markdown(a)
     assert "| tuned |" in text and "headroom closed" in text
+
+
+def test_a_policy_folder_outside_training_models_is_ranked_but_not_called_shipped(tmp_path):
+    import shutil
+
+    lb = load_script("leaderboard")
+    shipped = lb.ROOT + "/training/models/ars_gains"
+    assert lb.shipped_row(shipped, []).label == "shipped ars_gains"
+    other = tmp_path / "ood_ensemble"
+    other.mkdir()
+    shutil.copy(shipped + "/policy.json", other / "policy.json")
+    row = lb.shipped_row(str(other), [])
+    assert row.label == "policy ood_ensemble" and row.kind == "shipped"

@@ -64,7 +64,7 @@ class Args:
     a row's label, or ``best``: the best classical row of each suite (lowest mean score among
     the classical baselines, per suite)"""
     shipped: Optional[str] = os.path.join(ROOT, "training", "models", "ppo_gains")
-    """the shipped agent's folder (None: leave it out)"""
+    """the shipped agent's folder (None: leave it out); a folder outside training/models is ranked as ``policy NAME``"""
     out: str = "runs/leaderboard"
     """output folder"""
     resamples: int = 2000
@@ -123,7 +123,13 @@ def shipped_row(path: str, suites: List[str]) -> Method:
     for s in suites:
         r = ddmr_env.evaluate(spec.policy, suite=s, progress=False, obs_transform=spec.obs_transform, **spec.env_kwargs)
         runs[s] = [{_key(e): e for e in r["episodes"]}]
-    return Method(f"shipped {os.path.basename(path.rstrip('/'))}", "shipped", runs, "training/models")
+    # A policy folder outside training/models (an ensemble of a diagnostic recipe, say) is
+    # ranked the same way but not called shipped.
+    name = os.path.basename(path.rstrip("/"))
+    models = os.path.join(ROOT, "training", "models")
+    if os.path.commonpath([os.path.abspath(path), models]) == models:
+        return Method(f"shipped {name}", "shipped", runs, "training/models")
+    return Method(f"policy {name}", "shipped", runs, os.path.dirname(path.rstrip("/")) or ".")
 
 
 def sweep_rows(sweeps: List[str], suites: List[str]) -> List[Method]:
