@@ -229,13 +229,15 @@ ars-mlp: build
 # (ars.py --scenario ood; training draws disjoint from the ood suite's) with checkpoints
 # chosen on validation_ood (20 further ood draws), five seeds -> runs/ars_ood/, their
 # ensemble in runs/ars_ood/ood_ensemble/ (not shipped: it loses test to the tuned gains),
-# and the leaderboard of test, ood and torque with the headroom closed where make
-# ars-headroom's bound exists (about 45 min on 2 cores). `ood` is then no longer out of
-# distribution for it: a diagnostic, compared with make grid-probe's in-sample constants.
+# and the leaderboard of test, ood and torque (headroom closed on test and ood in
+# leaderboard_headroom/ where make ars-headroom's bound exists); about 1 h 20 min on 2
+# busy cores (1700 CPU s per seed). `ood` is then no longer out of distribution for it:
+# a diagnostic, compared with make grid-probe's in-sample constants.
 ars-ood: build
 	printf '%s\n' $(ARS_SEEDS) | xargs -P 2 -I{} $(PY) training/ars.py --seed {} --scenario ood --eval-suite validation_ood --hidden 16 --directions 32 --top 16 --out runs/ars_ood/runs/s{} --eval-suites test ood torque
 	$(PY) training/ars.py --export-ensemble runs/ars_ood/ood_ensemble --runs runs/ars_ood/runs
-	$(PY) training/leaderboard.py --sweeps runs/ars_ood --shipped runs/ars_ood/ood_ensemble --suites test ood torque $(if $(wildcard runs/headroom),--headroom runs/headroom) --out runs/ars_ood/leaderboard
+	$(PY) training/leaderboard.py --sweeps runs/ars_ood --shipped runs/ars_ood/ood_ensemble --suites test ood torque --out runs/ars_ood/leaderboard
+	$(if $(wildcard runs/headroom),$(PY) training/leaderboard.py --sweeps runs/ars_ood --shipped runs/ars_ood/ood_ensemble --suites test ood --headroom runs/headroom --out runs/ars_ood/leaderboard_headroom)
 
 # The tuned gains re-tuned in-sample on test and ood (training/grid_probe.py: one constant,
 # one per fault kind, one per entry), with the share of the headroom each closes where make
