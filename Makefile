@@ -7,7 +7,7 @@ STAMP  := $(VENV)/.ddmr-deps
 export VIRTUAL_ENV := $(abspath $(VENV))
 
 # (headroom: the clairvoyant planner's bound and the fair MPPI on test, ood, torque)
-.PHONY: recipes sweep-residual-score ars ars-broad ars-mix ars-mlp ars-ood grid-probe ars-teacher ars-headroom headroom demo test test-fast rust-test py-test typecheck lint wheel-test docs build bench train export-policy paper tune-baselines sweep sweep-smoke leaderboard clean
+.PHONY: recipes sweep-residual-score ars ars-broad ars-mix ars-mlp ars-ood ars-gate ars-rescue grid-probe ars-teacher ars-headroom headroom demo test test-fast rust-test py-test typecheck lint wheel-test docs build bench train export-policy paper tune-baselines sweep sweep-smoke leaderboard clean
 
 # Python extras the build installs: `test` (SB3 + torch, Ray Tune, Optuna, RLlib, pytest)
 # unless a target needs less; `make demo` only runs the shipped policy, from its exported
@@ -238,6 +238,25 @@ ars-ood: build
 	$(PY) training/ars.py --export-ensemble runs/ars_ood/ood_ensemble --runs runs/ars_ood/runs
 	$(PY) training/leaderboard.py --sweeps runs/ars_ood --shipped runs/ars_ood/ood_ensemble --suites test ood torque --out runs/ars_ood/leaderboard
 	$(if $(wildcard runs/headroom),$(PY) training/leaderboard.py --sweeps runs/ars_ood --shipped runs/ars_ood/ood_ensemble --suites test ood --headroom runs/headroom --out runs/ars_ood/leaderboard_headroom)
+
+# The shipped ensemble (nominal) and make ars-ood's ensemble (rescue) blended by the
+# measured position error, the gate's threshold and width chosen on validation and
+# validation_ood (training/gate.py, about 5 min), then ranked on test, ood and torque
+# (run make ars-ood first).
+ars-gate: build
+	$(PY) training/gate.py --nominal training/models/ars_mlp_ensemble --rescue runs/ars_ood/ood_ensemble --out runs/ars_gate/gated
+	$(PY) training/leaderboard.py --sweeps runs/ars_ood --shipped runs/ars_gate/gated --suites test ood torque --out runs/ars_gate/leaderboard
+	$(if $(wildcard runs/headroom),$(PY) training/leaderboard.py --sweeps runs/ars_ood --shipped runs/ars_gate/gated --suites test ood --headroom runs/headroom --out runs/ars_gate/leaderboard_headroom)
+
+# A rescue trained under the frozen shipped ensemble (ars.py --nominal: the gated policy
+# in every rollout), make ars-ood's recipe otherwise, checkpoints on
+# validation+validation_ood; five seeds, their ensemble, ranked beside make ars-ood's runs
+# (about 90 min on 2 cores).
+ars-rescue: build
+	printf '%s\n' $(ARS_SEEDS) | xargs -P 2 -I{} $(PY) training/ars.py --seed {} --scenario ood --nominal training/models/ars_mlp_ensemble --eval-suite validation+validation_ood --hidden 16 --directions 32 --top 16 --out runs/ars_rescue/runs/s{} --eval-suites test ood torque
+	$(PY) training/ars.py --export-ensemble runs/ars_rescue/ensemble --runs runs/ars_rescue/runs
+	$(PY) training/leaderboard.py --sweeps $(wildcard runs/ars_ood) runs/ars_rescue --shipped runs/ars_rescue/ensemble --suites test ood torque --out runs/ars_rescue/leaderboard
+	$(if $(wildcard runs/headroom),$(PY) training/leaderboard.py --sweeps runs/ars_rescue --shipped runs/ars_rescue/ensemble --suites test ood --headroom runs/headroom --out runs/ars_rescue/leaderboard_headroom)
 
 # The tuned gains re-tuned in-sample on test and ood (training/grid_probe.py: one constant,
 # one per fault kind, one per entry), with the share of the headroom each closes where make

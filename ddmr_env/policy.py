@@ -19,11 +19,20 @@ An ensemble (format ``ddmr-ensemble-policy/1``, ``training/ars.py --export-ensem
 holds several such policies, trained alike with different seeds, and acts with the mean
 of their actions: ``load_policy`` returns an ``EnsemblePolicy`` for it, with the same
 ``action``, ``predict`` and ``env_kwargs``.
+
+A gated policy (format ``ddmr-gated-policy/1``, ``training/gate.py`` and
+``training/ars.py --nominal``) holds two such policies, a ``nominal`` one and a
+``rescue`` one, and blends their actions by the size of the tracking error the robot
+measures: ``a = (1 − g) a_nominal + g a_rescue`` with
+``g = clip((‖(x_e, y_e)‖ − threshold) / width + 1/2, 0, 1)`` (`gate_weight`), so
+the nominal policy acts alone while the position error stays below
+``threshold − width/2`` and the rescue alone above ``threshold + width/2``.
 """
 
 from __future__ import annotations
 
 import json
+import math
 import os
 from typing import Any, Dict, List, Mapping, Optional, Tuple, Union
 
@@ -32,6 +41,10 @@ import numpy.typing as npt
 
 FORMAT = "ddmr-mlp-policy/1"
 ENSEMBLE_FORMAT = "ddmr-ensemble-policy/1"
+GATED_FORMAT = "ddmr-gated-policy/1"
+#: What a gate can read: ``position_error``, ‖(x_e, y_e)‖ [m] from the observation's
+#: first two entries (the robot-frame tracking error, in both action modes).
+GATE_FEATURES = ("position_error",)
 ACTIVATIONS = ("tanh", "relu", "identity")
 
 Array = npt.NDArray[np.float64]
@@ -82,6 +95,8 @@ class MlpPolicy(_Deterministic):
     def __init__(self, data: Mapping[str, Any]) -> None:
         if data.get("format") != FORMAT:
             raise ValueError(f"not an exported policy: format {data.get('format')!r}, expected {FORMAT!r}")
+        #: The exported dict it was built from.
+        self.data: Mapping[str, Any] = data
         obs = data.get("observation")
         if not isinstance(obs, Mapping):
             raise ValueError("missing 'observation'")
@@ -152,6 +167,8 @@ class EnsemblePolicy(_Deterministic):
     def __init__(self, data: Mapping[str, Any]) -> None:
         if data.get("format") != ENSEMBLE_FORMAT:
             raise ValueError(f"not an ensemble: format {data.get('format')!r}, expected {ENSEMBLE_FORMAT!r}")
+        #: The exported dict it was built from.
+        self.data: Mapping[str, Any] = data
         members = data.get("members")
         if not isinstance(members, list) or not members:
             raise ValueError("an ensemble needs a non-empty 'members' list")
@@ -188,7 +205,107 @@ class EnsemblePolicy(_Deterministic):
         return total / len(self.members)
 
 
-def load_policy(path: Union[str, "os.PathLike[str]"]) -> Union[MlpPolicy, EnsemblePolicy]:
+def gate_weight(obs: npt.ArrayLike, threshold: float, width: float) -> Array:
+    """The rescue policy's weight g ∈ [0, 1] for one observation (a scalar) or a batch
+    (n,): ``clip((‖(x_e, y_e)‖ − threshold) / width + 1/2, 0, 1)``, ‖(x_e, y_e)‖ the
+    position error in the observation's first two entries [m]."""
+    o = np.asarray(obs, dtype=np.float64)
+    return np.asarray(np.clip((np.hypot(o[..., 0], o[..., 1]) - threshold) / width + 0.5, 0.0, 1.0))
+
+
+def _gate_settings(gate: Any) -> Tuple[float, float]:
+    if not isinstance(gate, Mapping):
+        raise ValueError("a gated policy needs a 'gate' dict (feature, threshold, width)")
+    if gate.get("feature") not in GATE_FEATURES:
+        raise ValueError(f"gate.feature = {gate.get('feature')!r}; allowed: {list(GATE_FEATURES)}")
+    try:
+        threshold, width = float(gate["threshold"]), float(gate["width"])
+    except (KeyError, TypeError, ValueError):
+        raise ValueError("gate.threshold and gate.width must be numbers") from None
+    if not (math.isfinite(threshold) and threshold >= 0.0):
+        raise ValueError(f"gate.threshold = {threshold}: must be finite and >= 0 [m]")
+    if not (math.isfinite(width) and width > 0.0):
+        raise ValueError(f"gate.width = {width}: must be finite and > 0 [m]")
+    return threshold, width
+
+
+class GatedPolicy(_Deterministic):
+    """A nominal and a rescue policy blended by the measured position error (format
+    ``ddmr-gated-policy/1``: ``gate`` = {``feature``: ``position_error``, ``threshold``,
+    ``width``} in metres, ``nominal`` and ``rescue`` each an exported policy or ensemble
+    dict, with the same observation and action sizes, action box and ``env_kwargs``). The
+    blend of two actions inside the box is inside it.
+
+    Attributes:
+        nominal, rescue: the two policies.
+        threshold, width: the gate's settings [m] (`gate_weight`).
+        env_kwargs, source, obs_dim, act_dim: as ``MlpPolicy``'s.
+    """
+
+    def __init__(self, data: Mapping[str, Any]) -> None:
+        if data.get("format") != GATED_FORMAT:
+            raise ValueError(f"not a gated policy: format {data.get('format')!r}, expected {GATED_FORMAT!r}")
+        #: The exported dict it was built from.
+        self.data: Mapping[str, Any] = data
+        self.threshold, self.width = _gate_settings(data.get("gate"))
+        parts: List[Union[MlpPolicy, EnsemblePolicy]] = []
+        for key in ("nominal", "rescue"):
+            part = data.get(key)
+            if not isinstance(part, Mapping):
+                raise ValueError(f"a gated policy needs a {key!r} policy dict")
+            try:
+                parts.append(policy_from_dict(part, gated=False))  # type: ignore[arg-type]
+            except ValueError as e:
+                raise ValueError(f"{key}: {e}") from None
+        self.nominal, self.rescue = parts
+        n, r = self.nominal, self.rescue
+        if (n.obs_dim, n.act_dim) != (r.obs_dim, r.act_dim) or n.env_kwargs != r.env_kwargs:
+            raise ValueError(
+                f"rescue: observation/action sizes ({r.obs_dim}, {r.act_dim}) or env_kwargs differ from the "
+                f"nominal policy's ({n.obs_dim}, {n.act_dim}): both must be trained for the same env"
+            )
+        if not (np.array_equal(_box(n)[0], _box(r)[0]) and np.array_equal(_box(n)[1], _box(r)[1])):
+            raise ValueError("rescue: action low/high differ from the nominal policy's")
+        self.obs_dim, self.act_dim = n.obs_dim, n.act_dim
+        self.env_kwargs: Dict[str, Any] = dict(n.env_kwargs)
+        self.source: Dict[str, Any] = dict(data.get("source") or {})
+
+    def weight(self, obs: npt.ArrayLike) -> Array:
+        """The rescue policy's weight g for one observation or a batch."""
+        return gate_weight(obs, self.threshold, self.width)
+
+    def action(self, obs: npt.ArrayLike) -> Array:
+        """(1 − g) a_nominal + g a_rescue (float64), for one observation or a batch."""
+        a_nom, a_res = self.nominal.action(obs), self.rescue.action(obs)
+        g = self.weight(obs)[..., None]
+        return np.asarray((1.0 - g) * a_nom + g * a_res)
+
+
+def _box(p: Union[MlpPolicy, EnsemblePolicy]) -> Tuple[Array, Array]:
+    m = p.members[0] if isinstance(p, EnsemblePolicy) else p
+    return m._low, m._high
+
+
+AnyPolicy = Union[MlpPolicy, EnsemblePolicy, GatedPolicy]
+
+
+def policy_from_dict(data: Mapping[str, Any], gated: bool = True) -> AnyPolicy:
+    """An exported policy from its parsed JSON: ``MlpPolicy``, ``EnsemblePolicy`` or
+    ``GatedPolicy`` by its ``format`` (``gated=False`` refuses a gated one: a gate's parts
+    are plain policies or ensembles)."""
+    fmt = data.get("format") if isinstance(data, Mapping) else None
+    if fmt == ENSEMBLE_FORMAT:
+        return EnsemblePolicy(data)
+    if fmt == GATED_FORMAT:
+        if not gated:
+            raise ValueError("a gated policy cannot be a part of another gated policy")
+        return GatedPolicy(data)
+    if not isinstance(data, Mapping):
+        raise ValueError(f"an exported policy is a JSON object, got {type(data).__name__}")
+    return MlpPolicy(data)
+
+
+def load_policy(path: Union[str, "os.PathLike[str]"]) -> AnyPolicy:
     """An exported policy from its JSON file, or from a directory holding ``policy.json``."""
     p = os.fspath(path)
     if os.path.isdir(p):
@@ -200,6 +317,4 @@ def load_policy(path: Union[str, "os.PathLike[str]"]) -> Union[MlpPolicy, Ensemb
             data = json.load(f)
         except json.JSONDecodeError as e:
             raise ValueError(f"{p}: not JSON ({e})") from None
-    if isinstance(data, dict) and data.get("format") == ENSEMBLE_FORMAT:
-        return EnsemblePolicy(data)
-    return MlpPolicy(data)
+    return policy_from_dict(data)

@@ -333,3 +333,65 @@ def test_checkpoints_on_two_suites_are_scored_relative_to_the_tuned_gains(tmp_pa
         assert h["mean_score"] == pytest.approx(np.mean(rel))
     with pytest.raises(SystemExit, match="--eval-suite 'validation\\+nope'"):
         mod.parse_args(["--out", str(out), "--eval-suite", "validation+nope"])
+
+
+def test_a_rescue_trains_under_a_frozen_nominal_policy_and_exports_the_gated_policy(tmp_path):
+    """--nominal: the trained policy is the rescue of a gated policy. With a gate beyond
+    every reachable position error the untrained gated policy is the nominal one, bit for
+    bit; the exported checkpoint is a gated policy that replays its recorded scores; the
+    ensemble of gated runs is the gated policy of their rescues' mean, which acts as the
+    mean of the runs' gated actions; a nominal policy for another env is refused."""
+    from ddmr_env.policy import GatedPolicy
+
+    mod = load_script("ars")
+    mod.main(["--out", str(tmp_path / "nominal"), "--hidden", "4", *SMOKE])
+    nominal = tmp_path / "nominal" / "best"
+    entries = load_suite("validation")[:2]
+    far = ["--nominal", str(nominal), "--gate-threshold", "100", "--gate-width", "1"]
+    mod.main(["--out", str(tmp_path / "far"), *SMOKE, *far])
+    hist = json.loads((tmp_path / "far" / "scores.json").read_text())["evaluations"]
+    nom = load_policy(nominal)
+    alone = ddmr_env.evaluate(nom, suite=entries, progress=False, **nom.env_kwargs)
+    assert hist[0]["scores"] == [e["score"] for e in alone["episodes"]]
+    runs = tmp_path / "runs"
+    for seed in (0, 1):
+        mod.main(["--out", str(runs / f"s{seed}"), "--seed", str(seed), *SMOKE, "--nominal", str(nominal)])
+    best = load_policy(runs / "s0" / "best")
+    assert isinstance(best, GatedPolicy) and (best.threshold, best.width) == (0.6, 0.3)
+    again = ddmr_env.evaluate(best, suite=entries, progress=False, **best.env_kwargs)
+    hist = json.loads((runs / "s0" / "scores.json").read_text())["evaluations"]
+    assert [e["score"] for e in again["episodes"]] == min(hist, key=lambda h: h["mean_score"])["scores"]
+    cfg = json.loads((runs / "s0" / "config.json").read_text())["args"]
+    assert cfg["recipe"] == "ars rescue gate=0.6/0.3"
+    mod.main(["--export-ensemble", str(tmp_path / "e"), "--runs", str(runs)])
+    ens = load_policy(tmp_path / "e")
+    members = [load_policy(runs / s / "best") for s in ("s0", "s1")]
+    obs = np.random.default_rng(3).normal(scale=0.4, size=(50, ens.obs_dim))
+    assert isinstance(ens, GatedPolicy) and 0 < np.mean(ens.weight(obs) > 0) < 1
+    np.testing.assert_allclose(ens.action(obs), (members[0].action(obs) + members[1].action(obs)) / 2, atol=1e-14)
+    with pytest.raises(SystemExit, match="--nominal .*trained for another env .*obs_history"):
+        mod.parse_args(["--out", str(tmp_path / "x"), *SMOKE, "--nominal", str(nominal), "--obs-history", "4"])
+    with pytest.raises(SystemExit, match="--gate-width must be finite and > 0"):
+        mod.parse_args(["--out", str(tmp_path / "x"), *SMOKE, "--gate-width", "0"])
+
+
+def test_gate_py_writes_the_gate_with_the_lowest_validation_score(tmp_path):
+    """training/gate.py: every (threshold, width) is scored as a checkpoint would be, and
+    the one written is the lowest; its file replays that score."""
+    ars = load_script("ars")
+    for name, seed in (("a", 0), ("b", 1)):
+        ars.main(["--out", str(tmp_path / name), "--seed", str(seed), "--hidden", "4", *SMOKE])
+    gate = load_script("gate")
+    argv = ["--nominal", str(tmp_path / "a" / "best"), "--rescue", str(tmp_path / "b" / "best")]
+    argv += ["--out", str(tmp_path / "g"), "--thresholds", "0.05", "0.2", "--width-ratios", "0.5", "2"]
+    argv += ["--eval-suite", "validation", "--validation-entries", "2"]
+    scores = gate.gate_grid(gate.tyro.cli(gate.Args, args=argv))
+    rows = scores["candidates"]
+    assert [(r["threshold"], r["width"]) for r in rows] == [(0.05, 0.025), (0.05, 0.1), (0.2, 0.1), (0.2, 0.4)]
+    assert scores["chosen"] == min(rows, key=lambda r: r["mean_score"])
+    pol = load_policy(tmp_path / "g")
+    assert (pol.threshold, pol.width) == (scores["chosen"]["threshold"], scores["chosen"]["width"])
+    res = ddmr_env.evaluate(pol, suite=load_suite("validation")[:2], progress=False, **pol.env_kwargs)
+    assert [e["score"] for e in res["episodes"]] == scores["chosen"]["scores"]
+    with pytest.raises(SystemExit, match="must be finite and positive"):
+        gate.gate_grid(gate.tyro.cli(gate.Args, args=[*argv[:6], "--thresholds", "0"]))

@@ -208,3 +208,52 @@ def test_an_ensemble_of_one_is_its_member_and_bad_ensembles_are_refused():
         EnsemblePolicy({"format": ENSEMBLE_FORMAT, "members": [member, broken]})
     with pytest.raises(ValueError, match=r"members\[0\]: expected an exported policy dict"):
         EnsemblePolicy({"format": ENSEMBLE_FORMAT, "members": ["policy.json"]})
+
+
+def _gated(nominal, rescue, threshold=0.6, width=0.3):
+    from ddmr_env.policy import GATED_FORMAT
+
+    gate = {"feature": "position_error", "threshold": threshold, "width": width}
+    return {"format": GATED_FORMAT, "gate": gate, "nominal": nominal, "rescue": rescue}
+
+
+def test_a_gated_policy_is_its_nominal_part_near_the_path_and_its_rescue_far_from_it():
+    """``ddmr-gated-policy/1``: below threshold − width/2 of measured position error the
+    action is the nominal policy's bit for bit, above threshold + width/2 the rescue's, and
+    in between the blend with g = (‖(x_e, y_e)‖ − threshold) / width + 1/2; bad gates,
+    parts for another env and a gate inside a gate raise naming the problem."""
+    from ddmr_env.policy import GatedPolicy, gate_weight, policy_from_dict
+
+    with open(os.path.join(ROOT, "training", "models", "ars_mlp_ensemble", "policy.json")) as f:
+        ens = json.load(f)
+    nominal, rescue = ens, ens["members"][1]
+    pol = GatedPolicy(_gated(nominal, rescue))
+    n, r = load_policy(os.path.join(ROOT, "training", "models", "ars_mlp_ensemble")), MlpPolicy(rescue)
+    obs = np.random.default_rng(2).normal(scale=0.1, size=(9, pol.obs_dim))
+    # Position errors 0.2 m (g = 0), 1.0 m (g = 1) and 0.6 m (g = 1/2), along x_e and y_e.
+    obs[:3, :2] = [[0.2, 0.0], [0.0, 1.0], [0.36, 0.48]]
+    np.testing.assert_allclose(gate_weight(obs[:3], 0.6, 0.3), [0.0, 1.0, 0.5], atol=1e-12)
+    a, a_n, a_r = pol.action(obs[:3]), n.action(obs[:3]), r.action(obs[:3])
+    np.testing.assert_array_equal(a[0], a_n[0])
+    np.testing.assert_array_equal(a[1], a_r[1])
+    np.testing.assert_allclose(a[2], (a_n[2] + a_r[2]) / 2, atol=1e-15)
+    assert np.abs(a_n[2] - a_r[2]).max() > 1e-3  # the blend is not trivial
+    np.testing.assert_array_equal(pol.action(obs[1]), r.action(obs[1]))  # one observation
+    assert pol.env_kwargs == n.env_kwargs and pol.predict(obs)[0].dtype == np.float32
+    assert isinstance(policy_from_dict(_gated(nominal, rescue)), GatedPolicy)
+    with pytest.raises(ValueError, match="gate.width = 0.0"):
+        GatedPolicy(_gated(nominal, rescue, width=0.0))
+    with pytest.raises(ValueError, match="gate.threshold = -1.0"):
+        GatedPolicy(_gated(nominal, rescue, threshold=-1.0))
+    bad = _gated(nominal, rescue)
+    bad["gate"]["feature"] = "heading_error"
+    with pytest.raises(ValueError, match="gate.feature = 'heading_error'"):
+        GatedPolicy(bad)
+    other = copy.deepcopy(rescue)
+    other["env_kwargs"]["inner_controller"] = "asmc"
+    with pytest.raises(ValueError, match="rescue: observation/action sizes .* or env_kwargs differ"):
+        GatedPolicy(_gated(nominal, other))
+    with pytest.raises(ValueError, match="rescue: a gated policy cannot be a part"):
+        GatedPolicy(_gated(nominal, _gated(nominal, rescue)))
+    with pytest.raises(ValueError, match="a gated policy needs a 'nominal' policy dict"):
+        GatedPolicy({**_gated(nominal, rescue), "nominal": None})

@@ -44,7 +44,7 @@ import subprocess
 import sys
 import time
 from dataclasses import asdict, dataclass, field
-from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
+from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -58,7 +58,16 @@ except ImportError as e:
 from ddmr_env import DDMRFaultVectorEnv, _core, evaluate
 from ddmr_env._atomic import copy_file, write_text
 from ddmr_env.baselines import tuned_gains
-from ddmr_env.policy import ENSEMBLE_FORMAT, FORMAT, EnsemblePolicy, MlpPolicy
+from ddmr_env.policy import (
+    ENSEMBLE_FORMAT,
+    FORMAT,
+    GATED_FORMAT,
+    AnyPolicy,
+    GatedPolicy,
+    gate_weight,
+    load_policy,
+    policy_from_dict,
+)
 from ddmr_env.suites import load_suite
 
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -179,6 +188,16 @@ class Args:
     members' actions), its validation scores (scores.json) and a provenance.txt"""
     runs: str = "runs/ars/runs"
     """the run folders ``--export-best`` chooses from (``--export-ensemble``: all of them)"""
+    nominal: Optional[str] = None
+    """an exported policy (its policy.json or folder), trained for the same env: the trained
+    policy is then the **rescue** of a gated policy (format ``ddmr-gated-policy/1``) that
+    acts with ``(1 − g) a_nominal + g a_rescue``, g = clip((‖(x_e, y_e)‖ − threshold) /
+    width + 1/2, 0, 1), the nominal policy frozen; rollouts, the normaliser's episodes,
+    checkpoints and exports are of the gated policy"""
+    gate_threshold: float = 0.6
+    """with ``--nominal``: the gate's position error threshold [m] (g = 1/2 there)"""
+    gate_width: float = 0.3
+    """with ``--nominal``: the gate's ramp width [m] (g goes from 0 to 1 across it)"""
 
 
 def parse_args(argv: Optional[Sequence[str]] = None) -> Args:
@@ -217,7 +236,33 @@ def parse_args(argv: Optional[Sequence[str]] = None) -> Args:
         )
     if not (args.noise > 0 and args.step_size > 0):
         raise SystemExit("--noise and --step-size must be positive")
+    if not (math.isfinite(args.gate_threshold) and args.gate_threshold >= 0):
+        raise SystemExit(f"--gate-threshold must be finite and >= 0 [m], got {args.gate_threshold}")
+    if not (math.isfinite(args.gate_width) and args.gate_width > 0):
+        raise SystemExit(f"--gate-width must be finite and > 0 [m], got {args.gate_width}")
+    if args.nominal is not None and not (args.export_best or args.export_ensemble):
+        nominal_policy(args)  # refuses a missing file or another env's policy at parse time
     return args
+
+
+def nominal_policy(args: Args) -> Optional[AnyPolicy]:
+    """``--nominal``'s policy (None without it), checked to be trained for this run's env."""
+    if args.nominal is None:
+        return None
+    try:
+        pol = load_policy(args.nominal)
+    except (OSError, ValueError) as e:
+        raise SystemExit(f"--nominal {args.nominal}: {e}") from None
+    if isinstance(pol, GatedPolicy):
+        raise SystemExit(f"--nominal {args.nominal}: a gated policy cannot be the nominal part of another")
+    want = env_kwargs(args)
+    if pol.env_kwargs != want:
+        diff = sorted(k for k in set(want) | set(pol.env_kwargs) if want.get(k) != pol.env_kwargs.get(k))
+        raise SystemExit(
+            f"--nominal {args.nominal}: trained for another env ({', '.join(diff)} differ from this run's); "
+            "give the flags it was trained with (--inner-controller, --obs-history, --observe-fault, ...)"
+        )
+    return pol
 
 
 def env_kwargs(args: Args) -> Dict[str, Any]:
@@ -239,10 +284,19 @@ class Policies:
     a = b · tanh(W₂ tanh(W₁ x + c₁) + c₂) (W₁, c₁ as (H, F + 1), then W₂, c₂ as (A, H + 1))."""
 
     def __init__(
-        self, mean: np.ndarray, std: np.ndarray, bound: float, proj: np.ndarray, n_act: int, hidden: int = 0
+        self,
+        mean: np.ndarray,
+        std: np.ndarray,
+        bound: float,
+        proj: np.ndarray,
+        n_act: int,
+        hidden: int = 0,
+        gate: Optional[Tuple[AnyPolicy, float, float]] = None,
     ) -> None:
         self.mean, self.std, self.bound, self.proj = mean, std, bound, proj
         self.n_act, self.hidden = n_act, hidden
+        #: (nominal policy, threshold, width): the policies are then a gated policy's rescue.
+        self.gate = gate
         f1 = proj.shape[0] + 1
         self.shapes = [(n_act, f1)] if hidden == 0 else [(hidden, f1), (n_act, hidden + 1)]
         self.size = sum(r * c for r, c in self.shapes)
@@ -271,17 +325,31 @@ class Policies:
         return np.concatenate([x @ self.proj.T, np.ones((x.shape[0], 1))], axis=1)
 
     def actions(self, theta: np.ndarray, obs: np.ndarray) -> np.ndarray:
-        """theta (n, P), obs (n, D) → actions (n, A)."""
+        """theta (n, P), obs (n, D) → actions (n, A); with a gate, the gated policy's
+        (1 − g) a_nominal + g a, a the policies' own actions."""
         z = self.features(obs)
         layers = self.unpack(theta)
         for w in layers[:-1]:
             h = np.tanh(np.einsum("naj,nj->na", w, z))
             z = np.concatenate([h, np.ones((h.shape[0], 1))], axis=1)
-        return self.bound * np.tanh(np.einsum("naj,nj->na", layers[-1], z))
+        a = self.bound * np.tanh(np.einsum("naj,nj->na", layers[-1], z))
+        if self.gate is None:
+            return a
+        nominal, threshold, width = self.gate
+        g = gate_weight(obs, threshold, width)[:, None]
+        return np.asarray((1.0 - g) * nominal.action(obs) + g * a)
 
     def export(self, theta: np.ndarray, kwargs: Dict[str, Any], source: Dict[str, Any]) -> Dict[str, Any]:
         """One policy (theta (P,)) as an exported policy (``ddmr_env.policy``'s format): the
-        frozen normalisation, the tanh layers (the first as W P, c) and a linear layer b · I."""
+        frozen normalisation, the tanh layers (the first as W P, c) and a linear layer b · I;
+        with a gate, the gated policy with that policy as its rescue."""
+        plain = self._export_plain(theta, kwargs, source)
+        if self.gate is None:
+            return plain
+        nominal, threshold, width = self.gate
+        return gated_dict(nominal_data(nominal), plain, threshold, width, source)
+
+    def _export_plain(self, theta: np.ndarray, kwargs: Dict[str, Any], source: Dict[str, Any]) -> Dict[str, Any]:
         a = self.n_act
         layers = [w[0] for w in self.unpack(theta[None, :])]
         dense = [
@@ -316,9 +384,34 @@ class Policies:
         }
 
 
-def rollout(venv: DDMRFaultVectorEnv, pol: Optional[Policies], theta: np.ndarray, seeds: List[int]) -> tuple:
-    """Whole episodes of env k under theta[k] from scenario seed seeds[k]: the returns (n,),
-    the env steps run, and the observations seen (for the normaliser)."""
+def nominal_data(nominal: AnyPolicy) -> Dict[str, Any]:
+    """The exported dict a loaded nominal policy came from (kept by ``load_policy``)."""
+    return dict(nominal.data)
+
+
+def gated_dict(
+    nominal: Dict[str, Any], rescue: Dict[str, Any], threshold: float, width: float, source: Dict[str, Any]
+) -> Dict[str, Any]:
+    """A ``ddmr-gated-policy/1`` dict: ``nominal`` and ``rescue`` blended by the position error."""
+    return {
+        "format": GATED_FORMAT,
+        "description": (
+            "(1 - g) nominal(obs) + g rescue(obs), g = clip((|(x_e, y_e)| - threshold) / width + 1/2, 0, 1); "
+            "the rescue trained by training/ars.py --nominal with the nominal frozen"
+        ),
+        "gate": {"feature": "position_error", "threshold": threshold, "width": width},
+        "source": source,
+        "nominal": nominal,
+        "rescue": rescue,
+    }
+
+
+def rollout(
+    venv: DDMRFaultVectorEnv, pol: Optional[Policies], theta: np.ndarray, seeds: List[int], collect: bool = False
+) -> tuple:
+    """Whole episodes of env k under theta[k] from scenario seed seeds[k] (``pol`` None:
+    a = 0): the returns (n,), the env steps run, and the observations seen (with
+    ``collect`` or ``pol`` None, for the normaliser)."""
     obs, _ = venv.reset(seed=seeds)
     n = len(seeds)
     ret = np.zeros(n)
@@ -331,7 +424,7 @@ def rollout(venv: DDMRFaultVectorEnv, pol: Optional[Policies], theta: np.ndarray
         ret += np.where(alive, reward, 0.0)
         steps += int(alive.sum())
         alive &= ~(term | trunc)
-        if pol is None:
+        if pol is None or collect:
             seen.append(obs[alive].copy())
     return ret, steps, np.concatenate(seen)
 
@@ -351,11 +444,11 @@ class MixedRollout:
             for name, idx in zip(samplers, self.index)
         ]
 
-    def __call__(self, pol: Optional[Policies], theta: np.ndarray, seeds: List[int]) -> tuple:
+    def __call__(self, pol: Optional[Policies], theta: np.ndarray, seeds: List[int], collect: bool = False) -> tuple:
         ret = np.zeros(len(seeds))
         steps, seen = 0, []
         for venv, idx in zip(self.venvs, self.index):
-            r, n, obs = rollout(venv, pol, theta[idx], [seeds[k] for k in idx])
+            r, n, obs = rollout(venv, pol, theta[idx], [seeds[k] for k in idx], collect)
             ret[idx] = r
             steps += n
             seen.append(obs)
@@ -366,7 +459,7 @@ class MixedRollout:
             venv.close()
 
 
-def validation_score(policy: Union[MlpPolicy, EnsemblePolicy], args: Args, kwargs: Dict[str, Any]) -> Dict[str, Any]:
+def validation_score(policy: AnyPolicy, args: Args, kwargs: Dict[str, Any]) -> Dict[str, Any]:
     """The checkpoint's score on ``--eval-suite``: its mean score, or with suites joined by
     ``+`` the mean over them of its mean score ÷ the tuned gains' (``by_suite`` holds each
     suite's mean, the tuned gains' mean and divergences; ``scores`` every entry's score in
@@ -499,15 +592,31 @@ def export_ensemble(runs: str, out: str) -> Dict[str, Any]:
                 f"--export-ensemble: {d} and {found[0]} of {runs} are different recipes ({', '.join(diff)} differ); "
                 "an ensemble averages seeds of one recipe"
             )
+    gated = [m.get("format") == GATED_FORMAT for m in members]
+    if any(gated) and not all(gated):
+        raise SystemExit(f"--export-ensemble: some runs of {runs} are gated (--nominal) and some are not")
+    description = f"the mean action of {len(found)} ARS runs' best checkpoints ({', '.join(found)} of {runs})"
+    source = {"runs": runs, "members": found, "trainer": "training/ars.py"}
+    # Gated runs of one recipe share their nominal policy and gate, so the mean of their
+    # actions is the gated policy whose rescue is the mean of their rescues.
+    rescues = [m["rescue"] for m in members] if all(gated) else members
     data: Dict[str, Any] = {
         "format": ENSEMBLE_FORMAT,
-        "description": f"the mean action of {len(found)} ARS runs' best checkpoints ({', '.join(found)} of {runs})",
+        "description": description,
         "combine": "mean",
-        "source": {"runs": runs, "members": found, "trainer": "training/ars.py"},
-        "members": members,
+        "source": source,
+        "members": rescues,
     }
+    if all(gated):
+        g0 = members[0]
+        if any(m["nominal"] != g0["nominal"] or m["gate"] != g0["gate"] for m in members[1:]):
+            raise SystemExit(f"--export-ensemble: the gated runs of {runs} have different nominal policies or gates")
+        data = {
+            **gated_dict(g0["nominal"], data, g0["gate"]["threshold"], g0["gate"]["width"], source),
+            "description": f"{description}: their common nominal policy and gate, the mean of their rescues",
+        }
     try:
-        pol = EnsemblePolicy(data)  # refuses members trained for different envs
+        pol = policy_from_dict(data)  # refuses members trained for different envs
     except ValueError as e:
         raise SystemExit(f"--export-ensemble: {e} (members in the order {', '.join(found)})") from None
     args = parse_args(["--eval-suite", a["eval_suite"], "--validation-entries", str(a["validation_entries"])])
@@ -545,6 +654,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     n_act = venv.single_action_space.shape[0]
     venv_steps = venv._engine.max_episode_steps  # control steps of a whole episode
     proj = projection(list(venv.observation_names), args.features)
+    nominal = nominal_policy(args)
+    gate = None if nominal is None else (nominal, args.gate_threshold, args.gate_width)
     state_path = os.path.join(args.out, "state.json")
     config = {
         "args": {
@@ -560,7 +671,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             # " features=F" appended when the features are not the default history-mean.
             "recipe": "ars"
             + (f" hidden={args.hidden}" if args.hidden else "")
-            + (f" features={args.features}" if args.features != "history-mean" else ""),
+            + (f" features={args.features}" if args.features != "history-mean" else "")
+            + (f" rescue gate={args.gate_threshold:g}/{args.gate_width:g}" if args.nominal else ""),
             "reward_mode": "score",
             "seed": args.seed,
             "ars": asdict(args),
@@ -577,7 +689,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         unknown = set(st["args"]) - set(defaults)
         if unknown or {k: st["args"].get(k, defaults[k]) for k in now} != now:
             raise SystemExit(f"{state_path} was written with other settings; use another --out or the same flags")
-        pol = Policies(np.array(st["mean"]), np.array(st["std"]), args.residual_bound, proj, n_act, args.hidden)
+        pol = Policies(np.array(st["mean"]), np.array(st["std"]), args.residual_bound, proj, n_act, args.hidden, gate)
         theta = np.array(st["theta"]).reshape(pol.size)
         history, start, env_steps = st["history"], st["iteration"], st["env_steps"]
         print(f"resuming {args.out} at iteration {start}")
@@ -585,11 +697,22 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         seeds = [SEED_BASE + args.seed * 10_000_000 + 9_000_000 + j for j in range(args.normalizer_episodes)]
         obs_seen = []
         fit = MixedRollout(samplers, len(seeds), len(seeds), args.num_threads, kwargs)
-        _, env_steps, obs_seen = fit(None, np.zeros((len(seeds), 1)), seeds)
+        if gate is None:  # the tuned gains, a = 0
+            _, env_steps, obs_seen = fit(None, np.zeros((len(seeds), 1)), seeds)
+        else:  # the untrained gated policy: the nominal's actions blended with a = 0
+            dim = venv.single_observation_space.shape[0]
+            untrained = Policies(np.zeros(dim), np.ones(dim), args.residual_bound, proj, n_act, args.hidden, gate)
+            _, env_steps, obs_seen = fit(untrained, np.zeros((len(seeds), untrained.size)), seeds, collect=True)
         fit.close()
         obs_seen = obs_seen.astype(np.float64)  # float64 statistics: what state.json restores
         pol = Policies(
-            obs_seen.mean(0), np.maximum(obs_seen.std(0), STD_FLOOR), args.residual_bound, proj, n_act, args.hidden
+            obs_seen.mean(0),
+            np.maximum(obs_seen.std(0), STD_FLOOR),
+            args.residual_bound,
+            proj,
+            n_act,
+            args.hidden,
+            gate,
         )
         theta = pol.initial(args.seed)
         history, start = [], 0
@@ -600,7 +723,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     def checkpoint(it: int) -> None:
         nonlocal best_score
         data = pol.export(theta, kwargs, {**source, "iteration": it})
-        val = validation_score(MlpPolicy(data), args, kwargs)
+        val = validation_score(policy_from_dict(data), args, kwargs)
         new_best = val["mean_score"] < best_score
         gain = float(np.mean(train_gain)) if train_gain else 0.0
         train_gain.clear()
