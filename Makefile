@@ -51,7 +51,7 @@ demo:
 	@echo "   classical baselines on the paper, test and ood suites; everything goes to runs/demo/."
 	@$(MAKE) --no-print-directory build EXTRAS=demo
 	$(PY) -m ddmr_env.demo --out runs/demo/render
-	$(PY) training/evaluate.py --models training/models/ppo_gains/model.zip training/models/ars_gains/policy.json training/models/ars_mlp_gains/policy.json training/models/ars_mlp_ensemble/policy.json --suites paper test ood --out runs/demo
+	$(PY) training/evaluate.py --models training/models/ppo_gains/model.zip training/models/ars_gains/policy.json training/models/ars_mlp_gains/policy.json training/models/ars_mlp_ensemble/policy.json training/models/ars_gated/policy.json --suites paper test ood --out runs/demo
 	@echo "== make demo done: runs/demo/report.md (tables, comparisons, figures), runs/demo/render/ =="
 
 test: build rust-test lint py-test typecheck wheel-test recipes
@@ -241,10 +241,11 @@ ars-ood: build
 
 # The shipped ensemble (nominal) and make ars-ood's ensemble (rescue) blended by the
 # measured position error, the gate's threshold and width chosen on validation and
-# validation_ood (training/gate.py, about 5 min), then ranked on test, ood and torque
-# (run make ars-ood first).
+# validation_ood (training/gate.py, about 5 min idle), shipped as training/models/ars_gated
+# and ranked on test, ood and torque (run make ars-ood first).
 ars-gate: build
 	$(PY) training/gate.py --nominal training/models/ars_mlp_ensemble --rescue runs/ars_ood/ood_ensemble --out runs/ars_gate/gated
+	mkdir -p training/models/ars_gated && cp runs/ars_gate/gated/policy.json runs/ars_gate/gated/scores.json runs/ars_gate/gated/provenance.txt training/models/ars_gated/
 	$(PY) training/leaderboard.py --sweeps runs/ars_ood --shipped runs/ars_gate/gated --suites test ood torque --out runs/ars_gate/leaderboard
 	$(if $(wildcard runs/headroom),$(PY) training/leaderboard.py --sweeps runs/ars_ood --shipped runs/ars_gate/gated --suites test ood --headroom runs/headroom --out runs/ars_gate/leaderboard_headroom)
 

@@ -395,3 +395,28 @@ def test_gate_py_writes_the_gate_with_the_lowest_validation_score(tmp_path):
     assert [e["score"] for e in res["episodes"]] == scores["chosen"]["scores"]
     with pytest.raises(SystemExit, match="must be finite and positive"):
         gate.gate_grid(gate.tyro.cli(gate.Args, args=[*argv[:6], "--thresholds", "0"]))
+
+
+def test_the_shipped_gated_agent_replays_its_validation_scores_and_beats_both_parts():
+    """training/models/ars_gated (training/gate.py): evaluated again on validation and
+    validation_ood, it gives the recorded scores of the chosen gate bit for bit; its nominal
+    part is the shipped ensemble; the chosen gate is the lowest of the candidates and lower
+    than either part alone (so the gate, not one part, is what scores)."""
+    import pathlib
+
+    from ddmr_env.policy import GatedPolicy
+
+    models = pathlib.Path(__file__).resolve().parents[1] / "training" / "models"
+    rec = json.loads((models / "ars_gated" / "scores.json").read_text())
+    pol = load_policy(models / "ars_gated")
+    assert isinstance(pol, GatedPolicy) and (pol.threshold, pol.width) == (0.6, 0.3)
+    assert rec["chosen"]["threshold"] == 0.6 and rec["chosen"]["width"] == pytest.approx(0.3)
+    scores = []
+    for suite in rec["suite"].split("+"):
+        res = ddmr_env.evaluate(pol, suite=suite, progress=False, **pol.env_kwargs)
+        scores += [e["score"] for e in res["episodes"]]
+    assert scores == rec["chosen"]["scores"]
+    ens = json.loads((models / "ars_mlp_ensemble" / "policy.json").read_text())
+    assert pol.data["nominal"] == ens
+    assert rec["chosen"] == min(rec["candidates"], key=lambda r: r["mean_score"])
+    assert rec["chosen"]["mean_score"] < min(p["mean_score"] for p in rec["parts"].values())
