@@ -250,11 +250,11 @@ ars-gate: build
 	$(if $(wildcard runs/headroom),$(PY) training/leaderboard.py --sweeps runs/ars_ood --shipped runs/ars_gate/gated --suites test ood --headroom runs/headroom --out runs/ars_gate/leaderboard_headroom)
 
 # A rescue trained under the frozen shipped ensemble (ars.py --nominal: the gated policy
-# in every rollout), make ars-ood's recipe otherwise, checkpoints on
-# validation+validation_ood; five seeds, their ensemble, ranked beside make ars-ood's runs
-# (about 90 min on 2 cores).
+# in every rollout), make ars-ood's recipe otherwise but 60 iterations (24.6 M env steps
+# per seed) and checkpoints on validation+validation_ood; five seeds, their ensemble,
+# ranked beside make ars-ood's runs (about 75 min on 2 idle cores).
 ars-rescue: build
-	printf '%s\n' $(ARS_SEEDS) | xargs -P 2 -I{} $(PY) training/ars.py --seed {} --scenario ood --nominal training/models/ars_mlp_ensemble --eval-suite validation+validation_ood --hidden 16 --directions 32 --top 16 --out runs/ars_rescue/runs/s{} --eval-suites test ood torque
+	printf '%s\n' $(ARS_SEEDS) | xargs -P 2 -I{} $(PY) training/ars.py --seed {} --scenario ood --nominal training/models/ars_mlp_ensemble --eval-suite validation+validation_ood --hidden 16 --directions 32 --top 16 --iterations 60 --out runs/ars_rescue/runs/s{} --eval-suites test ood torque
 	$(PY) training/ars.py --export-ensemble runs/ars_rescue/ensemble --runs runs/ars_rescue/runs
 	$(PY) training/leaderboard.py --sweeps $(wildcard runs/ars_ood) runs/ars_rescue --shipped runs/ars_rescue/ensemble --suites test ood torque --out runs/ars_rescue/leaderboard
 	$(if $(wildcard runs/headroom),$(PY) training/leaderboard.py --sweeps runs/ars_rescue --shipped runs/ars_rescue/ensemble --suites test ood --headroom runs/headroom --out runs/ars_rescue/leaderboard_headroom)
