@@ -281,6 +281,30 @@ class GatedPolicy(_Deterministic):
         return np.asarray((1.0 - g) * a_nom + g * a_res)
 
 
+def gated_policy_dict(
+    nominal: Mapping[str, Any],
+    rescue: Mapping[str, Any],
+    threshold: float,
+    width: float,
+    source: Mapping[str, Any],
+    description: str,
+) -> Dict[str, Any]:
+    """A ``ddmr-gated-policy/1`` dict of two exported policy dicts (``GatedPolicy`` reads
+    it): ``nominal`` and ``rescue`` blended by the position error, the gate's
+    ``threshold`` and ``width`` in metres, ``description`` said after the formula."""
+    return {
+        "format": GATED_FORMAT,
+        "description": (
+            "(1 - g) nominal(obs) + g rescue(obs), g = clip((|(x_e, y_e)| - threshold) / width + 1/2, 0, 1); "
+            + description
+        ),
+        "gate": {"feature": "position_error", "threshold": threshold, "width": width},
+        "source": dict(source),
+        "nominal": dict(nominal),
+        "rescue": dict(rescue),
+    }
+
+
 def _box(p: Union[MlpPolicy, EnsemblePolicy]) -> Tuple[Array, Array]:
     m = p.members[0] if isinstance(p, EnsemblePolicy) else p
     return m._low, m._high

@@ -65,6 +65,7 @@ from ddmr_env.policy import (
     AnyPolicy,
     GatedPolicy,
     gate_weight,
+    gated_policy_dict,
     load_policy,
     policy_from_dict,
 )
@@ -80,6 +81,8 @@ RESUMABLE = ("out", "eval_suites", "num_threads", "iterations")
 #: Flags that are not part of a run's recipe: the resumable ones and the export commands.
 NOT_RECIPE = RESUMABLE + ("export_best", "export_ensemble", "runs")
 STD_FLOOR = 0.05
+#: The description of a gated checkpoint of ``--nominal``.
+RESCUE_DESCRIPTION = "the rescue trained by training/ars.py --nominal under the gate, the nominal policy frozen"
 FEATURES = ("history-mean", "history-trend", "all")
 #: The diagnostic frame's quantities (docs/env.md "Diagnostic frames").
 FRAME = 9
@@ -347,7 +350,7 @@ class Policies:
         if self.gate is None:
             return plain
         nominal, threshold, width = self.gate
-        return gated_dict(nominal_data(nominal), plain, threshold, width, source)
+        return gated_policy_dict(dict(nominal.data), plain, threshold, width, source, RESCUE_DESCRIPTION)
 
     def _export_plain(self, theta: np.ndarray, kwargs: Dict[str, Any], source: Dict[str, Any]) -> Dict[str, Any]:
         a = self.n_act
@@ -382,28 +385,6 @@ class Policies:
             + [{"weight": (self.bound * np.eye(a)).tolist(), "bias": [0.0] * a, "activation": "identity"}],
             "action": {"dim": a, "low": [-self.bound] * a, "high": [self.bound] * a},
         }
-
-
-def nominal_data(nominal: AnyPolicy) -> Dict[str, Any]:
-    """The exported dict a loaded nominal policy came from (kept by ``load_policy``)."""
-    return dict(nominal.data)
-
-
-def gated_dict(
-    nominal: Dict[str, Any], rescue: Dict[str, Any], threshold: float, width: float, source: Dict[str, Any]
-) -> Dict[str, Any]:
-    """A ``ddmr-gated-policy/1`` dict: ``nominal`` and ``rescue`` blended by the position error."""
-    return {
-        "format": GATED_FORMAT,
-        "description": (
-            "(1 - g) nominal(obs) + g rescue(obs), g = clip((|(x_e, y_e)| - threshold) / width + 1/2, 0, 1); "
-            "the rescue trained by training/ars.py --nominal with the nominal frozen"
-        ),
-        "gate": {"feature": "position_error", "threshold": threshold, "width": width},
-        "source": source,
-        "nominal": nominal,
-        "rescue": rescue,
-    }
 
 
 def rollout(
@@ -612,8 +593,14 @@ def export_ensemble(runs: str, out: str) -> Dict[str, Any]:
         if any(m["nominal"] != g0["nominal"] or m["gate"] != g0["gate"] for m in members[1:]):
             raise SystemExit(f"--export-ensemble: the gated runs of {runs} have different nominal policies or gates")
         data = {
-            **gated_dict(g0["nominal"], data, g0["gate"]["threshold"], g0["gate"]["width"], source),
-            "description": f"{description}: their common nominal policy and gate, the mean of their rescues",
+            **gated_policy_dict(
+                g0["nominal"],
+                data,
+                g0["gate"]["threshold"],
+                g0["gate"]["width"],
+                source,
+                f"{description}: their common nominal policy and gate, the mean of their rescues",
+            ),
         }
     try:
         pol = policy_from_dict(data)  # refuses members trained for different envs

@@ -32,12 +32,12 @@ except ImportError as e:
     raise missing("tyro", "demo", "training/gate.py") from e
 
 from ddmr_env._atomic import write_text
-from ddmr_env.policy import GatedPolicy, load_policy
+from ddmr_env.policy import GatedPolicy, gated_policy_dict, load_policy
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 if HERE not in sys.path:
     sys.path.insert(0, HERE)
-import ars  # noqa: E402  (training/ars.py: the checkpoint score and the gated dict)
+import ars  # noqa: E402  (training/ars.py: the checkpoint score)
 
 
 @dataclass
@@ -80,7 +80,9 @@ def gate_grid(args: Args) -> Dict[str, Any]:
     for threshold in args.thresholds:
         for ratio in args.width_ratios:
             width = threshold * ratio
-            data = ars.gated_dict(dict(nominal.data), dict(rescue.data), threshold, width, source)
+            data = gated_policy_dict(
+                dict(nominal.data), dict(rescue.data), threshold, width, source, "the gate chosen by training/gate.py"
+            )
             try:
                 pol = GatedPolicy(data)
             except ValueError as e:
