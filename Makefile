@@ -252,7 +252,7 @@ ars-gate: build
 # A rescue trained under the frozen shipped ensemble (ars.py --nominal: the gated policy
 # in every rollout), make ars-ood's recipe otherwise but 60 iterations (24.6 M env steps
 # per seed) and checkpoints on validation+validation_ood; five seeds, their ensemble,
-# ranked beside make ars-ood's runs (about 75 min on 2 idle cores).
+# ranked beside make ars-ood's runs (about 1 h 40 min on 2 busy cores).
 ars-rescue: build
 	printf '%s\n' $(ARS_SEEDS) | xargs -P 2 -I{} $(PY) training/ars.py --seed {} --scenario ood --nominal training/models/ars_mlp_ensemble --eval-suite validation+validation_ood --hidden 16 --directions 32 --top 16 --iterations 60 --out runs/ars_rescue/runs/s{} --eval-suites test ood torque
 	$(PY) training/ars.py --export-ensemble runs/ars_rescue/ensemble --runs runs/ars_rescue/runs
