@@ -240,8 +240,9 @@ ars-ood: build
 	$(if $(wildcard runs/headroom),$(PY) training/leaderboard.py --sweeps runs/ars_ood --shipped runs/ars_ood/ood_ensemble --suites test ood --headroom runs/headroom --out runs/ars_ood/leaderboard_headroom)
 
 # The shipped ensemble (nominal) and make ars-ood's ensemble (rescue) blended by the
-# measured position error, the gate's threshold and width chosen on validation and
-# validation_ood (training/gate.py, about 5 min idle), shipped as training/models/ars_gated
+# measured position error (now, or its peak so far), the gate's feature, threshold and
+# width chosen on validation and validation_ood (training/gate.py, 24 candidates, about
+# 3 min on 2 shared cores), shipped as training/models/ars_gated
 # and ranked on test, ood and torque (run make ars-ood first).
 ars-gate: build
 	$(PY) training/gate.py --nominal training/models/ars_mlp_ensemble --rescue runs/ars_ood/ood_ensemble --out runs/ars_gate/gated

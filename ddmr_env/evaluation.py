@@ -42,19 +42,24 @@ def paired(
 ObsTransform = Callable[[np.ndarray], np.ndarray]
 
 
-def _as_callable(policy: PolicyLike, obs_transform: Optional[ObsTransform]) -> Callable[[np.ndarray], Any]:
+def _as_callable(policy: PolicyLike, obs_transform: Optional[ObsTransform]) -> Callable[[np.ndarray, bool], Any]:
+    """(obs, episode_start) → action. A model's ``predict`` gets SB3's recurrent
+    arguments: the state it returned last and ``episode_start`` (true at an episode's first
+    observation), so stateful policies (SB3-contrib's recurrent ones, a gated policy on the
+    peak error) keep their memory within an episode and restart it between episodes."""
     if hasattr(policy, "predict"):
+        state: List[Any] = [None]
 
-        def act(obs: np.ndarray) -> Any:
+        def act(obs: np.ndarray, start: bool) -> Any:
             o = obs_transform(obs) if obs_transform is not None else obs
-            a, _ = policy.predict(o, deterministic=True)
+            a, state[0] = policy.predict(o, state=state[0], episode_start=np.array([start]), deterministic=True)
             return a
 
         return act
     if callable(policy):
         if obs_transform is None:
-            return policy
-        return lambda obs: policy(obs_transform(obs))
+            return lambda obs, start: policy(obs)
+        return lambda obs, start: policy(obs_transform(obs))
     raise ValueError(
         f"policy must be a stable-baselines3 model, a callable obs -> action, or one of {list(BASELINES)}; "
         f"got {policy!r}"
@@ -73,7 +78,8 @@ def evaluate(
     ``{"episodes": [...], "aggregate": {...}, "suite": name, "env_kwargs": {...}}``.
 
     Args:
-        policy: an SB3 model (``predict(obs, deterministic=True)``), any callable
+        policy: an SB3 model (``predict(obs, state, episode_start, deterministic=True)``,
+            the state it returned fed back within an episode), any callable
             obs → action, or a baseline name ``"fixed"``, ``"nn_tuner"``, ``"tuned"``,
             ``"nn_tuner_tuned"`` (the env then runs with that ``gain_source`` and
             ignores the action; ``fixed_gains=(Kx, Ky, Kθ)`` in ``env_kwargs`` sets the
@@ -136,7 +142,7 @@ def evaluate(
             steps = math.ceil(m["duration"] / env.control_period - 1e-9)
         else:
             while True:
-                a = zero if act is None else np.asarray(act(obs), dtype=np.float64).reshape(shape)
+                a = zero if act is None else np.asarray(act(obs, steps == 0), dtype=np.float64).reshape(shape)
                 obs, r, term, trunc, info = env.step(a)  # type: ignore[arg-type]  # the env takes float64 too
                 steps += 1
                 if record:

@@ -26,7 +26,11 @@ A gated policy (format ``ddmr-gated-policy/1``, ``training/gate.py`` and
 measures: ``a = (1 − g) a_nominal + g a_rescue`` with
 ``g = clip((‖(x_e, y_e)‖ − threshold) / width + 1/2, 0, 1)`` (`gate_weight`), so
 the nominal policy acts alone while the position error stays below
-``threshold − width/2`` and the rescue alone above ``threshold + width/2``.
+``threshold − width/2`` and the rescue alone above ``threshold + width/2``. With the gate
+feature ``position_error_peak`` the gate reads the largest position error of the episode
+so far instead (a latch: once the rescue has taken over, it keeps the robot); that gate
+keeps a state, SB3's recurrent convention: ``action, state = pol.predict(obs, state,
+episode_start)``, which ``ddmr_env.evaluate`` follows.
 """
 
 from __future__ import annotations
@@ -43,8 +47,10 @@ FORMAT = "ddmr-mlp-policy/1"
 ENSEMBLE_FORMAT = "ddmr-ensemble-policy/1"
 GATED_FORMAT = "ddmr-gated-policy/1"
 #: What a gate can read: ``position_error``, ‖(x_e, y_e)‖ [m] from the observation's
-#: first two entries (the robot-frame tracking error, in both action modes).
-GATE_FEATURES = ("position_error",)
+#: first two entries (the robot-frame tracking error, in both action modes), or
+#: ``position_error_peak``, the largest ‖(x_e, y_e)‖ of the episode's observations so far
+#: (the current one included; the policy then keeps it as its state).
+GATE_FEATURES = ("position_error", "position_error_peak")
 ACTIVATIONS = ("tanh", "relu", "identity")
 
 Array = npt.NDArray[np.float64]
@@ -71,12 +77,18 @@ class _Deterministic:
         state: Any = None,
         episode_start: Any = None,
         deterministic: bool = True,
-    ) -> Tuple[npt.NDArray[np.float32], None]:
+    ) -> Tuple[npt.NDArray[np.float32], Optional[Array]]:
         """SB3's ``predict`` signature, so ``ddmr_env.evaluate`` and SB3-style loops take
-        it as a model. Only the deterministic action exists here."""
+        it as a model: ``(action, state)``, the state None but for a stateful gated policy
+        (``GatedPolicy``). Only the deterministic action exists here."""
         if not deterministic:
             raise ValueError("an exported policy is deterministic only (its Gaussian's std is not exported)")
-        return self.action(observation).astype(np.float32), None
+        a, state = self._step(observation, state, episode_start)
+        return a.astype(np.float32), state
+
+    def _step(self, obs: npt.ArrayLike, state: Any, episode_start: Any) -> Tuple[Array, Optional[Array]]:
+        """The action and the next state (None: memoryless)."""
+        return self.action(obs), None
 
     def __call__(self, obs: npt.ArrayLike) -> npt.NDArray[np.float32]:
         return self.predict(obs)[0]
@@ -205,15 +217,25 @@ class EnsemblePolicy(_Deterministic):
         return total / len(self.members)
 
 
-def gate_weight(obs: npt.ArrayLike, threshold: float, width: float) -> Array:
-    """The rescue policy's weight g ∈ [0, 1] for one observation (a scalar) or a batch
-    (n,): ``clip((‖(x_e, y_e)‖ − threshold) / width + 1/2, 0, 1)``, ‖(x_e, y_e)‖ the
-    position error in the observation's first two entries [m]."""
+def position_error(obs: npt.ArrayLike) -> Array:
+    """‖(x_e, y_e)‖ [m], the observation's first two entries, for one observation (a
+    0-d array) or a batch (n,)."""
     o = np.asarray(obs, dtype=np.float64)
-    return np.asarray(np.clip((np.hypot(o[..., 0], o[..., 1]) - threshold) / width + 0.5, 0.0, 1.0))
+    return np.asarray(np.hypot(o[..., 0], o[..., 1]))
 
 
-def _gate_settings(gate: Any) -> Tuple[float, float]:
+def gate_weight(obs: npt.ArrayLike, threshold: float, width: float, peak: Optional[npt.ArrayLike] = None) -> Array:
+    """The rescue policy's weight g ∈ [0, 1] for one observation (a scalar) or a batch
+    (n,): ``clip((e − threshold) / width + 1/2, 0, 1)``, e = ‖(x_e, y_e)‖ the position
+    error in the observation's first two entries [m], or with ``peak`` (the largest error
+    seen before, one per observation) e = max(‖(x_e, y_e)‖, peak)."""
+    e = position_error(obs)
+    if peak is not None:
+        e = np.maximum(e, np.asarray(peak, dtype=np.float64))
+    return np.asarray(np.clip((e - threshold) / width + 0.5, 0.0, 1.0))
+
+
+def _gate_settings(gate: Any) -> Tuple[str, float, float]:
     if not isinstance(gate, Mapping):
         raise ValueError("a gated policy needs a 'gate' dict (feature, threshold, width)")
     if gate.get("feature") not in GATE_FEATURES:
@@ -226,19 +248,27 @@ def _gate_settings(gate: Any) -> Tuple[float, float]:
         raise ValueError(f"gate.threshold = {threshold}: must be finite and >= 0 [m]")
     if not (math.isfinite(width) and width > 0.0):
         raise ValueError(f"gate.width = {width}: must be finite and > 0 [m]")
-    return threshold, width
+    return str(gate["feature"]), threshold, width
 
 
 class GatedPolicy(_Deterministic):
     """A nominal and a rescue policy blended by the measured position error (format
-    ``ddmr-gated-policy/1``: ``gate`` = {``feature``: ``position_error``, ``threshold``,
-    ``width``} in metres, ``nominal`` and ``rescue`` each an exported policy or ensemble
-    dict, with the same observation and action sizes, action box and ``env_kwargs``). The
-    blend of two actions inside the box is inside it.
+    ``ddmr-gated-policy/1``: ``gate`` = {``feature``: one of `GATE_FEATURES`,
+    ``threshold``, ``width``} in metres, ``nominal`` and ``rescue`` each an exported policy
+    or ensemble dict, with the same observation and action sizes, action box and
+    ``env_kwargs``). The blend of two actions inside the box is inside it.
+
+    With ``feature = "position_error_peak"`` the policy is stateful (``stateful``): its
+    state is the largest position error of the episode so far, one per observation of a
+    batch. ``predict(obs, state, episode_start)`` takes and returns it as SB3's recurrent
+    policies do (``state=None`` or ``episode_start`` true: the episode starts at ``obs``);
+    ``action(obs, state)`` reads it without updating it. Calling such a policy as
+    ``policy(obs)`` raises: without its state it would forget the peak.
 
     Attributes:
         nominal, rescue: the two policies.
-        threshold, width: the gate's settings [m] (`gate_weight`).
+        feature, threshold, width: the gate's settings (`gate_weight`; [m]).
+        stateful: the gate keeps the episode's peak error.
         env_kwargs, source, obs_dim, act_dim: as ``MlpPolicy``'s.
     """
 
@@ -247,7 +277,8 @@ class GatedPolicy(_Deterministic):
             raise ValueError(f"not a gated policy: format {data.get('format')!r}, expected {GATED_FORMAT!r}")
         #: The exported dict it was built from.
         self.data: Mapping[str, Any] = data
-        self.threshold, self.width = _gate_settings(data.get("gate"))
+        self.feature, self.threshold, self.width = _gate_settings(data.get("gate"))
+        self.stateful = self.feature == "position_error_peak"
         parts: List[Union[MlpPolicy, EnsemblePolicy]] = []
         for key in ("nominal", "rescue"):
             part = data.get(key)
@@ -270,15 +301,39 @@ class GatedPolicy(_Deterministic):
         self.env_kwargs: Dict[str, Any] = dict(n.env_kwargs)
         self.source: Dict[str, Any] = dict(data.get("source") or {})
 
-    def weight(self, obs: npt.ArrayLike) -> Array:
-        """The rescue policy's weight g for one observation or a batch."""
-        return gate_weight(obs, self.threshold, self.width)
+    def weight(self, obs: npt.ArrayLike, state: Optional[npt.ArrayLike] = None) -> Array:
+        """The rescue policy's weight g for one observation or a batch (a stateful gate:
+        with ``state`` the peak error before ``obs``, None at an episode's start)."""
+        return gate_weight(obs, self.threshold, self.width, state if self.stateful else None)
 
-    def action(self, obs: npt.ArrayLike) -> Array:
+    def action(self, obs: npt.ArrayLike, state: Optional[npt.ArrayLike] = None) -> Array:
         """(1 − g) a_nominal + g a_rescue (float64), for one observation or a batch."""
         a_nom, a_res = self.nominal.action(obs), self.rescue.action(obs)
-        g = self.weight(obs)[..., None]
+        g = self.weight(obs, state)[..., None]
         return np.asarray((1.0 - g) * a_nom + g * a_res)
+
+    def _step(self, obs: npt.ArrayLike, state: Any, episode_start: Any) -> Tuple[Array, Optional[Array]]:
+        """``predict``'s ``(action, state)``: the state None for a memoryless gate and the
+        peak position error so far (one per observation) for ``position_error_peak``;
+        ``episode_start`` (bools, one per observation) restarts the peak where true."""
+        if not self.stateful:
+            return self.action(obs), None
+        e = position_error(obs)
+        peak = np.zeros_like(e) if state is None else np.asarray(state, dtype=np.float64)
+        if peak.shape != e.shape:
+            raise ValueError(f"state: shape {peak.shape}, expected {e.shape} (one peak error per observation)")
+        if episode_start is not None:
+            start = np.asarray(episode_start, dtype=bool).reshape(e.shape)
+            peak = np.where(start, 0.0, peak)
+        return self.action(obs, peak), np.asarray(np.maximum(peak, e))
+
+    def __call__(self, obs: npt.ArrayLike) -> npt.NDArray[np.float32]:
+        if self.stateful:
+            raise TypeError(
+                "this gated policy keeps the episode's peak error: call predict(obs, state, episode_start), "
+                "not policy(obs)"
+            )
+        return self.predict(obs)[0]
 
 
 def gated_policy_dict(
@@ -288,17 +343,22 @@ def gated_policy_dict(
     width: float,
     source: Mapping[str, Any],
     description: str,
+    feature: str = "position_error",
 ) -> Dict[str, Any]:
     """A ``ddmr-gated-policy/1`` dict of two exported policy dicts (``GatedPolicy`` reads
-    it): ``nominal`` and ``rescue`` blended by the position error, the gate's
-    ``threshold`` and ``width`` in metres, ``description`` said after the formula."""
+    it): ``nominal`` and ``rescue`` blended by the position error (``feature``, one of
+    `GATE_FEATURES`), the gate's ``threshold`` and ``width`` in metres, ``description``
+    said after the formula."""
+    if feature not in GATE_FEATURES:
+        raise ValueError(f"feature = {feature!r}; allowed: {list(GATE_FEATURES)}")
+    e = "|(x_e, y_e)|" if feature == "position_error" else "max of |(x_e, y_e)| over the episode so far"
     return {
         "format": GATED_FORMAT,
         "description": (
-            "(1 - g) nominal(obs) + g rescue(obs), g = clip((|(x_e, y_e)| - threshold) / width + 1/2, 0, 1); "
+            f"(1 - g) nominal(obs) + g rescue(obs), g = clip((e - threshold) / width + 1/2, 0, 1), e = {e}; "
             + description
         ),
-        "gate": {"feature": "position_error", "threshold": threshold, "width": width},
+        "gate": {"feature": feature, "threshold": threshold, "width": width},
         "source": dict(source),
         "nominal": dict(nominal),
         "rescue": dict(rescue),

@@ -376,8 +376,9 @@ def test_a_rescue_trains_under_a_frozen_nominal_policy_and_exports_the_gated_pol
 
 
 def test_gate_py_writes_the_gate_with_the_lowest_validation_score(tmp_path):
-    """training/gate.py: every (threshold, width) is scored as a checkpoint would be, and
-    the one written is the lowest; its file replays that score."""
+    """training/gate.py: every (feature, threshold, width) is scored as a checkpoint would
+    be, and the one written is the lowest; its file replays that score (a peak gate's too:
+    evaluate feeds it its state); an unknown feature is refused."""
     ars = load_script("ars")
     for name, seed in (("a", 0), ("b", 1)):
         ars.main(["--out", str(tmp_path / name), "--seed", str(seed), "--hidden", "4", *SMOKE])
@@ -387,21 +388,27 @@ def test_gate_py_writes_the_gate_with_the_lowest_validation_score(tmp_path):
     argv += ["--eval-suite", "validation", "--validation-entries", "2"]
     scores = gate.gate_grid(gate.tyro.cli(gate.Args, args=argv))
     rows = scores["candidates"]
-    assert [(r["threshold"], r["width"]) for r in rows] == [(0.05, 0.025), (0.05, 0.1), (0.2, 0.1), (0.2, 0.4)]
+    grid = [(0.05, 0.025), (0.05, 0.1), (0.2, 0.1), (0.2, 0.4)]
+    features = ["position_error", "position_error_peak"]  # both by default
+    assert [(r["feature"], r["threshold"], r["width"]) for r in rows] == [(f, *g) for f in features for g in grid]
     assert scores["chosen"] == min(rows, key=lambda r: r["mean_score"])
     pol = load_policy(tmp_path / "g")
-    assert (pol.threshold, pol.width) == (scores["chosen"]["threshold"], scores["chosen"]["width"])
+    ch = scores["chosen"]
+    assert (pol.feature, pol.threshold, pol.width) == (ch["feature"], ch["threshold"], ch["width"])
     res = ddmr_env.evaluate(pol, suite=load_suite("validation")[:2], progress=False, **pol.env_kwargs)
     assert [e["score"] for e in res["episodes"]] == scores["chosen"]["scores"]
     with pytest.raises(SystemExit, match="must be finite and positive"):
         gate.gate_grid(gate.tyro.cli(gate.Args, args=[*argv[:6], "--thresholds", "0"]))
+    with pytest.raises(SystemExit, match="--features: unknown 'heading'"):
+        gate.gate_grid(gate.tyro.cli(gate.Args, args=[*argv[:6], "--features", "heading"]))
 
 
 def test_the_shipped_gated_agent_replays_its_validation_scores_and_beats_both_parts():
     """training/models/ars_gated (training/gate.py): evaluated again on validation and
     validation_ood, it gives the recorded scores of the chosen gate bit for bit; its nominal
     part is the shipped ensemble; the chosen gate is the lowest of the candidates and lower
-    than either part alone (so the gate, not one part, is what scores)."""
+    than either part alone (so the gate, not one part, is what scores). Its gate latches
+    (``position_error_peak``): evaluate feeds it its state."""
     import pathlib
 
     from ddmr_env.policy import GatedPolicy
@@ -409,8 +416,8 @@ def test_the_shipped_gated_agent_replays_its_validation_scores_and_beats_both_pa
     models = pathlib.Path(__file__).resolve().parents[1] / "training" / "models"
     rec = json.loads((models / "ars_gated" / "scores.json").read_text())
     pol = load_policy(models / "ars_gated")
-    assert isinstance(pol, GatedPolicy) and (pol.threshold, pol.width) == (0.6, 0.3)
-    assert rec["chosen"]["threshold"] == 0.6 and rec["chosen"]["width"] == pytest.approx(0.3)
+    assert isinstance(pol, GatedPolicy) and (pol.feature, pol.threshold, pol.width) == ("position_error_peak", 0.8, 0.4)
+    assert rec["chosen"]["feature"] == pol.feature and rec["chosen"]["width"] == pytest.approx(0.4)
     scores = []
     for suite in rec["suite"].split("+"):
         res = ddmr_env.evaluate(pol, suite=suite, progress=False, **pol.env_kwargs)

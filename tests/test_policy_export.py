@@ -210,10 +210,10 @@ def test_an_ensemble_of_one_is_its_member_and_bad_ensembles_are_refused():
         EnsemblePolicy({"format": ENSEMBLE_FORMAT, "members": ["policy.json"]})
 
 
-def _gated(nominal, rescue, threshold=0.6, width=0.3):
+def _gated(nominal, rescue, threshold=0.6, width=0.3, feature="position_error"):
     from ddmr_env.policy import GATED_FORMAT
 
-    gate = {"feature": "position_error", "threshold": threshold, "width": width}
+    gate = {"feature": feature, "threshold": threshold, "width": width}
     return {"format": GATED_FORMAT, "gate": gate, "nominal": nominal, "rescue": rescue}
 
 
@@ -257,3 +257,74 @@ def test_a_gated_policy_is_its_nominal_part_near_the_path_and_its_rescue_far_fro
         GatedPolicy(_gated(nominal, _gated(nominal, rescue)))
     with pytest.raises(ValueError, match="a gated policy needs a 'nominal' policy dict"):
         GatedPolicy({**_gated(nominal, rescue), "nominal": None})
+
+
+def test_a_peak_gate_latches_onto_the_rescue_within_an_episode_and_restarts_with_the_next():
+    """Gate feature ``position_error_peak``: the gate reads the largest position error of
+    the episode so far, kept as SB3's recurrent state. After an observation 1 m off the
+    path the rescue acts bit for bit even back on the path; ``episode_start`` (or no state)
+    restarts the peak, so the nominal acts again; each observation of a batch keeps its
+    own peak; ``policy(obs)``, which would forget the peak, raises."""
+    from ddmr_env.policy import GatedPolicy
+
+    with open(os.path.join(ROOT, "training", "models", "ars_mlp_ensemble", "policy.json")) as f:
+        ens = json.load(f)
+    nominal, rescue = ens, ens["members"][1]
+    pol = GatedPolicy(_gated(nominal, rescue, feature="position_error_peak"))
+    memoryless = GatedPolicy(_gated(nominal, rescue))
+    n, r = load_policy(os.path.join(ROOT, "training", "models", "ars_mlp_ensemble")), MlpPolicy(rescue)
+    assert pol.stateful and not memoryless.stateful
+    rng = np.random.default_rng(3)
+    far, near = rng.normal(scale=0.1, size=(2, pol.obs_dim))
+    far[:2], near[:2] = [0.6, 0.8], [0.1, 0.0]  # 1 m and 0.1 m off the path
+    a0, peak = pol.predict(near)  # the episode starts: the memoryless gate's action
+    np.testing.assert_array_equal(a0, memoryless.predict(near)[0])
+    a1, peak = pol.predict(far, peak, np.array([False]))
+    a2, peak = pol.predict(near, peak, np.array([False]))
+    np.testing.assert_array_equal(a1, r.action(far).astype(np.float32))
+    np.testing.assert_array_equal(a2, r.action(near).astype(np.float32))  # latched
+    assert float(peak) == pytest.approx(1.0)
+    a3, peak = pol.predict(near, peak, np.array([True]))  # the next episode
+    np.testing.assert_array_equal(a3, n.action(near).astype(np.float32))
+    assert float(peak) == pytest.approx(0.1)
+    # A batch of two: one robot went far, the other did not.
+    batch, st = pol.predict(np.stack([far, near]))
+    batch, st = pol.predict(np.stack([near, near]), st, np.array([False, False]))
+    np.testing.assert_array_equal(batch[0], r.action(near).astype(np.float32))
+    np.testing.assert_array_equal(batch[1], n.action(near).astype(np.float32))
+    with pytest.raises(ValueError, match=r"state: shape \(3,\), expected \(2,\)"):
+        pol.predict(np.stack([near, near]), np.zeros(3))
+    with pytest.raises(TypeError, match="keeps the episode's peak error"):
+        pol(near)
+
+
+def test_evaluate_feeds_a_stateful_policy_its_state_and_restarts_it_each_episode():
+    """``ddmr_env.evaluate`` passes SB3's recurrent arguments: a peak gate evaluated on
+    two entries equals a hand-written loop that resets the peak at each ``reset`` and
+    feeds the returned state back, and differs from the memoryless gate of the same
+    parts and settings where the error came back below the threshold."""
+    from ddmr_env.policy import GatedPolicy
+
+    with open(os.path.join(ROOT, "training", "models", "ars_gated", "policy.json")) as f:
+        shipped = json.load(f)
+    nominal, rescue = shipped["nominal"], shipped["rescue"]
+    # A low threshold, so that the peak passes it and the error later falls back below.
+    pol = GatedPolicy(_gated(nominal, rescue, threshold=0.05, width=0.02, feature="position_error_peak"))
+    memoryless = GatedPolicy(_gated(nominal, rescue, threshold=0.05, width=0.02))
+    entries = ddmr_env.load_suite("ood")[:2]
+    res = ddmr_env.evaluate(pol, suite=entries, progress=False, **pol.env_kwargs)
+    env = ddmr_env.DDMRFaultEnv(scenario="paper", gain_source="agent", **pol.env_kwargs)
+    by_hand = []
+    for e in entries:
+        obs, _ = env.reset(seed=e["seed"], options={"scenario": ddmr_env.Scenario.from_dict(e["scenario"])})
+        state, start = None, True
+        while True:
+            a, state = pol.predict(obs, state, np.array([start]))
+            start = False
+            obs, _, term, trunc, _ = env.step(a.astype(np.float64))
+            if term or trunc:
+                break
+        by_hand.append(env.metrics()["score"])
+    assert [ep["score"] for ep in res["episodes"]] == by_hand
+    plain = ddmr_env.evaluate(memoryless, suite=entries, progress=False, **pol.env_kwargs)
+    assert [ep["score"] for ep in plain["episodes"]] != by_hand
