@@ -3,7 +3,7 @@
 //! times, do not depend on the machine's load.
 //!
 //! ```text
-//! cargo run --release --example batch_steps -- [N] [CONTROL_STEPS] [paper|random] [batch|single]
+//! cargo run --release --example batch_steps -- [N] [CONTROL_STEPS] [paper|random] [batch|single] [THREADS]
 //! ```
 
 use ddmr::batch::{AutoresetMode, Batch, BatchOut};
@@ -17,6 +17,8 @@ fn main() {
         .map_or(20, |s| s.parse().expect("CONTROL_STEPS"));
     let scenario = args.get(3).map_or("paper", |s| s.as_str());
     let mode = args.get(4).map_or("batch", |s| s.as_str());
+    // The batch's threads (1: serial on this thread, as the instruction counts assume).
+    let threads: usize = args.get(5).map_or(1, |s| s.parse().expect("THREADS"));
     let cfg = SimConfig {
         gain_source: GainSource::Fixed,
         ..SimConfig::default()
@@ -40,7 +42,7 @@ fn main() {
         println!("single: {n} sims x {steps} control steps, sum of rewards {total}");
         return;
     }
-    let mut b = Batch::new(cfg, source, n, AutoresetMode::NextStep, None, 1).expect("batch");
+    let mut b = Batch::new(cfg, source, n, AutoresetMode::NextStep, None, threads).expect("batch");
     let (d, a) = (b.obs_dim(), b.action_dim());
     let mut obs = vec![0.0f32; n * d];
     let seeds: Vec<u64> = (0..n as u64).collect();
@@ -68,5 +70,7 @@ fn main() {
         .expect("step");
         total += reward.iter().sum::<f64>();
     }
-    println!("batch: {n} envs x {steps} control steps, sum of rewards {total}");
+    println!(
+        "batch: {n} envs x {steps} control steps on {threads} thread(s), sum of rewards {total}"
+    );
 }
