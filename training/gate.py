@@ -8,9 +8,10 @@ with ``(1 − g) a_nominal + g a_rescue``, g = clip((‖(x_e, y_e)‖ − thresh
 1/2, 0, 1): the nominal policy while the measured position error is small, the rescue
 policy once it is large; with the feature ``position_error_peak`` the gate reads the
 largest error of the episode so far instead (a latch). Every (feature, threshold, width)
-of the grid (``--features`` × ``--thresholds`` × ``--width-ratios`` · threshold) is scored as ``training/ars.py`` scores a checkpoint on
-``--eval-suite`` (suites joined by ``+``: the mean over them of the mean score ÷ the tuned
-gains' mean score there; 1.0 is the tuned gains) and the lowest is written to
+of the grid (``--features`` × ``--thresholds`` × ``--width-ratios`` · threshold) is
+scored as ``training/ars.py`` scores a checkpoint on ``--eval-suite`` (suites joined by
+``+``: the mean over them of the mean score ÷ the tuned gains' mean score there; 1.0 is
+the tuned gains) and the lowest is written to
 ``OUT/policy.json``, with every candidate's scores in ``OUT/scores.json`` and the choice in
 ``OUT/provenance.txt``. Only validation suites should choose: the held-out ``test`` and
 ``ood`` are for the leaderboard (``training/leaderboard.py --shipped OUT``).
@@ -63,7 +64,7 @@ class Args:
 
 
 def gate_grid(args: Args) -> Dict[str, Any]:
-    """Scores every (threshold, width) and writes the best gated policy; returns scores.json's dict."""
+    """Scores every (feature, threshold, width) and writes the best gated policy; returns scores.json's dict."""
     if not args.features or not args.thresholds or not args.width_ratios:
         raise SystemExit("--features, --thresholds and --width-ratios need at least one value each")
     unknown = [f for f in args.features if f not in GATE_FEATURES]
