@@ -227,7 +227,7 @@ ars-mlp: build
 
 # Distribution shift or learner? make ars-mlp's recipe trained on `ood`'s own distribution
 # (ars.py --scenario ood; training draws disjoint from the ood suite's) with checkpoints
-# chosen on validation_ood (20 further ood draws), five seeds -> runs/ars_ood/, their
+# chosen on validation_ood (100 further ood draws), five seeds -> runs/ars_ood/, their
 # ensemble in runs/ars_ood/ood_ensemble/ (not shipped: it loses test to the tuned gains),
 # and the leaderboard of test, ood and torque (headroom closed on test and ood in
 # leaderboard_headroom/ where make ars-headroom's bound exists); about 1 h 20 min on 2

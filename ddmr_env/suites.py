@@ -12,7 +12,7 @@ a complete [`Scenario`][ddmr_env.scenario.Scenario].
   faults, reference parameters outside the training ranges, up to 3× disturbances.
 * ``torque``: 100 draws of the ``torque`` sampler: ``random``'s distribution with a torque
   LOE (k ∈ [0.2, 0.9]) in every entry, the fault the velocity loops see.
-* ``validation_ood``: 20 further draws of ``ood``, disjoint from ``ood``: model selection
+* ``validation_ood``: 100 further draws of ``ood``, disjoint from ``ood``: model selection
   for a method trained on ``ood``'s own distribution (which then is no longer out of
   distribution for it).
 

@@ -427,3 +427,55 @@ def test_the_shipped_gated_agent_replays_its_validation_scores_and_beats_both_pa
     assert pol.data["nominal"] == ens
     assert rec["chosen"] == min(rec["candidates"], key=lambda r: r["mean_score"])
     assert rec["chosen"]["mean_score"] < min(p["mean_score"] for p in rec["parts"].values())
+
+
+def test_a_rescue_under_a_latching_gate_starts_from_init_and_replays_its_scores(tmp_path):
+    """--gate-feature position_error_peak: every rollout env keeps its own peak error, so
+    the exported (stateful) gated checkpoint replays the recorded validation scores bit for
+    bit through evaluate. --init starts from another run's best checkpoint: without a
+    nominal its iteration 0 scores that checkpoint's scores; a policy of another shape is
+    refused."""
+    from ddmr_env.policy import GatedPolicy
+
+    mod = load_script("ars")
+    mod.main(["--out", str(tmp_path / "a"), "--hidden", "4", *SMOKE])
+    mod.main(["--out", str(tmp_path / "b"), "--seed", "1", "--hidden", "4", *SMOKE])
+    entries = load_suite("validation")[:2]
+    start = load_policy(tmp_path / "b" / "final")  # trained 4 iterations: both layers nonzero
+    mod.main(
+        [
+            "--out",
+            str(tmp_path / "i"),
+            "--hidden",
+            "4",
+            *SMOKE,
+            "--iterations",
+            "1",
+            "--init",
+            str(tmp_path / "b" / "final"),
+        ]
+    )
+    hist = json.loads((tmp_path / "i" / "scores.json").read_text())["evaluations"]
+    want = [e["score"] for e in ddmr_env.evaluate(start, suite=entries, progress=False, **start.env_kwargs)["episodes"]]
+    np.testing.assert_allclose(hist[0]["scores"], want, rtol=1e-9)
+    tuned = json.loads((tmp_path / "a" / "scores.json").read_text())["evaluations"][0]["scores"]
+    assert want != tuned  # the start is not the tuned gains
+    latch = ["--nominal", str(tmp_path / "a" / "best"), "--gate-threshold", "0.05", "--gate-width", "0.02"]
+    latch += ["--gate-feature", "position_error_peak", "--init", str(tmp_path / "b" / "final")]
+    mod.main(["--out", str(tmp_path / "r"), "--hidden", "4", *SMOKE, *latch])
+    pol = load_policy(tmp_path / "r" / "best")
+    assert isinstance(pol, GatedPolicy) and pol.stateful and (pol.threshold, pol.width) == (0.05, 0.02)
+    hist = json.loads((tmp_path / "r" / "scores.json").read_text())["evaluations"]
+    again = ddmr_env.evaluate(pol, suite=entries, progress=False, **pol.env_kwargs)
+    assert [e["score"] for e in again["episodes"]] == min(hist, key=lambda h: h["mean_score"])["scores"]
+    # The latch is what was trained: the memoryless gate of the same parts scores otherwise.
+    plain = load_policy(tmp_path / "r" / "best")
+    plain.stateful = False
+    other = ddmr_env.evaluate(plain, suite=entries, progress=False, **pol.env_kwargs)
+    assert [e["score"] for e in other["episodes"]] != [e["score"] for e in again["episodes"]]
+    cfg = json.loads((tmp_path / "r" / "config.json").read_text())["args"]
+    assert cfg["recipe"] == "ars hidden=4 rescue gate=0.05/0.02 peak init"
+    with pytest.raises(SystemExit, match="--init .*do not match --hidden 8"):
+        mod.parse_args(["--out", str(tmp_path / "x"), *SMOKE, "--hidden", "8", "--init", str(tmp_path / "b" / "final")])
+    with pytest.raises(SystemExit, match="--gate-feature 'heading'"):
+        mod.parse_args(["--out", str(tmp_path / "x"), *SMOKE, "--gate-feature", "heading"])

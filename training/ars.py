@@ -23,6 +23,10 @@ max(r₊, r₋) make the step θ += α / (b σ_R) Σ (r₊ − r₋) δ_k, σ_R 
 their 2b returns. The reward is ``reward_mode="score"``, whose return is −score + S0 with
 S0 the same for every candidate on a draw: the fitness is the ranked score itself.
 
+``--init`` starts instead from an exported ARS policy (another run's best checkpoint), its
+normalisation included; ``--nominal`` trains the policy as the rescue of a gated policy
+around a frozen nominal one, the gate memoryless or latching (``--gate-feature``).
+
 μ and σ are fitted once, on episodes of the untrained policy, then frozen (so the saved
 policy is exactly the one trained; σ has a floor of 0.05 per entry, which keeps the
 agent's own gain observations, constant before training, from being amplified). Every
@@ -63,11 +67,14 @@ from ddmr_env.policy import (
     FORMAT,
     GATED_FORMAT,
     AnyPolicy,
+    GATE_FEATURES,
     GatedPolicy,
+    MlpPolicy,
     gate_weight,
     gated_policy_dict,
     load_policy,
     policy_from_dict,
+    position_error,
 )
 from ddmr_env.suites import load_suite
 
@@ -201,6 +208,15 @@ class Args:
     """with ``--nominal``: the gate's position error threshold [m] (g = 1/2 there)"""
     gate_width: float = 0.3
     """with ``--nominal``: the gate's ramp width [m] (g goes from 0 to 1 across it)"""
+    gate_feature: str = "position_error"
+    """with ``--nominal``: the error the gate reads (``ddmr_env.policy.GATE_FEATURES``):
+    ``position_error`` (now) or ``position_error_peak`` (its largest value in the episode
+    so far, a latch: each rollout env keeps its own peak from its reset)"""
+    init: Optional[str] = None
+    """start from this exported ARS policy (a run's ``best`` folder or its policy.json, of
+    the same env, ``--hidden`` and ``--features``) instead of the tuned gains: its
+    parameters (the first layer's W recovered from its W P by P's pseudo-inverse) and its
+    normalisation (no normaliser episodes); with ``--nominal`` it is the rescue's start"""
 
 
 def parse_args(argv: Optional[Sequence[str]] = None) -> Args:
@@ -243,8 +259,12 @@ def parse_args(argv: Optional[Sequence[str]] = None) -> Args:
         raise SystemExit(f"--gate-threshold must be finite and >= 0 [m], got {args.gate_threshold}")
     if not (math.isfinite(args.gate_width) and args.gate_width > 0):
         raise SystemExit(f"--gate-width must be finite and > 0 [m], got {args.gate_width}")
+    if args.gate_feature not in GATE_FEATURES:
+        raise SystemExit(f"--gate-feature {args.gate_feature!r}: allowed {' '.join(GATE_FEATURES)}")
     if args.nominal is not None and not (args.export_best or args.export_ensemble):
         nominal_policy(args)  # refuses a missing file or another env's policy at parse time
+    if args.init is not None and not (args.export_best or args.export_ensemble):
+        init_data(args)  # refuses a missing file or a policy of another env or shape
     return args
 
 
@@ -266,6 +286,45 @@ def nominal_policy(args: Args) -> Optional[AnyPolicy]:
             "give the flags it was trained with (--inner-controller, --obs-history, --observe-fault, ...)"
         )
     return pol
+
+
+def init_data(args: Args) -> Dict[str, Any]:
+    """``--init``'s exported policy dict, checked to be a plain ARS policy of this run's env,
+    ``--hidden`` and ``--residual-bound``."""
+    assert args.init is not None
+    path = os.path.join(args.init, "policy.json") if os.path.isdir(args.init) else args.init
+    try:
+        with open(path) as f:
+            data = json.load(f)
+        pol = policy_from_dict(data)
+    except (OSError, ValueError) as e:
+        raise SystemExit(f"--init {args.init}: {e}") from None
+    if not isinstance(pol, MlpPolicy) or not str(data.get("description", "")).startswith("ARS"):
+        raise SystemExit(f"--init {args.init}: not a plain ARS policy (an ensemble or gated policy has no one theta)")
+    if pol.env_kwargs != env_kwargs(args):
+        raise SystemExit(f"--init {args.init}: trained for another env than this run's flags give")
+    layers = data["layers"]
+    if len(layers) != (3 if args.hidden else 2) or (args.hidden and len(layers[0]["bias"]) != args.hidden):
+        raise SystemExit(f"--init {args.init}: its layers do not match --hidden {args.hidden}")
+    bound = layers[-1]["weight"][0][0]
+    if bound != args.residual_bound:
+        raise SystemExit(f"--init {args.init}: its residual bound is {bound}, this run's {args.residual_bound}")
+    return dict(data)
+
+
+def init_theta(data: Dict[str, Any], proj: np.ndarray) -> np.ndarray:
+    """The flat parameters (as ``Policies.unpack`` reads them) of an exported ARS policy
+    whose first layer is W P: W = (W P) P⁺, checked to give W P back."""
+    rows = []
+    for k, layer in enumerate(data["layers"][:-1]):
+        w = np.array(layer["weight"], dtype=np.float64)
+        if k == 0:
+            w_p = w
+            w = w_p @ np.linalg.pinv(proj)
+            if not np.allclose(w @ proj, w_p, rtol=1e-9, atol=1e-12):
+                raise SystemExit("--init: its first layer is not a function of this run's --features")
+        rows.append(np.concatenate([w, np.array(layer["bias"], dtype=np.float64)[:, None]], axis=1).ravel())
+    return np.concatenate(rows)
 
 
 def env_kwargs(args: Args) -> Dict[str, Any]:
@@ -294,12 +353,15 @@ class Policies:
         proj: np.ndarray,
         n_act: int,
         hidden: int = 0,
-        gate: Optional[Tuple[AnyPolicy, float, float]] = None,
+        gate: Optional[Tuple[AnyPolicy, float, float, str]] = None,
     ) -> None:
         self.mean, self.std, self.bound, self.proj = mean, std, bound, proj
         self.n_act, self.hidden = n_act, hidden
-        #: (nominal policy, threshold, width): the policies are then a gated policy's rescue.
+        #: (nominal policy, threshold, width, feature): the policies are then a gated
+        #: policy's rescue.
         self.gate = gate
+        #: The gate keeps each env's peak position error (``rollout`` passes it).
+        self.stateful = gate is not None and gate[3] == "position_error_peak"
         f1 = proj.shape[0] + 1
         self.shapes = [(n_act, f1)] if hidden == 0 else [(hidden, f1), (n_act, hidden + 1)]
         self.size = sum(r * c for r, c in self.shapes)
@@ -327,9 +389,10 @@ class Policies:
         x = np.clip((obs.astype(np.float64) - self.mean) / self.std, -OBS_CLIP, OBS_CLIP)
         return np.concatenate([x @ self.proj.T, np.ones((x.shape[0], 1))], axis=1)
 
-    def actions(self, theta: np.ndarray, obs: np.ndarray) -> np.ndarray:
+    def actions(self, theta: np.ndarray, obs: np.ndarray, peak: Optional[np.ndarray] = None) -> np.ndarray:
         """theta (n, P), obs (n, D) → actions (n, A); with a gate, the gated policy's
-        (1 − g) a_nominal + g a, a the policies' own actions."""
+        (1 − g) a_nominal + g a, a the policies' own actions (a latching gate reads
+        ``peak``, each env's largest position error before ``obs``)."""
         z = self.features(obs)
         layers = self.unpack(theta)
         for w in layers[:-1]:
@@ -338,8 +401,8 @@ class Policies:
         a = self.bound * np.tanh(np.einsum("naj,nj->na", layers[-1], z))
         if self.gate is None:
             return a
-        nominal, threshold, width = self.gate
-        g = gate_weight(obs, threshold, width)[:, None]
+        nominal, threshold, width, _ = self.gate
+        g = gate_weight(obs, threshold, width, peak if self.stateful else None)[:, None]
         return np.asarray((1.0 - g) * nominal.action(obs) + g * a)
 
     def export(self, theta: np.ndarray, kwargs: Dict[str, Any], source: Dict[str, Any]) -> Dict[str, Any]:
@@ -349,8 +412,8 @@ class Policies:
         plain = self._export_plain(theta, kwargs, source)
         if self.gate is None:
             return plain
-        nominal, threshold, width = self.gate
-        return gated_policy_dict(dict(nominal.data), plain, threshold, width, source, RESCUE_DESCRIPTION)
+        nominal, threshold, width, feature = self.gate
+        return gated_policy_dict(dict(nominal.data), plain, threshold, width, source, RESCUE_DESCRIPTION, feature)
 
     def _export_plain(self, theta: np.ndarray, kwargs: Dict[str, Any], source: Dict[str, Any]) -> Dict[str, Any]:
         a = self.n_act
@@ -399,8 +462,10 @@ def rollout(
     alive = np.ones(n, bool)
     steps = 0
     seen = [obs.copy()]
+    peak = np.zeros(n)  # a latching gate's state: each env's largest position error so far
     while alive.any():
-        act = np.zeros((n, venv.single_action_space.shape[0])) if pol is None else pol.actions(theta, obs)
+        act = np.zeros((n, venv.single_action_space.shape[0])) if pol is None else pol.actions(theta, obs, peak)
+        peak = np.maximum(peak, position_error(obs))
         obs, reward, term, trunc, _ = venv.step(act)
         ret += np.where(alive, reward, 0.0)
         steps += int(alive.sum())
@@ -562,7 +627,8 @@ def export_ensemble(runs: str, out: str) -> Dict[str, Any]:
             ars = json.load(f)["args"].get("ars")
         if not isinstance(ars, dict):
             raise SystemExit(f"--export-ensemble: {run} is not an ARS run (config.json has no args.ars)")
-        recipes[d] = {k: v for k, v in ars.items() if k not in NOT_RECIPE + ("seed",)}
+        # A seed's --init (its own starting run, say) may differ like its seed.
+        recipes[d] = {k: v for k, v in ars.items() if k not in NOT_RECIPE + ("seed", "init")}
     if not found:
         raise SystemExit(f"--export-ensemble: no finished run (config.json, scores.json, best/) under {runs}")
     a = recipes[found[0]]
@@ -600,6 +666,7 @@ def export_ensemble(runs: str, out: str) -> Dict[str, Any]:
                 g0["gate"]["width"],
                 source,
                 f"{description}: their common nominal policy and gate, the mean of their rescues",
+                g0["gate"]["feature"],
             ),
         }
     try:
@@ -642,7 +709,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     venv_steps = venv._engine.max_episode_steps  # control steps of a whole episode
     proj = projection(list(venv.observation_names), args.features)
     nominal = nominal_policy(args)
-    gate = None if nominal is None else (nominal, args.gate_threshold, args.gate_width)
+    gate = None if nominal is None else (nominal, args.gate_threshold, args.gate_width, args.gate_feature)
     state_path = os.path.join(args.out, "state.json")
     config = {
         "args": {
@@ -659,7 +726,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             "recipe": "ars"
             + (f" hidden={args.hidden}" if args.hidden else "")
             + (f" features={args.features}" if args.features != "history-mean" else "")
-            + (f" rescue gate={args.gate_threshold:g}/{args.gate_width:g}" if args.nominal else ""),
+            + (f" rescue gate={args.gate_threshold:g}/{args.gate_width:g}" if args.nominal else "")
+            + (" peak" if args.nominal and args.gate_feature == "position_error_peak" else "")
+            + (" init" if args.init else ""),
             "reward_mode": "score",
             "seed": args.seed,
             "ars": asdict(args),
@@ -680,6 +749,22 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         theta = np.array(st["theta"]).reshape(pol.size)
         history, start, env_steps = st["history"], st["iteration"], st["env_steps"]
         print(f"resuming {args.out} at iteration {start}")
+    elif args.init is not None:  # the exported policy's parameters and normalisation
+        data = init_data(args)
+        ob = data["observation"]
+        pol = Policies(
+            np.array(ob["mean"], dtype=np.float64),
+            np.sqrt(np.array(ob["var"], dtype=np.float64)),
+            args.residual_bound,
+            proj,
+            n_act,
+            args.hidden,
+            gate,
+        )
+        theta = init_theta(data, proj)
+        if theta.size != pol.size:
+            raise SystemExit(f"--init {args.init}: {theta.size} parameters, this run's policy has {pol.size}")
+        history, start, env_steps = [], 0, 0
     else:
         seeds = [SEED_BASE + args.seed * 10_000_000 + 9_000_000 + j for j in range(args.normalizer_episodes)]
         obs_seen = []

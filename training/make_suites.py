@@ -27,7 +27,7 @@ PLAN = {
     "validation": ("random", 2_000_000, 20),
     "ood": ("ood", 3_000_000, 100),
     "torque": ("torque", 4_000_000, 100),
-    "validation_ood": ("ood", 5_000_000, 20),
+    "validation_ood": ("ood", 5_000_000, 100),
 }
 
 
