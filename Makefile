@@ -7,7 +7,7 @@ STAMP  := $(VENV)/.ddmr-deps
 export VIRTUAL_ENV := $(abspath $(VENV))
 
 # (headroom: the clairvoyant planner's bound and the fair MPPI on test, ood, torque)
-.PHONY: recipes sweep-residual-score ars ars-broad ars-mix ars-mlp ars-ood ars-gate ars-rescue grid-probe ars-teacher ars-headroom headroom demo test test-fast rust-test py-test typecheck lint wheel-test docs build bench train export-policy paper tune-baselines sweep sweep-smoke leaderboard clean
+.PHONY: recipes sweep-residual-score ars ars-broad ars-mix ars-mlp ars-ood ars-gate ars-rescue ars-latch grid-probe ars-teacher ars-headroom headroom demo test test-fast rust-test py-test typecheck lint wheel-test docs build bench train export-policy paper tune-baselines sweep sweep-smoke leaderboard clean
 
 # Python extras the build installs: `test` (SB3 + torch, Ray Tune, Optuna, RLlib, pytest)
 # unless a target needs less; `make demo` only runs the shipped policy, from its exported
@@ -259,6 +259,18 @@ ars-rescue: build
 	$(PY) training/ars.py --export-ensemble runs/ars_rescue/ensemble --runs runs/ars_rescue/runs
 	$(PY) training/leaderboard.py --sweeps $(wildcard runs/ars_ood) runs/ars_rescue --shipped runs/ars_rescue/ensemble --suites test ood torque --out runs/ars_rescue/leaderboard
 	$(if $(wildcard runs/headroom),$(PY) training/leaderboard.py --sweeps runs/ars_rescue --shipped runs/ars_rescue/ensemble --suites test ood --headroom runs/headroom --out runs/ars_rescue/leaderboard_headroom)
+
+# make ars-ood's five specialists fine-tuned as the rescue of make ars-gate's latch (ars.py
+# --nominal --gate-feature position_error_peak, threshold 0.8 m, width 0.4 m; --init: seed
+# i starts from make ars-ood's seed i), 30 iterations (12.3 M env steps per seed),
+# checkpoints every 5 on validation+validation_ood; their ensemble (the common nominal and
+# latch, the mean of the rescues), ranked on test, ood and torque (run make ars-ood first;
+# about 1 h on 2 busy cores).
+ars-latch: build
+	printf '%s\n' $(ARS_SEEDS) | xargs -P 2 -I{} $(PY) training/ars.py --seed {} --scenario ood --nominal training/models/ars_mlp_ensemble --gate-feature position_error_peak --gate-threshold 0.8 --gate-width 0.4 --init runs/ars_ood/runs/s{}/best --eval-suite validation+validation_ood --eval-every 5 --hidden 16 --directions 32 --top 16 --iterations 30 --out runs/ars_latch/runs/s{} --eval-suites test ood torque
+	$(PY) training/ars.py --export-ensemble runs/ars_latch/ensemble --runs runs/ars_latch/runs
+	$(PY) training/leaderboard.py --sweeps runs/ars_latch --shipped runs/ars_latch/ensemble --suites test ood torque --out runs/ars_latch/leaderboard
+	$(if $(wildcard runs/headroom),$(PY) training/leaderboard.py --sweeps runs/ars_latch --shipped runs/ars_latch/ensemble --suites test ood --headroom runs/headroom --out runs/ars_latch/leaderboard_headroom)
 
 # The tuned gains re-tuned in-sample on test and ood (training/grid_probe.py: one constant,
 # one per fault kind, one per entry), with the share of the headroom each closes where make
