@@ -416,8 +416,8 @@ def test_the_shipped_gated_agent_replays_its_validation_scores_and_beats_both_pa
     models = pathlib.Path(__file__).resolve().parents[1] / "training" / "models"
     rec = json.loads((models / "ars_gated" / "scores.json").read_text())
     pol = load_policy(models / "ars_gated")
-    assert isinstance(pol, GatedPolicy) and (pol.feature, pol.threshold, pol.width) == ("position_error_peak", 0.8, 0.4)
-    assert rec["chosen"]["feature"] == pol.feature and rec["chosen"]["width"] == pytest.approx(0.4)
+    assert isinstance(pol, GatedPolicy) and (pol.feature, pol.threshold, pol.width) == ("position_error_peak", 0.6, 0.3)
+    assert rec["chosen"]["feature"] == pol.feature and rec["chosen"]["width"] == pytest.approx(0.3)
     scores = []
     for suite in rec["suite"].split("+"):
         res = ddmr_env.evaluate(pol, suite=suite, progress=False, **pol.env_kwargs)
