@@ -265,7 +265,7 @@ ars-rescue: build
 # i starts from make ars-ood's seed i), 30 iterations (12.3 M env steps per seed),
 # checkpoints every 5 on validation+validation_ood; their ensemble (the common nominal and
 # latch, the mean of the rescues), ranked on test, ood and torque (run make ars-ood first;
-# about 1 h on 2 busy cores).
+# about 1 h 10 min on 2 cores: 62 min of training, five seeds two at a time).
 ars-latch: build
 	printf '%s\n' $(ARS_SEEDS) | xargs -P 2 -I{} $(PY) training/ars.py --seed {} --scenario ood --nominal training/models/ars_mlp_ensemble --gate-feature position_error_peak --gate-threshold 0.8 --gate-width 0.4 --init runs/ars_ood/runs/s{}/best --eval-suite validation+validation_ood --eval-every 5 --hidden 16 --directions 32 --top 16 --iterations 30 --out runs/ars_latch/runs/s{} --eval-suites test ood torque
 	$(PY) training/ars.py --export-ensemble runs/ars_latch/ensemble --runs runs/ars_latch/runs
