@@ -261,13 +261,13 @@ ars-rescue: build
 	$(if $(wildcard runs/headroom),$(PY) training/leaderboard.py --sweeps runs/ars_rescue --shipped runs/ars_rescue/ensemble --suites test ood --headroom runs/headroom --out runs/ars_rescue/leaderboard_headroom)
 
 # make ars-ood's five specialists fine-tuned as the rescue of make ars-gate's latch (ars.py
-# --nominal --gate-feature position_error_peak, threshold 0.8 m, width 0.4 m; --init: seed
-# i starts from make ars-ood's seed i), 30 iterations (12.3 M env steps per seed),
-# checkpoints every 5 on validation+validation_ood; their ensemble (the common nominal and
-# latch, the mean of the rescues), ranked on test, ood and torque (run make ars-ood first;
-# about 1 h 10 min on 2 cores: 62 min of training, five seeds two at a time).
+# --nominal --gate-feature position_error_peak, threshold 0.6 m, width 0.3 m; --init: seed
+# i starts from make ars-ood's seed i), 8 iterations of 16 directions on 64 draws each
+# (6.8 M env steps per seed), checkpoints every 2 on validation+validation_ood; their
+# ensemble (the common nominal and latch, the mean of the rescues), ranked on test, ood
+# and torque (run make ars-ood first; about 35 min on 2 cores, five seeds two at a time).
 ars-latch: build
-	printf '%s\n' $(ARS_SEEDS) | xargs -P 2 -I{} $(PY) training/ars.py --seed {} --scenario ood --nominal training/models/ars_mlp_ensemble --gate-feature position_error_peak --gate-threshold 0.8 --gate-width 0.4 --init runs/ars_ood/runs/s{}/best --eval-suite validation+validation_ood --eval-every 5 --hidden 16 --directions 32 --top 16 --iterations 30 --out runs/ars_latch/runs/s{} --eval-suites test ood torque
+	printf '%s\n' $(ARS_SEEDS) | xargs -P 2 -I{} $(PY) training/ars.py --seed {} --scenario ood --nominal training/models/ars_mlp_ensemble --gate-feature position_error_peak --gate-threshold 0.6 --gate-width 0.3 --init runs/ars_ood/runs/s{}/best --eval-suite validation+validation_ood --eval-every 2 --hidden 16 --directions 16 --top 8 --episodes 64 --iterations 8 --out runs/ars_latch/runs/s{} --eval-suites test ood torque
 	$(PY) training/ars.py --export-ensemble runs/ars_latch/ensemble --runs runs/ars_latch/runs
 	$(PY) training/leaderboard.py --sweeps runs/ars_latch --shipped runs/ars_latch/ensemble --suites test ood torque --out runs/ars_latch/leaderboard
 	$(if $(wildcard runs/headroom),$(PY) training/leaderboard.py --sweeps runs/ars_latch --shipped runs/ars_latch/ensemble --suites test ood --headroom runs/headroom --out runs/ars_latch/leaderboard_headroom)
