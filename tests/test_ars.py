@@ -469,8 +469,7 @@ def test_a_rescue_under_a_latching_gate_starts_from_init_and_replays_its_scores(
     again = ddmr_env.evaluate(pol, suite=entries, progress=False, **pol.env_kwargs)
     assert [e["score"] for e in again["episodes"]] == min(hist, key=lambda h: h["mean_score"])["scores"]
     # The latch is what was trained: the memoryless gate of the same parts scores otherwise.
-    plain = load_policy(tmp_path / "r" / "best")
-    plain.stateful = False
+    plain = GatedPolicy({**pol.data, "gate": {**pol.data["gate"], "feature": "position_error"}})
     other = ddmr_env.evaluate(plain, suite=entries, progress=False, **pol.env_kwargs)
     assert [e["score"] for e in other["episodes"]] != [e["score"] for e in again["episodes"]]
     cfg = json.loads((tmp_path / "r" / "config.json").read_text())["args"]

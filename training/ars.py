@@ -465,7 +465,8 @@ def rollout(
     peak = np.zeros(n)  # a latching gate's state: each env's largest position error so far
     while alive.any():
         act = np.zeros((n, venv.single_action_space.shape[0])) if pol is None else pol.actions(theta, obs, peak)
-        peak = np.maximum(peak, position_error(obs))
+        if pol is not None and pol.stateful:
+            peak = np.maximum(peak, position_error(obs))
         obs, reward, term, trunc, _ = venv.step(act)
         ret += np.where(alive, reward, 0.0)
         steps += int(alive.sum())
