@@ -34,10 +34,12 @@ build: $(STAMP)
 	@echo "   (the first time 5-10 min on 2 busy cores, most of it compiling the Rust core; seconds when nothing changed)"
 	PIP_QUIET=1 $(VENV)/bin/maturin develop --release --extras $(EXTRAS)
 
-# The main job: the four shipped agents, the PPO gain scheduler, the ARS linear gain
+# The main job: the six shipped agents, the PPO gain scheduler, the ARS linear gain
 # schedule (training/models/ars_gains, `make ars`), the ARS schedule with one hidden
-# layer (training/models/ars_mlp_gains, `make ars-mlp`) and the ensemble of its five seeds
-# (training/models/ars_mlp_ensemble), against fixed gains and the NN tuner
+# layer (training/models/ars_mlp_gains, `make ars-mlp`), the ensemble of its five seeds
+# (training/models/ars_mlp_ensemble), that ensemble gated with an ood rescue
+# (training/models/ars_gated, `make ars-gate`) and the same gate with its rescue
+# fine-tuned under it (training/models/ars_latch, `make ars-latch`), against fixed gains and the NN tuner
 # (under ASMC, SMC, PID) on the paper, test and ood suites, plus a rendered episode.
 # Measured on this 2-core machine shared with other jobs (load average 8): the rendered
 # episode 31 s and the evaluation 6 min (13 policies, 201 suite entries); the first build
@@ -51,7 +53,7 @@ demo:
 	@echo "   classical baselines on the paper, test and ood suites; everything goes to runs/demo/."
 	@$(MAKE) --no-print-directory build EXTRAS=demo
 	$(PY) -m ddmr_env.demo --out runs/demo/render
-	$(PY) training/evaluate.py --models training/models/ppo_gains/model.zip training/models/ars_gains/policy.json training/models/ars_mlp_gains/policy.json training/models/ars_mlp_ensemble/policy.json training/models/ars_gated/policy.json --suites paper test ood --out runs/demo
+	$(PY) training/evaluate.py --models training/models/ppo_gains/model.zip training/models/ars_gains/policy.json training/models/ars_mlp_gains/policy.json training/models/ars_mlp_ensemble/policy.json training/models/ars_gated/policy.json training/models/ars_latch/policy.json --suites paper test ood --out runs/demo
 	@echo "== make demo done: runs/demo/report.md (tables, comparisons, figures), runs/demo/render/ =="
 
 test: build rust-test lint py-test typecheck wheel-test recipes
@@ -264,13 +266,16 @@ ars-rescue: build
 # --nominal --gate-feature position_error_peak, threshold 0.6 m, width 0.3 m; --init: seed
 # i starts from make ars-ood's seed i), 8 iterations of 16 directions on 64 draws each
 # (6.8 M env steps per seed), checkpoints every 2 on validation+validation_ood; their
-# ensemble (the common nominal and latch, the mean of the rescues), ranked on test, ood
-# and torque (run make ars-ood first; about 35 min on 2 cores, five seeds two at a time).
+# ensemble (the common nominal and latch, the mean of the rescues), shipped as
+# training/models/ars_latch and ranked on test, ood and torque (run make ars-ood first;
+# about 35 min on 2 cores, five seeds two at a time). Run to 16 iterations, seeds 0 and 1
+# scored worse on validation at 10 and 12 than at 8, so the recipe stops at 8.
 ars-latch: build
 	printf '%s\n' $(ARS_SEEDS) | xargs -P 2 -I{} $(PY) training/ars.py --seed {} --scenario ood --nominal training/models/ars_mlp_ensemble --gate-feature position_error_peak --gate-threshold 0.6 --gate-width 0.3 --init runs/ars_ood/runs/s{}/best --eval-suite validation+validation_ood --eval-every 2 --hidden 16 --directions 16 --top 8 --episodes 64 --iterations 8 --out runs/ars_latch/runs/s{} --eval-suites test ood torque
 	$(PY) training/ars.py --export-ensemble runs/ars_latch/ensemble --runs runs/ars_latch/runs
-	$(PY) training/leaderboard.py --sweeps runs/ars_latch --shipped runs/ars_latch/ensemble --suites test ood torque --out runs/ars_latch/leaderboard
-	$(if $(wildcard runs/headroom),$(PY) training/leaderboard.py --sweeps runs/ars_latch --shipped runs/ars_latch/ensemble --suites test ood --headroom runs/headroom --out runs/ars_latch/leaderboard_headroom)
+	mkdir -p training/models/ars_latch && cp runs/ars_latch/ensemble/policy.json runs/ars_latch/ensemble/scores.json runs/ars_latch/ensemble/provenance.txt training/models/ars_latch/
+	$(PY) training/leaderboard.py --sweeps runs/ars_latch --shipped training/models/ars_latch --suites test ood torque --out runs/ars_latch/leaderboard
+	$(if $(wildcard runs/headroom),$(PY) training/leaderboard.py --sweeps runs/ars_latch --shipped training/models/ars_latch --suites test ood --headroom runs/headroom --out runs/ars_latch/leaderboard_headroom)
 
 # The tuned gains re-tuned in-sample on test and ood (training/grid_probe.py: one constant,
 # one per fault kind, one per entry), with the share of the headroom each closes where make

@@ -403,6 +403,15 @@ def test_gate_py_writes_the_gate_with_the_lowest_validation_score(tmp_path):
         gate.gate_grid(gate.tyro.cli(gate.Args, args=[*argv[:6], "--features", "heading"]))
 
 
+def suites_scores(pol, suites: str) -> list:
+    """The episode scores of ``pol`` on each suite of ``"a+b"`` in turn, as checkpoints record them."""
+    scores: list = []
+    for suite in suites.split("+"):
+        res = ddmr_env.evaluate(pol, suite=suite, progress=False, **pol.env_kwargs)
+        scores += [e["score"] for e in res["episodes"]]
+    return scores
+
+
 def test_the_shipped_gated_agent_replays_its_validation_scores_and_beats_both_parts():
     """training/models/ars_gated (training/gate.py): evaluated again on validation and
     validation_ood, it gives the recorded scores of the chosen gate bit for bit; its nominal
@@ -418,15 +427,34 @@ def test_the_shipped_gated_agent_replays_its_validation_scores_and_beats_both_pa
     pol = load_policy(models / "ars_gated")
     assert isinstance(pol, GatedPolicy) and (pol.feature, pol.threshold, pol.width) == ("position_error_peak", 0.6, 0.3)
     assert rec["chosen"]["feature"] == pol.feature and rec["chosen"]["width"] == pytest.approx(0.3)
-    scores = []
-    for suite in rec["suite"].split("+"):
-        res = ddmr_env.evaluate(pol, suite=suite, progress=False, **pol.env_kwargs)
-        scores += [e["score"] for e in res["episodes"]]
-    assert scores == rec["chosen"]["scores"]
+    assert suites_scores(pol, rec["suite"]) == rec["chosen"]["scores"]
     ens = json.loads((models / "ars_mlp_ensemble" / "policy.json").read_text())
     assert pol.data["nominal"] == ens
     assert rec["chosen"] == min(rec["candidates"], key=lambda r: r["mean_score"])
     assert rec["chosen"]["mean_score"] < min(p["mean_score"] for p in rec["parts"].values())
+
+
+def test_the_shipped_latch_ensemble_replays_its_validation_scores_and_beats_the_gate_it_refines():
+    """training/models/ars_latch (make ars-latch): the shipped gate's nominal ensemble and
+    latch, with the mean of five rescues fine-tuned under that latch. Evaluated again on
+    validation and validation_ood it gives the recorded scores bit for bit; its nominal part
+    and gate are the shipped gate's; its mean validation score is below that gate's (the
+    fine-tuning improved on where it started, on the suites that chose both)."""
+    import pathlib
+
+    from ddmr_env.policy import GatedPolicy
+
+    models = pathlib.Path(__file__).resolve().parents[1] / "training" / "models"
+    rec = json.loads((models / "ars_latch" / "scores.json").read_text())
+    pol = load_policy(models / "ars_latch")
+    gated = json.loads((models / "ars_gated" / "policy.json").read_text())
+    assert isinstance(pol, GatedPolicy) and pol.data["gate"] == gated["gate"]
+    assert pol.data["nominal"] == gated["nominal"]
+    assert len(pol.data["rescue"]["members"]) == len(rec["members_best"]) == 5
+    assert suites_scores(pol, rec["suite"]) == rec["ensemble"]["scores"]
+    gate_rec = json.loads((models / "ars_gated" / "scores.json").read_text())
+    assert rec["suite"] == gate_rec["suite"]
+    assert rec["ensemble"]["mean_score"] < gate_rec["chosen"]["mean_score"]
 
 
 def test_a_rescue_under_a_latching_gate_starts_from_init_and_replays_its_scores(tmp_path):
