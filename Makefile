@@ -43,9 +43,9 @@ build: $(STAMP)
 # (under ASMC, SMC, PID) on the paper, test and ood suites, plus a rendered episode.
 # Measured on this 2-core machine shared with other jobs (load average 8): the rendered
 # episode 31 s and the evaluation 6 min (13 policies, 201 suite entries); the first build
-# compiles for 5-10 min. With the ensemble (14 policies) on the machine otherwise idle:
-# the whole target 307 s from a fresh clone, the evaluation 116 s. The report says which
-# backend ran the policy (NumPy here).
+# compiles for 5-10 min. With the six agents (18 policies), the machine otherwise idle,
+# right after make test in a fresh clone (the build done): the whole target 225 s, the
+# evaluation 127 s. The report says which backend ran the policy (NumPy here).
 demo: EXTRAS := demo
 demo:
 	@echo "== make demo: about 15 min from a fresh clone on 2 busy cores (the first build 5-10 min, then about 7 min) =="
