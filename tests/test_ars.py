@@ -97,10 +97,12 @@ def test_export_best_copies_the_run_with_the_lowest_validation_score(tmp_path):
         mod.main(["--export-best", str(tmp_path / "m2"), "--runs", str(tmp_path / "none")])
 
 
-def test_export_ensemble_averages_every_run_and_scores_what_it_wrote(tmp_path):
+def test_export_ensemble_averages_every_run_and_scores_what_it_wrote(tmp_path, monkeypatch):
     """``--export-ensemble``: one policy.json holding every finished run's best checkpoint,
     acting with their mean action; the validation score in its provenance is that of the
-    file written, and a run trained for another env is refused."""
+    file written; ``--runs`` given as an absolute path inside the working directory is
+    recorded relative to it; a run trained for another env is refused."""
+    monkeypatch.chdir(tmp_path)
     mod = load_script("ars")
     runs = tmp_path / "runs"
     for seed in (0, 1):
@@ -117,6 +119,7 @@ def test_export_ensemble_averages_every_run_and_scores_what_it_wrote(tmp_path):
     recorded = json.loads((tmp_path / "e" / "scores.json").read_text())
     assert recorded["ensemble"]["scores"] == [e["score"] for e in res["episodes"]]
     assert sorted(recorded["members_best"]) == ["s0", "s1"]
+    assert json.loads((tmp_path / "e" / "policy.json").read_text())["source"]["runs"] == "runs"
     assert recorded["members_best"]["s1"] == min(
         h["mean_score"] for h in json.loads((runs / "s1" / "scores.json").read_text())["evaluations"]
     )
@@ -196,6 +199,36 @@ def test_a_mixture_runs_draw_j_from_sampler_j_mod_s(tmp_path):
         mod.parse_args(["--out", str(tmp_path), *SMOKE, "--scenario", "random+broad", "--episodes", "3"])
     with pytest.raises(SystemExit, match="'bogus' is not a sampler"):
         mod.parse_args(["--out", str(tmp_path), *SMOKE, "--scenario", "random+bogus"])
+
+
+def test_fault_weights_reweight_the_draws_by_the_kind_each_reset_draws(tmp_path):
+    """``--fault-weights``: the accepted seeds are the iteration's own (replayed bit for
+    bit), their kinds are those the vector env's resets draw, a heavy weight makes its kind
+    nearly every draw, a weight of 3 on one of ood's four equally likely kinds about half
+    of them; malformed pairs are refused naming them."""
+    from collections import Counter
+
+    mod = load_script("ars")
+    heavy = mod.weighted_seeds(["ood"], mod.fault_weights("torque_loe=1e6"), 0, 0, 8)
+    assert heavy == mod.weighted_seeds(["ood"], mod.fault_weights("torque_loe=1e6"), 0, 0, 8)
+    assert heavy != mod.weighted_seeds(["ood"], mod.fault_weights("torque_loe=1e6"), 0, 1, 8)
+    venv = ddmr_env.DDMRFaultVectorEnv(num_envs=8, scenario="ood", full_info=True, action_mode="gains", obs_history=1)
+    _, info = venv.reset(seed=heavy)
+    assert list(info["fault"]["kind"]) == ["torque_loe"] * 8
+    seeds = mod.weighted_seeds(["ood"], mod.fault_weights("torque_loe=3,bias=1"), 0, 2, 400)
+    _, info = ddmr_env.DDMRFaultVectorEnv(
+        num_envs=400, scenario="ood", full_info=True, action_mode="gains", obs_history=1
+    ).reset(seed=seeds)
+    share = Counter(info["fault"]["kind"])["torque_loe"] / 400
+    assert 0.42 < share < 0.58  # 3 / (3 + 1 + 1 + 1) = 1/2
+    assert mod.fault_weights("") == {}
+    mod.main(["--out", str(tmp_path / "w"), *SMOKE, "--scenario", "ood", "--fault-weights", "torque_loe=2"])
+    config = json.loads((tmp_path / "w" / "config.json").read_text())
+    assert config["args"]["recipe"] == "ars weights=torque_loe=2"
+    for bad, message in (("torque=2", "'torque' is not a fault kind"), ("stuck", "needs a finite weight > 0"),
+                         ("stuck=0", "needs a finite weight > 0"), ("stuck=nan", "needs a finite weight > 0")):  # fmt: skip
+        with pytest.raises(SystemExit, match=message):
+            mod.parse_args(["--out", str(tmp_path), *SMOKE, "--fault-weights", bad])
 
 
 def test_a_hidden_layer_starts_at_the_tuned_baseline_and_exports_what_was_evaluated(tmp_path):

@@ -240,6 +240,48 @@ def test_grid_probe_rows_are_the_grid_chosen_in_sample_and_the_tuned_row_is_the_
     assert "| tuned |" in text and "headroom closed" in text
 
 
+@pytest.mark.slow
+def test_grid_probe_rescue_of_a_latch_changes_only_the_episodes_whose_gate_opens():
+    """grid_probe.py --rescue-of the shipped latch on test and ood entries: where the
+    policy's peak position error stays below the gate's ramp (g = 0 throughout) every
+    constant rescue replays the policy's episode exactly; where the gate opens the
+    constants differ. The richer in-sample choices are no worse than the coarser ones,
+    and falling back per kind to a constant is never worse than the policy."""
+    import pathlib
+
+    import ddmr_env
+    from ddmr_env.policy import load_policy
+    from ddmr_env.suites import load_suite
+
+    gp = load_script("grid_probe")
+    latch = pathlib.Path(__file__).resolve().parents[1] / "training" / "models" / "ars_latch"
+    pol = load_policy(latch)
+    closed_below = pol.threshold - pol.width / 2
+    seen = {"closed": 0, "open": 0}
+    for suite in ("test", "ood"):
+        p = gp.probe(suite, 3, str(latch))
+        own = ddmr_env.evaluate(pol, suite=load_suite(suite)[:3], progress=False, **pol.env_kwargs)["episodes"]
+        assert p["policy"]["scores"] == [e["score"] for e in own]
+        s = np.array(p["scores"])
+        for k, e in enumerate(own):
+            if e["max_position_error"] < closed_below:
+                seen["closed"] += 1
+                assert set(s[:, k]) == {e["score"]}
+            elif e["max_position_error"] > pol.threshold + pol.width:
+                seen["open"] += 1
+                assert len(set(s[:, k])) > 1
+        a = gp.analyse(p, np.array(p["tuned_smc"]["scores"]) - 1.0)
+        rows = a["rows"]
+        means = [rows[r]["mean"] for r in ("best constant", "best constant per fault kind", "per-entry best")]
+        assert means == sorted(means, reverse=True)
+        assert (
+            rows["the policy, per kind the better of it and the kind's constant"]["mean"] <= rows["the policy"]["mean"]
+        )
+        assert rows["tuned"]["headroom_closed"] == 0.0
+        assert "the policy" in gp.markdown(a)
+    assert seen["closed"] and seen["open"]
+
+
 def test_a_policy_folder_outside_training_models_is_ranked_but_not_called_shipped(tmp_path):
     import shutil
 

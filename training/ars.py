@@ -212,6 +212,14 @@ class Args:
     """with ``--nominal``: the error the gate reads (``ddmr_env.policy.GATE_FEATURES``):
     ``position_error`` (now) or ``position_error_peak`` (its largest value in the episode
     so far, a latch: each rollout env keeps its own peak from its reset)"""
+    fault_weights: str = ""
+    """training draws weighted by fault kind, ``kind=w`` pairs joined by commas
+    (``torque_loe=2``: twice as many torque-LOE draws as the sampler gives, relative to the
+    other kinds; kinds ``none`` and ``ddmr_env._core.FAULT_KINDS``, unnamed kinds weigh 1):
+    each iteration's ``--episodes`` draws are accepted, in order, from that iteration's own
+    block of candidate seeds with probability w / max w by their scenario's fault kind
+    (``weighted_seeds``), so the draws follow the sampler reweighted; empty: the
+    sampler's own draws (the normaliser's episodes are never reweighted)"""
     init: Optional[str] = None
     """start from this exported ARS policy (a run's ``best`` folder or its policy.json, of
     the same env, ``--hidden`` and ``--features``) instead of the tuned gains: its
@@ -253,6 +261,7 @@ def parse_args(argv: Optional[Sequence[str]] = None) -> Args:
             f"--scenario {args.scenario!r} mixes {len(samplers)} samplers: --episodes ({args.episodes}) and "
             f"--normalizer-episodes ({args.normalizer_episodes}) must be multiples of {len(samplers)}"
         )
+    fault_weights(args.fault_weights)  # refuses a malformed --fault-weights at parse time
     if not (args.noise > 0 and args.step_size > 0):
         raise SystemExit("--noise and --step-size must be positive")
     if not (math.isfinite(args.gate_threshold) and args.gate_threshold >= 0):
@@ -266,6 +275,59 @@ def parse_args(argv: Optional[Sequence[str]] = None) -> Args:
     if args.init is not None and not (args.export_best or args.export_ensemble):
         init_data(args)  # refuses a missing file or a policy of another env or shape
     return args
+
+
+def fault_weights(spec: str) -> Dict[str, float]:
+    """``--fault-weights``' pairs as {kind: w} ({} when empty); a malformed pair, an unknown
+    kind or a weight that is not finite and positive is refused naming it."""
+    kinds = ("none", *_core.FAULT_KINDS)
+    out: Dict[str, float] = {}
+    for pair in filter(None, (p.strip() for p in spec.split(","))):
+        kind, eq, w = pair.partition("=")
+        try:
+            weight = float(w) if eq else math.nan
+        except ValueError:
+            weight = math.nan
+        if kind not in kinds:
+            raise SystemExit(f"--fault-weights {spec!r}: {kind!r} is not a fault kind (allowed: {' '.join(kinds)})")
+        if not (math.isfinite(weight) and weight > 0):
+            raise SystemExit(f"--fault-weights {spec!r}: {pair!r} needs a finite weight > 0, as in torque_loe=2")
+        out[kind] = weight
+    return out
+
+
+#: Candidate seeds per iteration of a ``--fault-weights`` run: its own block, apart from
+#: the unweighted draws (it · episodes + j) and the normaliser's (9e6 + j) up to 500 iterations.
+WEIGHTED_BLOCK = 10_000
+
+
+def weighted_seeds(samplers: List[str], weights: Dict[str, float], run_seed: int, it: int, n_ep: int) -> List[int]:
+    """Iteration ``it``'s ``n_ep`` training seeds under ``--fault-weights``: draw j comes
+    from sampler j mod S as without weights; candidate seeds of the iteration's block are
+    tried in order and accepted with probability w(kind) / max w (uniforms from the run's
+    seed and the iteration), the kind read from the very scenario ``reset(seed)`` draws
+    (``_core.sample_scenario`` of ``core_seed``)."""
+    from gymnasium.utils import seeding
+
+    from ddmr_env.env import core_seed
+
+    top = max(weights.values())
+    rng = np.random.default_rng([run_seed, it, 3])
+    base = SEED_BASE + run_seed * 10_000_000 + 4_000_000 + it * WEIGHTED_BLOCK
+    out: List[int] = []
+    cand = base
+    for j in range(n_ep):
+        sampler = samplers[j % len(samplers)]
+        while True:
+            if cand >= base + WEIGHTED_BLOCK:
+                raise SystemExit(f"--fault-weights: fewer than {n_ep} draws accepted in {WEIGHTED_BLOCK} candidates")
+            s, cand = cand, cand + 1
+            fault = _core.sample_scenario(sampler, core_seed(seeding.np_random(s)[0])).get("fault")
+            kind = fault["kind"] if fault else "none"
+            if rng.random() < weights.get(kind, 1.0) / top:
+                out.append(s)
+                break
+    return out
 
 
 def nominal_policy(args: Args) -> Optional[AnyPolicy]:
@@ -643,8 +705,12 @@ def export_ensemble(runs: str, out: str) -> Dict[str, Any]:
     gated = [m.get("format") == GATED_FORMAT for m in members]
     if any(gated) and not all(gated):
         raise SystemExit(f"--export-ensemble: some runs of {runs} are gated (--nominal) and some are not")
-    description = f"the mean action of {len(found)} ARS runs' best checkpoints ({', '.join(found)} of {runs})"
-    source = {"runs": runs, "members": found, "trainer": "training/ars.py"}
+    # Recorded relative to the working directory when inside it, so that a shipped policy's
+    # provenance names no machine's absolute path.
+    rel = os.path.relpath(os.path.abspath(runs))
+    shown = runs if rel.startswith("..") else rel
+    description = f"the mean action of {len(found)} ARS runs' best checkpoints ({', '.join(found)} of {shown})"
+    source = {"runs": shown, "members": found, "trainer": "training/ars.py"}
     # Gated runs of one recipe share their nominal policy and gate, so the mean of their
     # actions is the gated policy whose rescue is the mean of their rescues.
     rescues = [m["rescue"] for m in members] if all(gated) else members
@@ -704,6 +770,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     n_envs = (2 * n_dir + 2) * n_ep
     t_start, cpu_start = time.perf_counter(), time.process_time()
     samplers = args.scenario.split("+")
+    weights = fault_weights(args.fault_weights)
     train = MixedRollout(samplers, n_envs, n_ep, args.num_threads, kwargs)
     venv = train.venvs[0]
     n_act = venv.single_action_space.shape[0]
@@ -729,7 +796,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             + (f" features={args.features}" if args.features != "history-mean" else "")
             + (f" rescue gate={args.gate_threshold:g}/{args.gate_width:g}" if args.nominal else "")
             + (" peak" if args.nominal and args.gate_feature == "position_error_peak" else "")
-            + (" init" if args.init else ""),
+            + (" init" if args.init else "")
+            + (f" weights={args.fault_weights}" if args.fault_weights else ""),
             "reward_mode": "score",
             "seed": args.seed,
             "ars": asdict(args),
@@ -834,7 +902,10 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         # 2N perturbed candidates, then the current policy and the untrained one (a = 0),
         # all on the same draws: the last two give the paired training-set improvement.
         cand = np.concatenate([theta + args.noise * deltas, theta - args.noise * deltas, [theta, 0 * theta]])
-        ep_seeds = [SEED_BASE + args.seed * 10_000_000 + it * n_ep + j for j in range(n_ep)]
+        if weights:
+            ep_seeds = weighted_seeds(samplers, weights, args.seed, it, n_ep)
+        else:
+            ep_seeds = [SEED_BASE + args.seed * 10_000_000 + it * n_ep + j for j in range(n_ep)]
         ret, steps, _ = train(pol, np.repeat(cand, n_ep, axis=0), ep_seeds * (2 * n_dir + 2))
         env_steps += steps
         per_draw = ret.reshape(2 * n_dir + 2, n_ep)
