@@ -69,7 +69,7 @@ def test_the_step_moves_the_policy_and_an_interrupted_run_resumes_bitwise(tmp_pa
     [
         (["--top", "9", "--directions", "8"], "must not exceed --directions"),
         (["--residual-bound", "0"], "residual-bound"),
-        (["--features", "raw"], "allowed history-mean history-trend all"),
+        (["--features", "raw"], "allowed history-mean history-trend history-mean\\+reference all"),
         (["--obs-history", "0"], "needs --obs-history"),
         (["--episodes", "0"], "--episodes must be at least 1"),
     ],
@@ -306,6 +306,38 @@ def test_a_shipped_ars_agent_replays_its_recorded_validation_scores(name):
     pol = load_policy(folder / "policy.json")
     res = ddmr_env.evaluate(pol, suite=load_suite("validation")[:10], progress=False, **data["env_kwargs"])
     assert [e["score"] for e in res["episodes"]] == best["scores"][:10]
+
+
+def test_reference_features_add_the_velocities_and_preview_and_take_a_history_mean_init():
+    """``--features history-mean+reference``: the 9 window means, then v, w, v_r, w_r and
+    the six preview coordinates, each its normalised entry; a ``history-mean`` ARS policy
+    (the shipped ars_mlp_gains) read through it by ``init_theta`` acts exactly as
+    exported, with zero weight on the ten new features."""
+    import pathlib
+
+    mod = load_script("ars")
+    data = json.loads(
+        (pathlib.Path(__file__).resolve().parents[1] / "training/models/ars_mlp_gains/policy.json").read_text()
+    )
+    kw = data["env_kwargs"]
+    venv = ddmr_env.DDMRFaultVectorEnv(num_envs=4, scenario="ood", full_info=False, **kw)
+    names = list(venv.observation_names)
+    mean_p = mod.projection(names, "history-mean")
+    ref_p = mod.projection(names, "history-mean+reference")
+    assert ref_p.shape == (19, len(names))
+    np.testing.assert_array_equal(ref_p[:9], mean_p)
+    assert [names[int(np.argmax(r))] for r in ref_p[9:]] == ["v", "w", "v_r", "w_r"] + [
+        f"preview_{c}_{t}s" for t in ("0.25", "0.5", "1") for c in "xy"
+    ]
+    theta = mod.init_theta(data, ref_p)
+    w1 = theta[: 16 * 20].reshape(16, 20)
+    assert np.all(np.abs(w1[:, 9:19]) < 1e-9)
+    ob = data["observation"]
+    pol = mod.Policies(np.array(ob["mean"]), np.sqrt(np.array(ob["var"])), 1.0, ref_p, 3, hidden=16)
+    obs, _ = venv.reset(seed=[5, 6, 7, 8])
+    for _ in range(30):
+        obs, *_ = venv.step(np.zeros((4, 3)))
+    np.testing.assert_allclose(pol.actions(np.repeat(theta[None], 4, 0), obs), MlpPolicy(data).action(obs), atol=1e-9)
 
 
 def test_the_shipped_ensemble_replays_its_validation_scores_and_beats_each_member():

@@ -240,6 +240,36 @@ def test_grid_probe_rows_are_the_grid_chosen_in_sample_and_the_tuned_row_is_the_
     assert "| tuned |" in text and "headroom closed" in text
 
 
+def test_grid_probe_choose_on_scores_here_the_constants_chosen_there():
+    """--choose-on: the one constant and the per-kind constants of the other suite's probe,
+    scored on this suite's entries (a kind the other suite lacks gets its one constant);
+    out of sample they can be worse than this suite's own choice, never better."""
+    import itertools
+
+    gp = load_script("grid_probe")
+    exps = [[float(x) for x in a] for a in itertools.product((-0.3, 0.0, 0.3), repeat=3)]
+    rng = np.random.default_rng(0)
+
+    def fake(suite, kinds):
+        s = rng.uniform(1.0, 2.0, size=(27, len(kinds)))
+        return {"suite": suite, "kinds": kinds, "exponents": exps, "scores": s.tolist(), "diverged": (s > 1.9).tolist()}
+
+    there = fake("v", ["bias", "bias", "stuck"])
+    here = fake("h", ["bias", "stuck", "torque_loe", "torque_loe"])
+    c = gp.choices(there)
+    sv = np.array(there["scores"])
+    assert c["one"] == exps[int(np.argmin(sv.mean(1)))]
+    assert c["per_kind"]["stuck"] == exps[int(np.argmin(sv[:, 2]))]
+    a = gp.analyse(here, None, c)
+    sh = np.array(here["scores"])
+    one = a["rows"]["best constant, chosen on v"]["mean"]
+    assert one == pytest.approx(sh[exps.index(c["one"])].mean())
+    picks = [c["per_kind"]["bias"], c["per_kind"]["stuck"], c["one"], c["one"]]
+    want = np.mean([sh[exps.index(e), k] for k, e in enumerate(picks)])
+    assert a["rows"]["best constant per fault kind, chosen on v"]["mean"] == pytest.approx(want)
+    assert one >= a["rows"]["best constant"]["mean"]
+
+
 @pytest.mark.slow
 def test_grid_probe_rescue_of_a_latch_changes_only_the_episodes_whose_gate_opens():
     """grid_probe.py --rescue-of the shipped latch on test and ood entries: where the

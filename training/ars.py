@@ -90,7 +90,18 @@ NOT_RECIPE = RESUMABLE + ("export_best", "export_ensemble", "runs")
 STD_FLOOR = 0.05
 #: The description of a gated checkpoint of ``--nominal``.
 RESCUE_DESCRIPTION = "the rescue trained by training/ars.py --nominal under the gate, the nominal policy frozen"
-FEATURES = ("history-mean", "history-trend", "all")
+FEATURES = ("history-mean", "history-trend", "history-mean+reference", "all")
+#: What ``history-mean+reference`` adds to the window means: the measured and reference
+#: velocities, then every ``preview_*`` entry (the reference's preview, docs/env.md
+#: "Observations").
+VELOCITIES = ("v", "w", "v_r", "w_r")
+
+
+def reference_entries(names: List[str]) -> List[int]:
+    """The observation entries ``history-mean+reference`` adds, in order."""
+    return [names.index(n) for n in VELOCITIES] + [i for i, n in enumerate(names) if n.startswith("preview_")]
+
+
 #: The diagnostic frame's quantities (docs/env.md "Diagnostic frames").
 FRAME = 9
 #: The samplers ``--scenario`` names or mixes.
@@ -109,8 +120,11 @@ def projection(names: List[str], features: str) -> np.ndarray:
     fault = [i for i, n in enumerate(names) if n.startswith("fault_")]
     start, h = frames[0], (d - len(fault) - frames[0]) // FRAME
     trend = features == "history-trend"
-    rows = FRAME * (2 if trend else 1)
+    extra = reference_entries(names) if features == "history-mean+reference" else []
+    rows = FRAME * (2 if trend else 1) + len(extra)
     p = np.zeros((rows + len(fault), d))
+    for j, i in enumerate(extra):  # after the window means (which stay rows 0..8)
+        p[FRAME + j, i] = 1.0
     for q in range(FRAME):
         p[q, [start + k * FRAME + q for k in range(h)]] = 1.0 / h
         if trend:
@@ -158,8 +172,10 @@ class Args:
     """what the linear map reads: ``history-mean`` (each of the 9 diagnostic quantities
     averaged over the H frames, normalised: 9 features, 30 parameters), ``history-trend``
     (those 9 means and, per quantity, the mean of the newest ⌊H/2⌋ frames minus that of
-    the oldest ⌊H/2⌋: 18 features) or ``all`` (every normalised observation entry: 111 × 3
-    parameters)"""
+    the oldest ⌊H/2⌋: 18 features), ``history-mean+reference`` (the 9 means, then v, w,
+    v_r, w_r and the reference's six preview coordinates: 19 features; a ``history-mean``
+    policy is one of these with zero weights on the ten, so ``--init`` takes it) or ``all``
+    (every normalised observation entry: 111 × 3 parameters)"""
     hidden: int = 0
     """0: the linear policy; H > 0: one tanh layer of H units before it (W₁ drawn from the
     run's seed, trained with the rest; the output layer starts at zero)"""
@@ -241,7 +257,7 @@ def parse_args(argv: Optional[Sequence[str]] = None) -> Args:
         raise SystemExit(f"--residual-bound must be in (0, 1], got {args.residual_bound}")
     if args.features not in FEATURES:
         raise SystemExit(f"--features {args.features!r}: allowed {' '.join(FEATURES)}")
-    if args.features == "history-mean" and args.obs_history < 1:
+    if args.features in ("history-mean", "history-mean+reference") and args.obs_history < 1:
         raise SystemExit("--features history-mean needs --obs-history >= 1")
     if args.features == "history-trend" and args.obs_history < 2:
         raise SystemExit("--features history-trend needs --obs-history >= 2")

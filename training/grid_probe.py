@@ -3,6 +3,7 @@
     python training/grid_probe.py                          # test and ood, about 2 min on 2 cores
     python training/grid_probe.py --suites ood --headroom runs/headroom
     python training/grid_probe.py --suites test ood --rescue-of training/models/ars_latch --headroom runs/headroom --out runs/grid_probe_latch
+    python training/grid_probe.py --suites ood --choose-on validation_ood --rescue-of training/models/ars_latch --headroom runs/headroom
 
 The tuned gains were tuned on ``validation`` (the ``random`` distribution, like ``test``).
 This probe runs the 27 constant gains K = K_tuned ⊙ 10^a, a ∈ {−0.3, 0, 0.3}³, of the
@@ -34,7 +35,9 @@ per kind the better of it and the kind's constant" (the share a learner would ga
 falling back to the right constant on the kinds where it loses). How far the per-entry
 best constant rescue gets is a ceiling for any rescue that picks one constant per
 episode after the gate; where the policy loses to one constant for a whole fault kind,
-that kind is the learner's miss, not the gate's.
+that kind is the learner's miss, not the gate's. ``--choose-on validation_ood`` also
+chooses the constants on another suite and scores them here: out of sample, which says
+how much of the in-sample rows is the choice fitting the suite's own entries.
 
 Writes ``OUT/grid_probe.json`` (every constant's per-entry scores and divergences) and
 ``OUT/grid_probe.md`` (the tables).
@@ -66,6 +69,10 @@ class Args:
     """only the first LIMIT entries of each suite"""
     headroom: Optional[str] = None
     """a headroom cache (runs/headroom): adds the fraction of the headroom each row closes"""
+    choose_on: Optional[str] = None
+    """another suite (``validation_ood`` for ``ood``): the one constant and the per-kind
+    constants are also chosen on it and scored on each of ``--suites``, out of sample (a
+    kind it lacks gets its one constant)"""
     rescue_of: Optional[str] = None
     """an exported gated policy (folder or policy.json): the constants become its rescue
     after its gate, its nominal part unchanged; the policy and the tuned SMC are rows"""
@@ -159,7 +166,16 @@ def _oracle(headroom: str, suite: str, names: List[str]) -> Optional[np.ndarray]
     return np.array([eps[n] for n in names])
 
 
-def analyse(p: Dict[str, Any], oracle: Optional[np.ndarray]) -> Dict[str, Any]:
+def choices(p: Dict[str, Any]) -> Dict[str, Any]:
+    """The probe's one best constant and its best constant per fault kind (exponents)."""
+    s, kinds = np.array(p["scores"]), np.array(p["kinds"])
+    per_kind = {k: p["exponents"][int(np.argmin(s[:, kinds == k].mean(axis=1)))] for k in sorted(set(p["kinds"]))}
+    return {"suite": p["suite"], "one": p["exponents"][int(np.argmin(s.mean(axis=1)))], "per_kind": per_kind}
+
+
+def analyse(p: Dict[str, Any], oracle: Optional[np.ndarray], chosen: Optional[Dict[str, Any]] = None) -> Dict[str, Any]:
+    """The rows and the per-kind table of a probe; ``chosen`` (``choices`` of another
+    suite's probe) adds the constants chosen there, scored here."""
     s, d = np.array(p["scores"]), np.array(p["diverged"])
     exps = [tuple(e) for e in p["exponents"]]
     cols = np.arange(s.shape[1])
@@ -206,6 +222,11 @@ def analyse(p: Dict[str, Any], oracle: Optional[np.ndarray]) -> Dict[str, Any]:
     if own is not None and either is not None:
         scored["the policy"] = (own, np.array(p["policy"]["diverged"]))
     scored.update({name: (s[j, cols], d[j, cols]) for name, j in picks.items()})
+    if chosen is not None:
+        one = p["exponents"].index(chosen["one"])
+        kind_pick = np.array([p["exponents"].index(chosen["per_kind"].get(k, chosen["one"])) for k in p["kinds"]])
+        scored[f"best constant, chosen on {chosen['suite']}"] = (s[one], d[one])
+        scored[f"best constant per fault kind, chosen on {chosen['suite']}"] = (s[kind_pick, cols], d[kind_pick, cols])
     rows = {}
     for name, (sc, dv) in scored.items():
         row = {"mean": float(sc.mean()), "diverged": int(dv.sum())}
@@ -231,7 +252,9 @@ def analyse(p: Dict[str, Any], oracle: Optional[np.ndarray]) -> Dict[str, Any]:
 
 def markdown(a: Dict[str, Any]) -> str:
     closed = any("headroom_closed" in r for r in a["rows"].values())
-    head = "| row (in-sample, never ranked) | mean score | diverged |" + (" headroom closed |" if closed else "")
+    head = "| row (chosen in-sample unless said; never ranked) | mean score | diverged |" + (
+        " headroom closed |" if closed else ""
+    )
     what = "constants K_tuned(SMC) ⊙ 10^a"
     if a.get("rescue_of"):
         what += f" as the rescue of {a['rescue_of']} after its gate; tuned = the tuned SMC"
@@ -272,11 +295,15 @@ def main(argv: Optional[List[str]] = None) -> Dict[str, Any]:
     args = tyro.cli(Args, args=argv)
     os.makedirs(args.out, exist_ok=True)
     probes, report, parts = {}, {}, []
+    chosen = None
+    if args.choose_on:
+        probes[args.choose_on] = probe(args.choose_on, args.limit, args.rescue_of)
+        chosen = choices(probes[args.choose_on])
     for suite in args.suites:
         p = probe(suite, args.limit, args.rescue_of)
         probes[suite] = p
         oracle = _oracle(args.headroom, suite, p["names"]) if args.headroom else None
-        report[suite] = analyse(p, oracle)
+        report[suite] = analyse(p, oracle, chosen)
         parts.append(markdown(report[suite]))
     write_json(os.path.join(args.out, "grid_probe.json"), {"probes": probes, "report": report})
     text = "\n\n".join(parts)
