@@ -51,6 +51,7 @@ from dataclasses import asdict, dataclass, field
 from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
+from gymnasium.utils import seeding
 
 from ddmr_env._optional import missing
 
@@ -61,6 +62,7 @@ except ImportError as e:
 
 from ddmr_env import DDMRFaultVectorEnv, _core, evaluate
 from ddmr_env._atomic import copy_file, write_text
+from ddmr_env.env import core_seed
 from ddmr_env.baselines import tuned_gains
 from ddmr_env.policy import (
     ENSEMBLE_FORMAT,
@@ -258,7 +260,7 @@ def parse_args(argv: Optional[Sequence[str]] = None) -> Args:
     if args.features not in FEATURES:
         raise SystemExit(f"--features {args.features!r}: allowed {' '.join(FEATURES)}")
     if args.features in ("history-mean", "history-mean+reference") and args.obs_history < 1:
-        raise SystemExit("--features history-mean needs --obs-history >= 1")
+        raise SystemExit(f"--features {args.features} needs --obs-history >= 1")
     if args.features == "history-trend" and args.obs_history < 2:
         raise SystemExit("--features history-trend needs --obs-history >= 2")
     for name in args.eval_suite.split("+"):
@@ -323,10 +325,6 @@ def weighted_seeds(samplers: List[str], weights: Dict[str, float], run_seed: int
     tried in order and accepted with probability w(kind) / max w (uniforms from the run's
     seed and the iteration), the kind read from the very scenario ``reset(seed)`` draws
     (``_core.sample_scenario`` of ``core_seed``)."""
-    from gymnasium.utils import seeding
-
-    from ddmr_env.env import core_seed
-
     top = max(weights.values())
     rng = np.random.default_rng([run_seed, it, 3])
     base = SEED_BASE + run_seed * 10_000_000 + 4_000_000 + it * WEIGHTED_BLOCK

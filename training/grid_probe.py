@@ -185,11 +185,12 @@ def analyse(p: Dict[str, Any], oracle: Optional[np.ndarray], chosen: Optional[Di
     gated = "policy" in p
     ref = np.array(p["tuned_smc"]["scores"]) if gated else s[tuned]
     own = np.array(p["policy"]["scores"]) if gated else None
-    best = int(np.argmin(s.mean(axis=1)))
+    mine = choices(p)  # this suite's own (in-sample) choices
+    best = exps.index(tuple(mine["one"]))
     kinds = np.array(p["kinds"])
     per_kind = np.empty(s.shape[1], dtype=int)
     kind_rows = {}
-    either = np.empty(s.shape[1]) if gated else None  # per kind the policy or its constant
+    either = np.empty(s.shape[1])  # with a policy: per kind the policy or its constant
 
     def closed(idx: np.ndarray, sc: np.ndarray) -> Optional[float]:
         if oracle is None:
@@ -198,7 +199,7 @@ def analyse(p: Dict[str, Any], oracle: Optional[np.ndarray], chosen: Optional[Di
 
     for k in sorted(set(p["kinds"])):
         idx = np.flatnonzero(kinds == k)
-        j = int(np.argmin(s[:, idx].mean(axis=1)))
+        j = exps.index(tuple(mine["per_kind"][k]))
         per_kind[idx] = j
         kind_rows[k] = {
             "n": int(len(idx)),
@@ -207,7 +208,7 @@ def analyse(p: Dict[str, Any], oracle: Optional[np.ndarray], chosen: Optional[Di
             "best_constant_score": float(s[j, idx].mean()),
             "per_entry_best": float(s[:, idx].min(axis=0).mean()),
         }
-        if own is not None and either is not None:
+        if own is not None:
             kind_rows[k]["policy"] = float(own[idx].mean())
             kind_rows[k]["policy_closed"] = closed(idx, own[idx])
             kind_rows[k]["best_constant_closed"] = closed(idx, s[j, idx])
@@ -219,7 +220,7 @@ def analyse(p: Dict[str, Any], oracle: Optional[np.ndarray], chosen: Optional[Di
         "per-entry best": entry_best,
     }
     scored: Dict[str, tuple] = {"tuned": (ref, np.array(p["tuned_smc"]["diverged"]) if gated else d[tuned])}
-    if own is not None and either is not None:
+    if own is not None:
         scored["the policy"] = (own, np.array(p["policy"]["diverged"]))
     scored.update({name: (s[j, cols], d[j, cols]) for name, j in picks.items()})
     if chosen is not None:
@@ -233,7 +234,7 @@ def analyse(p: Dict[str, Any], oracle: Optional[np.ndarray], chosen: Optional[Di
         if oracle is not None:
             row["headroom_closed"] = float(np.mean(ref - sc)) / float(np.mean(ref - oracle))
         rows[name] = row
-    if either is not None:
+    if own is not None:
         row = {"mean": float(either.mean()), "diverged": None}
         if oracle is not None:
             row["headroom_closed"] = float(np.mean(ref - either)) / float(np.mean(ref - oracle))
