@@ -30,7 +30,10 @@ the nominal policy acts alone while the position error stays below
 feature ``position_error_peak`` the gate reads the largest position error of the episode
 so far instead (a latch: once the rescue has taken over, it keeps the robot); that gate
 keeps a state, SB3's recurrent convention: ``action, state = pol.predict(obs, state,
-episode_start)``, which ``ddmr_env.evaluate`` follows.
+episode_start)``, which ``ddmr_env.evaluate`` follows. A latching gate can also give its
+rescue a memory (``gate.memory``, `memory_advance`): the rescue then reads the
+observation, the running mean of the observations since the gate opened and the number
+of those steps.
 """
 
 from __future__ import annotations
@@ -52,6 +55,9 @@ GATED_FORMAT = "ddmr-gated-policy/1"
 #: (the current one included; the policy then keeps it as its state).
 GATE_FEATURES = ("position_error", "position_error_peak")
 ACTIVATIONS = ("tanh", "relu", "identity")
+#: A memory rescue's step count is read as count / MEMORY_COUNT_SCALE (control steps:
+#: 100 = 5 s at the 0.05 s control period), its normalisation's ``var`` entry this squared.
+MEMORY_COUNT_SCALE = 100.0
 
 Array = npt.NDArray[np.float64]
 
@@ -235,6 +241,40 @@ def gate_weight(obs: npt.ArrayLike, threshold: float, width: float, peak: Option
     return np.asarray(np.clip((e - threshold) / width + 0.5, 0.0, 1.0))
 
 
+def memory_advance(
+    obs: npt.ArrayLike, state: Optional[npt.ArrayLike], threshold: float, width: float
+) -> Tuple[Array, Array, Array]:
+    """A latching gate with a memory rescue, one step: ``(g, x, next_state)`` for ``obs``
+    (one observation (D,) or a batch (n, D)) after ``state`` (None: the episode starts at
+    ``obs``; else ``(..., 2 + D)``: the peak position error before ``obs``, the count c of
+    steps the gate has been open, the mean m of their observations).
+
+    g is `gate_weight` with that peak. Where g > 0 the step counts: c ← c + 1 and
+    m ← m + (obs − m) / c (the mean of the observations since the gate opened, ``obs``
+    included); where g = 0, c = 0 and m = obs. The rescue reads x = (obs, m, c), 2 D + 1
+    entries; the next state holds max(peak, ‖(x_e, y_e)‖), c and m."""
+    o = np.asarray(obs, dtype=np.float64)
+    e = position_error(o)
+    d = o.shape[-1]
+    if state is None:
+        peak, count, mean = np.zeros_like(e), np.zeros_like(e), np.zeros_like(o)
+    else:
+        s = np.asarray(state, dtype=np.float64)
+        if s.shape != e.shape + (2 + d,):
+            raise ValueError(
+                f"state: shape {s.shape}, expected {e.shape + (2 + d,)} (peak error, open steps and "
+                "the mean observation since the gate opened, per observation)"
+            )
+        peak, count, mean = s[..., 0], s[..., 1], s[..., 2:]
+    g = gate_weight(o, threshold, width, peak)
+    opened = g > 0.0
+    count = np.where(opened, count + 1.0, 0.0)
+    mean = np.where(opened[..., None], mean + (o - mean) / np.maximum(count, 1.0)[..., None], o)
+    x = np.concatenate([o, mean, count[..., None]], axis=-1)
+    nxt = np.concatenate([np.maximum(peak, e)[..., None], count[..., None], mean], axis=-1)
+    return g, x, nxt
+
+
 def _gate_settings(gate: Any) -> Tuple[str, float, float]:
     if not isinstance(gate, Mapping):
         raise ValueError("a gated policy needs a 'gate' dict (feature, threshold, width)")
@@ -260,7 +300,10 @@ class GatedPolicy(_Deterministic):
 
     With ``feature = "position_error_peak"`` the policy is stateful (``stateful``): its
     state is the largest position error of the episode so far, one per observation of a
-    batch. ``predict(obs, state, episode_start)`` takes and returns it as SB3's recurrent
+    batch; with ``gate.memory`` true as well (``memory``) the rescue reads 2 D + 1
+    inputs (`memory_advance`: the observation, the mean observation since the gate
+    opened, the count of those steps) and the state is (peak, count, mean), 2 + D per
+    observation. ``predict(obs, state, episode_start)`` takes and returns it as SB3's recurrent
     policies do (``state=None`` or ``episode_start`` true: the episode starts at ``obs``);
     ``action(obs, state)`` reads it without updating it. Calling such a policy as
     ``policy(obs)`` raises: without its state it would forget the peak.
@@ -269,6 +312,7 @@ class GatedPolicy(_Deterministic):
         nominal, rescue: the two policies.
         feature, threshold, width: the gate's settings (`gate_weight`; [m]).
         stateful: the gate keeps the episode's peak error.
+        memory: the rescue reads the memory of `memory_advance`.
         env_kwargs, source, obs_dim, act_dim: as ``MlpPolicy``'s.
     """
 
@@ -279,6 +323,12 @@ class GatedPolicy(_Deterministic):
         self.data: Mapping[str, Any] = data
         self.feature, self.threshold, self.width = _gate_settings(data.get("gate"))
         self.stateful = self.feature == "position_error_peak"
+        memory = data["gate"].get("memory", False)
+        if not isinstance(memory, bool):
+            raise ValueError(f"gate.memory = {memory!r}: must be true or false")
+        self.memory = memory
+        if self.memory and not self.stateful:
+            raise ValueError("gate.memory needs gate.feature = 'position_error_peak' (the memory starts at the latch)")
         parts: List[Union[MlpPolicy, EnsemblePolicy]] = []
         for key in ("nominal", "rescue"):
             part = data.get(key)
@@ -290,10 +340,13 @@ class GatedPolicy(_Deterministic):
                 raise ValueError(f"{key}: {e}") from None
         self.nominal, self.rescue = parts
         n, r = self.nominal, self.rescue
-        if (n.obs_dim, n.act_dim) != (r.obs_dim, r.act_dim) or n.env_kwargs != r.env_kwargs:
+        want = 2 * n.obs_dim + 1 if self.memory else n.obs_dim
+        if (want, n.act_dim) != (r.obs_dim, r.act_dim) or n.env_kwargs != r.env_kwargs:
             raise ValueError(
-                f"rescue: observation/action sizes ({r.obs_dim}, {r.act_dim}) or env_kwargs differ from the "
-                f"nominal policy's ({n.obs_dim}, {n.act_dim}): both must be trained for the same env"
+                f"rescue: observation/action sizes ({r.obs_dim}, {r.act_dim}) or env_kwargs differ from "
+                f"({want}, {n.act_dim}), the nominal policy's"
+                + (" with the memory (2 D + 1 inputs)" if self.memory else "")
+                + ": both must be trained for the same env"
             )
         if not (np.array_equal(_box(n)[0], _box(r)[0]) and np.array_equal(_box(n)[1], _box(r)[1])):
             raise ValueError("rescue: action low/high differ from the nominal policy's")
@@ -303,14 +356,20 @@ class GatedPolicy(_Deterministic):
 
     def weight(self, obs: npt.ArrayLike, state: Optional[npt.ArrayLike] = None) -> Array:
         """The rescue policy's weight g for one observation or a batch (a stateful gate:
-        with ``state`` the peak error before ``obs``, None at an episode's start)."""
+        with ``state`` the peak error before ``obs`` (with a memory, the whole state), None
+        at an episode's start)."""
+        if self.memory:
+            return memory_advance(obs, state, self.threshold, self.width)[0]
         return gate_weight(obs, self.threshold, self.width, state if self.stateful else None)
 
     def action(self, obs: npt.ArrayLike, state: Optional[npt.ArrayLike] = None) -> Array:
         """(1 − g) a_nominal + g a_rescue (float64), for one observation or a batch."""
-        a_nom, a_res = self.nominal.action(obs), self.rescue.action(obs)
-        g = self.weight(obs, state)[..., None]
-        return np.asarray((1.0 - g) * a_nom + g * a_res)
+        if self.memory:
+            g, x, _ = memory_advance(obs, state, self.threshold, self.width)
+            a_res = self.rescue.action(x)
+        else:
+            g, a_res = self.weight(obs, state), self.rescue.action(obs)
+        return np.asarray((1.0 - g[..., None]) * self.nominal.action(obs) + g[..., None] * a_res)
 
     def _step(self, obs: npt.ArrayLike, state: Any, episode_start: Any) -> Tuple[Array, Optional[Array]]:
         """``predict``'s ``(action, state)``: the state None for a memoryless gate and the
@@ -318,6 +377,14 @@ class GatedPolicy(_Deterministic):
         ``episode_start`` (bools, one per observation) restarts the peak where true."""
         if not self.stateful:
             return self.action(obs), None
+        if self.memory:
+            if state is not None and episode_start is not None:
+                st = np.asarray(state, dtype=np.float64)
+                start = np.asarray(episode_start, dtype=bool).reshape(st.shape[:-1] if st.ndim else ())
+                state = np.where(start[..., None], 0.0, st)  # zeros: as at an episode's start
+            g, x, nxt = memory_advance(obs, state, self.threshold, self.width)
+            a = (1.0 - g[..., None]) * self.nominal.action(obs) + g[..., None] * self.rescue.action(x)
+            return np.asarray(a), nxt
         e = position_error(obs)
         peak = np.zeros_like(e) if state is None else np.asarray(state, dtype=np.float64)
         if peak.shape != e.shape:
@@ -344,21 +411,29 @@ def gated_policy_dict(
     source: Mapping[str, Any],
     description: str,
     feature: str = "position_error",
+    memory: bool = False,
 ) -> Dict[str, Any]:
     """A ``ddmr-gated-policy/1`` dict of two exported policy dicts (``GatedPolicy`` reads
     it): ``nominal`` and ``rescue`` blended by the position error (``feature``, one of
     `GATE_FEATURES`), the gate's ``threshold`` and ``width`` in metres, ``description``
-    said after the formula."""
+    said after the formula; ``memory``: the rescue reads `memory_advance`'s 2 D + 1 inputs."""
     if feature not in GATE_FEATURES:
         raise ValueError(f"feature = {feature!r}; allowed: {list(GATE_FEATURES)}")
     e = "|(x_e, y_e)|" if feature == "position_error" else "max of |(x_e, y_e)| over the episode so far"
+    if memory:
+        description = (
+            "the rescue reads (obs, the mean obs since the gate opened, the number of those steps); " + description
+        )
+    gate: Dict[str, Any] = {"feature": feature, "threshold": threshold, "width": width}
+    if memory:
+        gate["memory"] = True
     return {
         "format": GATED_FORMAT,
         "description": (
             f"(1 - g) nominal(obs) + g rescue(obs), g = clip((e - threshold) / width + 1/2, 0, 1), e = {e}; "
             + description
         ),
-        "gate": {"feature": feature, "threshold": threshold, "width": width},
+        "gate": gate,
         "source": dict(source),
         "nominal": dict(nominal),
         "rescue": dict(rescue),

@@ -69,7 +69,10 @@ def test_the_step_moves_the_policy_and_an_interrupted_run_resumes_bitwise(tmp_pa
     [
         (["--top", "9", "--directions", "8"], "must not exceed --directions"),
         (["--residual-bound", "0"], "residual-bound"),
-        (["--features", "raw"], "allowed history-mean history-trend history-mean\\+reference all"),
+        (
+            ["--features", "raw"],
+            "allowed history-mean history-trend history-mean\\+reference history-mean\\+memory all",
+        ),
         (["--obs-history", "0"], "needs --obs-history"),
         (["--episodes", "0"], "--episodes must be at least 1"),
     ],
@@ -571,3 +574,53 @@ def test_a_rescue_under_a_latching_gate_starts_from_init_and_replays_its_scores(
         mod.parse_args(["--out", str(tmp_path / "x"), *SMOKE, "--hidden", "8", "--init", str(tmp_path / "b" / "final")])
     with pytest.raises(SystemExit, match="--gate-feature 'heading'"):
         mod.parse_args(["--out", str(tmp_path / "x"), *SMOKE, "--gate-feature", "heading"])
+
+
+def test_a_memory_rescue_starts_from_a_latch_checkpoint_and_trains_what_it_exports(tmp_path):
+    """--features history-mean+memory: the rescue also reads the mean observation since the
+    latch opened and the open steps. --init of a latching gated checkpoint starts from its
+    rescue with zero weights on the memory, so iteration 0 scores that checkpoint's scores;
+    the training rollouts act as the exported gated policy does through its state; the
+    best checkpoint replays its recorded scores; a memory without the latch is refused."""
+    from ddmr_env import DDMRFaultVectorEnv
+    from ddmr_env.policy import GatedPolicy
+
+    mod = load_script("ars")
+    mod.main(["--out", str(tmp_path / "a"), "--hidden", "4", *SMOKE])
+    latch = ["--nominal", str(tmp_path / "a" / "best"), "--gate-threshold", "0.05", "--gate-width", "0.02"]
+    latch += ["--gate-feature", "position_error_peak"]
+    mod.main(["--out", str(tmp_path / "r"), "--seed", "1", "--hidden", "4", *SMOKE, *latch])
+    start = load_policy(tmp_path / "r" / "final")
+    memory = [*latch, "--features", "history-mean+memory", "--init", str(tmp_path / "r" / "final")]
+    mod.main(["--out", str(tmp_path / "m"), "--seed", "2", "--hidden", "4", *SMOKE, *memory])
+    entries = load_suite("validation")[:2]
+    hist = json.loads((tmp_path / "m" / "scores.json").read_text())["evaluations"]
+    want = [e["score"] for e in ddmr_env.evaluate(start, suite=entries, progress=False, **start.env_kwargs)["episodes"]]
+    np.testing.assert_allclose(hist[0]["scores"], want, rtol=1e-9)
+    pol = load_policy(tmp_path / "m" / "final")
+    assert isinstance(pol, GatedPolicy) and pol.memory and pol.rescue.obs_dim == 2 * pol.obs_dim + 1
+    best = load_policy(tmp_path / "m" / "best")
+    again = ddmr_env.evaluate(best, suite=entries, progress=False, **best.env_kwargs)
+    assert [e["score"] for e in again["episodes"]] == min(hist, key=lambda h: h["mean_score"])["scores"]
+    cfg = json.loads((tmp_path / "m" / "config.json").read_text())["args"]
+    assert cfg["recipe"] == "ars hidden=4 features=history-mean+memory rescue gate=0.05/0.02 peak init"
+    # The training-side policy (Policies, its state carried by the rollout) is the export.
+    args = mod.parse_args(["--out", str(tmp_path / "x"), "--hidden", "4", *SMOKE, *memory])
+    st = json.loads((tmp_path / "m" / "state.json").read_text())
+    venv = DDMRFaultVectorEnv(num_envs=3, scenario="ood", **mod.env_kwargs(args))
+    proj = mod.projection(list(venv.observation_names), args.features)
+    gate = (mod.nominal_policy(args), 0.05, 0.02, "position_error_peak")
+    train = mod.Policies(np.array(st["mean"]), np.array(st["std"]), 1.0, proj, 3, 4, gate, True)
+    theta = np.array(st["theta"])
+    obs, _ = venv.reset(seed=[5, 6, 7])
+    state, exported = train.initial_state(3, obs.shape[1]), None
+    for t in range(40):
+        a = train.actions(np.repeat(theta[None], 3, 0), obs, state)
+        b, exported = pol.predict(obs, exported, np.array([t == 0] * 3))
+        np.testing.assert_allclose(a, b, atol=1e-6)
+        state = train.next_state(obs, state)
+        obs, *_ = venv.step(a)
+    np.testing.assert_allclose(state, exported, atol=1e-12)
+    assert state[:, 1].max() > 0  # the gate opened: the memory was read
+    with pytest.raises(SystemExit, match="history-mean\\+memory is a latching rescue's"):
+        mod.parse_args(["--out", str(tmp_path / "x"), *SMOKE, "--features", "history-mean+memory"])

@@ -298,6 +298,67 @@ def test_a_peak_gate_latches_onto_the_rescue_within_an_episode_and_restarts_with
         pol(near)
 
 
+def _memory_rescue(rescue, seed=4):
+    """``rescue`` (D inputs) widened to a memory rescue's 2 D + 1 inputs: its own weights on
+    the observation, random ones on the memory's D + 1."""
+    from ddmr_env.policy import MEMORY_COUNT_SCALE
+
+    out = copy.deepcopy(rescue)
+    ob, d = out["observation"], out["observation"]["dim"]
+    ob["dim"] = 2 * d + 1
+    ob["mean"] = ob["mean"] + ob["mean"] + [0.0]
+    ob["var"] = ob["var"] + ob["var"] + [MEMORY_COUNT_SCALE**2]
+    w = np.array(out["layers"][0]["weight"])
+    extra = np.random.default_rng(seed).normal(scale=0.3, size=(w.shape[0], d + 1))
+    out["layers"][0]["weight"] = np.concatenate([w, extra], axis=1).tolist()
+    return out
+
+
+def test_a_memory_rescue_reads_the_mean_observation_since_the_gate_opened():
+    """``gate.memory``: the rescue of a latching gate reads (obs, m, c), m the mean of the
+    observations since the gate opened and c the number of those steps, per observation of
+    a batch; before the gate opens c = 0 and m = obs; ``episode_start`` restarts the memory;
+    a memory without the latch, or a rescue of the wrong width, raises."""
+    from ddmr_env.policy import GatedPolicy, memory_advance
+
+    with open(os.path.join(ROOT, "training", "models", "ars_mlp_ensemble", "policy.json")) as f:
+        ens = json.load(f)
+    nominal, rescue = ens, _memory_rescue(ens["members"][1])
+    data = _gated(nominal, rescue, feature="position_error_peak")
+    data["gate"]["memory"] = True
+    pol = GatedPolicy(data)
+    r, n = MlpPolicy(rescue), load_policy(os.path.join(ROOT, "training", "models", "ars_mlp_ensemble"))
+    assert pol.memory and r.obs_dim == 2 * pol.obs_dim + 1
+    rng = np.random.default_rng(5)
+    obs = rng.normal(scale=0.1, size=(4, pol.obs_dim))
+    obs[0, :2], obs[1:, :2] = [0.1, 0.0], [0.6, 0.8]  # on the path, then 1 m off it three times
+    a, st = pol.predict(obs[0])
+    np.testing.assert_array_equal(a, n.action(obs[0]).astype(np.float32))  # closed: the nominal's
+    assert st[1] == 0.0
+    for k in range(1, 4):
+        a, st = pol.predict(obs[k], st, np.array([False]))
+        x = np.concatenate([obs[k], obs[1 : k + 1].mean(0), [float(k)]])
+        np.testing.assert_allclose(a, r.action(x), atol=1e-6)  # open: the rescue's, on the memory
+    np.testing.assert_allclose(st[2:], obs[1:4].mean(0), atol=1e-15)
+    assert st[0] == pytest.approx(1.0) and st[1] == 3.0
+    a, st = pol.predict(obs[0], st, np.array([True]))  # the next episode: closed again
+    np.testing.assert_array_equal(a, n.action(obs[0]).astype(np.float32))
+    # A batch keeps one memory per observation, as one observation at a time does.
+    g, x, nxt = memory_advance(obs[:2], None, 0.6, 0.3)
+    assert list(g) == [0.0, 1.0] and list(nxt[:, 1]) == [0.0, 1.0]
+    np.testing.assert_array_equal(x[:, pol.obs_dim : 2 * pol.obs_dim], obs[:2])
+    with pytest.raises(ValueError, match=r"state: shape \(3,\), expected"):
+        pol.predict(obs[0], np.zeros(3))
+    plain = _gated(nominal, rescue)
+    plain["gate"]["memory"] = True
+    with pytest.raises(ValueError, match="gate.memory needs gate.feature = 'position_error_peak'"):
+        GatedPolicy(plain)
+    narrow = _gated(nominal, ens["members"][1], feature="position_error_peak")
+    narrow["gate"]["memory"] = True
+    with pytest.raises(ValueError, match="with the memory"):
+        GatedPolicy(narrow)
+
+
 def test_evaluate_feeds_a_stateful_policy_its_state_and_restarts_it_each_episode():
     """``ddmr_env.evaluate`` passes SB3's recurrent arguments: a peak gate evaluated on
     two entries equals a hand-written loop that resets the peak at each ``reset`` and

@@ -70,11 +70,13 @@ from ddmr_env.policy import (
     GATED_FORMAT,
     AnyPolicy,
     GATE_FEATURES,
+    MEMORY_COUNT_SCALE,
     GatedPolicy,
     MlpPolicy,
     gate_weight,
     gated_policy_dict,
     load_policy,
+    memory_advance,
     policy_from_dict,
     position_error,
 )
@@ -92,7 +94,7 @@ NOT_RECIPE = RESUMABLE + ("export_best", "export_ensemble", "runs")
 STD_FLOOR = 0.05
 #: The description of a gated checkpoint of ``--nominal``.
 RESCUE_DESCRIPTION = "the rescue trained by training/ars.py --nominal under the gate, the nominal policy frozen"
-FEATURES = ("history-mean", "history-trend", "history-mean+reference", "all")
+FEATURES = ("history-mean", "history-trend", "history-mean+reference", "history-mean+memory", "all")
 #: What ``history-mean+reference`` adds to the window means: the measured and reference
 #: velocities, then every ``preview_*`` entry (the reference's preview, docs/env.md
 #: "Observations").
@@ -112,8 +114,19 @@ SAMPLERS = tuple(_core.SAMPLERS)
 
 def projection(names: List[str], features: str) -> np.ndarray:
     """P (F, D): the features are P x of the normalised observation x (linear, so the
-    exported policy folds P into its first layer)."""
+    exported policy folds P into its first layer). ``history-mean+memory`` reads the
+    memory rescue's input (``ddmr_env.policy.memory_advance``: the observation, the mean
+    observation since the gate opened, the open steps; 2 D + 1 entries): P is then
+    (2 F + 1, 2 D + 1), the window means of the observation, those of the mean, the count."""
     d = len(names)
+    if features == "history-mean+memory":
+        p0 = projection(names, "history-mean")
+        f = p0.shape[0]
+        p = np.zeros((2 * f + 1, 2 * d + 1))
+        p[:f, :d] = p0
+        p[f : 2 * f, d : 2 * d] = p0
+        p[2 * f, 2 * d] = 1.0
+        return p
     if features == "all":
         return np.eye(d)
     frames = [i for i, n in enumerate(names) if n.endswith("_t-0")]
@@ -176,7 +189,11 @@ class Args:
     (those 9 means and, per quantity, the mean of the newest ⌊H/2⌋ frames minus that of
     the oldest ⌊H/2⌋: 18 features), ``history-mean+reference`` (the 9 means, then v, w,
     v_r, w_r and the reference's six preview coordinates: 19 features; a ``history-mean``
-    policy is one of these with zero weights on the ten, so ``--init`` takes it) or ``all``
+    policy is one of these with zero weights on the ten, so ``--init`` takes it),
+    ``history-mean+memory`` (a latching rescue only, ``--gate-feature position_error_peak``:
+    the 9 means, the 9 means of the mean observation since the gate opened and the number
+    of those steps ÷ 100, ``ddmr_env.policy.memory_advance``: 19 features; a
+    ``history-mean`` rescue is one with zero weights on the ten) or ``all``
     (every normalised observation entry: 111 × 3 parameters)"""
     hidden: int = 0
     """0: the linear policy; H > 0: one tanh layer of H units before it (W₁ drawn from the
@@ -259,7 +276,7 @@ def parse_args(argv: Optional[Sequence[str]] = None) -> Args:
         raise SystemExit(f"--residual-bound must be in (0, 1], got {args.residual_bound}")
     if args.features not in FEATURES:
         raise SystemExit(f"--features {args.features!r}: allowed {' '.join(FEATURES)}")
-    if args.features in ("history-mean", "history-mean+reference") and args.obs_history < 1:
+    if args.features in ("history-mean", "history-mean+reference", "history-mean+memory") and args.obs_history < 1:
         raise SystemExit(f"--features {args.features} needs --obs-history >= 1")
     if args.features == "history-trend" and args.obs_history < 2:
         raise SystemExit("--features history-trend needs --obs-history >= 2")
@@ -288,6 +305,11 @@ def parse_args(argv: Optional[Sequence[str]] = None) -> Args:
         raise SystemExit(f"--gate-width must be finite and > 0 [m], got {args.gate_width}")
     if args.gate_feature not in GATE_FEATURES:
         raise SystemExit(f"--gate-feature {args.gate_feature!r}: allowed {' '.join(GATE_FEATURES)}")
+    if args.features == "history-mean+memory" and (args.nominal is None or args.gate_feature != "position_error_peak"):
+        raise SystemExit(
+            "--features history-mean+memory is a latching rescue's: give --nominal and "
+            "--gate-feature position_error_peak (the memory starts when the gate opens)"
+        )
     if args.nominal is not None and not (args.export_best or args.export_ensemble):
         nominal_policy(args)  # refuses a missing file or another env's policy at parse time
     if args.init is not None and not (args.export_best or args.export_ensemble):
@@ -375,8 +397,12 @@ def init_data(args: Args) -> Dict[str, Any]:
         pol = policy_from_dict(data)
     except (OSError, ValueError) as e:
         raise SystemExit(f"--init {args.init}: {e}") from None
+    if isinstance(pol, GatedPolicy) and isinstance(pol.rescue, MlpPolicy):
+        # A gated checkpoint of ars.py --nominal: its rescue is the start (this run's own
+        # --nominal and gate flags give the rest).
+        data, pol = dict(data["rescue"]), pol.rescue
     if not isinstance(pol, MlpPolicy) or not str(data.get("description", "")).startswith("ARS"):
-        raise SystemExit(f"--init {args.init}: not a plain ARS policy (an ensemble or gated policy has no one theta)")
+        raise SystemExit(f"--init {args.init}: not a plain ARS policy (an ensemble has no one theta)")
     if pol.env_kwargs != env_kwargs(args):
         raise SystemExit(f"--init {args.init}: trained for another env than this run's flags give")
     layers = data["layers"]
@@ -390,11 +416,14 @@ def init_data(args: Args) -> Dict[str, Any]:
 
 def init_theta(data: Dict[str, Any], proj: np.ndarray) -> np.ndarray:
     """The flat parameters (as ``Policies.unpack`` reads them) of an exported ARS policy
-    whose first layer is W P: W = (W P) P⁺, checked to give W P back."""
+    whose first layer is W P: W = (W P) P⁺, checked to give W P back (a policy of D inputs
+    starting a memory rescue, 2 D + 1 inputs: zero weights on the memory's D + 1)."""
     rows = []
     for k, layer in enumerate(data["layers"][:-1]):
         w = np.array(layer["weight"], dtype=np.float64)
         if k == 0:
+            if proj.shape[1] == 2 * w.shape[1] + 1:
+                w = np.concatenate([w, np.zeros((w.shape[0], w.shape[1] + 1))], axis=1)
             w_p = w
             w = w_p @ np.linalg.pinv(proj)
             if not np.allclose(w @ proj, w_p, rtol=1e-9, atol=1e-12):
@@ -430,6 +459,7 @@ class Policies:
         n_act: int,
         hidden: int = 0,
         gate: Optional[Tuple[AnyPolicy, float, float, str]] = None,
+        memory: bool = False,
     ) -> None:
         self.mean, self.std, self.bound, self.proj = mean, std, bound, proj
         self.n_act, self.hidden = n_act, hidden
@@ -438,6 +468,17 @@ class Policies:
         self.gate = gate
         #: The gate keeps each env's peak position error (``rollout`` passes it).
         self.stateful = gate is not None and gate[3] == "position_error_peak"
+        #: The rescue reads ``memory_advance``'s (obs, mean obs since the gate opened,
+        #: count): the state is then (peak, count, mean) per env, and the inputs are
+        #: normalised by (μ, μ, 0) and (σ, σ, MEMORY_COUNT_SCALE).
+        self.memory = memory
+        if memory and not self.stateful:
+            raise ValueError("a memory rescue needs a latching gate (position_error_peak)")
+        if memory:
+            self.in_mean = np.concatenate([mean, mean, [0.0]])
+            self.in_std = np.concatenate([std, std, [MEMORY_COUNT_SCALE]])
+        else:
+            self.in_mean, self.in_std = mean, std
         f1 = proj.shape[0] + 1
         self.shapes = [(n_act, f1)] if hidden == 0 else [(hidden, f1), (n_act, hidden + 1)]
         self.size = sum(r * c for r, c in self.shapes)
@@ -461,15 +502,38 @@ class Policies:
         return out
 
     def features(self, obs: np.ndarray) -> np.ndarray:
-        """(n, F + 1): P times the normalised, clipped observation, and a 1 for the bias."""
-        x = np.clip((obs.astype(np.float64) - self.mean) / self.std, -OBS_CLIP, OBS_CLIP)
+        """(n, F + 1): P times the normalised, clipped input (the observation, or a memory
+        rescue's (obs, mean, count)), and a 1 for the bias."""
+        x = np.clip((obs.astype(np.float64) - self.in_mean) / self.in_std, -OBS_CLIP, OBS_CLIP)
         return np.concatenate([x @ self.proj.T, np.ones((x.shape[0], 1))], axis=1)
 
-    def actions(self, theta: np.ndarray, obs: np.ndarray, peak: Optional[np.ndarray] = None) -> np.ndarray:
+    def initial_state(self, n: int, dim: int) -> Optional[np.ndarray]:
+        """The gate's state of n envs at their reset (None: a memoryless gate or none):
+        each env's peak error 0, and with a memory a count 0 (its mean then unread)."""
+        if not self.stateful:
+            return None
+        return np.zeros((n, 2 + dim)) if self.memory else np.zeros(n)
+
+    def next_state(self, obs: np.ndarray, state: Optional[np.ndarray]) -> Optional[np.ndarray]:
+        """The gate's state after ``obs`` (as ``GatedPolicy.predict`` returns it)."""
+        if not self.stateful or state is None:
+            return state
+        if self.memory:
+            return memory_advance(obs, state, self.gate[1], self.gate[2])[2]  # type: ignore[index]
+        return np.maximum(state, position_error(obs))
+
+    def actions(self, theta: np.ndarray, obs: np.ndarray, state: Optional[np.ndarray] = None) -> np.ndarray:
         """theta (n, P), obs (n, D) → actions (n, A); with a gate, the gated policy's
         (1 − g) a_nominal + g a, a the policies' own actions (a latching gate reads
-        ``peak``, each env's largest position error before ``obs``)."""
-        z = self.features(obs)
+        ``state``, each env's largest position error before ``obs``, with a memory the
+        whole ``initial_state`` / ``next_state``)."""
+        g_mem = None
+        if self.memory:
+            assert self.gate is not None
+            g_mem, x, _ = memory_advance(obs, state, self.gate[1], self.gate[2])
+            z = self.features(x)
+        else:
+            z = self.features(obs)
         layers = self.unpack(theta)
         for w in layers[:-1]:
             h = np.tanh(np.einsum("naj,nj->na", w, z))
@@ -478,7 +542,9 @@ class Policies:
         if self.gate is None:
             return a
         nominal, threshold, width, _ = self.gate
-        g = gate_weight(obs, threshold, width, peak if self.stateful else None)[:, None]
+        g = (g_mem if g_mem is not None else gate_weight(obs, threshold, width, state if self.stateful else None))[
+            :, None
+        ]
         return np.asarray((1.0 - g) * nominal.action(obs) + g * a)
 
     def export(self, theta: np.ndarray, kwargs: Dict[str, Any], source: Dict[str, Any]) -> Dict[str, Any]:
@@ -489,7 +555,9 @@ class Policies:
         if self.gate is None:
             return plain
         nominal, threshold, width, feature = self.gate
-        return gated_policy_dict(dict(nominal.data), plain, threshold, width, source, RESCUE_DESCRIPTION, feature)
+        return gated_policy_dict(
+            dict(nominal.data), plain, threshold, width, source, RESCUE_DESCRIPTION, feature, self.memory
+        )
 
     def _export_plain(self, theta: np.ndarray, kwargs: Dict[str, Any], source: Dict[str, Any]) -> Dict[str, Any]:
         a = self.n_act
@@ -514,9 +582,9 @@ class Policies:
             "source": source,
             "env_kwargs": kwargs,
             "observation": {
-                "dim": int(self.mean.size),
-                "mean": self.mean.tolist(),
-                "var": (self.std**2).tolist(),
+                "dim": int(self.in_mean.size),
+                "mean": self.in_mean.tolist(),
+                "var": (self.in_std**2).tolist(),
                 "epsilon": 0.0,
                 "clip": OBS_CLIP,
             },
@@ -538,11 +606,12 @@ def rollout(
     alive = np.ones(n, bool)
     steps = 0
     seen = [obs.copy()]
-    peak = np.zeros(n)  # a latching gate's state: each env's largest position error so far
+    # A latching gate's state: each env's largest position error so far (and a memory's).
+    state = None if pol is None else pol.initial_state(n, obs.shape[1])
     while alive.any():
-        act = np.zeros((n, venv.single_action_space.shape[0])) if pol is None else pol.actions(theta, obs, peak)
-        if pol is not None and pol.stateful:
-            peak = np.maximum(peak, position_error(obs))
+        act = np.zeros((n, venv.single_action_space.shape[0])) if pol is None else pol.actions(theta, obs, state)
+        if pol is not None:
+            state = pol.next_state(obs, state)
         obs, reward, term, trunc, _ = venv.step(act)
         ret += np.where(alive, reward, 0.0)
         steps += int(alive.sum())
@@ -748,6 +817,7 @@ def export_ensemble(runs: str, out: str) -> Dict[str, Any]:
                 source,
                 f"{description}: their common nominal policy and gate, the mean of their rescues",
                 g0["gate"]["feature"],
+                bool(g0["gate"].get("memory", False)),
             ),
         }
     try:
@@ -792,6 +862,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     proj = projection(list(venv.observation_names), args.features)
     nominal = nominal_policy(args)
     gate = None if nominal is None else (nominal, args.gate_threshold, args.gate_width, args.gate_feature)
+    memory = args.features == "history-mean+memory"
     state_path = os.path.join(args.out, "state.json")
     config = {
         "args": {
@@ -828,21 +899,25 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         unknown = set(st["args"]) - set(defaults)
         if unknown or {k: st["args"].get(k, defaults[k]) for k in now} != now:
             raise SystemExit(f"{state_path} was written with other settings; use another --out or the same flags")
-        pol = Policies(np.array(st["mean"]), np.array(st["std"]), args.residual_bound, proj, n_act, args.hidden, gate)
+        pol = Policies(
+            np.array(st["mean"]), np.array(st["std"]), args.residual_bound, proj, n_act, args.hidden, gate, memory
+        )
         theta = np.array(st["theta"]).reshape(pol.size)
         history, start, env_steps = st["history"], st["iteration"], st["env_steps"]
         print(f"resuming {args.out} at iteration {start}")
     elif args.init is not None:  # the exported policy's parameters and normalisation
         data = init_data(args)
         ob = data["observation"]
+        dim = venv.single_observation_space.shape[0]  # a memory rescue's first D inputs
         pol = Policies(
-            np.array(ob["mean"], dtype=np.float64),
-            np.sqrt(np.array(ob["var"], dtype=np.float64)),
+            np.array(ob["mean"], dtype=np.float64)[:dim],
+            np.sqrt(np.array(ob["var"], dtype=np.float64))[:dim],
             args.residual_bound,
             proj,
             n_act,
             args.hidden,
             gate,
+            memory,
         )
         theta = init_theta(data, proj)
         if theta.size != pol.size:
@@ -856,7 +931,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             _, env_steps, obs_seen = fit(None, np.zeros((len(seeds), 1)), seeds)
         else:  # the untrained gated policy: the nominal's actions blended with a = 0
             dim = venv.single_observation_space.shape[0]
-            untrained = Policies(np.zeros(dim), np.ones(dim), args.residual_bound, proj, n_act, args.hidden, gate)
+            untrained = Policies(
+                np.zeros(dim), np.ones(dim), args.residual_bound, proj, n_act, args.hidden, gate, memory
+            )
             _, env_steps, obs_seen = fit(untrained, np.zeros((len(seeds), untrained.size)), seeds, collect=True)
         fit.close()
         obs_seen = obs_seen.astype(np.float64)  # float64 statistics: what state.json restores
@@ -868,6 +945,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             n_act,
             args.hidden,
             gate,
+            memory,
         )
         theta = pol.initial(args.seed)
         history, start = [], 0
