@@ -88,7 +88,7 @@ def evaluate(
             baseline): then [`ddmr_env.planners.evaluate_planner`][ddmr_env.planners.evaluate_planner] runs it, with
             ``action_mode``, ``inner_controller``, ``planner_<setting>`` and
             ``num_threads`` from ``env_kwargs``.
-        suite: ``"paper"``, ``"test"``, ``"validation"``, ``"ood"``, ``"torque"``, ``"validation_ood"``, a suite JSON path or
+        suite: ``"paper"``, ``"test"``, ``"validation"``, ``"ood"``, ``"torque"``, ``"validation_ood"``, ``"validation_ood_large"``, a suite JSON path or
             a list of ``{"scenario", "seed"}`` entries.
         progress: a tqdm bar over the episodes.
         obs_transform: applied to each observation before the policy (e.g. a saved

@@ -15,6 +15,8 @@ a complete [`Scenario`][ddmr_env.scenario.Scenario].
 * ``validation_ood``: 100 further draws of ``ood``, disjoint from ``ood``: model selection
   for a method trained on ``ood``'s own distribution (which then is no longer out of
   distribution for it).
+* ``validation_ood_large``: 300 further draws of ``ood``, disjoint from both: a
+  selection suite with √3 less sampling noise than ``validation_ood``'s.
 
 ``training/make_suites.py`` wrote them; rerunning it must reproduce the files.
 """
@@ -34,7 +36,7 @@ from .env import ActType, ObsType
 from .scenario import Scenario
 
 SUITE_DIR = os.path.join(os.path.dirname(__file__), "suites")
-SUITES = ("paper", "test", "validation", "ood", "torque", "validation_ood")
+SUITES = ("paper", "test", "validation", "ood", "torque", "validation_ood", "validation_ood_large")
 
 SuiteLike = Union[str, Iterable[Mapping[str, Any]]]
 

@@ -50,7 +50,14 @@ def test_the_untrained_policy_is_the_tuned_baseline(tmp_path):
 def test_the_step_moves_the_policy_and_an_interrupted_run_resumes_bitwise(tmp_path):
     mod = load_script("ars")
     whole, cut = tmp_path / "whole", tmp_path / "cut"
-    mod.main(["--out", str(whole), *SMOKE])
+    mod.main(["--out", str(whole), *SMOKE, "--keep-checkpoints"])
+    # --keep-checkpoints: every checkpoint's policy, the last one the final, the best one of them.
+    kept = sorted(p.name for p in (whole / "checkpoints").iterdir())
+    assert kept == ["0000", "0002", "0004"]
+    final = (whole / "final" / "policy.json").read_text()
+    assert (whole / "checkpoints" / "0004" / "policy.json").read_text() == final
+    best = (whole / "best" / "policy.json").read_text()
+    assert best in [(whole / "checkpoints" / k / "policy.json").read_text() for k in kept]
     # The same run stopped at its checkpoint at iteration 2 (state.json), then rerun with
     # the whole budget: it resumes there and ends with the same parameters and history.
     mod.main(["--out", str(cut), *SMOKE, "--iterations", "2"])

@@ -88,7 +88,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 SEED_BASE = 100_000_000
 OBS_CLIP = 5.0
 #: Flags a resumed run may change (--iterations extends or shortens the run).
-RESUMABLE = ("out", "eval_suites", "num_threads", "iterations")
+RESUMABLE = ("out", "eval_suites", "num_threads", "iterations", "keep_checkpoints")
 #: Flags that are not part of a run's recipe: the resumable ones and the export commands.
 NOT_RECIPE = RESUMABLE + ("export_best", "export_ensemble", "runs")
 STD_FLOOR = 0.05
@@ -223,6 +223,9 @@ class Args:
     """after training, evaluate best/policy.json on these suites into OUT/suites/ (training/evaluate.py)"""
     num_threads: int = 1
     """threads of the training vector env (1: serial; 0: all cores)"""
+    keep_checkpoints: bool = False
+    """also write every checkpoint's policy to OUT/checkpoints/NNNN/policy.json (NNNN the
+    iteration), to score them later on other suites; not part of the recipe"""
     export_best: Optional[str] = None
     """instead of training: copy the run of ``--runs`` whose best checkpoint has the lowest
     mean validation score into this folder (policy.json, config.json, scores.json and a
@@ -965,6 +968,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             best_score = val["mean_score"]
             _write_policy(os.path.join(args.out, "best", "policy.json"), data)
         _write_policy(os.path.join(args.out, "final", "policy.json"), data)
+        if args.keep_checkpoints:
+            _write_policy(os.path.join(args.out, "checkpoints", f"{it:04d}", "policy.json"), data)
         st = {
             "args": {k: v for k, v in asdict(args).items() if k not in RESUMABLE},
             "iteration": it,

@@ -1,10 +1,10 @@
-"""Writes the frozen evaluation suites ddmr_env/suites/{paper,test,validation,ood,torque,validation_ood}.json.
+"""Writes the frozen evaluation suites ddmr_env/suites/{paper,test,validation,ood,torque,validation_ood,validation_ood_large}.json.
 
     python training/make_suites.py [--check]
 
 Each entry is a draw of the Rust sampler for a fixed draw seed, plus the reset seed the
 evaluation uses. Draw seeds: test 1_000_000+i, validation 2_000_000+i, ood 3_000_000+i;
-torque 4_000_000+i; validation_ood 5_000_000+i; reset seeds are the same numbers. ``--check`` verifies the shipped files instead of
+torque 4_000_000+i; validation_ood 5_000_000+i; validation_ood_large 6_000_000+i; reset seeds are the same numbers. ``--check`` verifies the shipped files instead of
 writing them (the test suite runs it).
 """
 
@@ -28,6 +28,7 @@ PLAN = {
     "ood": ("ood", 3_000_000, 100),
     "torque": ("torque", 4_000_000, 100),
     "validation_ood": ("ood", 5_000_000, 100),
+    "validation_ood_large": ("ood", 6_000_000, 300),
 }
 
 
