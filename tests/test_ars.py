@@ -631,3 +631,35 @@ def test_a_memory_rescue_starts_from_a_latch_checkpoint_and_trains_what_it_expor
     assert state[:, 1].max() > 0  # the gate opened: the memory was read
     with pytest.raises(SystemExit, match="history-mean\\+memory is a latching rescue's"):
         mod.parse_args(["--out", str(tmp_path / "x"), *SMOKE, "--features", "history-mean+memory"])
+
+
+def test_selection_probe_scores_every_kept_checkpoint_and_each_rule_picks_as_ars_does(tmp_path, monkeypatch):
+    """training/selection_probe.py: with --keep-checkpoints and two validation suites, the
+    recipe's rule picks each run's best checkpoint (the one ars.py saved as best/), start
+    and last pick the first and last iterations, the in-sample suite-best rule scores no
+    worse in any run than every other rule, --every restricts the choice, and a rerun reads
+    the cached evaluations instead of evaluating again."""
+    ars = load_script("ars")
+    runs = tmp_path / "runs"
+    two = ["--eval-suite", "validation+validation_ood", "--keep-checkpoints", "--eval-every", "1"]
+    for seed in (0, 1):
+        ars.main(["--out", str(runs / f"s{seed}"), "--seed", str(seed), *SMOKE, *two])
+    sp = load_script("selection_probe")
+    argv = ["--runs", str(runs), "--suite", "validation", "--out", str(tmp_path / "p")]
+    argv += ["--rules", "validation+validation_ood", "validation", "start", "last", "suite-best"]
+    p = sp.main(argv)
+    rows = {r["rule"]: r for r in p["rows"]}
+    for s in ("s0", "s1"):
+        hist = json.loads((runs / s / "scores.json").read_text())["evaluations"]
+        assert rows["validation+validation_ood"]["picks"][s] == min(hist, key=lambda h: h["mean_score"])["iteration"]
+        assert rows["start"]["picks"][s] == 0 and rows["last"]["picks"][s] == 4
+        for r in rows.values():
+            assert rows["suite-best"]["per_run_mean"][s] <= r["per_run_mean"][s]
+    # The cache: no evaluation on the rerun.
+    monkeypatch.setattr(sp, "evaluate", lambda *a, **k: pytest.fail("evaluated again"))
+    again = sp.main(argv)
+    assert again["rows"] == p["rows"]
+    even = sp.main([*argv, "--every", "2"])
+    assert all(i % 2 == 0 for r in even["rows"] for i in r["picks"].values())
+    with pytest.raises(SystemExit, match="has no 'validation_ood_large'"):
+        sp.main([*argv, "--rules", "validation_ood_large"])
