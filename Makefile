@@ -7,7 +7,7 @@ STAMP  := $(VENV)/.ddmr-deps
 export VIRTUAL_ENV := $(abspath $(VENV))
 
 # (headroom: the clairvoyant planner's bound and the fair MPPI on test, ood, torque)
-.PHONY: recipes sweep-residual-score ars ars-broad ars-mix ars-mlp ars-ood ars-gate ars-rescue ars-latch grid-probe ars-teacher ars-headroom headroom demo test test-fast rust-test py-test typecheck lint wheel-test docs build bench train export-policy paper tune-baselines sweep sweep-smoke leaderboard clean
+.PHONY: recipes sweep-residual-score ars ars-broad ars-mix ars-mlp ars-ood ars-gate ars-rescue ars-latch ars-memory selection-probe grid-probe ars-teacher ars-headroom headroom demo test test-fast rust-test py-test typecheck lint wheel-test docs build bench train export-policy paper tune-baselines sweep sweep-smoke leaderboard clean
 
 # Python extras the build installs: `test` (SB3 + torch, Ray Tune, Optuna, RLlib, pytest)
 # unless a target needs less; `make demo` only runs the shipped policy, from its exported
@@ -276,6 +276,26 @@ ars-latch: build
 	mkdir -p training/models/ars_latch && cp runs/ars_latch/ensemble/policy.json runs/ars_latch/ensemble/scores.json runs/ars_latch/ensemble/provenance.txt training/models/ars_latch/
 	$(PY) training/leaderboard.py --sweeps runs/ars_latch --shipped training/models/ars_latch --suites test ood torque --out runs/ars_latch/leaderboard
 	$(if $(wildcard runs/headroom),$(PY) training/leaderboard.py --sweeps runs/ars_latch --shipped training/models/ars_latch --suites test ood --headroom runs/headroom --out runs/ars_latch/leaderboard_headroom)
+
+# make ars-latch's line with a rescue that also reads its memory (ars.py --features
+# history-mean+memory: the mean observation since the latch opened and the open steps),
+# five seeds and their ensemble, ranked on test, ood and torque, with the headroom where
+# runs/headroom exists (run make ars-ood first; about 35 min on 2 cores).
+ars-memory: build
+	printf '%s\n' $(ARS_SEEDS) | xargs -P 2 -I{} $(PY) training/ars.py --seed {} --scenario ood --nominal training/models/ars_mlp_ensemble --gate-feature position_error_peak --gate-threshold 0.6 --gate-width 0.3 --init runs/ars_ood/runs/s{}/best --features history-mean+memory --eval-suite validation+validation_ood --eval-every 2 --hidden 16 --directions 16 --top 8 --episodes 64 --iterations 8 --out runs/ars_memory_ood/runs/s{} --eval-suites test ood torque
+	$(PY) training/ars.py --export-ensemble runs/ars_memory_ood/ensemble --runs runs/ars_memory_ood/runs
+	$(PY) training/leaderboard.py --sweeps runs/ars_memory_ood --shipped runs/ars_memory_ood/ensemble --suites test ood torque --out runs/ars_memory_ood/leaderboard
+	$(if $(wildcard runs/headroom),$(PY) training/leaderboard.py --sweeps runs/ars_memory_ood --shipped runs/ars_memory_ood/ensemble --suites test ood --headroom runs/headroom --out runs/ars_memory_ood/leaderboard_headroom)
+
+# make ars-latch's line with every checkpoint kept (--eval-every 1 --keep-checkpoints) and
+# scored on validation, validation_ood and validation_ood_large, then
+# training/selection_probe.py: each checkpoint on ood, what each selection rule picks
+# and scores there, beside the starts and the in-sample best checkpoint (PROBE_ITERATIONS=16
+# for a longer run; run make ars-ood first; about 45 min on 2 cores for 8 iterations).
+PROBE_ITERATIONS ?= 8
+selection-probe: build
+	printf '%s\n' $(ARS_SEEDS) | xargs -P 2 -I{} $(PY) training/ars.py --seed {} --scenario ood --nominal training/models/ars_mlp_ensemble --gate-feature position_error_peak --gate-threshold 0.6 --gate-width 0.3 --init runs/ars_ood/runs/s{}/best --eval-suite validation+validation_ood+validation_ood_large --eval-every 1 --keep-checkpoints --hidden 16 --directions 16 --top 8 --episodes 64 --iterations $(PROBE_ITERATIONS) --out runs/ars_latch_k/runs/s{}
+	$(PY) training/selection_probe.py --runs runs/ars_latch_k/runs $(if $(wildcard runs/headroom),--headroom runs/headroom) --out runs/selection_probe
 
 # The tuned gains re-tuned in-sample on test and ood (training/grid_probe.py: one constant,
 # one per fault kind, one per entry), with the share of the headroom each closes where make
