@@ -655,6 +655,8 @@ def test_selection_probe_scores_every_kept_checkpoint_and_each_rule_picks_as_ars
         assert rows["start"]["picks"][s] == 0 and rows["last"]["picks"][s] == 4
         for r in rows.values():
             assert rows["suite-best"]["per_run_mean"][s] <= r["per_run_mean"][s]
+    assert set(p["correlation"]) == {"validation", "validation_ood"}
+    assert all(-1.0 <= c <= 1.0 for c in p["correlation"].values())
     # The cache: no evaluation on the rerun.
     monkeypatch.setattr(sp, "evaluate", lambda *a, **k: pytest.fail("evaluated again"))
     again = sp.main(argv)

@@ -19,6 +19,10 @@ runs pooled as the leaderboard pools seeds (each entry's mean over the runs):
 * ``suite-best``: in each run the checkpoint best on ``--suite`` itself, chosen in-sample
   (a ceiling for any rule, not a method).
 
+It also reports, per suite of the runs' ``by_suite``, the correlation across checkpoints
+of its mean score with ``--suite``'s, within runs (each run's checkpoints centred on the
+run's own means, then pooled): how well that suite ranks the checkpoints of one run.
+
 ``--every K`` restricts the choice to iterations that are multiples of K (``2``: the
 checkpoints of the recipe's ``--eval-every 2``). With ``--headroom DIR`` (``make
 headroom``'s cache, ``DIR/SUITE/{tuned_smc,oracle_gains_smc}.json``) each row gets the
@@ -192,7 +196,36 @@ def probe(args: Args) -> Dict[str, Any]:
                 bound["ref"], sc.mean(0), bound["bound"], n_resamples=args.resamples, seed=0
             )
         rows.append(row)
-    return {"suite": args.suite, "runs": [os.path.basename(r) for r in runs], "every": args.every, "rows": rows}
+    return {
+        "suite": args.suite,
+        "runs": [os.path.basename(r) for r in runs],
+        "every": args.every,
+        "rows": rows,
+        "correlation": within_run_correlation(per_run),
+    }
+
+
+def within_run_correlation(per_run: Dict[str, Any]) -> Dict[str, float]:
+    """Per suite of ``by_suite``: the Pearson correlation over checkpoints of its mean score
+    with the target suite's, each run centred on its own means (NaN with no variation)."""
+    suites = None
+    for cks, _ in per_run.values():
+        for h in cks.values():
+            have = set(h.get("by_suite") or {})
+            suites = have if suites is None else suites & have
+    out = {}
+    for s in sorted(suites or []):
+        xs, ys = [], []
+        for cks, evals in per_run.values():
+            its = sorted(cks)
+            x = np.array([cks[i]["by_suite"][s]["mean_score"] for i in its])
+            y = np.array([np.mean(evals[i]["scores"]) for i in its])
+            xs.append(x - x.mean())
+            ys.append(y - y.mean())
+        x, y = np.concatenate(xs), np.concatenate(ys)
+        den = float(np.sqrt((x**2).sum() * (y**2).sum()))
+        out[s] = float((x * y).sum() / den) if den > 0 else float("nan")
+    return out
 
 
 def markdown(p: Dict[str, Any]) -> str:
@@ -212,6 +245,9 @@ def markdown(p: Dict[str, Any]) -> str:
             f"| `{r['rule']}` | {', '.join(str(v) for v in r['picks'].values())} | {r['mean_score']:.3f} "
             f"| {' / '.join(f'{v:.2f}' for v in r['per_run_mean'].values())} | {r['diverged']}/{r['episodes']} |" + cell
         )
+    if p.get("correlation"):
+        cells = ", ".join(f"`{s}` {c:+.2f}" for s, c in p["correlation"].items())
+        lines += ["", f"Correlation across each run's checkpoints with `{p['suite']}`'s mean score: {cells}."]
     return "\n".join(lines)
 
 
