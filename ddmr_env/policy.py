@@ -373,8 +373,9 @@ class GatedPolicy(_Deterministic):
 
     def _step(self, obs: npt.ArrayLike, state: Any, episode_start: Any) -> Tuple[Array, Optional[Array]]:
         """``predict``'s ``(action, state)``: the state None for a memoryless gate and the
-        peak position error so far (one per observation) for ``position_error_peak``;
-        ``episode_start`` (bools, one per observation) restarts the peak where true."""
+        peak position error so far (one per observation) for ``position_error_peak``, with
+        a memory (peak, count, mean) per observation (`memory_advance`); ``episode_start``
+        (bools, one per observation) restarts the peak, and the memory, where true."""
         if not self.stateful:
             return self.action(obs), None
         if self.memory:
