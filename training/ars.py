@@ -530,25 +530,29 @@ class Policies:
         (1 − g) a_nominal + g a, a the policies' own actions (a latching gate reads
         ``state``, each env's largest position error before ``obs``, with a memory the
         whole ``initial_state`` / ``next_state``)."""
-        g_mem = None
+        return self.step(theta, obs, state)[0]
+
+    def step(
+        self, theta: np.ndarray, obs: np.ndarray, state: Optional[np.ndarray] = None
+    ) -> Tuple[np.ndarray, Optional[np.ndarray]]:
+        """``actions`` and ``next_state`` in one pass (a memory advanced once), as a
+        rollout needs them."""
         if self.memory:
             assert self.gate is not None
-            g_mem, x, _ = memory_advance(obs, state, self.gate[1], self.gate[2])
-            z = self.features(x)
+            g, x, nxt = memory_advance(obs, state, self.gate[1], self.gate[2])
         else:
-            z = self.features(obs)
+            x, nxt = obs, self.next_state(obs, state)
+            g = None if self.gate is None else gate_weight(obs, self.gate[1], self.gate[2], state)
+        z = self.features(x)
         layers = self.unpack(theta)
         for w in layers[:-1]:
             h = np.tanh(np.einsum("naj,nj->na", w, z))
             z = np.concatenate([h, np.ones((h.shape[0], 1))], axis=1)
         a = self.bound * np.tanh(np.einsum("naj,nj->na", layers[-1], z))
-        if self.gate is None:
-            return a
-        nominal, threshold, width, _ = self.gate
-        g = (g_mem if g_mem is not None else gate_weight(obs, threshold, width, state if self.stateful else None))[
-            :, None
-        ]
-        return np.asarray((1.0 - g) * nominal.action(obs) + g * a)
+        if self.gate is None or g is None:
+            return a, nxt
+        nominal = self.gate[0]
+        return np.asarray((1.0 - g[:, None]) * nominal.action(obs) + g[:, None] * a), nxt
 
     def export(self, theta: np.ndarray, kwargs: Dict[str, Any], source: Dict[str, Any]) -> Dict[str, Any]:
         """One policy (theta (P,)) as an exported policy (``ddmr_env.policy``'s format): the
@@ -612,9 +616,10 @@ def rollout(
     # A latching gate's state: each env's largest position error so far (and a memory's).
     state = None if pol is None else pol.initial_state(n, obs.shape[1])
     while alive.any():
-        act = np.zeros((n, venv.single_action_space.shape[0])) if pol is None else pol.actions(theta, obs, state)
-        if pol is not None:
-            state = pol.next_state(obs, state)
+        if pol is None:
+            act = np.zeros((n, venv.single_action_space.shape[0]))
+        else:
+            act, state = pol.step(theta, obs, state)
         obs, reward, term, trunc, _ = venv.step(act)
         ret += np.where(alive, reward, 0.0)
         steps += int(alive.sum())

@@ -154,9 +154,10 @@ def probe(suite: str, limit: Optional[int], rescue_of: Optional[str] = None) -> 
     return out
 
 
-def _oracle(headroom: str, suite: str, names: List[str]) -> Optional[np.ndarray]:
-    """The gains-mode oracle's scores on ``names`` from a headroom cache, or None."""
-    path = os.path.join(headroom, suite, "oracle_gains_smc.json")
+def cached_scores(headroom: str, suite: str, names: List[str], row: str = "oracle_gains_smc") -> Optional[np.ndarray]:
+    """A headroom cache's scores of one row (``DIR/SUITE/ROW.json``; by default the
+    gains-mode oracle) on ``names`` (``name#seed``), or None where it lacks them."""
+    path = os.path.join(headroom, suite, f"{row}.json")
     if not os.path.exists(path):
         return None
     with open(path) as f:
@@ -303,7 +304,7 @@ def main(argv: Optional[List[str]] = None) -> Dict[str, Any]:
     for suite in args.suites:
         p = probe(suite, args.limit, args.rescue_of)
         probes[suite] = p
-        oracle = _oracle(args.headroom, suite, p["names"]) if args.headroom else None
+        oracle = cached_scores(args.headroom, suite, p["names"]) if args.headroom else None
         report[suite] = analyse(p, oracle, chosen)
         parts.append(markdown(report[suite]))
     write_json(os.path.join(args.out, "grid_probe.json"), {"probes": probes, "report": report})

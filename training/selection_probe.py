@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import json
 import os
+import sys
 from dataclasses import dataclass, field
 from typing import Any, Dict, List, Optional
 
@@ -46,6 +47,12 @@ import numpy as np
 from ddmr_env import evaluate, stats
 from ddmr_env._atomic import write_json, write_text
 from ddmr_env.policy import load_policy
+
+# grid_probe.py is a module beside this script (its headroom-cache reader).
+_HERE = os.path.dirname(os.path.abspath(__file__))
+if _HERE not in sys.path:
+    sys.path.insert(0, _HERE)
+from grid_probe import cached_scores  # noqa: E402
 
 #: Rules that are not suites.
 SPECIAL = ("start", "last", "suite-best")
@@ -135,17 +142,9 @@ def pick(cks: Dict[int, Dict[str, Any]], evals: Dict[int, Dict[str, Any]], rule:
 
 
 def _bound(headroom: str, suite: str, names: List[str]) -> Optional[Dict[str, np.ndarray]]:
-    got = {}
-    for key, file in (("ref", "tuned_smc.json"), ("bound", "oracle_gains_smc.json")):
-        path = os.path.join(headroom, suite, file)
-        if not os.path.exists(path):
-            return None
-        with open(path) as f:
-            eps = {f"{e['name']}#{e['seed']}": float(e["score"]) for e in json.load(f)["episodes"]}
-        if not all(n in eps for n in names):
-            return None
-        got[key] = np.array([eps[n] for n in names])
-    return got
+    """The headroom's reference (the tuned SMC) and bound (the oracle) on ``names``, or None."""
+    ref, bound = (cached_scores(headroom, suite, names, row) for row in ("tuned_smc", "oracle_gains_smc"))
+    return None if ref is None or bound is None else {"ref": ref, "bound": bound}
 
 
 def probe(args: Args) -> Dict[str, Any]:
